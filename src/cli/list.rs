@@ -1,0 +1,44 @@
+//! `failmode list`: every system with its dimensions, threshold and defaults.
+
+use crate::error::Result;
+use crate::scenario::registry;
+
+/// Flags of `failmode list`.
+#[derive(clap::Args, Debug)]
+pub struct ListArgs {
+    /// Also print each system's named constants.
+    #[arg(long)]
+    pub constants: bool,
+}
+
+/// Prints the table of systems.
+pub fn run(args: &ListArgs) -> Result<()> {
+    println!(
+        "{:<16} {:>6} {:>6} {:>8}  {:<44}  summary",
+        "system", "dim θ", "dim φ", "J*", "defaults (rounds×steps, n×m, ε_θ/ε_φ, L)"
+    );
+    for e in registry::entries() {
+        let s = (e.build)((e.constants)())?;
+        let sp = s.spec();
+        let h = &sp.defaults;
+        let defaults = format!(
+            "{}×{}, {}×{}, {:e}/{:e}, L={}",
+            h.rounds, h.steps, h.designs, h.failures, h.step_design, h.step_exogenous, h.potential
+        );
+        println!(
+            "{:<16} {:>6} {:>6} {:>8}  {:<44}  {}",
+            sp.name,
+            sp.design_dim(),
+            sp.exogenous_dim(),
+            h.threshold,
+            defaults,
+            sp.summary
+        );
+        if args.constants {
+            for c in &sp.constants.0 {
+                println!("    --set {}={}  ({})", c.name, c.value, c.doc);
+            }
+        }
+    }
+    Ok(())
+}

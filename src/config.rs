@@ -1,0 +1,208 @@
+//! Hyper-parameters of a run (seed, Algorithm 5.2.1 and appendix B), their
+//! defaults per system, and overrides from a TOML file or `--set NAME=VALUE`.
+
+use crate::error::{Error, Result};
+use serde::{Deserialize, Serialize};
+
+/// The sampler a population uses (RADIUM's sub-solver).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Algo {
+    /// R1: MALA, gradient-based (Algorithm 5.1.1).
+    R1,
+    /// R0: random-walk Metropolis, gradient-free.
+    R0,
+}
+
+impl Algo {
+    /// Parses `r1` or `r0`.
+    pub fn parse(s: &str) -> Result<Algo> {
+        match s {
+            "r1" | "mala" => Ok(Algo::R1),
+            "r0" | "rmh" => Ok(Algo::R0),
+            _ => Err(Error::input(format!(
+                "unknown algorithm '{s}'; expected r1 (MALA) or r0 (RMH)"
+            ))),
+        }
+    }
+    /// The short name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Algo::R1 => "r1",
+            Algo::R0 => "r0",
+        }
+    }
+}
+
+/// RADIUM hyper-parameters; every field can be set by name.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Hyper {
+    /// Sampler: r1 (MALA) or r0 (RMH).
+    pub algo: Algo,
+    /// N, the number of rounds.
+    pub rounds: usize,
+    /// K, sampler steps per round and population.
+    pub steps: usize,
+    /// Size of the design population.
+    pub designs: usize,
+    /// Size of the failure population.
+    pub failures: usize,
+    /// Step size ε for design chains.
+    pub step_design: f64,
+    /// Step size ε for failure chains.
+    pub step_exogenous: f64,
+    /// Whether tempering is on (τ = 1 − exp(−α i/N)); off means τ = 1.
+    pub temper: bool,
+    /// Tempering rate α.
+    pub alpha: f64,
+    /// R: the last R rounds quench (gradient steps, no noise, no accept/reject).
+    pub quench: usize,
+    /// Quench both populations in the last R rounds, not only designs.
+    pub quench_both: bool,
+    /// Gradient clipping constant c: ‖g‖ ≤ c·√dim (infinity: no clipping).
+    pub clip: f64,
+    /// Potential weight L of the ELU potentials (eqs. 5.3–5.4).
+    pub potential: f64,
+    /// Failure threshold J*.
+    pub threshold: f64,
+    /// Size of the fixed test set drawn from the exogenous prior.
+    pub test_size: usize,
+}
+
+impl Default for Hyper {
+    fn default() -> Self {
+        Hyper {
+            algo: Algo::R1,
+            rounds: 100,
+            steps: 50,
+            designs: 10,
+            failures: 10,
+            step_design: 1e-2,
+            step_exogenous: 1e-2,
+            temper: true,
+            alpha: 5.0,
+            quench: 20,
+            quench_both: false,
+            clip: f64::INFINITY,
+            potential: 1.0,
+            threshold: 0.0,
+            test_size: 1000,
+        }
+    }
+}
+
+/// Names accepted by [`Hyper::set`].
+pub const HYPER_NAMES: &[&str] = &[
+    "algo",
+    "rounds",
+    "steps",
+    "designs",
+    "failures",
+    "step_design",
+    "step_exogenous",
+    "temper",
+    "alpha",
+    "quench",
+    "quench_both",
+    "clip",
+    "potential",
+    "threshold",
+    "test_size",
+];
+
+fn parse_f64(name: &str, v: &str) -> Result<f64> {
+    let x = match v {
+        "inf" | "infinity" => f64::INFINITY,
+        _ => v
+            .parse::<f64>()
+            .map_err(|_| Error::input(format!("--set {name}={v}: '{v}' is not a number")))?,
+    };
+    if x.is_nan() {
+        return Err(Error::input(format!(
+            "--set {name}={v}: NaN is not allowed"
+        )));
+    }
+    Ok(x)
+}
+
+fn parse_count(name: &str, v: &str, allow_zero: bool) -> Result<usize> {
+    let n: usize = v
+        .parse()
+        .map_err(|_| Error::input(format!("--set {name}={v}: expected a non-negative integer")))?;
+    if n == 0 && !allow_zero {
+        return Err(Error::input(format!("--set {name}={v}: must be positive")));
+    }
+    Ok(n)
+}
+
+fn parse_bool(name: &str, v: &str) -> Result<bool> {
+    match v {
+        "true" | "1" | "yes" | "on" => Ok(true),
+        "false" | "0" | "no" | "off" => Ok(false),
+        _ => Err(Error::input(format!(
+            "--set {name}={v}: expected true or false"
+        ))),
+    }
+}
+
+impl Hyper {
+    /// Sets one hyper-parameter by name from its text value. Returns
+    /// `Ok(false)` when `name` is not a hyper-parameter (it may be a system
+    /// constant), an error when the value is bad.
+    pub fn set(&mut self, name: &str, v: &str) -> Result<bool> {
+        match name {
+            "algo" => self.algo = Algo::parse(v)?,
+            "rounds" => self.rounds = parse_count(name, v, false)?,
+            "steps" => self.steps = parse_count(name, v, false)?,
+            "designs" => self.designs = parse_count(name, v, false)?,
+            "failures" => self.failures = parse_count(name, v, false)?,
+            "test_size" => self.test_size = parse_count(name, v, false)?,
+            "quench" => self.quench = parse_count(name, v, true)?,
+            "step_design" => self.step_design = positive(name, parse_f64(name, v)?)?,
+            "step_exogenous" => self.step_exogenous = positive(name, parse_f64(name, v)?)?,
+            "alpha" => self.alpha = positive(name, parse_f64(name, v)?)?,
+            "clip" => self.clip = positive(name, parse_f64(name, v)?)?,
+            "potential" => self.potential = positive(name, parse_f64(name, v)?)?,
+            "threshold" => self.threshold = finite(name, parse_f64(name, v)?)?,
+            "temper" => self.temper = parse_bool(name, v)?,
+            "quench_both" => self.quench_both = parse_bool(name, v)?,
+            _ => return Ok(false),
+        }
+        Ok(true)
+    }
+    /// Checks the combination of values.
+    pub fn validate(&self) -> Result<()> {
+        if self.quench > self.rounds {
+            return Err(Error::input(format!(
+                "quench = {} exceeds rounds = {}",
+                self.quench, self.rounds
+            )));
+        }
+        Ok(())
+    }
+    /// τ for round `i` (1-based) of N: 1 − exp(−α i/N), or 1 without tempering.
+    pub fn tau(&self, i: usize) -> f64 {
+        if self.temper {
+            1.0 - (-self.alpha * i as f64 / self.rounds as f64).exp()
+        } else {
+            1.0
+        }
+    }
+}
+
+fn positive(name: &str, x: f64) -> Result<f64> {
+    if x > 0.0 {
+        Ok(x)
+    } else {
+        Err(Error::input(format!("--set {name}={x}: must be positive")))
+    }
+}
+
+fn finite(name: &str, x: f64) -> Result<f64> {
+    if x.is_finite() {
+        Ok(x)
+    } else {
+        Err(Error::input(format!("--set {name}={x}: must be finite")))
+    }
+}

@@ -1,0 +1,160 @@
+//! Tables of parameter vectors: one row per vector, named columns.
+//!
+//! Reading is strict: every error names the file, the line and the column at
+//! fault (a non-number, a NaN, a wrong number of columns). A header row is
+//! recognised when its first field is not a number; its names must then match
+//! the expected ones. Extra leading columns named in `meta` (e.g. `chosen`,
+//! `index`) are allowed and returned separately.
+
+use crate::error::{Error, Result};
+use std::path::Path;
+
+/// A table read from a CSV file.
+#[derive(Clone, Debug, Default)]
+pub struct Table {
+    /// Column names (from the header, or `c0, c1, …` without one).
+    pub columns: Vec<String>,
+    /// Rows of numbers.
+    pub rows: Vec<Vec<f64>>,
+}
+
+impl Table {
+    /// The column index of `name`.
+    pub fn col(&self, name: &str) -> Option<usize> {
+        self.columns.iter().position(|c| c == name)
+    }
+    /// Row-major values of the given columns, in that order.
+    pub fn select(&self, names: &[String]) -> Option<Vec<f64>> {
+        let idx: Option<Vec<usize>> = names.iter().map(|n| self.col(n)).collect();
+        let idx = idx?;
+        Some(
+            self.rows
+                .iter()
+                .flat_map(|r| idx.iter().map(|&i| r[i]))
+                .collect(),
+        )
+    }
+}
+
+/// Parses CSV text (comma-separated numbers, optional header).
+pub fn parse(text: &str, origin: &str) -> Result<Table> {
+    let mut t = Table::default();
+    for (ln, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let fields: Vec<&str> = line.split(',').map(|f| f.trim()).collect();
+        if t.columns.is_empty() && t.rows.is_empty() && fields[0].parse::<f64>().is_err() {
+            t.columns = fields.iter().map(|s| s.to_string()).collect();
+            continue;
+        }
+        if t.columns.is_empty() {
+            t.columns = (0..fields.len()).map(|i| format!("c{i}")).collect();
+        }
+        if fields.len() != t.columns.len() {
+            return Err(Error::input(format!(
+                "{origin}:{}: {} columns, expected {}",
+                ln + 1,
+                fields.len(),
+                t.columns.len()
+            )));
+        }
+        let mut row = Vec::with_capacity(fields.len());
+        for (c, f) in fields.iter().enumerate() {
+            let x: f64 = match *f {
+                "true" => 1.0,
+                "false" => 0.0,
+                _ => f.parse().map_err(|_| {
+                    Error::input(format!(
+                        "{origin}:{}: column {} ('{}'): '{f}' is not a number",
+                        ln + 1,
+                        c + 1,
+                        t.columns[c]
+                    ))
+                })?,
+            };
+            if !x.is_finite() {
+                return Err(Error::input(format!(
+                    "{origin}:{}: column {} ('{}'): {f} is not a finite number",
+                    ln + 1,
+                    c + 1,
+                    t.columns[c]
+                )));
+            }
+            row.push(x);
+        }
+        t.rows.push(row);
+    }
+    if t.rows.is_empty() {
+        return Err(Error::input(format!("{origin}: no data rows")));
+    }
+    Ok(t)
+}
+
+/// Reads a CSV file.
+pub fn read(path: &Path) -> Result<Table> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    parse(&text, &path.display().to_string())
+}
+
+/// Reads parameter vectors of dimension `dim` named `names` from a CSV file:
+/// with a header, the named columns are taken (other columns, such as
+/// `chosen`, are ignored); without one, each row must have exactly `dim`
+/// numbers. Returns row-major values and the row count.
+pub fn read_vectors(path: &Path, names: &[String]) -> Result<(Vec<f64>, usize)> {
+    let t = read(path)?;
+    let origin = path.display();
+    let has_header = !t.columns.first().is_some_and(|c| c == "c0");
+    if has_header {
+        match t.select(names) {
+            Some(v) => Ok((v, t.rows.len())),
+            None => {
+                let missing: Vec<&String> = names
+                    .iter()
+                    .filter(|n| t.col(n).is_none())
+                    .take(3)
+                    .collect();
+                Err(Error::input(format!(
+                    "{origin}:1: header lacks column(s) {:?} (expected {} parameter columns starting with '{}')",
+                    missing,
+                    names.len(),
+                    names.first().map(String::as_str).unwrap_or("")
+                )))
+            }
+        }
+    } else if t.columns.len() != names.len() {
+        Err(Error::input(format!(
+            "{origin}: rows have {} columns, expected {} (the system's dimension)",
+            t.columns.len(),
+            names.len()
+        )))
+    } else {
+        Ok((t.rows.iter().flatten().copied().collect(), t.rows.len()))
+    }
+}
+
+/// Formats a table: header then rows, numbers with full `f64` precision.
+pub fn format(columns: &[String], rows: &[Vec<f64>]) -> String {
+    let mut s = columns.join(",");
+    s.push('\n');
+    for r in rows {
+        let fields: Vec<String> = r.iter().map(|x| fmt_num(*x)).collect();
+        s.push_str(&fields.join(","));
+        s.push('\n');
+    }
+    s
+}
+
+/// Shortest text that reads back to the same `f64`.
+pub fn fmt_num(x: f64) -> String {
+    if x.is_nan() {
+        "NaN".into()
+    } else if x == f64::INFINITY {
+        "inf".into()
+    } else if x == f64::NEG_INFINITY {
+        "-inf".into()
+    } else {
+        format!("{x}")
+    }
+}

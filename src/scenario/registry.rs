@@ -1,0 +1,79 @@
+//! Every built-in system by name: `failmode list` prints this table and every
+//! command looks systems up here.
+
+use super::ballistic::Ballistic;
+use super::double_well::DoubleWell;
+use super::search::{self, Search};
+use super::{Constants, Generic, Scenario};
+use crate::error::{Error, Result};
+
+/// A registered system: its name, its default constants and its constructor.
+pub struct Entry {
+    /// Registry name.
+    pub name: &'static str,
+    /// Default constants.
+    pub constants: fn() -> Constants,
+    /// Builds the system from (possibly overridden) constants.
+    pub build: fn(Constants) -> Result<Box<dyn Scenario>>,
+}
+
+macro_rules! search_entry {
+    ($i:expr) => {
+        Entry {
+            name: search::PRESETS[$i].name,
+            constants: || Search::constants(&search::PRESETS[$i]),
+            build: |c| Ok(Box::new(Search::new(&search::PRESETS[$i], c)?)),
+        }
+    };
+}
+
+/// The built-in systems.
+pub fn entries() -> Vec<Entry> {
+    vec![
+        Entry {
+            name: "double-well",
+            constants: DoubleWell::constants,
+            build: |c| Ok(Box::new(Generic(DoubleWell::new(c)))),
+        },
+        Entry {
+            name: "ballistic",
+            constants: || Ballistic::constants(1),
+            build: |c| Ok(Box::new(Generic(Ballistic::new(c)?))),
+        },
+        Entry {
+            name: "ballistic-100",
+            constants: || Ballistic::constants(100),
+            build: |c| Ok(Box::new(Generic(Ballistic::new(c)?))),
+        },
+        Entry {
+            name: "ballistic-1000",
+            constants: || Ballistic::constants(1000),
+            build: |c| Ok(Box::new(Generic(Ballistic::new(c)?))),
+        },
+        search_entry!(0),
+        search_entry!(1),
+        search_entry!(2),
+    ]
+}
+
+/// The names of all built-in systems.
+pub fn names() -> Vec<&'static str> {
+    entries().iter().map(|e| e.name).collect()
+}
+
+/// Looks a system up by name and builds it, applying constant overrides
+/// `(name, value)`; an unknown system or constant is an input error.
+pub fn build(name: &str, overrides: &[(String, f64)]) -> Result<Box<dyn Scenario>> {
+    let entries = entries();
+    let Some(e) = entries.iter().find(|e| e.name == name) else {
+        return Err(Error::input(format!(
+            "unknown system '{name}'; known systems: {}",
+            names().join(", ")
+        )));
+    };
+    let mut c = (e.constants)();
+    for (k, v) in overrides {
+        c.set(k, *v)?;
+    }
+    (e.build)(c)
+}
