@@ -75,8 +75,8 @@ impl<const N: usize> Mul for Dual<N> {
     #[inline]
     fn mul(self, o: Self) -> Self {
         let mut d = [0.0; N];
-        for k in 0..N {
-            d[k] = self.d[k] * o.v + self.v * o.d[k];
+        for (k, dk) in d.iter_mut().enumerate() {
+            *dk = self.d[k] * o.v + self.v * o.d[k];
         }
         Dual { v: self.v * o.v, d }
     }
@@ -85,11 +85,12 @@ impl<const N: usize> Div for Dual<N> {
     type Output = Self;
     #[inline]
     fn div(self, o: Self) -> Self {
+        // The primal is a true division, bitwise equal to the f64 evaluation.
         let inv = 1.0 / o.v;
-        let v = self.v * inv;
+        let v = self.v / o.v;
         let mut d = [0.0; N];
-        for k in 0..N {
-            d[k] = (self.d[k] - v * o.d[k]) * inv;
+        for (k, dk) in d.iter_mut().enumerate() {
+            *dk = (self.d[k] - v * o.d[k]) * inv;
         }
         Dual { v, d }
     }
@@ -199,8 +200,8 @@ impl<const N: usize> Real for Dual<N> {
         // d atan2(y, x) = (x dy − y dx) / (x² + y²)
         let r2 = self.v * self.v + x.v * x.v;
         let mut d = [0.0; N];
-        for k in 0..N {
-            d[k] = (x.v * self.d[k] - self.v * x.d[k]) / r2;
+        for (k, dk) in d.iter_mut().enumerate() {
+            *dk = (x.v * self.d[k] - self.v * x.d[k]) / r2;
         }
         Dual {
             v: self.v.atan2(x.v),

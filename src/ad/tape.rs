@@ -169,8 +169,9 @@ impl Div for Var {
     type Output = Var;
     #[inline]
     fn div(self, o: Var) -> Var {
+        // The primal is a true division, bitwise equal to the f64 evaluation.
         let inv = 1.0 / o.v;
-        let q = self.v * inv;
+        let q = self.v / o.v;
         self.binary(o, q, inv, -q * inv)
     }
 }
