@@ -139,7 +139,8 @@ impl Search {
                     let dx = h[t][0] - s[t][0];
                     let dy = h[t][1] - s[t][1];
                     let d2 = dx * dx + dy * dy;
-                    min2 = min2.min(d2);
+                    // `f64::min` would skip a NaN; a NaN position must give a NaN cost.
+                    min2 = if d2 < min2 || d2.is_nan() { d2 } else { min2 };
                 }
             }
             if !min2.is_finite() {
