@@ -10,12 +10,14 @@
 //! quench), [`algo`] (RADIUM), [`report`] (files a person reads).
 
 pub mod ad;
+pub mod backend;
 pub mod cli;
 pub mod config;
 pub mod error;
 pub mod prior;
 pub mod report;
 pub mod rng;
+pub mod sample;
 pub mod scenario;
 
 pub use error::{Error, Result};

@@ -179,6 +179,15 @@ pub trait Scenario: Send + Sync {
     fn cost_matrix(&self, thetas: &[f64], phis: &[f64], wrt: Wrt) -> Evals {
         pairwise(self, thetas, phis, wrt)
     }
+    /// Names of extra per-rollout trace metrics the system reports (e.g. the
+    /// AGV's maximum estimation error), for `certify --metric NAME`.
+    fn metric_names(&self) -> Vec<String> {
+        Vec::new()
+    }
+    /// The values of [`Scenario::metric_names`] for one rollout.
+    fn metrics(&self, _theta: &[f64], _phi: &[f64]) -> Vec<f64> {
+        Vec::new()
+    }
 }
 
 /// The default batched evaluation: every pair on its own, in parallel.

@@ -1,0 +1,66 @@
+//! The CPU engine: the `f64` reference, spread over the current rayon pool.
+//! Work is split by pair or by population member and every chain draws from
+//! its own Philox key, so results do not depend on the number of threads.
+
+use super::{Engine, EngineInfo, Phase};
+use crate::error::Result;
+use crate::rng::Stream;
+use crate::sample::targets::{Potential, Role};
+use crate::sample::{self, Chains, Stats, StepConfig};
+use crate::scenario::{Evals, Scenario, Wrt};
+
+/// The CPU backend.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Cpu;
+
+impl Engine for Cpu {
+    fn info(&self) -> EngineInfo {
+        EngineInfo {
+            kind: "cpu".into(),
+            device: format!("{} threads", rayon::current_num_threads()),
+            driver: format!("f64, {}", std::env::consts::ARCH),
+        }
+    }
+    fn cost_matrix(
+        &self,
+        sc: &dyn Scenario,
+        thetas: &[f64],
+        phis: &[f64],
+        wrt: Wrt,
+    ) -> Result<Evals> {
+        Ok(sc.cost_matrix(thetas, phis, wrt))
+    }
+    fn advance(&self, sc: &dyn Scenario, phase: &Phase, chains: &mut Chains) -> Result<Stats> {
+        let target = Potential {
+            scenario: sc,
+            engine: self,
+            role: phase.role,
+            counterpart: phase.counterpart,
+            tau: phase.tau,
+            potential: phase.potential,
+            threshold: phase.threshold,
+        };
+        sample::refresh(&target, chains, phase.kernel, phase.clip)?;
+        let (propose, accept) = streams(phase.role);
+        let cfg = StepConfig {
+            kernel: phase.kernel,
+            steps: phase.steps,
+            step_size: phase.step_size,
+            clip: phase.clip,
+            seed: phase.seed,
+            step_offset: phase.step_offset,
+            propose,
+            accept,
+            chain_offset: 0,
+        };
+        sample::run(&target, chains, &cfg)
+    }
+}
+
+/// The Philox streams of a role: (proposal noise, accept uniforms).
+pub fn streams(role: Role) -> (Stream, Stream) {
+    match role {
+        Role::Exogenous => (Stream::ProposeExogenous, Stream::AcceptExogenous),
+        Role::Design | Role::Plain => (Stream::ProposeDesign, Stream::AcceptDesign),
+    }
+}

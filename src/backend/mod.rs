@@ -1,0 +1,71 @@
+//! Backends: where batches of rollouts and populations of chains run.
+//!
+//! An [`Engine`] computes the cost matrix C[j, i] = J(θ_j, φ_i) of two
+//! populations, with gradients with respect to θ or φ, and advances a whole
+//! population of chains K steps against a fixed counterpart population (one
+//! phase of a RADIUM round). [`cpu::Cpu`] is the `f64` reference; a GPU engine
+//! implements the same trait with WGSL kernels and must reproduce the same
+//! Philox draws and sampler semantics (module [`crate::sample`]).
+
+pub mod cpu;
+
+use crate::error::Result;
+use crate::sample::targets::Role;
+use crate::sample::{Chains, Kernel, Stats};
+use crate::scenario::{Evals, Scenario, Wrt};
+
+/// One phase of a round: a population advanced K steps against a fixed
+/// counterpart (Algorithm 5.2.1, lines 4 and 5).
+#[derive(Clone, Copy, Debug)]
+pub struct Phase<'a> {
+    /// Which population moves.
+    pub role: Role,
+    /// Transition kernel.
+    pub kernel: Kernel,
+    /// Steps K.
+    pub steps: usize,
+    /// Step size ε.
+    pub step_size: f64,
+    /// Clipping constant c.
+    pub clip: f64,
+    /// Tempering τ.
+    pub tau: f64,
+    /// Potential weight L.
+    pub potential: f64,
+    /// Threshold J*.
+    pub threshold: f64,
+    /// The fixed counterpart population, row-major.
+    pub counterpart: &'a [f64],
+    /// Run seed.
+    pub seed: u64,
+    /// Global index of the phase's first step.
+    pub step_offset: usize,
+}
+
+/// Describes an engine for the run manifest.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct EngineInfo {
+    /// `cpu` or `gpu`.
+    pub kind: String,
+    /// Device or thread description, e.g. `2 threads` or an adapter name.
+    pub device: String,
+    /// Driver and API, where known.
+    pub driver: String,
+}
+
+/// A place to compute costs and advance chains.
+pub trait Engine: Send + Sync {
+    /// What this engine is, for manifests and progress lines.
+    fn info(&self) -> EngineInfo;
+    /// C[j, i] = J(θ_j, φ_i) with gradients (see [`Scenario::cost_matrix`]).
+    fn cost_matrix(
+        &self,
+        sc: &dyn Scenario,
+        thetas: &[f64],
+        phis: &[f64],
+        wrt: Wrt,
+    ) -> Result<Evals>;
+    /// Advances every chain `phase.steps` steps; ℓ and ∇ℓ are recomputed at
+    /// the start (the counterpart changed) and left valid at the end.
+    fn advance(&self, sc: &dyn Scenario, phase: &Phase, chains: &mut Chains) -> Result<Stats>;
+}
