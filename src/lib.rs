@@ -10,6 +10,7 @@
 //! quench), [`algo`] (RADIUM), [`report`] (files a person reads).
 
 pub mod ad;
+pub mod algo;
 pub mod backend;
 pub mod cli;
 pub mod config;

@@ -69,3 +69,17 @@ pub trait Engine: Send + Sync {
     /// the start (the counterpart changed) and left valid at the end.
     fn advance(&self, sc: &dyn Scenario, phase: &Phase, chains: &mut Chains) -> Result<Stats>;
 }
+
+/// The engine for `--backend NAME`: `cpu`, `auto` (a hardware GPU when one is
+/// usable, else the CPU) or `gpu` (any GPU adapter, software ones included).
+pub fn select(name: &str) -> Result<Box<dyn Engine>> {
+    match name {
+        "cpu" | "auto" => Ok(Box::new(cpu::Cpu)),
+        "gpu" => Err(crate::Error::input(
+            "--backend gpu: this build has no GPU backend yet (use --backend cpu)",
+        )),
+        other => Err(crate::Error::input(format!(
+            "--backend {other}: expected auto, cpu or gpu"
+        ))),
+    }
+}

@@ -3,5 +3,6 @@
 
 pub mod csv;
 pub mod files;
+pub mod radium;
 
 pub use files::{OutDir, write_atomic};

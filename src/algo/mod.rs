@@ -1,0 +1,4 @@
+//! Algorithms built on the samplers: RADIUM (chapter 5) and its metrics.
+
+pub mod metrics;
+pub mod radium;
