@@ -60,7 +60,9 @@ pub struct Hyper {
     pub quench: usize,
     /// Quench both populations in the last R rounds, not only designs.
     pub quench_both: bool,
-    /// Gradient clipping constant c: ‖g‖ ≤ c·√dim (infinity: no clipping).
+    /// Gradient clipping constant c: ‖g‖ ≤ c·√dim (infinity: no clipping;
+    /// written as the string "inf" in manifests).
+    #[serde(serialize_with = "ser_inf", deserialize_with = "de_inf")]
     pub clip: f64,
     /// Potential weight L of the ELU potentials (eqs. 5.3–5.4).
     pub potential: f64,
@@ -204,5 +206,29 @@ fn finite(name: &str, x: f64) -> Result<f64> {
         Ok(x)
     } else {
         Err(Error::input(format!("--set {name}={x}: must be finite")))
+    }
+}
+
+fn ser_inf<S: serde::Serializer>(x: &f64, s: S) -> std::result::Result<S::Ok, S::Error> {
+    if x.is_infinite() {
+        s.serialize_str(if *x > 0.0 { "inf" } else { "-inf" })
+    } else {
+        s.serialize_f64(*x)
+    }
+}
+
+fn de_inf<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<f64, D::Error> {
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum Num {
+        F(f64),
+        S(String),
+    }
+    match Num::deserialize(d)? {
+        Num::F(x) => Ok(x),
+        Num::S(s) if s == "inf" => Ok(f64::INFINITY),
+        Num::S(s) => Err(serde::de::Error::custom(format!(
+            "expected a number or \"inf\", found {s:?}"
+        ))),
     }
 }

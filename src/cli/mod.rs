@@ -1,9 +1,13 @@
 //! The `failmode` command: argument parsing and dispatch to one module per
 //! subcommand. Exit codes: 0 success, 2 bad input, 1 failure at run time.
 
+pub mod bench;
 pub mod common;
+pub mod eval;
 pub mod list;
 pub mod run;
+pub mod sample;
+pub mod sample_prior;
 
 use clap::{Parser, Subcommand};
 
@@ -23,6 +27,14 @@ pub enum Command {
     List(list::ListArgs),
     /// RADIUM: predict and repair the failures of a system (Algorithm 5.2.1).
     Run(run::RunArgs),
+    /// Optimisation as inference for systems without exogenous parameters.
+    Sample(sample::SampleArgs),
+    /// Costs (and gradients) of given designs and exogenous parameters.
+    Eval(eval::EvalArgs),
+    /// Draws from a design or exogenous prior, as CSV.
+    SamplePrior(sample_prior::SamplePriorArgs),
+    /// Throughput: evaluations per second and seconds per RADIUM round.
+    Bench(bench::BenchArgs),
 }
 
 /// Parses the command line, runs the subcommand and returns the exit code.
@@ -38,6 +50,10 @@ pub fn main() -> i32 {
     let res = match &cli.command {
         Command::List(a) => list::run(a),
         Command::Run(a) => run::run(a),
+        Command::Sample(a) => sample::run(a),
+        Command::Eval(a) => eval::run(a),
+        Command::SamplePrior(a) => sample_prior::run(a),
+        Command::Bench(a) => bench::run(a),
     };
     match res {
         Ok(()) => 0,

@@ -267,3 +267,46 @@ pub fn generic_cost_grad<S: System>(
         y.val()
     })
 }
+
+/// Costs (and gradients) of k independent pairs (θ_k, φ_k), in parallel: the
+/// "batched rollouts" of benchmarks and `failmode eval`. A population of one
+/// row is paired with every row of the other. Returns costs and, unless
+/// `wrt` is [`Wrt::None`], row-major gradients.
+pub fn pairs<S: Scenario + ?Sized>(
+    sc: &S,
+    thetas: &[f64],
+    phis: &[f64],
+    wrt: Wrt,
+) -> (Vec<f64>, Vec<f64>) {
+    let (dt, dp) = (sc.spec().design_dim(), sc.spec().exogenous_dim());
+    let nt = if dt == 0 { 1 } else { thetas.len() / dt };
+    let np = if dp == 0 { 1 } else { phis.len() / dp };
+    let k = nt.max(np);
+    let dim = match wrt {
+        Wrt::None => 0,
+        Wrt::Design => dt,
+        Wrt::Exogenous => dp,
+    };
+    let mut cost = vec![0.0; k];
+    let mut grad = vec![0.0; k * dim];
+    let row = |p: usize| {
+        let j = if nt == 1 { 0 } else { p };
+        let i = if np == 1 { 0 } else { p };
+        (&thetas[j * dt..(j + 1) * dt], &phis[i * dp..(i + 1) * dp])
+    };
+    if dim == 0 {
+        cost.par_iter_mut().enumerate().for_each(|(p, c)| {
+            let (th, ph) = row(p);
+            *c = sc.cost(th, ph);
+        });
+    } else {
+        cost.par_iter_mut()
+            .zip(grad.par_chunks_mut(dim))
+            .enumerate()
+            .for_each(|(p, (c, g))| {
+                let (th, ph) = row(p);
+                *c = sc.cost_grad(th, ph, wrt, g);
+            });
+    }
+    (cost, grad)
+}
