@@ -1,30 +1,43 @@
 //! The fast batched path of the search system (DESIGN.md, last section: "a
 //! hider's control points only move that hider's terms").
 //!
-//! 1. **Paths once per population member.** A robot's path depends only on
-//!    its own 10 parameters, so for a batch of pairs the paths of every design
-//!    and every exogenous sample are computed once, the robots of a member in
-//!    lockstep (independent recurrences interleave instead of waiting on each
-//!    other's latency). When a gradient is wanted, the member's paths carry
-//!    forward tangents, `Dual<10>` per robot: ∂p(t)/∂(its 10 parameters).
+//! 1. **Paths once per population member, robots in lockstep.** A robot's
+//!    path depends only on its own 10 parameters, so for a batch of pairs the
+//!    paths of every design and every exogenous sample are computed once. The
+//!    robots of a member advance together, [`LANES`] at a time, in
+//!    structure-of-arrays form with a branch-free `tanh` (through an
+//!    arithmetic `expm1`, no library call), so the compiler vectorises the
+//!    recurrence across robots.
 //! 2. **Pruned log-sum-exp.** In softmin_b over 101·n_seek distances, a term
 //!    with b(d − d_min) > 40 weighs less than e⁻⁴⁰ ≈ 4·10⁻¹⁸ of the leading one,
-//!    below `f64` resolution; such terms are skipped after comparing squared
-//!    distances, so only the few near-minimal distances need a square root and
-//!    an exponential.
-//! 3. **Reverse sweep over the cost.** The softmax/softmin weights give the
-//!    adjoint of every position, ∂J/∂p(t), which is contracted with the path
-//!    tangents of the member whose gradient is wanted.
+//!    below `f64` resolution of the cost; such terms are skipped after
+//!    comparing squared distances, so only the near-minimal distances need a
+//!    square root and an exponential (both evaluated in one vectorised loop).
+//! 3. **Reverse sweep.** The softmax/softmin weights give the adjoint of every
+//!    position, ∂J/∂p(t). A gradient then runs the adjoint of the path
+//!    recurrence p_{k+1} = p_k + dt·S(k(x(s_k) − p_k)) backwards through its
+//!    stored linearisation Q_k = dt·k·∂S/∂u (a symmetric 2×2 per step):
+//!    λ_k = ā_k + (I − Q_k)λ_{k+1}, x̄_k = Q_k λ_{k+1}, c̄_j += B_k[j]·x̄_k. A
+//!    cost and its gradient cost about one and a half cost evaluations,
+//!    whatever the number of parameters.
 //!
-//! Parity with the generic reference (values and gradients) is tested.
+//! [`Search::paths_jet`] keeps forward tangents ∂p(t)/∂(robot parameters) for
+//! analysis (built from the same linearisation: P_{k+1} = (I − Q_k)P_k +
+//! Q_k·(B_k ⊗ I)); [`Search::contract`] contracts them with adjoints.
+//!
+//! Parity with the generic reference (values and gradients, forward and
+//! reverse mode, finite differences) is tested in `tests/search_parity.rs`.
 
 use super::{N_CP, PER_ROBOT, Search};
-use crate::ad::{Dual, Real};
 use crate::scenario::{Evals, Scenario, Spec, Wrt};
 use rayon::prelude::*;
+use std::cell::RefCell;
 
 /// Pruning horizon: terms with b(d − d_min) above this are dropped.
 const PRUNE: f64 = 40.0;
+
+/// Robots advanced together by the path kernel.
+pub const LANES: usize = 8;
 
 /// Paths of the robots of one population member.
 #[derive(Clone, Debug, Default)]
@@ -36,160 +49,452 @@ pub struct Paths {
     /// Positions, index `r·len + t`.
     pub p: Vec<[f64; 2]>,
     /// Tangents ∂p/∂(robot's parameters), index `r·len + t`, `[coord][param]`;
-    /// empty when not requested.
+    /// empty unless built by [`Search::paths_jet`].
     pub jac: Vec<[[f64; PER_ROBOT]; 2]>,
+    /// Linearisation Q_k = dt·gain·∂S/∂u of each step as (q₁₁, q₁₂, q₂₂),
+    /// index `r·(len − 1) + k`; empty unless a gradient was requested.
+    pub lin: Vec<[f64; 3]>,
 }
 
-#[inline]
-fn tanh_pos(x: f64) -> f64 {
-    // tanh for x ≥ 0 through expm1, accurate near 0 and saturating for large x.
-    let e = (2.0 * x.min(20.0)).exp_m1();
+/// A borrowed set of consecutive robots of a [`Paths`].
+#[derive(Clone, Copy)]
+struct View<'a> {
+    robots: usize,
+    len: usize,
+    p: &'a [[f64; 2]],
+    lin: &'a [[f64; 3]],
+}
+
+impl Paths {
+    fn view(&self) -> View<'_> {
+        View {
+            robots: self.robots,
+            len: self.len,
+            p: &self.p,
+            lin: &self.lin,
+        }
+    }
+    /// The first `first` robots and the rest.
+    fn split(&self, first: usize) -> (View<'_>, View<'_>) {
+        let steps = self.len - 1;
+        let (p0, p1) = self.p.split_at(first * self.len);
+        let (l0, l1) = self.lin.split_at((first * steps).min(self.lin.len()));
+        (
+            View {
+                robots: first,
+                len: self.len,
+                p: p0,
+                lin: l0,
+            },
+            View {
+                robots: self.robots - first,
+                len: self.len,
+                p: p1,
+                lin: l1,
+            },
+        )
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Branch-free elementary functions (vectorisable; ≤ ~2 ulp).
+// ---------------------------------------------------------------------------
+
+/// 2^k·(1 + q) − 1 and 2^k·(1 + q) with q = expm1(r), x = k·ln2 + r,
+/// |r| ≤ ln2/2, for x within ±700 (callers clamp).
+#[inline(always)]
+fn exp_parts(x: f64) -> (f64, f64) {
+    const INV_LN2: f64 = std::f64::consts::LOG2_E;
+    const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-1;
+    const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
+    // 1.5·2⁵²: adding it rounds to an integer held in the low mantissa bits.
+    const SHIFT: f64 = 6_755_399_441_055_744.0;
+    let y = x * INV_LN2 + SHIFT;
+    let kf = y - SHIFT;
+    let kbits = y.to_bits().wrapping_sub(SHIFT.to_bits());
+    let two_k = f64::from_bits(kbits.wrapping_add(1023) << 52);
+    let r = (x - kf * LN2_HI) - kf * LN2_LO;
+    // expm1(r) by its Taylor series to r¹³ (remainder < 1.2e-17 relative):
+    // q = r + r²·Σᵢ aᵢ rⁱ, aᵢ = 1/(i + 2)!, the sum by Estrin's scheme (depth
+    // 4 instead of 11 dependent steps: the path recurrence is latency-bound).
+    const A: [f64; 12] = [
+        1.0 / 2.0,
+        1.0 / 6.0,
+        1.0 / 24.0,
+        1.0 / 120.0,
+        1.0 / 720.0,
+        1.0 / 5_040.0,
+        1.0 / 40_320.0,
+        1.0 / 362_880.0,
+        1.0 / 3_628_800.0,
+        1.0 / 39_916_800.0,
+        1.0 / 479_001_600.0,
+        1.0 / 6_227_020_800.0,
+    ];
+    let r2 = r * r;
+    let r4 = r2 * r2;
+    let r8 = r4 * r4;
+    let p01 = A[0] + A[1] * r;
+    let p23 = A[2] + A[3] * r;
+    let p45 = A[4] + A[5] * r;
+    let p67 = A[6] + A[7] * r;
+    let p89 = A[8] + A[9] * r;
+    let pab = A[10] + A[11] * r;
+    let p03 = p01 + p23 * r2;
+    let p47 = p45 + p67 * r2;
+    let p8b = p89 + pab * r2;
+    let c = (p03 + p47 * r4) + p8b * r8;
+    let q = r + r2 * c;
+    (two_k * q + (two_k - 1.0), two_k * q + two_k)
+}
+
+#[cfg(test)]
+/// tanh(z) for z ≥ 0 as e/(e + 2), e = expm1(2z), saturating at 1 (z ≥ 20).
+#[inline(always)]
+fn tanh_nonneg(z: f64) -> f64 {
+    let e = exp_parts(2.0 * z.min(20.0)).0;
     e / (e + 2.0)
 }
 
+/// eˣ for x ∈ [−700, 0] (clamped below, where 2ᵏ would leave the normal range).
+#[inline(always)]
+fn exp_nonpos(x: f64) -> f64 {
+    exp_parts(x.max(-700.0)).1
+}
+
+// ---------------------------------------------------------------------------
+// Scratch buffers, one set per thread.
+// ---------------------------------------------------------------------------
+
+#[derive(Default)]
+struct Scratch {
+    both: Paths,
+    seek_adj: Vec<[f64; 2]>,
+    hide_adj: Vec<[f64; 2]>,
+    cost: CostScratch,
+}
+
+/// Buffers of [`Search::pair_cost`].
+#[derive(Default)]
+struct CostScratch {
+    /// Squared distances of one hider to every seeker sample.
+    d2: Vec<f64>,
+    /// Kept terms: flat index j·len + t, distance, weight.
+    idx: Vec<u32>,
+    d: Vec<f64>,
+    e: Vec<f64>,
+    /// Per hider: (start, end, Σ weights) into the kept terms.
+    spans: Vec<(usize, usize, f64)>,
+    dh: Vec<f64>,
+}
+
+thread_local! {
+    static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
+}
+
 impl Search {
-    /// Paths (values only) of `n` robots from their parameters, in lockstep.
-    pub fn paths_value(&self, params: &[f64], starts: &[[f64; 2]]) -> Paths {
-        let n = starts.len();
-        let len = self.steps + 1;
-        let mut out = vec![[0.0; 2]; n * len];
-        let mut p: Vec<[f64; 2]> = starts.to_vec();
-        for r in 0..n {
-            out[r * len] = p[r];
-        }
-        let (dt, gain, vmax) = (self.dt(), self.gain, self.v_max);
-        for k in 0..self.steps {
-            let b = &self.basis[k];
-            for r in 0..n {
-                let c = &params[r * PER_ROBOT..(r + 1) * PER_ROBOT];
-                let mut x = [0.0, 0.0];
-                for j in 0..N_CP {
-                    x[0] += b[j] * c[2 * j];
-                    x[1] += b[j] * c[2 * j + 1];
-                }
-                let v = [gain * (x[0] - p[r][0]), gain * (x[1] - p[r][1])];
-                let nrm = (v[0] * v[0] + v[1] * v[1] + 1e-6).sqrt();
-                let scale = vmax * tanh_pos(nrm / vmax) / nrm;
-                p[r] = [p[r][0] + dt * v[0] * scale, p[r][1] + dt * v[1] * scale];
-                out[r * len + k + 1] = p[r];
+    /// Integrates the paths of the robots of `sets` (each a parameter block,
+    /// robot-major with 10 per robot, and the robots' starts), robot after
+    /// robot across the sets, into `out.p`; with `lin`, also stores each
+    /// step's linearisation in `out.lin`. Uses AVX2 where the CPU has it (the
+    /// same IEEE operations in the same order: bitwise the same results).
+    fn integrate(&self, sets: &[(&[f64], &[[f64; 2]])], lin: bool, out: &mut Paths) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU supports AVX2 (checked just above).
+                unsafe { self.integrate_avx2(sets, lin, out) };
+                return;
             }
         }
-        Paths {
-            robots: n,
-            len,
-            p: out,
-            jac: Vec::new(),
+        self.integrate_lanes(sets, lin, out)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn integrate_avx2(&self, sets: &[(&[f64], &[[f64; 2]])], lin: bool, out: &mut Paths) {
+        self.integrate_lanes(sets, lin, out)
+    }
+
+    #[inline(always)]
+    fn integrate_lanes(&self, sets: &[(&[f64], &[[f64; 2]])], lin: bool, out: &mut Paths) {
+        let robot = |mut r: usize| {
+            for &(params, starts) in sets {
+                if r < starts.len() {
+                    return (&params[r * PER_ROBOT..(r + 1) * PER_ROBOT], starts[r]);
+                }
+                r -= starts.len();
+            }
+            unreachable!("robot index out of range")
+        };
+        let n: usize = sets.iter().map(|s| s.1.len()).sum();
+        let steps = self.steps;
+        let len = steps + 1;
+        out.robots = n;
+        out.len = len;
+        out.jac.clear();
+        out.p.clear();
+        out.p.resize(n * len, [0.0; 2]);
+        out.lin.clear();
+        if lin {
+            out.lin.resize(n * steps, [0.0; 3]);
+        }
+        let (dt, gain, vmax) = (self.dt(), self.gain, self.v_max);
+        let inv_vmax = 1.0 / vmax;
+        let dk = dt * gain;
+        type L = [f64; LANES];
+        for r0 in (0..n).step_by(LANES) {
+            let lanes = LANES.min(n - r0);
+            // Structure of arrays; unused lanes repeat the last robot.
+            let mut cx = [[0.0; LANES]; N_CP];
+            let mut cy = [[0.0; LANES]; N_CP];
+            let mut px: L = [0.0; LANES];
+            let mut py: L = [0.0; LANES];
+            for l in 0..LANES {
+                let (c, start) = robot(r0 + l.min(lanes - 1));
+                for j in 0..N_CP {
+                    cx[j][l] = c[2 * j];
+                    cy[j][l] = c[2 * j + 1];
+                }
+                px[l] = start[0];
+                py[l] = start[1];
+            }
+            for l in 0..lanes {
+                out.p[(r0 + l) * len] = [px[l], py[l]];
+            }
+            for k in 0..steps {
+                let b = &self.basis[k];
+                let (mut ux, mut uy): (L, L) = ([0.0; LANES], [0.0; LANES]);
+                for j in 0..N_CP {
+                    for l in 0..LANES {
+                        ux[l] += b[j] * cx[j][l];
+                        uy[l] += b[j] * cy[j][l];
+                    }
+                }
+                let (mut nrm, mut e, mut g): (L, L, L) = ([0.0; LANES], [0.0; LANES], [0.0; LANES]);
+                for l in 0..LANES {
+                    ux[l] = gain * (ux[l] - px[l]);
+                    uy[l] = gain * (uy[l] - py[l]);
+                    nrm[l] = (ux[l] * ux[l] + uy[l] * uy[l] + 1e-6).sqrt();
+                }
+                for l in 0..LANES {
+                    // tanh(n/v_max) = e/(e + 2), e = expm1(2n/v_max).
+                    e[l] = exp_parts(2.0 * (nrm[l] * inv_vmax).min(20.0)).0;
+                }
+                for l in 0..LANES {
+                    // Speed scale S(u) = g·u, g = v_max·tanh(n/v_max)/n, one division.
+                    g[l] = vmax * e[l] / ((e[l] + 2.0) * nrm[l]);
+                    px[l] += dt * ux[l] * g[l];
+                    py[l] += dt * uy[l] * g[l];
+                }
+                for l in 0..lanes {
+                    out.p[(r0 + l) * len + k + 1] = [px[l], py[l]];
+                }
+                if lin {
+                    // ∂S/∂u = g·I + h·u uᵀ, h = g'(n)/n = ((1 − t²)n − v_max t)/n³.
+                    let mut q = [[0.0; 3]; LANES];
+                    for l in 0..LANES {
+                        let t = e[l] / (e[l] + 2.0);
+                        let inv_n = 1.0 / nrm[l];
+                        let h = ((1.0 - t * t) * nrm[l] - vmax * t) * inv_n * inv_n * inv_n;
+                        q[l] = [
+                            dk * (g[l] + h * ux[l] * ux[l]),
+                            dk * (h * ux[l] * uy[l]),
+                            dk * (g[l] + h * uy[l] * uy[l]),
+                        ];
+                    }
+                    for l in 0..lanes {
+                        out.lin[(r0 + l) * steps + k] = q[l];
+                    }
+                }
+            }
         }
     }
 
-    /// Paths with forward tangents with respect to each robot's own parameters.
+    /// Paths (values only) of `n` robots from their parameters, in lockstep.
+    pub fn paths_value(&self, params: &[f64], starts: &[[f64; 2]]) -> Paths {
+        let mut out = Paths::default();
+        self.integrate(&[(params, starts)], false, &mut out);
+        out
+    }
+
+    /// Paths with forward tangents with respect to each robot's own
+    /// parameters (and their linearisation).
     pub fn paths_jet(&self, params: &[f64], starts: &[[f64; 2]]) -> Paths {
-        let n = starts.len();
-        let len = self.steps + 1;
-        let mut pos = Vec::with_capacity(n * len);
-        let mut jac = Vec::with_capacity(n * len);
-        for r in 0..n {
-            let ctrl: Vec<Dual<PER_ROBOT>> = params[r * PER_ROBOT..(r + 1) * PER_ROBOT]
-                .iter()
-                .enumerate()
-                .map(|(i, &v)| Dual::variable(v, i))
-                .collect();
-            for q in self.path(&ctrl, starts[r]) {
-                pos.push([q[0].value(), q[1].value()]);
-                jac.push([q[0].d, q[1].d]);
+        let mut out = Paths::default();
+        self.integrate(&[(params, starts)], true, &mut out);
+        let (len, steps) = (out.len, self.steps);
+        out.jac = vec![[[0.0; PER_ROBOT]; 2]; out.robots * len];
+        for r in 0..out.robots {
+            // P_{k+1} = (I − Q_k) P_k + Q_k (B_k ⊗ I); P_0 = 0 (fixed start).
+            let mut pj = [[0.0; PER_ROBOT]; 2];
+            for k in 0..steps {
+                let [q11, q12, q22] = out.lin[r * steps + k];
+                let b = &self.basis[k];
+                let mut next = [[0.0; PER_ROBOT]; 2];
+                for c in 0..PER_ROBOT {
+                    let (a0, a1) = (pj[0][c], pj[1][c]);
+                    next[0][c] = a0 - (q11 * a0 + q12 * a1);
+                    next[1][c] = a1 - (q12 * a0 + q22 * a1);
+                }
+                for j in 0..N_CP {
+                    next[0][2 * j] += b[j] * q11;
+                    next[1][2 * j] += b[j] * q12;
+                    next[0][2 * j + 1] += b[j] * q12;
+                    next[1][2 * j + 1] += b[j] * q22;
+                }
+                pj = next;
+                out.jac[r * len + k + 1] = pj;
             }
         }
-        Paths {
-            robots: n,
-            len,
-            p: pos,
-            jac,
-        }
+        out
     }
 
     /// J from paths; with `adj = Some((seek_adj, hide_adj))`, also adds
     /// ∂J/∂p(t) of every seeker and hider sample into those buffers (indexed
-    /// like [`Paths::p`]).
+    /// like [`Paths::p`]). A NaN position gives a NaN cost.
     pub fn pair_cost(
         &self,
         seek: &Paths,
         hide: &Paths,
-        mut adj: Option<(&mut [[f64; 2]], &mut [[f64; 2]])>,
+        adj: Option<(&mut [[f64; 2]], &mut [[f64; 2]])>,
+    ) -> f64 {
+        let mut ws = CostScratch::default();
+        self.pair_cost_in(seek.view(), hide.view(), adj, &mut ws)
+    }
+
+    fn pair_cost_in(
+        &self,
+        seek: View,
+        hide: View,
+        adj: Option<(&mut [[f64; 2]], &mut [[f64; 2]])>,
+        ws: &mut CostScratch,
+    ) -> f64 {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU supports AVX2 (checked just above).
+                return unsafe { self.pair_cost_avx2(seek, hide, adj, ws) };
+            }
+        }
+        self.pair_cost_lanes(seek, hide, adj, ws)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn pair_cost_avx2(
+        &self,
+        seek: View,
+        hide: View,
+        adj: Option<(&mut [[f64; 2]], &mut [[f64; 2]])>,
+        ws: &mut CostScratch,
+    ) -> f64 {
+        self.pair_cost_lanes(seek, hide, adj, ws)
+    }
+
+    #[inline(always)]
+    fn pair_cost_lanes(
+        &self,
+        seek: View,
+        hide: View,
+        adj: Option<(&mut [[f64; 2]], &mut [[f64; 2]])>,
+        ws: &mut CostScratch,
     ) -> f64 {
         let b = self.sharpness;
         let len = seek.len;
+        let nd = seek.robots * len;
         let reach = PRUNE / b;
-        let mut d_hider = [0.0f64; 64];
-        let mut d_hider_v: Vec<f64>;
-        let dh: &mut [f64] = if hide.robots <= 64 {
-            &mut d_hider[..hide.robots]
-        } else {
-            d_hider_v = vec![0.0; hide.robots];
-            &mut d_hider_v
-        };
-        // Terms kept per hider, for the reverse sweep: (seeker, t, d, weight).
-        let mut kept: Vec<(u32, u32, f64, f64)> = Vec::new();
-        let mut kept_at: Vec<(usize, usize, f64)> = Vec::new(); // (start, end, S) per hider
+        // Padded to whole lanes with +∞ (never the minimum, never kept).
+        let padded = nd.div_ceil(LANES) * LANES;
+        ws.d2.clear();
+        ws.d2.resize(padded, f64::INFINITY);
+        ws.idx.clear();
+        ws.d.clear();
+        ws.spans.clear();
+        ws.dh.clear();
         for i in 0..hide.robots {
             let h = &hide.p[i * len..(i + 1) * len];
-            let mut min2 = f64::INFINITY;
             for j in 0..seek.robots {
                 let s = &seek.p[j * len..(j + 1) * len];
+                let d2 = &mut ws.d2[j * len..(j + 1) * len];
                 for t in 0..len {
                     let dx = h[t][0] - s[t][0];
                     let dy = h[t][1] - s[t][1];
-                    let d2 = dx * dx + dy * dy;
-                    // `f64::min` would skip a NaN; a NaN position must give a NaN cost.
-                    min2 = if d2 < min2 || d2.is_nan() { d2 } else { min2 };
+                    d2[t] = dx * dx + dy * dy;
                 }
             }
+            // Minimum and a NaN check, LANES partial results at a time.
+            let mut mins = [f64::INFINITY; LANES];
+            let mut nan = [false; LANES];
+            for chunk in ws.d2.chunks_exact(LANES) {
+                for l in 0..LANES {
+                    let v = chunk[l];
+                    mins[l] = if v < mins[l] { v } else { mins[l] };
+                    nan[l] |= v.is_nan();
+                }
+            }
+            // A NaN position (a NaN or infinite input) gives a NaN cost.
+            if nan.iter().any(|&x| x) {
+                return f64::NAN;
+            }
+            let min2 = mins.iter().fold(f64::INFINITY, |a, &x| a.min(x));
             if !min2.is_finite() {
                 return f64::NAN;
             }
             let dmin = min2.sqrt();
             let cut = (dmin + reach) * (dmin + reach);
-            let start = kept.len();
-            let mut sum = 0.0;
-            for j in 0..seek.robots {
-                let s = &seek.p[j * len..(j + 1) * len];
-                for t in 0..len {
-                    let dx = h[t][0] - s[t][0];
-                    let dy = h[t][1] - s[t][1];
-                    let d2 = dx * dx + dy * dy;
-                    if d2 <= cut {
-                        let d = d2.sqrt();
-                        let e = (-b * (d - dmin)).exp();
-                        sum += e;
-                        if adj.is_some() {
-                            kept.push((j as u32, t as u32, d, e));
-                        }
-                    }
-                }
+            // Branch-free compaction of the kept terms.
+            let start = ws.idx.len();
+            ws.idx.resize(start + padded, 0);
+            ws.d.resize(start + padded, 0.0);
+            let mut k = start;
+            for (p, &v) in ws.d2.iter().enumerate() {
+                ws.idx[k] = p as u32;
+                ws.d[k] = v;
+                k += (v <= cut) as usize;
             }
-            dh[i] = dmin - sum.ln() / b - self.range;
-            kept_at.push((start, kept.len(), sum));
+            ws.idx.truncate(k);
+            ws.d.truncate(k);
+            ws.spans.push((start, k, dmin));
         }
-        let mx = dh.iter().fold(f64::NEG_INFINITY, |a, &x| a.max(x));
-        let z: f64 = dh.iter().map(|&x| (b * (x - mx)).exp()).sum();
+        // One vectorised pass: d = √d², e = exp(−b(d − d_min)).
+        ws.e.resize(ws.d.len(), 0.0);
+        for &(s0, s1, dmin) in &ws.spans {
+            for (d, e) in ws.d[s0..s1].iter_mut().zip(&mut ws.e[s0..s1]) {
+                *d = d.sqrt();
+                *e = exp_nonpos(-b * (*d - dmin));
+            }
+        }
+        for span in ws.spans.iter_mut() {
+            let (s0, s1, dmin) = *span;
+            let sum: f64 = ws.e[s0..s1].iter().sum();
+            ws.dh.push(dmin - sum.ln() / b - self.range);
+            span.2 = sum;
+        }
+        let mx = ws.dh.iter().fold(f64::NEG_INFINITY, |a, &x| a.max(x));
+        let z: f64 = ws.dh.iter().map(|&x| (b * (x - mx)).exp()).sum();
         let cost = mx + z.ln() / b;
-        if let Some((sa, ha)) = adj.as_mut() {
+        if let Some((sa, ha)) = adj {
             for i in 0..hide.robots {
-                let w = (b * (dh[i] - mx)).exp() / z; // ∂J/∂d_i
-                let (s0, s1, sum) = kept_at[i];
-                for &(j, t, d, e) in &kept[s0..s1] {
+                let w = (b * (ws.dh[i] - mx)).exp() / z; // ∂J/∂d_i
+                let (s0, s1, sum) = ws.spans[i];
+                let ws_i = w / sum;
+                for k in s0..s1 {
+                    let d = ws.d[k];
                     if d <= 0.0 {
                         continue; // the norm has no gradient at 0; take 0 (as the peers do)
                     }
-                    let (j, t) = (j as usize, t as usize);
-                    let coef = w * e / sum / d;
+                    let p = ws.idx[k] as usize;
+                    let t = p % len;
+                    let coef = ws_i * ws.e[k] / d;
                     let hp = hide.p[i * len + t];
-                    let sp = seek.p[j * len + t];
+                    let sp = seek.p[p];
                     let gx = coef * (hp[0] - sp[0]);
                     let gy = coef * (hp[1] - sp[1]);
                     ha[i * len + t][0] += gx;
                     ha[i * len + t][1] += gy;
-                    sa[j * len + t][0] -= gx;
-                    sa[j * len + t][1] -= gy;
+                    sa[p][0] -= gx;
+                    sa[p][1] -= gy;
                 }
             }
         }
@@ -197,7 +502,8 @@ impl Search {
     }
 
     /// Contracts position adjoints with path tangents: the gradient with
-    /// respect to the member's parameters, written into `grad`.
+    /// respect to the member's parameters, written into `grad` (the paths
+    /// must come from [`Search::paths_jet`]).
     pub fn contract(paths: &Paths, adj: &[[f64; 2]], grad: &mut [f64]) {
         let len = paths.len;
         for r in 0..paths.robots {
@@ -216,32 +522,76 @@ impl Search {
         }
     }
 
-    fn members(&self, xs: &[f64], starts: &[[f64; 2]], jet: bool) -> Vec<Paths> {
+    /// The reverse sweep: ∂J/∂(parameters) of a member from the adjoints of
+    /// its positions, through the stored linearisation (`paths.lin`, present
+    /// when the paths were built for a gradient, e.g. by [`Search::paths_jet`]).
+    pub fn sweep(&self, paths: &Paths, adj: &[[f64; 2]], grad: &mut [f64]) {
+        self.sweep_view(paths.view(), adj, grad)
+    }
+
+    fn sweep_view(&self, paths: View, adj: &[[f64; 2]], grad: &mut [f64]) {
+        let (len, steps) = (paths.len, self.steps);
+        for r in 0..paths.robots {
+            let mut g = [[0.0; 2]; N_CP];
+            let a = &adj[r * len..(r + 1) * len];
+            let lin = &paths.lin[r * steps..(r + 1) * steps];
+            let mut lam = a[steps];
+            for k in (0..steps).rev() {
+                let [q11, q12, q22] = lin[k];
+                let xb = [q11 * lam[0] + q12 * lam[1], q12 * lam[0] + q22 * lam[1]];
+                let b = &self.basis[k];
+                for j in 0..N_CP {
+                    g[j][0] += b[j] * xb[0];
+                    g[j][1] += b[j] * xb[1];
+                }
+                lam = [a[k][0] + lam[0] - xb[0], a[k][1] + lam[1] - xb[1]];
+            }
+            let out = &mut grad[r * PER_ROBOT..(r + 1) * PER_ROBOT];
+            for j in 0..N_CP {
+                out[2 * j] = g[j][0];
+                out[2 * j + 1] = g[j][1];
+            }
+        }
+    }
+
+    fn members(&self, xs: &[f64], starts: &[[f64; 2]], lin: bool) -> Vec<Paths> {
         let d = starts.len() * PER_ROBOT;
         let count = xs.len() / d;
         (0..count)
             .into_par_iter()
             .map(|k| {
-                let x = &xs[k * d..(k + 1) * d];
-                if jet {
-                    self.paths_jet(x, starts)
-                } else {
-                    self.paths_value(x, starts)
-                }
+                let mut p = Paths::default();
+                self.integrate(&[(&xs[k * d..(k + 1) * d], starts)], lin, &mut p);
+                p
             })
             .collect()
     }
 
-    fn pair_grad(&self, seek: &Paths, hide: &Paths, wrt: Wrt, grad: &mut [f64]) -> f64 {
+    /// Cost and (for `wrt` ≠ None) gradient of one pair from its paths.
+    fn pair_grad(
+        &self,
+        seek: View,
+        hide: View,
+        wrt: Wrt,
+        grad: &mut [f64],
+        ws: &mut Scratch,
+    ) -> f64 {
         if wrt == Wrt::None {
-            return self.pair_cost(seek, hide, None);
+            return self.pair_cost_in(seek, hide, None, &mut ws.cost);
         }
-        let mut sa = vec![[0.0; 2]; seek.p.len()];
-        let mut ha = vec![[0.0; 2]; hide.p.len()];
-        let c = self.pair_cost(seek, hide, Some((&mut sa, &mut ha)));
+        ws.seek_adj.clear();
+        ws.seek_adj.resize(seek.p.len(), [0.0; 2]);
+        ws.hide_adj.clear();
+        ws.hide_adj.resize(hide.p.len(), [0.0; 2]);
+        let c = self.pair_cost_in(
+            seek,
+            hide,
+            Some((&mut ws.seek_adj, &mut ws.hide_adj)),
+            &mut ws.cost,
+        );
         match wrt {
-            Wrt::Design => Self::contract(seek, &sa, grad),
-            Wrt::Exogenous => Self::contract(hide, &ha, grad),
+            Wrt::Design => self.sweep_view(seek, &ws.seek_adj, grad),
+            Wrt::Exogenous => self.sweep_view(hide, &ws.hide_adj, grad),
             Wrt::None => {}
         }
         c
@@ -253,22 +603,23 @@ impl Scenario for Search {
         crate::scenario::System::spec(self)
     }
     fn cost(&self, theta: &[f64], phi: &[f64]) -> f64 {
-        let s = self.paths_value(theta, &self.start_seek);
-        let h = self.paths_value(phi, &self.start_hide);
-        self.pair_cost(&s, &h, None)
+        let mut g = [];
+        self.cost_grad(theta, phi, Wrt::None, &mut g)
     }
     fn cost_grad(&self, theta: &[f64], phi: &[f64], wrt: Wrt, grad: &mut [f64]) -> f64 {
-        let s = if wrt == Wrt::Design {
-            self.paths_jet(theta, &self.start_seek)
-        } else {
-            self.paths_value(theta, &self.start_seek)
-        };
-        let h = if wrt == Wrt::Exogenous {
-            self.paths_jet(phi, &self.start_hide)
-        } else {
-            self.paths_value(phi, &self.start_hide)
-        };
-        self.pair_grad(&s, &h, wrt, grad)
+        SCRATCH.with(|s| {
+            let mut guard = s.borrow_mut();
+            let ws = &mut *guard;
+            // Seekers and hiders of the pair advance together in one lockstep
+            // group (more independent recurrences in flight).
+            let mut both = std::mem::take(&mut ws.both);
+            let sets = [(theta, &self.start_seek[..]), (phi, &self.start_hide[..])];
+            self.integrate(&sets, wrt != Wrt::None, &mut both);
+            let (seek, hide) = both.split(self.n_seek);
+            let c = self.pair_grad(seek, hide, wrt, grad, ws);
+            ws.both = both;
+            c
+        })
     }
     fn cost_matrix(&self, thetas: &[f64], phis: &[f64], wrt: Wrt) -> Evals {
         let seek = self.members(thetas, &self.start_seek, wrt == Wrt::Design);
@@ -280,18 +631,23 @@ impl Scenario for Search {
             Wrt::Exogenous => self.n_hide * PER_ROBOT,
         };
         let mut ev = Evals::new(n, m, dim);
+        let eval = |p: usize, c: &mut f64, g: &mut [f64]| {
+            SCRATCH.with(|s| {
+                let (sk, hd) = (seek[p / m].view(), hide[p % m].view());
+                *c = self.pair_grad(sk, hd, wrt, g, &mut s.borrow_mut());
+            })
+        };
         if dim == 0 {
-            ev.cost.par_iter_mut().enumerate().for_each(|(p, c)| {
-                *c = self.pair_cost(&seek[p / m], &hide[p % m], None);
-            });
+            ev.cost
+                .par_iter_mut()
+                .enumerate()
+                .for_each(|(p, c)| eval(p, c, &mut []));
         } else {
             ev.cost
                 .par_iter_mut()
                 .zip(ev.grad.par_chunks_mut(dim))
                 .enumerate()
-                .for_each(|(p, (c, g))| {
-                    *c = self.pair_grad(&seek[p / m], &hide[p % m], wrt, g);
-                });
+                .for_each(|(p, (c, g))| eval(p, c, g));
         }
         ev
     }
@@ -300,43 +656,27 @@ impl Scenario for Search {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::rng::Philox;
-    use crate::scenario::{System, generic_cost_grad, search::PRESETS};
 
     #[test]
-    fn fast_path_matches_generic_reference() {
-        let s = Search::new(&PRESETS[0], Search::constants(&PRESETS[0])).unwrap();
-        let sp = System::spec(&s);
-        for trial in 0..5 {
-            let mut seq = Philox::new(11, trial, 0, 0).sequence();
-            let mut th = vec![0.0; sp.design_dim()];
-            let mut ph = vec![0.0; sp.exogenous_dim()];
-            sp.design_prior.sample(&mut seq, &mut th);
-            sp.exogenous_prior.sample(&mut seq, &mut ph);
-            let reference: f64 = System::cost(&s, &th, &ph);
-            let fast = Scenario::cost(&s, &th, &ph);
+    fn branch_free_exp_and_tanh_match_libm() {
+        // 20,001 points per function over the ranges the kernels use; the
+        // Taylor remainder is < 1.2e-17 and each of ~4 roundings ≤ 2⁻⁵³, so
+        // agreement with the correctly rounded-ish libm to 8 ulp relative.
+        let tol = 8.0 * f64::EPSILON;
+        for i in 0..=20_000 {
+            let x = -700.0 * i as f64 / 20_000.0;
+            let (a, b) = (exp_nonpos(x), x.exp());
             assert!(
-                (reference - fast).abs() <= 1e-12 * (1.0 + reference.abs()),
-                "{reference} {fast}"
+                (a - b).abs() <= tol * b + f64::MIN_POSITIVE,
+                "exp({x}): {a} vs {b}"
             );
-            for wrt in [Wrt::Design, Wrt::Exogenous] {
-                let d = if wrt == Wrt::Design {
-                    th.len()
-                } else {
-                    ph.len()
-                };
-                let (mut g1, mut g2) = (vec![0.0; d], vec![0.0; d]);
-                generic_cost_grad(&s, &th, &ph, wrt, &mut g1);
-                s.cost_grad(&th, &ph, wrt, &mut g2);
-                for k in 0..d {
-                    assert!(
-                        (g1[k] - g2[k]).abs() <= 1e-9 * (1.0 + g1[k].abs()),
-                        "{wrt:?} {k}: {} vs {}",
-                        g1[k],
-                        g2[k]
-                    );
-                }
-            }
+            let z = 25.0 * (i as f64 / 20_000.0).powi(3);
+            let (a, b) = (tanh_nonneg(z), z.tanh());
+            assert!((a - b).abs() <= tol * b, "tanh({z}): {a} vs {b}");
+            let (a, b) = (exp_parts(z).0, z.exp_m1());
+            assert!((a - b).abs() <= tol * b, "expm1({z}): {a} vs {b}");
         }
+        assert_eq!(tanh_nonneg(0.0), 0.0);
+        assert_eq!(tanh_nonneg(1e300), 1.0);
     }
 }
