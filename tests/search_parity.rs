@@ -10,7 +10,7 @@
 use failmode::ad::{Real, ScalarFn, grad_forward, lift};
 use failmode::rng::{Philox, PhiloxSeq};
 use failmode::scenario::search::{PRESETS, Search};
-use failmode::scenario::{Scenario, System, Wrt, generic_cost_grad};
+use failmode::scenario::{Scenario, System, Wrt, generic_cost_grad, pairs};
 
 fn preset(i: usize) -> Search {
     Search::new(&PRESETS[i], Search::constants(&PRESETS[i])).unwrap()
@@ -252,6 +252,55 @@ fn cost_matrix_matches_per_pair_results() {
 }
 
 #[test]
+fn batched_pairs_match_per_pair_results() {
+    // `pairs` (the batched rollouts of benchmarks and `failmode eval`) packs
+    // several pairs into one lockstep group: the same numbers, bit for bit, as
+    // one pair at a time; a one-row population is broadcast.
+    for i in 0..PRESETS.len() {
+        let sys = preset(i);
+        let mut r = Philox::new(35, i as u32, 0, 0).sequence();
+        let k = 7;
+        let thetas: Vec<f64> = (0..k)
+            .flat_map(|q| draw(&sys, &mut r, true, REGIMES[q % 4]))
+            .collect();
+        let phis: Vec<f64> = (0..k)
+            .flat_map(|q| draw(&sys, &mut r, false, REGIMES[(q + 2) % 4]))
+            .collect();
+        let (dt, dp) = (thetas.len() / k, phis.len() / k);
+        for wrt in [Wrt::None, Wrt::Design, Wrt::Exogenous] {
+            let dim = match wrt {
+                Wrt::None => 0,
+                Wrt::Design => dt,
+                Wrt::Exogenous => dp,
+            };
+            // Row q with row q; then row 0 of θ with every φ; every θ with row 0 of φ.
+            type Rows = Box<dyn Fn(usize) -> (usize, usize)>;
+            let cases: [(&[f64], &[f64], Rows); 3] = [
+                (&thetas, &phis, Box::new(|q| (q, q))),
+                (&thetas[..dt], &phis, Box::new(|q| (0, q))),
+                (&thetas, &phis[..dp], Box::new(|q| (q, 0))),
+            ];
+            for (ths, phs, rows) in cases {
+                let (c, g) = pairs(&sys, ths, phs, wrt);
+                assert_eq!(c.len(), k);
+                assert_eq!(g.len(), k * dim);
+                for q in 0..k {
+                    let (a, b) = rows(q);
+                    let th = &thetas[a * dt..(a + 1) * dt];
+                    let ph = &phis[b * dp..(b + 1) * dp];
+                    let mut g1 = vec![0.0; dim];
+                    let c1 = sys.cost_grad(th, ph, wrt, &mut g1);
+                    assert_eq!(c[q].to_bits(), c1.to_bits(), "{wrt:?} pair {q}");
+                    for (x, y) in g[q * dim..(q + 1) * dim].iter().zip(&g1) {
+                        assert_eq!(x.to_bits(), y.to_bits(), "{wrt:?} pair {q}");
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
 fn results_do_not_depend_on_thread_count() {
     let sys = preset(0);
     let mut r = Philox::new(40, 0, 0, 0).sequence();
@@ -269,11 +318,27 @@ fn results_do_not_depend_on_thread_count() {
             .unwrap()
             .install(|| sys.cost_matrix(&thetas, &phis, wrt))
     };
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
     for wrt in [Wrt::None, Wrt::Design, Wrt::Exogenous] {
         let (a, b) = (run(1, wrt), run(2, wrt));
-        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(&a.cost), bits(&b.cost), "{wrt:?} costs");
         assert_eq!(bits(&a.grad), bits(&b.grad), "{wrt:?} gradients");
+    }
+    // The batched independent pairs too (37 pairs: several lockstep groups).
+    let th37: Vec<f64> = (0..m)
+        .flat_map(|k| draw(&sys, &mut r, true, REGIMES[(k + 1) % 4]))
+        .collect();
+    let run_pairs = |threads: usize, wrt: Wrt| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| pairs(&sys, &th37, &phis, wrt))
+    };
+    for wrt in [Wrt::None, Wrt::Design, Wrt::Exogenous] {
+        let (a, b) = (run_pairs(1, wrt), run_pairs(2, wrt));
+        assert_eq!(bits(&a.0), bits(&b.0), "pairs {wrt:?} costs");
+        assert_eq!(bits(&a.1), bits(&b.1), "pairs {wrt:?} gradients");
     }
 }
 

@@ -179,6 +179,12 @@ pub trait Scenario: Send + Sync {
     fn cost_matrix(&self, thetas: &[f64], phis: &[f64], wrt: Wrt) -> Evals {
         pairwise(self, thetas, phis, wrt)
     }
+    /// Costs (and gradients) of independent pairs (θ_k, φ_k), as [`pairs`]
+    /// returns them; the default evaluates every pair on its own, in
+    /// parallel ([`pairs_each`]); a system may batch pairs together.
+    fn cost_pairs(&self, thetas: &[f64], phis: &[f64], wrt: Wrt) -> (Vec<f64>, Vec<f64>) {
+        pairs_each(self, thetas, phis, wrt)
+    }
     /// Names of extra per-rollout trace metrics the system reports (e.g. the
     /// AGV's maximum estimation error), for `certify --metric NAME`.
     fn metric_names(&self) -> Vec<String> {
@@ -271,8 +277,21 @@ pub fn generic_cost_grad<S: System>(
 /// Costs (and gradients) of k independent pairs (θ_k, φ_k), in parallel: the
 /// "batched rollouts" of benchmarks and `failmode eval`. A population of one
 /// row is paired with every row of the other. Returns costs and, unless
-/// `wrt` is [`Wrt::None`], row-major gradients.
+/// `wrt` is [`Wrt::None`], row-major gradients. Delegates to
+/// [`Scenario::cost_pairs`].
 pub fn pairs<S: Scenario + ?Sized>(
+    sc: &S,
+    thetas: &[f64],
+    phis: &[f64],
+    wrt: Wrt,
+) -> (Vec<f64>, Vec<f64>) {
+    sc.cost_pairs(thetas, phis, wrt)
+}
+
+/// [`pairs`] with every pair evaluated on its own by [`Scenario::cost`] or
+/// [`Scenario::cost_grad`], in parallel (the default of
+/// [`Scenario::cost_pairs`]).
+pub fn pairs_each<S: Scenario + ?Sized>(
     sc: &S,
     thetas: &[f64],
     phis: &[f64],

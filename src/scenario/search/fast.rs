@@ -37,7 +37,7 @@ use std::cell::RefCell;
 const PRUNE: f64 = 40.0;
 
 /// Robots advanced together by the path kernel.
-pub const LANES: usize = 8;
+pub const LANES: usize = 16;
 
 /// Paths of the robots of one population member.
 #[derive(Clone, Debug, Default)]
@@ -55,6 +55,9 @@ pub struct Paths {
     /// index `r·(len − 1) + k`; empty unless a gradient was requested.
     pub lin: Vec<[f64; 3]>,
 }
+
+/// Optional adjoint buffers (seekers, hiders) filled by [`Search::pair_cost`].
+pub type Adjoints<'a> = Option<(&'a mut [[f64; 2]], &'a mut [[f64; 2]])>;
 
 /// A borrowed set of consecutive robots of a [`Paths`].
 #[derive(Clone, Copy)]
@@ -76,6 +79,13 @@ impl Paths {
     }
     /// The first `first` robots and the rest.
     fn split(&self, first: usize) -> (View<'_>, View<'_>) {
+        self.view().split(first)
+    }
+}
+
+impl<'a> View<'a> {
+    /// The first `first` robots and the rest.
+    fn split(self, first: usize) -> (View<'a>, View<'a>) {
         let steps = self.len - 1;
         let (p0, p1) = self.p.split_at(first * self.len);
         let (l0, l1) = self.lin.split_at((first * steps).min(self.lin.len()));
@@ -96,6 +106,37 @@ impl Paths {
     }
 }
 
+/// The paths of a population, packed several members per [`Paths`].
+struct Members {
+    chunks: Vec<Paths>,
+    /// Members per chunk.
+    per: usize,
+    /// Robots per member.
+    robots: usize,
+    /// Number of members.
+    count: usize,
+}
+
+impl Members {
+    /// The robots of member `k`.
+    fn view(&self, k: usize) -> View<'_> {
+        let c = &self.chunks[k / self.per];
+        let first = (k % self.per) * self.robots;
+        let steps = c.len - 1;
+        let lin = if c.lin.is_empty() {
+            &c.lin[..]
+        } else {
+            &c.lin[first * steps..(first + self.robots) * steps]
+        };
+        View {
+            robots: self.robots,
+            len: c.len,
+            p: &c.p[first * c.len..(first + self.robots) * c.len],
+            lin,
+        }
+    }
+}
+
 // ---------------------------------------------------------------------------
 // Branch-free elementary functions (vectorisable; ≤ ~2 ulp).
 // ---------------------------------------------------------------------------
@@ -105,8 +146,8 @@ impl Paths {
 #[inline(always)]
 fn exp_parts(x: f64) -> (f64, f64) {
     const INV_LN2: f64 = std::f64::consts::LOG2_E;
-    const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-1;
-    const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
+    const LN2_HI: f64 = 6.931_471_803_691_238e-1;
+    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
     // 1.5·2⁵²: adding it rounds to an integer held in the low mantissa bits.
     const SHIFT: f64 = 6_755_399_441_055_744.0;
     let y = x * INV_LN2 + SHIFT;
@@ -303,8 +344,8 @@ impl Search {
                             dk * (g[l] + h * uy[l] * uy[l]),
                         ];
                     }
-                    for l in 0..lanes {
-                        out.lin[(r0 + l) * steps + k] = q[l];
+                    for (l, ql) in q.iter().enumerate().take(lanes) {
+                        out.lin[(r0 + l) * steps + k] = *ql;
                     }
                 }
             }
@@ -353,23 +394,12 @@ impl Search {
     /// J from paths; with `adj = Some((seek_adj, hide_adj))`, also adds
     /// ∂J/∂p(t) of every seeker and hider sample into those buffers (indexed
     /// like [`Paths::p`]). A NaN position gives a NaN cost.
-    pub fn pair_cost(
-        &self,
-        seek: &Paths,
-        hide: &Paths,
-        adj: Option<(&mut [[f64; 2]], &mut [[f64; 2]])>,
-    ) -> f64 {
+    pub fn pair_cost(&self, seek: &Paths, hide: &Paths, adj: Adjoints) -> f64 {
         let mut ws = CostScratch::default();
         self.pair_cost_in(seek.view(), hide.view(), adj, &mut ws)
     }
 
-    fn pair_cost_in(
-        &self,
-        seek: View,
-        hide: View,
-        adj: Option<(&mut [[f64; 2]], &mut [[f64; 2]])>,
-        ws: &mut CostScratch,
-    ) -> f64 {
+    fn pair_cost_in(&self, seek: View, hide: View, adj: Adjoints, ws: &mut CostScratch) -> f64 {
         #[cfg(target_arch = "x86_64")]
         {
             if std::is_x86_feature_detected!("avx2") {
@@ -386,20 +416,14 @@ impl Search {
         &self,
         seek: View,
         hide: View,
-        adj: Option<(&mut [[f64; 2]], &mut [[f64; 2]])>,
+        adj: Adjoints,
         ws: &mut CostScratch,
     ) -> f64 {
         self.pair_cost_lanes(seek, hide, adj, ws)
     }
 
     #[inline(always)]
-    fn pair_cost_lanes(
-        &self,
-        seek: View,
-        hide: View,
-        adj: Option<(&mut [[f64; 2]], &mut [[f64; 2]])>,
-        ws: &mut CostScratch,
-    ) -> f64 {
+    fn pair_cost_lanes(&self, seek: View, hide: View, adj: Adjoints, ws: &mut CostScratch) -> f64 {
         let b = self.sharpness;
         let len = seek.len;
         let nd = seek.robots * len;
@@ -443,18 +467,20 @@ impl Search {
             }
             let dmin = min2.sqrt();
             let cut = (dmin + reach) * (dmin + reach);
-            // Branch-free compaction of the kept terms.
+            // Compaction of the kept terms: a chunk is scanned only if some
+            // of its LANES distances is kept (kept terms cluster in time).
             let start = ws.idx.len();
-            ws.idx.resize(start + padded, 0);
-            ws.d.resize(start + padded, 0.0);
-            let mut k = start;
-            for (p, &v) in ws.d2.iter().enumerate() {
-                ws.idx[k] = p as u32;
-                ws.d[k] = v;
-                k += (v <= cut) as usize;
+            for (c, chunk) in ws.d2.chunks_exact(LANES).enumerate() {
+                if chunk.iter().fold(false, |a, &v| a | (v <= cut)) {
+                    for (l, &v) in chunk.iter().enumerate() {
+                        if v <= cut {
+                            ws.idx.push((c * LANES + l) as u32);
+                            ws.d.push(v);
+                        }
+                    }
+                }
             }
-            ws.idx.truncate(k);
-            ws.d.truncate(k);
+            let k = ws.idx.len();
             ws.spans.push((start, k, dmin));
         }
         // One vectorised pass: d = √d², e = exp(−b(d − d_min)).
@@ -472,11 +498,15 @@ impl Search {
             span.2 = sum;
         }
         let mx = ws.dh.iter().fold(f64::NEG_INFINITY, |a, &x| a.max(x));
-        let z: f64 = ws.dh.iter().map(|&x| (b * (x - mx)).exp()).sum();
+        // Soft max over hiders: weights e^{b(dᵢ − max)} ∈ (0, 1], kept in `dh`.
+        for x in ws.dh.iter_mut() {
+            *x = exp_nonpos(b * (*x - mx));
+        }
+        let z: f64 = ws.dh.iter().sum();
         let cost = mx + z.ln() / b;
         if let Some((sa, ha)) = adj {
             for i in 0..hide.robots {
-                let w = (b * (ws.dh[i] - mx)).exp() / z; // ∂J/∂d_i
+                let w = ws.dh[i] / z; // ∂J/∂d_i
                 let (s0, s1, sum) = ws.spans[i];
                 let ws_i = w / sum;
                 for k in s0..s1 {
@@ -530,41 +560,118 @@ impl Search {
     }
 
     fn sweep_view(&self, paths: View, adj: &[[f64; 2]], grad: &mut [f64]) {
-        let (len, steps) = (paths.len, self.steps);
-        for r in 0..paths.robots {
-            let mut g = [[0.0; 2]; N_CP];
-            let a = &adj[r * len..(r + 1) * len];
-            let lin = &paths.lin[r * steps..(r + 1) * steps];
-            let mut lam = a[steps];
-            for k in (0..steps).rev() {
-                let [q11, q12, q22] = lin[k];
-                let xb = [q11 * lam[0] + q12 * lam[1], q12 * lam[0] + q22 * lam[1]];
-                let b = &self.basis[k];
-                for j in 0..N_CP {
-                    g[j][0] += b[j] * xb[0];
-                    g[j][1] += b[j] * xb[1];
-                }
-                lam = [a[k][0] + lam[0] - xb[0], a[k][1] + lam[1] - xb[1]];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU supports AVX2 (checked just above).
+                unsafe { self.sweep_avx2(paths, adj, grad) };
+                return;
             }
-            let out = &mut grad[r * PER_ROBOT..(r + 1) * PER_ROBOT];
-            for j in 0..N_CP {
-                out[2 * j] = g[j][0];
-                out[2 * j + 1] = g[j][1];
+        }
+        self.sweep_any(paths, adj, grad)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn sweep_avx2(&self, paths: View, adj: &[[f64; 2]], grad: &mut [f64]) {
+        self.sweep_any(paths, adj, grad)
+    }
+
+    /// The sweep in groups of 4 or 8 robots (one or two AVX2 vectors), the
+    /// width that wastes the fewest lanes on a member's robots.
+    #[inline(always)]
+    fn sweep_any(&self, paths: View, adj: &[[f64; 2]], grad: &mut [f64]) {
+        if paths.robots % 8 == 0 || paths.robots % 8 > 4 {
+            self.sweep_lanes::<8>(paths, adj, grad)
+        } else {
+            self.sweep_lanes::<4>(paths, adj, grad)
+        }
+    }
+
+    /// The sweep, robots in lockstep groups of `W`, each group starting at
+    /// its last nonzero adjoint (λ is 0 after it).
+    #[inline(always)]
+    fn sweep_lanes<const W: usize>(&self, paths: View, adj: &[[f64; 2]], grad: &mut [f64]) {
+        let (len, steps, n) = (paths.len, self.steps, paths.robots);
+        type L<const W: usize> = [f64; W];
+        for r0 in (0..n).step_by(W) {
+            let lanes = W.min(n - r0);
+            let mut last = 0;
+            for l in 0..lanes {
+                let a = &adj[(r0 + l) * len..(r0 + l + 1) * len];
+                if let Some(t) = a.iter().rposition(|v| v[0] != 0.0 || v[1] != 0.0) {
+                    last = last.max(t);
+                }
+            }
+            let mut g = [[[0.0; W]; 2]; N_CP];
+            let (mut lx, mut ly): (L<W>, L<W>) = ([0.0; W], [0.0; W]);
+            // Unused lanes repeat the group's first robot; their results are dropped.
+            let lane = |l: usize| r0 + if l < lanes { l } else { 0 };
+            // λ_last = ā_last; then λ_k = ā_k + (I − Q_k) λ_{k+1}.
+            for l in 0..W {
+                lx[l] = adj[lane(l) * len + last][0];
+                ly[l] = adj[lane(l) * len + last][1];
+            }
+            for k in (0..last).rev() {
+                let b = &self.basis[k];
+                let (mut xx, mut xy): (L<W>, L<W>) = ([0.0; W], [0.0; W]);
+                for l in 0..W {
+                    let [q11, q12, q22] = paths.lin[lane(l) * steps + k];
+                    let a = adj[lane(l) * len + k];
+                    xx[l] = q11 * lx[l] + q12 * ly[l];
+                    xy[l] = q12 * lx[l] + q22 * ly[l];
+                    lx[l] = a[0] + lx[l] - xx[l];
+                    ly[l] = a[1] + ly[l] - xy[l];
+                }
+                for j in 0..N_CP {
+                    for l in 0..W {
+                        g[j][0][l] += b[j] * xx[l];
+                        g[j][1][l] += b[j] * xy[l];
+                    }
+                }
+            }
+            for l in 0..lanes {
+                let out = &mut grad[(r0 + l) * PER_ROBOT..(r0 + l + 1) * PER_ROBOT];
+                for j in 0..N_CP {
+                    out[2 * j] = g[j][0][l];
+                    out[2 * j + 1] = g[j][1][l];
+                }
             }
         }
     }
 
-    fn members(&self, xs: &[f64], starts: &[[f64; 2]], lin: bool) -> Vec<Paths> {
-        let d = starts.len() * PER_ROBOT;
-        let count = xs.len() / d;
-        (0..count)
+    /// Paths of every member of a population (rows of `xs`), members packed
+    /// into lockstep groups of about [`LANES`] robots, groups in parallel.
+    fn members(&self, xs: &[f64], starts: &[[f64; 2]], lin: bool) -> Members {
+        let robots = starts.len();
+        let d = robots * PER_ROBOT;
+        let count = xs.len().checked_div(d).unwrap_or(0);
+        let per = (LANES / robots).max(1);
+        let chunks = (0..count.div_ceil(per))
             .into_par_iter()
-            .map(|k| {
+            .map(|c| {
+                let rows = c * per..((c + 1) * per).min(count);
+                let sets: Vec<(&[f64], &[[f64; 2]])> =
+                    rows.map(|k| (&xs[k * d..(k + 1) * d], starts)).collect();
                 let mut p = Paths::default();
-                self.integrate(&[(&xs[k * d..(k + 1) * d], starts)], lin, &mut p);
+                self.integrate(&sets, lin, &mut p);
                 p
             })
-            .collect()
+            .collect();
+        Members {
+            chunks,
+            per,
+            robots,
+            count,
+        }
+    }
+
+    fn grad_dim(&self, wrt: Wrt) -> usize {
+        match wrt {
+            Wrt::None => 0,
+            Wrt::Design => self.n_seek * PER_ROBOT,
+            Wrt::Exogenous => self.n_hide * PER_ROBOT,
+        }
     }
 
     /// Cost and (for `wrt` ≠ None) gradient of one pair from its paths.
@@ -624,16 +731,12 @@ impl Scenario for Search {
     fn cost_matrix(&self, thetas: &[f64], phis: &[f64], wrt: Wrt) -> Evals {
         let seek = self.members(thetas, &self.start_seek, wrt == Wrt::Design);
         let hide = self.members(phis, &self.start_hide, wrt == Wrt::Exogenous);
-        let (n, m) = (seek.len(), hide.len());
-        let dim = match wrt {
-            Wrt::None => 0,
-            Wrt::Design => self.n_seek * PER_ROBOT,
-            Wrt::Exogenous => self.n_hide * PER_ROBOT,
-        };
+        let (n, m) = (seek.count, hide.count);
+        let dim = self.grad_dim(wrt);
         let mut ev = Evals::new(n, m, dim);
         let eval = |p: usize, c: &mut f64, g: &mut [f64]| {
             SCRATCH.with(|s| {
-                let (sk, hd) = (seek[p / m].view(), hide[p % m].view());
+                let (sk, hd) = (seek.view(p / m), hide.view(p % m));
                 *c = self.pair_grad(sk, hd, wrt, g, &mut s.borrow_mut());
             })
         };
@@ -650,6 +753,67 @@ impl Scenario for Search {
                 .for_each(|(p, (c, g))| eval(p, c, g));
         }
         ev
+    }
+    fn cost_pairs(&self, thetas: &[f64], phis: &[f64], wrt: Wrt) -> (Vec<f64>, Vec<f64>) {
+        let (dt, dp) = (self.n_seek * PER_ROBOT, self.n_hide * PER_ROBOT);
+        let (nt, np) = (thetas.len() / dt, phis.len() / dp);
+        if nt != np {
+            // One row broadcast against the other population: its paths are
+            // computed once, which is the 1×m or n×1 cost matrix.
+            let ev = self.cost_matrix(thetas, phis, wrt);
+            return (ev.cost, ev.grad);
+        }
+        let dim = self.grad_dim(wrt);
+        // Several pairs per lockstep group, so that about LANES independent
+        // path recurrences are in flight.
+        let per = (LANES / (self.n_seek + self.n_hide)).max(1);
+        let lin = wrt != Wrt::None;
+        let robots = self.n_seek + self.n_hide;
+        let steps = self.steps;
+        let chunks: Vec<(Vec<f64>, Vec<f64>)> = (0..nt.div_ceil(per))
+            .into_par_iter()
+            .map(|c| {
+                SCRATCH.with(|s| {
+                    let mut guard = s.borrow_mut();
+                    let ws = &mut *guard;
+                    let ks = c * per..((c + 1) * per).min(nt);
+                    let mut sets = Vec::with_capacity(2 * per);
+                    for k in ks.clone() {
+                        sets.push((&thetas[k * dt..(k + 1) * dt], &self.start_seek[..]));
+                        sets.push((&phis[k * dp..(k + 1) * dp], &self.start_hide[..]));
+                    }
+                    let mut all = std::mem::take(&mut ws.both);
+                    self.integrate(&sets, lin, &mut all);
+                    let mut costs = vec![0.0; ks.len()];
+                    let mut grads = vec![0.0; ks.len() * dim];
+                    for (q, cq) in costs.iter_mut().enumerate() {
+                        let r0 = q * robots;
+                        let pair = View {
+                            robots,
+                            len: all.len,
+                            p: &all.p[r0 * all.len..(r0 + robots) * all.len],
+                            lin: if lin {
+                                &all.lin[r0 * steps..(r0 + robots) * steps]
+                            } else {
+                                &all.lin[..]
+                            },
+                        };
+                        let (sk, hd) = pair.split(self.n_seek);
+                        let g = &mut grads[q * dim..(q + 1) * dim];
+                        *cq = self.pair_grad(sk, hd, wrt, g, ws);
+                    }
+                    ws.both = all;
+                    (costs, grads)
+                })
+            })
+            .collect();
+        let mut cost = Vec::with_capacity(nt);
+        let mut grad = Vec::with_capacity(nt * dim);
+        for (c, g) in chunks {
+            cost.extend(c);
+            grad.extend(g);
+        }
+        (cost, grad)
     }
 }
 
