@@ -264,6 +264,12 @@ pub fn run(a: &RunArgs) -> Result<()> {
     let mut r = a.common.resolve(&a.system)?;
     apply_flags(&mut r.hyper, a)?;
     let sc = r.scenario.as_ref();
+    if sc.spec().exogenous_dim() == 0 {
+        return Err(Error::input(format!(
+            "{} has no exogenous parameters: RADIUM needs failures to predict; use `failmode sample`",
+            a.system
+        )));
+    }
     let mut opts = RunOptions {
         seed: a.common.seed,
         confirm: a.confirm,

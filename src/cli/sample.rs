@@ -29,7 +29,7 @@ pub struct SampleArgs {
     #[arg(long)]
     pub step_size: f64,
     /// Start every coordinate from N(init_mean, init_std²) instead of the prior.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub init_mean: Option<f64>,
     /// Standard deviation of the initial distribution (with --init-mean).
     #[arg(long, default_value_t = 0.0)]
