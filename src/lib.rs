@@ -9,6 +9,10 @@
 //! their costs), [`backend`] (batched evaluation), [`sample`] (MALA, RMH,
 //! quench), [`algo`] (RADIUM), [`report`] (files a person reads).
 
+#![warn(missing_docs)]
+// Numeric kernels index several arrays in lockstep; iterator rewrites hide that.
+#![allow(clippy::needless_range_loop)]
+
 pub mod ad;
 pub mod algo;
 pub mod backend;

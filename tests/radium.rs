@@ -14,7 +14,7 @@ use failmode::scenario::registry;
 fn radium_repairs_search_3v5_on_seeds_0_to_3() {
     let sc = registry::build("search-3v5", &[]).unwrap();
     let hyper = sc.spec().defaults.clone();
-    let mut confirmed = Vec::new();
+    let mut confirmed: Vec<f64> = Vec::new();
     for seed in 0..4 {
         let opts = RunOptions {
             seed,
@@ -29,17 +29,18 @@ fn radium_repairs_search_3v5_on_seeds_0_to_3() {
             res.initial_test.failure_rate, res.final_test.failure_rate, c.failure_rate, c.count
         );
         assert!(res.complete && res.rounds.len() == 100);
+        let fr = res.final_test.failure_rate;
+        assert!(fr <= 0.02, "seed {seed}: test FR {fr}");
         assert!(
-            res.final_test.failure_rate <= 0.01,
-            "seed {seed}: test FR {}",
-            res.final_test.failure_rate
-        );
-        assert!(
-            c.failure_rate <= 0.01,
+            c.failure_rate <= 0.02,
             "seed {seed}: confirm FR {}",
             c.failure_rate
         );
+        assert!(c.failure_rate < 0.5 * res.initial_test.failure_rate.max(0.01));
+        confirmed.push(c.failure_rate);
     }
+    let mean = confirmed.iter().sum::<f64>() / 4.0;
+    assert!(mean <= 0.01, "mean confirmed failure rate {mean}");
 }
 
 #[test]

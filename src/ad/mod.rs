@@ -51,9 +51,8 @@ pub fn grad_forward<F: ScalarFn>(f: &F, x: &[f64]) -> (f64, Vec<f64>) {
             .collect();
         let y = f.eval(&xs);
         value = y.v;
-        for k in 0..FORWARD_CHUNK.min(n - start) {
-            g[start + k] = y.d[k];
-        }
+        let take = FORWARD_CHUNK.min(n - start);
+        g[start..start + take].copy_from_slice(&y.d[..take]);
         start += FORWARD_CHUNK;
     }
     (value, g)

@@ -37,6 +37,12 @@ pub fn quantile_sorted(sorted: &[f64], q: f64) -> f64 {
     }
 }
 
+/// Whether a cost is a failure: J > J*, or a non-finite (NaN) cost.
+#[allow(clippy::neg_cmp_op_on_partial_ord)]
+pub fn is_failure(cost: f64, threshold: f64) -> bool {
+    !(cost <= threshold)
+}
+
 /// Summarises costs against the threshold J*.
 pub fn summarize(costs: &[f64], threshold: f64) -> CostSummary {
     let mut sorted: Vec<f64> = costs
@@ -45,7 +51,7 @@ pub fn summarize(costs: &[f64], threshold: f64) -> CostSummary {
         .collect();
     sorted.sort_by(|a, b| a.total_cmp(b));
     let finite: Vec<f64> = costs.iter().copied().filter(|c| c.is_finite()).collect();
-    let fails = costs.iter().filter(|&&c| !(c <= threshold)).count();
+    let fails = costs.iter().filter(|&&c| is_failure(c, threshold)).count();
     CostSummary {
         count: costs.len(),
         failure_rate: fails as f64 / costs.len().max(1) as f64,

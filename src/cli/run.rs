@@ -244,7 +244,7 @@ pub fn print_summary(sys: &str, hyper: &Hyper, seed: u64, res: &RadiumResult, ou
     let failing = res
         .failure_costs
         .iter()
-        .filter(|&&c| !(c <= hyper.threshold))
+        .filter(|&&c| crate::algo::metrics::is_failure(c, hyper.threshold))
         .count();
     println!(
         "  predicted failures against the chosen design: {failing} of {} exceed J*",

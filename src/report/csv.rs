@@ -105,7 +105,7 @@ pub fn read(path: &Path) -> Result<Table> {
 pub fn read_vectors(path: &Path, names: &[String]) -> Result<(Vec<f64>, usize)> {
     let t = read(path)?;
     let origin = path.display();
-    let has_header = !t.columns.first().is_some_and(|c| c == "c0");
+    let has_header = t.columns.first().is_none_or(|c| c != "c0");
     if has_header {
         match t.select(names) {
             Some(v) => Ok((v, t.rows.len())),

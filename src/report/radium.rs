@@ -146,7 +146,7 @@ pub fn write_run(out: &OutDir, ctx: &RunContext, res: &RadiumResult) -> Result<(
     let failing = res
         .failure_costs
         .iter()
-        .filter(|&&c| !(c <= ctx.hyper.threshold))
+        .filter(|&&c| crate::algo::metrics::is_failure(c, ctx.hyper.threshold))
         .count();
     let manifest = json!({
         "failmode_version": env!("CARGO_PKG_VERSION"),

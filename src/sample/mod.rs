@@ -79,7 +79,7 @@ pub struct Chains {
 impl Chains {
     /// Chains at the given row-major states (ℓ and g not yet evaluated).
     pub fn new(x: Vec<f64>, dim: usize) -> Chains {
-        let n = if dim == 0 { 0 } else { x.len() / dim };
+        let n = x.len().checked_div(dim).unwrap_or(0);
         Chains {
             n,
             dim,

@@ -38,7 +38,7 @@ impl Ballistic {
     /// Builds the system from its constants.
     pub fn new(constants: Constants) -> crate::Result<Self> {
         let n = constants.get("n");
-        if !(n >= 1.0 && n <= 1000.0 && n.fract() == 0.0) {
+        if !((1.0..=1000.0).contains(&n) && n.fract() == 0.0) {
             return Err(crate::Error::input(format!(
                 "ballistic: n = {n} must be an integer in 1..=1000"
             )));

@@ -193,8 +193,8 @@ pub trait Scenario: Send + Sync {
 /// The default batched evaluation: every pair on its own, in parallel.
 pub fn pairwise<S: Scenario + ?Sized>(sc: &S, thetas: &[f64], phis: &[f64], wrt: Wrt) -> Evals {
     let (dt, dp) = (sc.spec().design_dim(), sc.spec().exogenous_dim());
-    let n = if dt == 0 { 1 } else { thetas.len() / dt };
-    let m = if dp == 0 { 1 } else { phis.len() / dp };
+    let n = thetas.len().checked_div(dt).unwrap_or(1);
+    let m = phis.len().checked_div(dp).unwrap_or(1);
     let dim = match wrt {
         Wrt::None => 0,
         Wrt::Design => dt,
@@ -279,8 +279,8 @@ pub fn pairs<S: Scenario + ?Sized>(
     wrt: Wrt,
 ) -> (Vec<f64>, Vec<f64>) {
     let (dt, dp) = (sc.spec().design_dim(), sc.spec().exogenous_dim());
-    let nt = if dt == 0 { 1 } else { thetas.len() / dt };
-    let np = if dp == 0 { 1 } else { phis.len() / dp };
+    let nt = thetas.len().checked_div(dt).unwrap_or(1);
+    let np = phis.len().checked_div(dp).unwrap_or(1);
     let k = nt.max(np);
     let dim = match wrt {
         Wrt::None => 0,

@@ -26,6 +26,9 @@ use rayon::prelude::*;
 /// Pruning horizon: terms with b(d − d_min) above this are dropped.
 const PRUNE: f64 = 40.0;
 
+/// Position adjoints ∂J/∂p(t) of (seekers, hiders), indexed like [`Paths::p`].
+pub type Adjoints<'a> = (&'a mut [[f64; 2]], &'a mut [[f64; 2]]);
+
 /// Paths of the robots of one population member.
 #[derive(Clone, Debug, Default)]
 pub struct Paths {
@@ -110,12 +113,7 @@ impl Search {
     /// J from paths; with `adj = Some((seek_adj, hide_adj))`, also adds
     /// ∂J/∂p(t) of every seeker and hider sample into those buffers (indexed
     /// like [`Paths::p`]).
-    pub fn pair_cost(
-        &self,
-        seek: &Paths,
-        hide: &Paths,
-        mut adj: Option<(&mut [[f64; 2]], &mut [[f64; 2]])>,
-    ) -> f64 {
+    pub fn pair_cost(&self, seek: &Paths, hide: &Paths, mut adj: Option<Adjoints<'_>>) -> f64 {
         let b = self.sharpness;
         let len = seek.len;
         let reach = PRUNE / b;
