@@ -51,8 +51,8 @@ pub fn grad_forward<F: ScalarFn>(f: &F, x: &[f64]) -> (f64, Vec<f64>) {
             .collect();
         let y = f.eval(&xs);
         value = y.v;
-        let take = FORWARD_CHUNK.min(n - start);
-        g[start..start + take].copy_from_slice(&y.d[..take]);
+        let lanes = FORWARD_CHUNK.min(n - start);
+        g[start..start + lanes].copy_from_slice(&y.d[..lanes]);
         start += FORWARD_CHUNK;
     }
     (value, g)
