@@ -10,6 +10,8 @@
 //! quench), [`algo`] (RADIUM), [`report`] (files a person reads).
 
 pub mod ad;
+pub mod algo;
+pub mod backend;
 pub mod cli;
 pub mod config;
 pub mod error;
@@ -17,6 +19,7 @@ pub mod optim;
 pub mod prior;
 pub mod report;
 pub mod rng;
+pub mod sample;
 pub mod scenario;
 
 pub use error::{Error, Result};
