@@ -11,8 +11,10 @@
 //! [`registry`] names every built-in system; [`Constants`] are the named,
 //! overridable constants of a system (`--set NAME=VALUE`).
 
+pub mod agv;
 pub mod ballistic;
 pub mod double_well;
+pub mod manipulation;
 pub mod registry;
 pub mod search;
 
@@ -187,6 +189,11 @@ pub trait Scenario: Send + Sync {
     /// The values of [`Scenario::metric_names`] for one rollout.
     fn metrics(&self, _theta: &[f64], _phi: &[f64]) -> Vec<f64> {
         Vec::new()
+    }
+    /// The system's nominal (initial) design, where design optimisation
+    /// starts when no `--design` file is given; `None` if it has none.
+    fn nominal_design(&self) -> Option<Vec<f64>> {
+        None
     }
 }
 

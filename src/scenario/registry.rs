@@ -1,8 +1,10 @@
 //! Every built-in system by name: `failmode list` prints this table and every
 //! command looks systems up here.
 
+use super::agv::Agv;
 use super::ballistic::Ballistic;
 use super::double_well::DoubleWell;
+use super::manipulation::Manipulation;
 use super::search::{self, Search};
 use super::{Constants, Generic, Scenario};
 use crate::error::{Error, Result};
@@ -49,6 +51,16 @@ pub fn entries() -> Vec<Entry> {
             name: "ballistic-1000",
             constants: || Ballistic::constants(1000),
             build: |c| Ok(Box::new(Generic(Ballistic::new(c)?))),
+        },
+        Entry {
+            name: "agv",
+            constants: Agv::constants,
+            build: |c| Ok(Box::new(Agv::new(c)?)),
+        },
+        Entry {
+            name: "manipulation",
+            constants: Manipulation::constants,
+            build: |c| Ok(Box::new(Manipulation::new(c)?)),
         },
         search_entry!(0),
         search_entry!(1),
