@@ -15,11 +15,12 @@
 //! **Simulator** (Table A.1), for t = 0 … T−1, with the EKF started at
 //! (q̄₀, P₀):
 //!
-//! 1. navigation function V(x, y) = 2(x² + y²) + 0.05/d (eq. of A.1, d the
-//!    distance to the nearest obstacle surface) evaluated at the estimate;
+//! 1. navigation function V(x, y) = 2(x² + y²) + 0.05/d (A.1; d the distance
+//!    to the nearest obstacle surface) and its gradient at the estimate;
 //! 2. controller: the desired direction is u = −∇V(x̂, ŷ); with the heading
-//!    h = (cos θ̂, sin θ̂), v = k_v · (u·h) and ω = k_ω · (h × u/‖u‖ₛ), the
-//!    sine of the heading error (smooth, no angle wrapping; ‖u‖ₛ = √(‖u‖² + 10⁻⁶));
+//!    h = (cos θ̂, sin θ̂), v = v_max·tanh(k_v (u·h)/v_max) and
+//!    ω = k_ω · (h × u/‖u‖ₛ), the sine of the heading error (smooth, no angle
+//!    wrapping; ‖u‖ₛ = √(‖u‖² + 10⁻⁶));
 //! 3. Dubins step q ← q + Δt (v cos(θ + Δtω/2), v sin(θ + Δtω/2), ω) + w_t;
 //! 4. EKF prediction with the same model and Jacobian, Q as above; measurement
 //!    z = (‖p − b₁‖², ‖p − b₂‖², θ) + v_t of the new true state; EKF update with
@@ -30,12 +31,17 @@
 //!
 //! **Constants the seed leaves out, chosen here** (all overridable with
 //! `--set`): two circular obstacles of radius 0.35 m centred at (−1, ±0.55)
-//! (a 0.4 m doorway on the straight line to the goal); the distance d is
-//! floored at 0.02 m so V stays finite and positive inside an obstacle; the
-//! mean initial state q̄₀ = (−2.5, 0, 0); the gains are bounded to [0, 2]; the
-//! initial design puts both beacons on the robot's line of travel,
-//! b₁ = (−2, 0), b₂ = (−0.5, 0), where squared ranges carry no information
-//! about y, and k = (0.05, 1.0) (0.5 m/s at the start).
+//! (a 0.4 m doorway on the straight line to the goal); the mean initial state
+//! q̄₀ = (−2.5, 0, 0); the gains are bounded to [0, 2]; the speed saturates
+//! smoothly at v_max = 1 m/s. The "nearest obstacle" distance d of V is made
+//! smooth, so that ∇V and the closed loop are continuous: d is the soft
+//! minimum (sharpness 50 m⁻¹, at most log 2/50 ≈ 1.4 cm below the hard one)
+//! of the distances to both obstacle surfaces, floored by ε·softplus(d/ε),
+//! ε = 0.02 m, so V stays finite inside an obstacle and grows like e^{−d/ε}
+//! there (a collision penalty through the 0.1 max_t V term). The initial
+//! design puts both beacons on the robot's line of travel, b₁ = (−2, 0),
+//! b₂ = (−0.5, 0), where squared ranges carry no information about y, and
+//! k = (0.05, 1.0) (0.46 m/s at the start).
 //!
 //! **Trace metrics** (for `certify --metric`): `max_estimation_error`,
 //! max_t ‖(x_t, y_t) − (x̂_t, ŷ_t)‖ in metres (the quantity certified in
@@ -43,7 +49,7 @@
 //! min_t d_t (negative inside an obstacle, before the floor).
 
 use super::{Constants, Scenario, Spec, System, Wrt, generic_cost_grad};
-use crate::ad::{Dual, Real};
+use crate::ad::{Dual, Real, smooth};
 use crate::config::Hyper;
 use crate::prior::{Block, Prior};
 
@@ -74,6 +80,7 @@ pub struct Agv {
     obstacles: [[f64; 2]; 2],
     obstacle_radius: f64,
     distance_floor: f64,
+    v_max: f64,
     initial: Vec<f64>,
 }
 
@@ -146,9 +153,10 @@ impl Agv {
             .with(
                 "distance_floor",
                 0.02,
-                "floor on the obstacle distance in V, m (chosen)",
+                "scale ε of the smooth floor on the obstacle distance in V, m (chosen)",
             )
             .with("gain_max", 2.0, "upper bound of both gains (chosen)")
+            .with("v_max", 1.0, "speed saturation v_max, m/s (chosen)")
     }
 
     /// Builds the system from its constants.
@@ -170,6 +178,11 @@ impl Agv {
             return Err(crate::Error::input(format!(
                 "agv: gain_max = {gain_max} must be positive"
             )));
+        }
+        if c.get("v_max") <= 0.0 || c.get("distance_floor") <= 0.0 {
+            return Err(crate::Error::input(
+                "agv: v_max and distance_floor must be positive",
+            ));
         }
         let steps = steps as usize;
         let q0_mean = [c.get("x0"), c.get("y0"), c.get("heading0")];
@@ -228,6 +241,7 @@ impl Agv {
             obstacles: [[ox, oy], [ox, -oy]],
             obstacle_radius: c.get("obstacle_radius"),
             distance_floor: c.get("distance_floor"),
+            v_max: c.get("v_max"),
             initial: vec![-2.0, 0.0, -0.5, 0.0, 0.05, 1.0],
             spec: Spec {
                 name: "agv".into(),
@@ -274,37 +288,53 @@ impl Agv {
         best.expect("two obstacles")
     }
 
-    /// The navigation function V(x, y) = 2(x² + y²) + 0.05/max(d, floor).
+    /// The smoothed obstacle distance of V: the soft minimum (sharpness 50 m⁻¹)
+    /// of the distances to each obstacle surface, floored smoothly at ε =
+    /// `distance_floor` by ε·softplus(d/ε); returns it with its gradient.
+    fn smooth_distance<R: Real>(&self, x: R, y: R) -> (R, [R; 2]) {
+        const SHARP: f64 = 50.0;
+        let mut ds = [R::zero(); 2];
+        let mut dirs = [[R::zero(); 2]; 2];
+        for (k, c) in self.obstacles.iter().enumerate() {
+            let dx = x - R::cst(c[0]);
+            let dy = y - R::cst(c[1]);
+            let r = (dx * dx + dy * dy).sqrt();
+            ds[k] = r - R::cst(self.obstacle_radius);
+            dirs[k] = [dx / r, dy / r];
+        }
+        let d = smooth::softmin(&ds, SHARP);
+        // Weights of the soft minimum: softmax of −b·d.
+        let m = ds[0].min(ds[1]);
+        let e = [
+            (R::cst(-SHARP) * (ds[0] - m)).exp(),
+            (R::cst(-SHARP) * (ds[1] - m)).exp(),
+        ];
+        let tot = e[0] + e[1];
+        let eps = R::cst(self.distance_floor);
+        let z = d / eps;
+        let de = eps * smooth::softplus(z);
+        let s = smooth::sigmoid(z); // ∂d_eff/∂d
+        let mut g = [R::zero(); 2];
+        for k in 0..2 {
+            let w = e[k] / tot;
+            g[0] += s * w * dirs[k][0];
+            g[1] += s * w * dirs[k][1];
+        }
+        (de, g)
+    }
+
+    /// The navigation function V(x, y) = 2(x² + y²) + 0.05/d, with d the
+    /// smoothed distance of [`Agv::smooth_distance`].
     pub fn navigation<R: Real>(&self, x: R, y: R) -> R {
-        let d = self
-            .obstacle_distance(x, y)
-            .max(R::cst(self.distance_floor));
+        let (d, _) = self.smooth_distance(x, y);
         R::cst(2.0) * (x * x + y * y) + R::cst(0.05) / d
     }
 
     /// ∇V(x, y), analytically (the controller's input).
     fn navigation_grad<R: Real>(&self, x: R, y: R) -> [R; 2] {
-        let mut gx = R::cst(4.0) * x;
-        let mut gy = R::cst(4.0) * y;
-        // Nearest obstacle (the one the hard minimum selects).
-        let mut best: Option<(R, R, R, R)> = None; // (d, dx, dy, r)
-        for c in &self.obstacles {
-            let dx = x - R::cst(c[0]);
-            let dy = y - R::cst(c[1]);
-            let r = (dx * dx + dy * dy).sqrt();
-            let d = r - R::cst(self.obstacle_radius);
-            if best.is_none_or(|b| d < b.0) {
-                best = Some((d, dx, dy, r));
-            }
-        }
-        let (d, dx, dy, r) = best.expect("two obstacles");
-        if d.value() > self.distance_floor {
-            // ∂(0.05/d) = −0.05/d² · ∇d, ∇d = (dx, dy)/r.
-            let s = R::cst(-0.05) / (d * d * r);
-            gx += s * dx;
-            gy += s * dy;
-        }
-        [gx, gy]
+        let (d, gd) = self.smooth_distance(x, y);
+        let s = R::cst(-0.05) / (d * d);
+        [R::cst(4.0) * x + s * gd[0], R::cst(4.0) * y + s * gd[1]]
     }
 
     /// Simulates one rollout, returning the cost; with `trace`, also records
@@ -340,7 +370,7 @@ impl Agv {
             let (ux, uy) = (-g[0], -g[1]);
             let (hc, hs) = (qh[2].cos(), qh[2].sin());
             let un = (ux * ux + uy * uy + R::cst(1e-6)).sqrt();
-            let v = kv * (ux * hc + uy * hs);
+            let v = R::cst(self.v_max) * (kv * (ux * hc + uy * hs) / R::cst(self.v_max)).tanh();
             let om = kw * (hc * uy - hs * ux) / un;
             // 3. True Dubins step with actuation noise.
             let a = q[2] + half_dt * om;
