@@ -19,6 +19,7 @@ pub mod backend;
 pub mod cli;
 pub mod config;
 pub mod error;
+pub mod optim;
 pub mod prior;
 pub mod report;
 pub mod rng;
