@@ -38,11 +38,7 @@ fn random_formula(seed: u64, id: &mut usize, depth: usize) -> Formula {
                 Box::new(Expr::Mul(Box::new(Expr::Num(0.5)), Box::new(col(1)))),
             )
         };
-        return Formula::Pred(
-            e,
-            c,
-            Expr::Num((r(4) - 0.5).round_ties_even() * 0.0 + r(4) - 0.5),
-        );
+        return Formula::Pred(e, c, Expr::Num(r(4) - 0.5));
     }
     let k = (r(5) * 8.0) as usize;
     let (a, b) = (r(6), r(7));
@@ -295,7 +291,7 @@ fn exact_gradient_is_the_gradient_of_the_active_sample() {
             .iter()
             .map(|&v| Tape::input(v))
             .collect();
-        let r = robustness(&f, &t, &[xs.clone()], &Semantics::default());
+        let r = robustness(&f, &t, std::slice::from_ref(&xs), &Semantics::default());
         assert_eq!(r.val(), 0.5);
         Tape::gradient(r, &xs)
     });
