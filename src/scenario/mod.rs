@@ -14,6 +14,7 @@
 pub mod ballistic;
 pub mod double_well;
 pub mod registry;
+pub mod satellite;
 pub mod search;
 
 use crate::ad::{Real, Tape, Var};

@@ -3,6 +3,7 @@
 
 use super::ballistic::Ballistic;
 use super::double_well::DoubleWell;
+use super::satellite::Satellite;
 use super::search::{self, Search};
 use super::{Constants, Generic, Scenario};
 use crate::error::{Error, Result};
@@ -49,6 +50,26 @@ pub fn entries() -> Vec<Entry> {
             name: "ballistic-1000",
             constants: || Ballistic::constants(1000),
             build: |c| Ok(Box::new(Generic(Ballistic::new(c)?))),
+        },
+        Entry {
+            name: "satellite-1",
+            constants: || Satellite::constants(1, false),
+            build: |c| Ok(Box::new(Generic(Satellite::new(1, false, c)?))),
+        },
+        Entry {
+            name: "satellite-2",
+            constants: || Satellite::constants(2, false),
+            build: |c| Ok(Box::new(Generic(Satellite::new(2, false, c)?))),
+        },
+        Entry {
+            name: "satellite-1-seed",
+            constants: || Satellite::constants(1, true),
+            build: |c| Ok(Box::new(Generic(Satellite::new(1, true, c)?))),
+        },
+        Entry {
+            name: "satellite-2-seed",
+            constants: || Satellite::constants(2, true),
+            build: |c| Ok(Box::new(Generic(Satellite::new(2, true, c)?))),
         },
         search_entry!(0),
         search_entry!(1),
