@@ -25,5 +25,6 @@ pub mod report;
 pub mod rng;
 pub mod sample;
 pub mod scenario;
+pub mod stl;
 
 pub use error::{Error, Result};

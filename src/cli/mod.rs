@@ -8,6 +8,7 @@ pub mod list;
 pub mod run;
 pub mod sample;
 pub mod sample_prior;
+pub mod stl;
 
 use clap::{Parser, Subcommand};
 
@@ -35,6 +36,8 @@ pub enum Command {
     SamplePrior(sample_prior::SamplePriorArgs),
     /// Throughput: evaluations per second and seconds per RADIUM round.
     Bench(bench::BenchArgs),
+    /// Robustness and satisfaction of an STL formula on a CSV signal.
+    Stl(stl::StlArgs),
 }
 
 /// Parses the command line, runs the subcommand and returns the exit code.
@@ -54,6 +57,7 @@ pub fn main() -> i32 {
         Command::Eval(a) => eval::run(a),
         Command::SamplePrior(a) => sample_prior::run(a),
         Command::Bench(a) => bench::run(a),
+        Command::Stl(a) => stl::run(a),
     };
     match res {
         Ok(()) => 0,
