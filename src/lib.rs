@@ -17,5 +17,6 @@ pub mod prior;
 pub mod report;
 pub mod rng;
 pub mod scenario;
+pub mod stats;
 
 pub use error::{Error, Result};
