@@ -61,6 +61,9 @@ mod tests {
         assert!((hi - 0.277_533).abs() < 1e-5, "{hi}");
         // 81 of 263 at 95% (Newcombe 1998, example): 0.2553 to 0.3662.
         let (lo, hi) = wilson(81, 263, 0.95);
-        assert!((lo - 0.2553).abs() < 1e-4 && (hi - 0.3662).abs() < 1e-4, "{lo} {hi}");
+        assert!(
+            (lo - 0.2553).abs() < 1e-4 && (hi - 0.3662).abs() < 1e-4,
+            "{lo} {hi}"
+        );
     }
 }

@@ -161,7 +161,10 @@ mod tests {
             for &p in &[1e-6, 0.03, 0.5, 0.97, 1.0 - 1e-9] {
                 let z = g.quantile(p);
                 let back = g.cdf(z);
-                assert!((back - p).abs() < 1e-12 * p.max(1e-3), "ξ {xi} p {p}: {back}");
+                assert!(
+                    (back - p).abs() < 1e-12 * p.max(1e-3),
+                    "ξ {xi} p {p}: {back}"
+                );
             }
         }
         // Gumbel: G(μ) = e^{−1}; Fréchet ξ = 1: G(z) = exp(−1/(1 + y)).
@@ -209,7 +212,10 @@ mod tests {
                 s += w * g.log_pdf(a + i as f64 * h).exp();
             }
             let integral = s * h / 3.0;
-            assert!((integral - (0.99 - 1e-6)).abs() < 1e-8, "ξ {xi}: {integral}");
+            assert!(
+                (integral - (0.99 - 1e-6)).abs() < 1e-8,
+                "ξ {xi}: {integral}"
+            );
         }
     }
 
@@ -230,7 +236,12 @@ mod tests {
             assert!(v.is_finite());
             for k in 0..3 {
                 // Central differences with h = 10⁻⁶: error O(h²·f''') + O(ε/h) ≈ 10⁻⁸.
-                assert!((g[k] - fd[k]).abs() < 1e-6 * (1.0 + g[k].abs()), "ξ {xi} k {k}: {} vs {}", g[k], fd[k]);
+                assert!(
+                    (g[k] - fd[k]).abs() < 1e-6 * (1.0 + g[k].abs()),
+                    "ξ {xi} k {k}: {} vs {}",
+                    g[k],
+                    fd[k]
+                );
             }
         }
     }

@@ -116,7 +116,11 @@ mod tests {
         // n = 2, d ≥ 1/2: only j = 0: d(1 − d)²/d = (1 − d)².
         assert!((p_value(2, 0.6) - 0.16).abs() < 1e-14);
         // Table 3.1 of the seed: n = 1000, D = 0.0410 gives p = 0.0337 (SciPy's ksone).
-        assert!((p_value(1000, 0.0410) - 0.0337).abs() < 5e-4, "{}", p_value(1000, 0.0410));
+        assert!(
+            (p_value(1000, 0.0410) - 0.0337).abs() < 5e-4,
+            "{}",
+            p_value(1000, 0.0410)
+        );
         // Large n: the Smirnov limit exp(−2nd²) with the first correction
         // exp(−2nd² − 2d/3 ·(…)) is within a few percent.
         let (n, d) = (20_000, 0.01);

@@ -130,11 +130,7 @@ pub fn fit(data: &[f64]) -> Result<MleFit> {
         Some(c) => [c[0][0].sqrt(), c[1][1].sqrt(), c[2][2].sqrt()],
         None => [f64::NAN; 3],
     };
-    let gev = Gev::new(
-        centre + scale * x_hat[0],
-        scale * x_hat[1].exp(),
-        x_hat[2],
-    );
+    let gev = Gev::new(centre + scale * x_hat[0], scale * x_hat[1].exp(), x_hat[2]);
     let n = data.len();
     Ok(MleFit {
         gev,
@@ -172,15 +168,19 @@ impl MleFit {
             .iter()
             .map(|&i| {
                 let s = self.se_std[i];
-                if s.is_finite() && s > 0.0 { s.min(0.3) } else { 0.1 }
+                if s.is_finite() && s > 0.0 {
+                    s.min(0.3)
+                } else {
+                    0.1
+                }
             })
             .collect();
         let nm = NelderMead {
             step,
-            f_tol: 1e-9,
-            x_tol: 1e-7,
+            f_tol: 1e-8,
+            x_tol: 1e-5,
             max_evals: 2000,
-            restarts: 1,
+            restarts: 0,
         };
         let m = nm.minimize(|y| neg_ll(&self.z, &full(y)), &y0);
         (m.f, full(&m.x))
@@ -242,7 +242,11 @@ impl MleFit {
             step *= 1.6;
         }
         if !found {
-            let end = if dir > 0.0 { f64::INFINITY } else { f64::NEG_INFINITY };
+            let end = if dir > 0.0 {
+                f64::INFINITY
+            } else {
+                f64::NEG_INFINITY
+            };
             return if k == 2 && dir < 0.0 { XI_MIN } else { end };
         }
         let _ = fb;
@@ -251,7 +255,7 @@ impl MleFit {
             |v| self.signed_root(k, v, &mut w) - target,
             a,
             b,
-            1e-6 * se.max(1e-3),
+            1e-4 * se.max(1e-3),
         );
         match root {
             Some(v) => self.to_data(k, v),
@@ -300,7 +304,11 @@ mod tests {
             assert!((f.gev.sigma - 2.0).abs() < 5.0 * f.std_err[1], "{f:?}");
             assert!((f.gev.xi - xi).abs() < 5.0 * f.std_err[2], "{f:?}");
             // Standard errors of the expected size (Coles' information matrix).
-            assert!(f.std_err[2] > 0.005 && f.std_err[2] < 0.03, "{:?}", f.std_err);
+            assert!(
+                f.std_err[2] > 0.005 && f.std_err[2] < 0.03,
+                "{:?}",
+                f.std_err
+            );
         }
     }
 

@@ -5,6 +5,7 @@
 //! quantiles and Wilson intervals ([`empirical`]), and the certificates of
 //! Algorithms 3.3.1 and 3.3.2 ([`certify`]).
 
+pub mod bayes;
 pub mod empirical;
 pub mod gev;
 pub mod ks;

@@ -323,13 +323,23 @@ mod tests {
         let rosen = |x: &[f64]| 100.0 * (x[1] - x[0] * x[0]).powi(2) + (1.0 - x[0]).powi(2);
         let m = NelderMead::new(2, 0.5).minimize(rosen, &[-1.2, 1.0]);
         assert!(m.converged);
-        assert!((m.x[0] - 1.0).abs() < 1e-4 && (m.x[1] - 1.0).abs() < 1e-4, "{:?}", m.x);
+        assert!(
+            (m.x[0] - 1.0).abs() < 1e-4 && (m.x[1] - 1.0).abs() < 1e-4,
+            "{:?}",
+            m.x
+        );
     }
 
     #[test]
     fn nelder_mead_respects_infinite_walls() {
         // Minimum of (x − 2)² subject to x < 1 (value +∞ beyond): the wall.
-        let f = |x: &[f64]| if x[0] >= 1.0 { f64::INFINITY } else { (x[0] - 2.0).powi(2) };
+        let f = |x: &[f64]| {
+            if x[0] >= 1.0 {
+                f64::INFINITY
+            } else {
+                (x[0] - 2.0).powi(2)
+            }
+        };
         let m = NelderMead::new(1, 0.3).minimize(f, &[0.0]);
         assert!(m.x[0] < 1.0 && m.x[0] > 1.0 - 1e-6, "{:?}", m.x);
     }
@@ -339,7 +349,11 @@ mod tests {
         let r = find_root(|x| x * x * x - 2.0, 0.0, 3.0, 1e-13).unwrap();
         assert!((r - 2f64.cbrt()).abs() < 1e-12);
         assert!(find_root(|x| x * x + 1.0, -1.0, 1.0, 1e-9).is_none());
-        let a = vec![vec![4.0, 1.0, 0.5], vec![1.0, 3.0, 0.2], vec![0.5, 0.2, 2.0]];
+        let a = vec![
+            vec![4.0, 1.0, 0.5],
+            vec![1.0, 3.0, 0.2],
+            vec![0.5, 0.2, 2.0],
+        ];
         let inv = spd_inverse(&a).unwrap();
         for i in 0..3 {
             for j in 0..3 {
@@ -347,8 +361,16 @@ mod tests {
                 assert!((p - if i == j { 1.0 } else { 0.0 }).abs() < 1e-14);
             }
         }
-        let h = hessian(&|x: &[f64]| x[0] * x[0] * x[1] + 3.0 * x[1] * x[1], &[1.0, 2.0], &[1e-4, 1e-4]);
+        let h = hessian(
+            &|x: &[f64]| x[0] * x[0] * x[1] + 3.0 * x[1] * x[1],
+            &[1.0, 2.0],
+            &[1e-4, 1e-4],
+        );
         // ∂²/∂x² = 2y = 4, ∂²/∂x∂y = 2x = 2, ∂²/∂y² = 6.
-        assert!((h[0][0] - 4.0).abs() < 1e-5 && (h[0][1] - 2.0).abs() < 1e-5 && (h[1][1] - 6.0).abs() < 1e-5);
+        assert!(
+            (h[0][0] - 4.0).abs() < 1e-5
+                && (h[0][1] - 2.0).abs() < 1e-5
+                && (h[1][1] - 6.0).abs() < 1e-5
+        );
     }
 }
