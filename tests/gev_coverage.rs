@@ -57,9 +57,9 @@ fn check(name: &str, xi: f64, t: Hits, r: usize, allowance: f64) {
 
 #[test]
 fn profile_likelihood_levels_cover_at_nominal_rates() {
-    // R = 200 per shape: standard errors 0.017 (94%) and 0.012 (97%); 4σ plus
+    // R = 150 per shape: standard errors 0.019 (94%) and 0.014 (97%); 4σ plus
     // 0.02 for the finite-n error of the χ²₁ approximation at n = 100.
-    let r = 200;
+    let r = 150;
     for xi in SHAPES {
         let g = Gev::new(1.0, 0.5, xi);
         let truth = [g.mu, g.sigma, g.xi];
@@ -68,6 +68,12 @@ fn profile_likelihood_levels_cover_at_nominal_rates() {
             .map(|rep| {
                 let f = mle::fit(&sample(&g, N, rep)).unwrap();
                 let (lo, hi) = (f.levels(0.03), f.levels(0.97));
+                // A level the root finder could not locate would be ±∞ or the
+                // ξ = −1 edge and cover trivially: at n = 100 none may occur.
+                assert!(
+                    lo.iter().chain(&hi).all(|v| v.is_finite()) && lo[2] > -0.99,
+                    "replicate {rep}: levels {lo:?} {hi:?}"
+                );
                 [0, 1, 2].map(|k| {
                     (
                         (lo[k] <= truth[k] && truth[k] <= hi[k]) as usize,

@@ -2,6 +2,7 @@
 //! subcommand. Exit codes: 0 success, 2 bad input, 1 failure at run time.
 
 pub mod common;
+pub mod gev;
 pub mod list;
 pub mod run;
 
@@ -23,6 +24,8 @@ pub enum Command {
     List(list::ListArgs),
     /// RADIUM: predict and repair the failures of a system (Algorithm 5.2.1).
     Run(run::RunArgs),
+    /// Generalised extreme value fits of block maxima (seed eq. 3.4).
+    Gev(gev::GevArgs),
 }
 
 /// Parses the command line, runs the subcommand and returns the exit code.
@@ -38,6 +41,7 @@ pub fn main() -> i32 {
     let res = match &cli.command {
         Command::List(a) => list::run(a),
         Command::Run(a) => run::run(a),
+        Command::Gev(a) => gev::run(a),
     };
     match res {
         Ok(()) => 0,

@@ -161,8 +161,12 @@ impl MleFit {
         };
         let mut y0 = vec![warm[others[0]], warm[others[1]]];
         if !neg_ll(&self.z, &full(&y0)).is_finite() {
-            // The warm start leaves the support: move back to the optimum's nuisances.
-            y0 = vec![self.x_hat[others[0]], self.x_hat[others[1]]];
+            // The warm start leaves the support: widen it by moving a nuisance.
+            let mut x = self.make_feasible(full(&y0), k);
+            if !neg_ll(&self.z, &x).is_finite() {
+                x = self.make_feasible(full(&[self.x_hat[others[0]], self.x_hat[others[1]]]), k);
+            }
+            y0 = vec![x[others[0]], x[others[1]]];
         }
         let step: Vec<f64> = others
             .iter()
@@ -184,6 +188,42 @@ impl MleFit {
         };
         let m = nm.minimize(|y| neg_ll(&self.z, &full(y)), &y0);
         (m.f, full(&m.x))
+    }
+
+    /// Moves a nuisance parameter of x (standardised (μ, log σ, ξ), with
+    /// coordinate `fixed` held) so that every datum lies inside the support
+    /// 1 + ξ(z − μ)/σ > 0, with a 10% margin: σ grows when it is free, else μ
+    /// moves.
+    fn make_feasible(&self, mut x: [f64; 3], fixed: usize) -> [f64; 3] {
+        let (lo, hi) = self
+            .z
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+                (a.min(v), b.max(v))
+            });
+        let xi = x[2];
+        if xi == 0.0 {
+            return x;
+        }
+        // Distance from μ to the data's far side that the scale must cover.
+        if fixed != 1 {
+            let need = if xi < 0.0 {
+                -xi * (hi - x[0])
+            } else {
+                xi * (x[0] - lo)
+            };
+            if need > 0.0 && x[1].exp() <= need {
+                x[1] = (1.1 * need).ln();
+            }
+        } else {
+            let sigma = x[1].exp();
+            if xi < 0.0 {
+                x[0] = x[0].max(hi + 0.9 * sigma / xi);
+            } else {
+                x[0] = x[0].min(lo + 0.9 * sigma / xi);
+            }
+        }
+        x
     }
 
     /// The signed root of the profile deviance at standardised coordinate k = v.

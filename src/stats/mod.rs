@@ -12,5 +12,6 @@ pub mod ks;
 pub mod mle;
 pub mod optim;
 pub mod special;
+pub mod summary;
 
 pub use gev::Gev;
