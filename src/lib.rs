@@ -26,5 +26,6 @@ pub mod rng;
 pub mod sample;
 pub mod scenario;
 pub mod stl;
+pub mod stats;
 
 pub use error::{Error, Result};

@@ -4,6 +4,7 @@
 pub mod bench;
 pub mod common;
 pub mod eval;
+pub mod gev;
 pub mod list;
 pub mod run;
 pub mod sample;
@@ -38,6 +39,8 @@ pub enum Command {
     Bench(bench::BenchArgs),
     /// Robustness and satisfaction of an STL formula on a CSV signal.
     Stl(stl::StlArgs),
+    /// Generalised extreme value fits of block maxima (seed eq. 3.4).
+    Gev(gev::GevArgs),
 }
 
 /// Parses the command line, runs the subcommand and returns the exit code.
@@ -58,6 +61,7 @@ pub fn main() -> i32 {
         Command::SamplePrior(a) => sample_prior::run(a),
         Command::Bench(a) => bench::run(a),
         Command::Stl(a) => stl::run(a),
+        Command::Gev(a) => gev::run(a),
     };
     match res {
         Ok(()) => 0,
