@@ -13,6 +13,7 @@ pub mod ad;
 pub mod cli;
 pub mod config;
 pub mod error;
+pub mod power;
 pub mod prior;
 pub mod report;
 pub mod rng;
