@@ -25,6 +25,9 @@ pub struct Common {
     /// Where to compute: auto, cpu or gpu.
     #[arg(long, default_value = "auto")]
     pub backend: String,
+    /// MATPOWER case file (or built-in case name) for a power system.
+    #[arg(long, value_name = "FILE")]
+    pub case: Option<PathBuf>,
 }
 
 /// A system with its resolved hyper-parameters.
@@ -82,7 +85,7 @@ impl Common {
             pairs.push(split_set(s)?);
         }
         // Constants first: they shape the system, whose defaults come next.
-        let probe = registry::build(system, &[])?;
+        let probe = registry::build_in(system, self.case.as_deref(), &[])?;
         let mut hyper_pairs = Vec::new();
         let mut consts = Vec::new();
         for (k, v) in &pairs {
@@ -108,7 +111,7 @@ impl Common {
         let scenario = if consts.is_empty() {
             probe
         } else {
-            registry::build(system, &consts)?
+            registry::build_in(system, self.case.as_deref(), &consts)?
         };
         let mut hyper = scenario.spec().defaults.clone();
         for (k, v) in &hyper_pairs {

@@ -6,6 +6,8 @@ use super::double_well::DoubleWell;
 use super::search::{self, Search};
 use super::{Constants, Generic, Scenario};
 use crate::error::{Error, Result};
+use crate::power::dispatch::{self, Dispatch};
+use std::path::Path;
 
 /// A registered system: its name, its default constants and its constructor.
 pub struct Entry {
@@ -15,6 +17,16 @@ pub struct Entry {
     pub constants: fn() -> Constants,
     /// Builds the system from (possibly overridden) constants.
     pub build: fn(Constants) -> Result<Box<dyn Scenario>>,
+}
+
+macro_rules! power_entry {
+    ($i:expr) => {
+        Entry {
+            name: dispatch::PRESETS[$i].name,
+            constants: Dispatch::constants,
+            build: |c| Ok(Box::new(Dispatch::preset(&dispatch::PRESETS[$i], c)?)),
+        }
+    };
 }
 
 macro_rules! search_entry {
@@ -53,6 +65,9 @@ pub fn entries() -> Vec<Entry> {
         search_entry!(0),
         search_entry!(1),
         search_entry!(2),
+        power_entry!(0),
+        power_entry!(1),
+        power_entry!(2),
     ]
 }
 
@@ -76,4 +91,47 @@ pub fn build(name: &str, overrides: &[(String, f64)]) -> Result<Box<dyn Scenario
         c.set(k, *v)?;
     }
     (e.build)(c)
+}
+
+/// Builds a power dispatch system (`power-14`, `power-57`, `power`) with its
+/// preset's defaults, on a MATPOWER case file if `case` is given (else on the
+/// preset's built-in case), applying constant overrides.
+pub fn build_dispatch(
+    name: &str,
+    case: Option<&Path>,
+    overrides: &[(String, f64)],
+) -> Result<Dispatch> {
+    let Some(p) = dispatch::PRESETS.iter().find(|p| p.name == name) else {
+        let power: Vec<&str> = dispatch::PRESETS.iter().map(|p| p.name).collect();
+        return Err(Error::input(format!(
+            "system '{name}' is not a power system ({}); --case and power reports apply only to those",
+            power.join(", ")
+        )));
+    };
+    let mut c = Dispatch::constants();
+    for (k, v) in overrides {
+        c.set(k, *v)?;
+    }
+    match case {
+        None => Dispatch::preset(p, c),
+        Some(path) => {
+            let text = path.to_str().ok_or_else(|| {
+                Error::input(format!("--case {}: not a UTF-8 path", path.display()))
+            })?;
+            Dispatch::new(p, &crate::power::case::Case::load(text)?, c)
+        }
+    }
+}
+
+/// Like [`build`], on the MATPOWER case `case` (`--case FILE`) when given;
+/// only power systems take a case.
+pub fn build_in(
+    name: &str,
+    case: Option<&Path>,
+    overrides: &[(String, f64)],
+) -> Result<Box<dyn Scenario>> {
+    match case {
+        None => build(name, overrides),
+        Some(_) => Ok(Box::new(build_dispatch(name, case, overrides)?)),
+    }
 }
