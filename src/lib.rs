@@ -20,6 +20,7 @@ pub mod cli;
 pub mod config;
 pub mod error;
 pub mod optim;
+pub mod power;
 pub mod prior;
 pub mod report;
 pub mod rng;

@@ -10,6 +10,7 @@ pub mod run;
 pub mod sample;
 pub mod sample_prior;
 pub mod stl;
+pub mod powerflow;
 
 use clap::{Parser, Subcommand};
 
@@ -41,6 +42,8 @@ pub enum Command {
     Stl(stl::StlArgs),
     /// Generalised extreme value fits of block maxima (seed eq. 3.4).
     Gev(gev::GevArgs),
+    /// AC power flow of a MATPOWER case (a file or a built-in name such as case14).
+    Powerflow(powerflow::PowerflowArgs),
 }
 
 /// Parses the command line, runs the subcommand and returns the exit code.
@@ -62,6 +65,7 @@ pub fn main() -> i32 {
         Command::Bench(a) => bench::run(a),
         Command::Stl(a) => stl::run(a),
         Command::Gev(a) => gev::run(a),
+        Command::Powerflow(a) => powerflow::run(a),
     };
     match res {
         Ok(()) => 0,
