@@ -13,6 +13,7 @@
 
 pub mod ballistic;
 pub mod double_well;
+pub mod formation;
 pub mod registry;
 pub mod search;
 
@@ -187,6 +188,13 @@ pub trait Scenario: Send + Sync {
     /// The values of [`Scenario::metric_names`] for one rollout.
     fn metrics(&self, _theta: &[f64], _phi: &[f64]) -> Vec<f64> {
         Vec::new()
+    }
+    /// The initial design population of `n` chains for a run seeded with
+    /// `seed` (row-major), for systems whose design chains do not start at
+    /// prior draws (formation: straight lines plus noise). `None`, the
+    /// default, means: draw them from the design prior.
+    fn initial_designs(&self, _seed: u64, _n: usize) -> Option<Vec<f64>> {
+        None
     }
 }
 

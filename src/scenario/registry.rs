@@ -3,6 +3,7 @@
 
 use super::ballistic::Ballistic;
 use super::double_well::DoubleWell;
+use super::formation::{self, Formation};
 use super::search::{self, Search};
 use super::{Constants, Generic, Scenario};
 use crate::error::{Error, Result};
@@ -23,6 +24,16 @@ macro_rules! search_entry {
             name: search::PRESETS[$i].name,
             constants: || Search::constants(&search::PRESETS[$i]),
             build: |c| Ok(Box::new(Search::new(&search::PRESETS[$i], c)?)),
+        }
+    };
+}
+
+macro_rules! formation_entry {
+    ($i:expr) => {
+        Entry {
+            name: formation::PRESETS[$i].name,
+            constants: Formation::constants,
+            build: |c| Ok(Box::new(Formation::new(&formation::PRESETS[$i], c)?)),
         }
     };
 }
@@ -53,6 +64,8 @@ pub fn entries() -> Vec<Entry> {
         search_entry!(0),
         search_entry!(1),
         search_entry!(2),
+        formation_entry!(0),
+        formation_entry!(1),
     ]
 }
 

@@ -1,0 +1,357 @@
+//! The fast `f64` path of the formation system: one pass per rollout, forward
+//! tangents per drone, λ₂ followed along the trajectory by warm-started Jacobi,
+//! and the soft maximum over time accumulated online with its gradient.
+//!
+//! 1. **Tangents by drone.** A drone's trajectory depends only on its own 6
+//!    control coordinates and on the 4 wind parameters (never on the link
+//!    strengths), so for ∂J/∂θ each drone carries a 2 × 6 tangent of position
+//!    and velocity, and for ∂J/∂φ a 2 × 4 one; the link strengths enter only
+//!    the Laplacian and get their derivative there.
+//! 2. **λ₂ and its gradient.** The eigenvectors of step t − 1 rotate the
+//!    Laplacian of step t to nearly diagonal form, and Jacobi finishes it in
+//!    one or two sweeps ([`eigen::jacobi`]). Then
+//!    ∂λ₂/∂p_i = Σ_j (v_i − v_j)² ∂a_ij/∂p_i and ∂λ₂/∂s_ij = σ(·)(v_i − v_j)²
+//!    (dλ₂ = v₂ᵀ dL v₂).
+//! 3. **Online soft maximum.** softmax_b over t of x_t = 1/(λ₂ + ε) and its
+//!    gradient Σ_t w_t ∇x_t are accumulated with a running maximum (rescaled
+//!    when it grows), so no trajectory is stored.
+//!
+//! Parity with the generic reference, values and gradients, is tested.
+
+use super::{Formation, N_CP, PER_DRONE, WIND_DIM, Wind, eigen};
+use crate::ad::{Dual, smooth};
+use crate::scenario::{Scenario, Spec, System, Wrt};
+
+/// Terms of the soft maximum with b(x_t − max) below this are skipped when
+/// accumulating the gradient (weight < e⁻⁵⁰).
+const PRUNE: f64 = -50.0;
+
+/// Per-drone state with `D` tangent lanes.
+#[derive(Clone, Copy)]
+struct Drone<const D: usize> {
+    p: [f64; 2],
+    v: [f64; 2],
+    dp: [[f64; D]; 2],
+    dv: [[f64; D]; 2],
+}
+
+impl Formation {
+    /// J(θ, φ) and, for `wrt` ≠ None, its gradient written into `grad`.
+    pub fn rollout(&self, theta: &[f64], phi: &[f64], wrt: Wrt, grad: &mut [f64]) -> f64 {
+        match wrt {
+            Wrt::None => self.roll::<0>(theta, phi, wrt, grad),
+            Wrt::Design => self.roll::<PER_DRONE>(theta, phi, wrt, grad),
+            Wrt::Exogenous => self.roll::<WIND_DIM>(theta, phi, wrt, grad),
+        }
+    }
+
+    fn roll<const D: usize>(&self, theta: &[f64], phi: &[f64], wrt: Wrt, grad: &mut [f64]) -> f64 {
+        let n = self.drones;
+        let design = wrt == Wrt::Design;
+        let exo = wrt == Wrt::Exogenous;
+        let want = design || exo;
+        // Wind amplitude and its Jacobian with respect to (w_x, w_y).
+        let wd: Wind<Dual<2>> = self.wind(&[
+            Dual::variable(phi[0], 0),
+            Dual::variable(phi[1], 1),
+            Dual::constant(phi[2]),
+            Dual::constant(phi[3]),
+        ]);
+        let amp = [wd.amp[0].v, wd.amp[1].v];
+        let damp = [wd.amp[0].d, wd.amp[1].d];
+        let centre = [phi[2], phi[3]];
+        let s: Vec<f64> = self.strengths(phi);
+        let (dt, inv_m, kp, kd) = (self.dt, 1.0 / self.mass, self.kp, self.kd);
+        let r2 = self.radius * self.radius;
+        let ka = self.adjacency_sharpness;
+        let (b, eps) = (self.sharpness, self.connectivity_eps);
+        let ne = self.pairs.len();
+        let gdim = if design {
+            n * PER_DRONE
+        } else if exo {
+            WIND_DIM + ne
+        } else {
+            0
+        };
+
+        let mut drones: Vec<Drone<D>> = self
+            .starts
+            .iter()
+            .map(|&p| Drone {
+                p,
+                v: [0.0; 2],
+                dp: [[0.0; D]; 2],
+                dv: [[0.0; D]; 2],
+            })
+            .collect();
+        let mut vecs = eigen::identity::<f64>(n);
+        let mut lap = vec![0.0; n * n];
+        let mut rot = vec![0.0; n * n];
+        let mut tmp = vec![0.0; n * n];
+        let mut sig = vec![0.0; ne];
+        let mut gt = vec![0.0; gdim];
+        let mut acc = vec![0.0; gdim];
+        let mut gpos = vec![[0.0f64; 2]; n];
+        let (mut mx, mut z) = (f64::NEG_INFINITY, 0.0f64);
+
+        for bk in &self.basis {
+            // 1. Dynamics with tangents (semi-implicit Euler).
+            for (i, d) in drones.iter_mut().enumerate() {
+                let c = &theta[i * PER_DRONE..(i + 1) * PER_DRONE];
+                let mut r = [0.0; 2];
+                for j in 0..N_CP {
+                    r[0] += bk[j] * c[2 * j];
+                    r[1] += bk[j] * c[2 * j + 1];
+                }
+                let e = [d.p[0] - centre[0], d.p[1] - centre[1]];
+                let g = (-0.5 * (e[0] * e[0] + e[1] * e[1])).exp();
+                let f = [amp[0] * g, amp[1] * g];
+                if want {
+                    let mut edp = [0.0; D];
+                    for l in 0..D {
+                        edp[l] = e[0] * d.dp[0][l] + e[1] * d.dp[1][l];
+                    }
+                    for k in 0..2 {
+                        for l in 0..D {
+                            let mut df = -f[k] * edp[l];
+                            let mut dr = 0.0;
+                            if exo {
+                                if l < 2 {
+                                    df += damp[k][l] * g;
+                                } else {
+                                    df += f[k] * e[l - 2];
+                                }
+                            } else if l % 2 == k {
+                                dr = bk[l / 2];
+                            }
+                            let da = (-kp * (d.dp[k][l] - dr) - kd * d.dv[k][l] + df) * inv_m;
+                            d.dv[k][l] += dt * da;
+                            d.dp[k][l] += dt * d.dv[k][l];
+                        }
+                    }
+                }
+                for k in 0..2 {
+                    let a = (-kp * (d.p[k] - r[k]) - kd * d.v[k] + f[k]) * inv_m;
+                    d.v[k] += dt * a;
+                    d.p[k] += dt * d.v[k];
+                }
+            }
+            // 2. Laplacian and λ₂ by warm-started Jacobi.
+            lap.iter_mut().for_each(|x| *x = 0.0);
+            for (e, &(i, j)) in self.pairs.iter().enumerate() {
+                let dx = drones[i].p[0] - drones[j].p[0];
+                let dy = drones[i].p[1] - drones[j].p[1];
+                sig[e] = smooth::sigmoid(ka * (r2 - dx * dx - dy * dy));
+                let a = s[e] * sig[e];
+                lap[i * n + j] = -a;
+                lap[j * n + i] = -a;
+                lap[i * n + i] += a;
+                lap[j * n + j] += a;
+            }
+            // rot = Vᵀ L V
+            for i in 0..n {
+                for j in 0..n {
+                    let mut acc_ = 0.0;
+                    for k in 0..n {
+                        acc_ += lap[i * n + k] * vecs[k * n + j];
+                    }
+                    tmp[i * n + j] = acc_;
+                }
+            }
+            for i in 0..n {
+                for j in 0..n {
+                    let mut acc_ = 0.0;
+                    for k in 0..n {
+                        acc_ += vecs[k * n + i] * tmp[k * n + j];
+                    }
+                    rot[i * n + j] = acc_;
+                }
+            }
+            eigen::jacobi(&mut rot, &mut vecs, n);
+            let k2 = eigen::second_smallest(&rot, n);
+            let lam = rot[k2 * n + k2];
+            let x = 1.0 / (lam + eps);
+            let bx = b * x;
+            if !bx.is_finite() {
+                return f64::NAN;
+            }
+            // 3. Online soft maximum (value and gradient).
+            let w = if bx > mx {
+                let scale = (mx - bx).exp();
+                z = z * scale + 1.0;
+                acc.iter_mut().for_each(|a| *a *= scale);
+                mx = bx;
+                1.0
+            } else {
+                let w = (bx - mx).exp();
+                z += w;
+                w
+            };
+            if want && b * x - mx > PRUNE {
+                let dxl = -x * x; // ∂x/∂λ₂
+                gpos.iter_mut().for_each(|g| *g = [0.0; 2]);
+                if exo {
+                    gt.iter_mut().for_each(|g| *g = 0.0);
+                }
+                for (e, &(i, j)) in self.pairs.iter().enumerate() {
+                    let dv = vecs[i * n + k2] - vecs[j * n + k2];
+                    let dv2 = dv * dv;
+                    // ∂a_ij/∂p_i = s σ(1 − σ)·k·(−2)(p_i − p_j)
+                    let coef = dxl * dv2 * s[e] * sig[e] * (1.0 - sig[e]) * ka * -2.0;
+                    let dx = drones[i].p[0] - drones[j].p[0];
+                    let dy = drones[i].p[1] - drones[j].p[1];
+                    gpos[i][0] += coef * dx;
+                    gpos[i][1] += coef * dy;
+                    gpos[j][0] -= coef * dx;
+                    gpos[j][1] -= coef * dy;
+                    if exo {
+                        let lg = self.link_gain;
+                        gt[WIND_DIM + e] = dxl * sig[e] * dv2 * lg * s[e] * (1.0 - s[e]);
+                    }
+                }
+                if design {
+                    for (i, d) in drones.iter().enumerate() {
+                        for l in 0..D {
+                            gt[i * PER_DRONE + l] =
+                                gpos[i][0] * d.dp[0][l] + gpos[i][1] * d.dp[1][l];
+                        }
+                    }
+                } else {
+                    for (i, d) in drones.iter().enumerate() {
+                        for l in 0..D {
+                            gt[l] += gpos[i][0] * d.dp[0][l] + gpos[i][1] * d.dp[1][l];
+                        }
+                    }
+                }
+                for (a, &g) in acc.iter_mut().zip(&gt) {
+                    *a += w * g;
+                }
+            }
+        }
+        let inv_n = 1.0 / n as f64;
+        let com = [
+            drones.iter().map(|d| d.p[0]).sum::<f64>() * inv_n,
+            drones.iter().map(|d| d.p[1]).sum::<f64>() * inv_n,
+        ];
+        let err = [com[0] - self.goal[0], com[1] - self.goal[1]];
+        let dist = (err[0] * err[0] + err[1] * err[1]).sqrt();
+        let cost = self.com_weight * dist + self.connectivity_weight * (mx + z.ln()) / b;
+        if want {
+            let cw = self.connectivity_weight / z;
+            for (g, a) in grad.iter_mut().zip(&acc) {
+                *g = cw * a;
+            }
+            let u = [
+                self.com_weight * err[0] / dist * inv_n,
+                self.com_weight * err[1] / dist * inv_n,
+            ];
+            for (i, d) in drones.iter().enumerate() {
+                for l in 0..D {
+                    let g = u[0] * d.dp[0][l] + u[1] * d.dp[1][l];
+                    if design {
+                        grad[i * PER_DRONE + l] += g;
+                    } else {
+                        grad[l] += g;
+                    }
+                }
+            }
+        }
+        cost
+    }
+
+    /// Trace metrics of one rollout: min_t λ₂(q_t) and ‖COM_T − COM_goal‖.
+    pub fn trace_metrics(&self, theta: &[f64], phi: &[f64]) -> Vec<f64> {
+        let (pos, lam) = self.trace(theta, phi);
+        let last = &pos[pos.len() - 1];
+        let n = self.drones as f64;
+        let com = [
+            last.iter().map(|p| p[0]).sum::<f64>() / n,
+            last.iter().map(|p| p[1]).sum::<f64>() / n,
+        ];
+        let err = ((com[0] - self.goal[0]).powi(2) + (com[1] - self.goal[1]).powi(2)).sqrt();
+        vec![lam.iter().copied().fold(f64::INFINITY, f64::min), err]
+    }
+}
+
+impl Scenario for Formation {
+    fn spec(&self) -> &Spec {
+        System::spec(self)
+    }
+    fn cost(&self, theta: &[f64], phi: &[f64]) -> f64 {
+        self.rollout(theta, phi, Wrt::None, &mut [])
+    }
+    fn cost_grad(&self, theta: &[f64], phi: &[f64], wrt: Wrt, grad: &mut [f64]) -> f64 {
+        self.rollout(theta, phi, wrt, grad)
+    }
+    fn metric_names(&self) -> Vec<String> {
+        vec!["min_connectivity".into(), "com_error".into()]
+    }
+    fn metrics(&self, theta: &[f64], phi: &[f64]) -> Vec<f64> {
+        self.trace_metrics(theta, phi)
+    }
+    fn initial_designs(&self, seed: u64, n: usize) -> Option<Vec<f64>> {
+        Some(self.straight_line_designs(seed, n))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::Philox;
+    use crate::scenario::formation::PRESETS;
+    use crate::scenario::generic_cost_grad;
+
+    fn check(preset: usize, trials: u32) {
+        let f = Formation::new(&PRESETS[preset], Formation::constants()).unwrap();
+        let sp = System::spec(&f);
+        for trial in 0..trials {
+            let mut seq = Philox::new(21, trial, 0, 0).sequence();
+            // Half the trials from the design-chain initialisation (connected
+            // swarms), half from the prior (scattered paths).
+            let mut th = f.straight_line_designs(trial as u64, 1);
+            if trial % 2 == 1 {
+                sp.design_prior.sample(&mut seq, &mut th);
+            }
+            let mut ph = vec![0.0; sp.exogenous_dim()];
+            sp.exogenous_prior.sample(&mut seq, &mut ph);
+            let reference: f64 = System::cost(&f, &th, &ph);
+            let fast = Scenario::cost(&f, &th, &ph);
+            // The fast path follows the same eigenvalue by different rotations;
+            // both are λ₂ to ~1e-15 relative, amplified by 1/(λ₂+ε)² ≤ 1e4.
+            assert!(
+                (reference - fast).abs() <= 1e-9 * (1.0 + reference.abs()),
+                "{trial}: {reference} {fast}"
+            );
+            for wrt in [Wrt::Design, Wrt::Exogenous] {
+                let d = if wrt == Wrt::Design {
+                    th.len()
+                } else {
+                    ph.len()
+                };
+                let (mut g1, mut g2) = (vec![0.0; d], vec![0.0; d]);
+                generic_cost_grad(&f, &th, &ph, wrt, &mut g1);
+                let c = f.cost_grad(&th, &ph, wrt, &mut g2);
+                assert!((c - fast).abs() < 1e-12 * (1.0 + c.abs()));
+                let scale = g1.iter().fold(1.0f64, |a, x| a.max(x.abs()));
+                for k in 0..d {
+                    assert!(
+                        (g1[k] - g2[k]).abs() <= 1e-7 * scale,
+                        "{trial} {wrt:?} {k}: {} vs {}",
+                        g1[k],
+                        g2[k]
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn fast_path_matches_generic_reference_5() {
+        check(0, 4);
+    }
+
+    #[test]
+    fn fast_path_matches_generic_reference_10() {
+        check(1, 2);
+    }
+}
