@@ -12,6 +12,15 @@ pub enum Algo {
     R1,
     /// R0: random-walk Metropolis, gradient-free.
     R0,
+    /// Baseline GD_r: quenched designs against fixed prior failures (domain
+    /// randomisation; seed section 5.3.1, [`crate::algo::baselines`]).
+    #[serde(rename = "gd-r")]
+    GdR,
+    /// Baseline GD_a: quenched designs and quenched failures, in turn.
+    #[serde(rename = "gd-a")]
+    GdA,
+    /// Baseline L2C (learning to collide): REINFORCE on both populations.
+    L2c,
 }
 
 impl Algo {
@@ -20,8 +29,11 @@ impl Algo {
         match s {
             "r1" | "mala" => Ok(Algo::R1),
             "r0" | "rmh" => Ok(Algo::R0),
+            "gd-r" | "gdr" => Ok(Algo::GdR),
+            "gd-a" | "gda" => Ok(Algo::GdA),
+            "l2c" => Ok(Algo::L2c),
             _ => Err(Error::input(format!(
-                "unknown algorithm '{s}'; expected r1 (MALA) or r0 (RMH)"
+                "unknown algorithm '{s}'; expected r1 (MALA), r0 (RMH), or a baseline: gd-r, gd-a, l2c"
             ))),
         }
     }
@@ -30,7 +42,18 @@ impl Algo {
         match self {
             Algo::R1 => "r1",
             Algo::R0 => "r0",
+            Algo::GdR => "gd-r",
+            Algo::GdA => "gd-a",
+            Algo::L2c => "l2c",
         }
+    }
+    /// Whether this is one of the baselines of [`crate::algo::baselines`].
+    pub fn is_baseline(self) -> bool {
+        !matches!(self, Algo::R1 | Algo::R0)
+    }
+    /// Whether the method uses gradients of the cost (R1, GD_r, GD_a).
+    pub fn uses_gradients(self) -> bool {
+        matches!(self, Algo::R1 | Algo::GdR | Algo::GdA)
     }
 }
 
@@ -38,7 +61,7 @@ impl Algo {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Hyper {
-    /// Sampler: r1 (MALA) or r0 (RMH).
+    /// Sampler: r1 (MALA) or r0 (RMH), or a baseline (gd-r, gd-a, l2c).
     pub algo: Algo,
     /// N, the number of rounds.
     pub rounds: usize,

@@ -138,6 +138,8 @@ fn sampler_kernel(algo: Algo) -> Kernel {
     match algo {
         Algo::R1 => Kernel::Mala,
         Algo::R0 => Kernel::Rmh,
+        Algo::GdR | Algo::GdA => Kernel::Quench,
+        Algo::L2c => Kernel::Reinforce,
     }
 }
 
@@ -160,6 +162,9 @@ pub fn run(
     observe: &mut dyn FnMut(&RoundMetrics) -> Control,
 ) -> Result<RadiumResult> {
     hyper.validate()?;
+    if hyper.algo.is_baseline() {
+        return super::baselines::run(sc, engine, hyper, opts, observe);
+    }
     let start = Instant::now();
     let spec = sc.spec();
     let (dt, dp) = (spec.design_dim(), spec.exogenous_dim());
@@ -191,7 +196,10 @@ pub fn run(
                 .flat_map(|j| rows[(j % r) * dt..(j % r + 1) * dt].to_vec())
                 .collect()
         }
-        None => draw_prior(&spec.design_prior, hyper.designs, seed, Stream::InitDesign)?,
+        None => match sc.initial_designs(seed, hyper.designs) {
+            Some(x) => x,
+            None => draw_prior(&spec.design_prior, hyper.designs, seed, Stream::InitDesign)?,
+        },
     };
     let mut designs = Chains::new(x0, dt);
     let mut failures = Chains::new(
@@ -369,7 +377,8 @@ pub fn run(
     })
 }
 
-fn argmax(xs: &[f64]) -> usize {
+/// Index of the largest value (NaN never wins).
+pub fn argmax(xs: &[f64]) -> usize {
     let mut best = 0;
     for (i, &x) in xs.iter().enumerate() {
         if x > xs[best] || (xs[best].is_nan() && !x.is_nan()) {
@@ -379,7 +388,8 @@ fn argmax(xs: &[f64]) -> usize {
     best
 }
 
-fn mean(xs: &[f64]) -> f64 {
+/// Arithmetic mean (0 for an empty slice).
+pub fn mean(xs: &[f64]) -> f64 {
     xs.iter().sum::<f64>() / xs.len().max(1) as f64
 }
 
@@ -424,5 +434,8 @@ impl Scenario for WithDesignPrior<'_> {
     }
     fn metrics(&self, theta: &[f64], phi: &[f64]) -> Vec<f64> {
         self.inner.metrics(theta, phi)
+    }
+    fn initial_designs(&self, seed: u64, n: usize) -> Option<Vec<f64>> {
+        self.inner.initial_designs(seed, n)
     }
 }

@@ -31,6 +31,9 @@ pub enum Kernel {
     Rmh,
     /// Gradient ascent on log p: no noise, no accept/reject.
     Quench,
+    /// Score-function (REINFORCE) ascent on log p, the L2C baseline; run by
+    /// [`crate::algo::baselines::reinforce`], not by [`run`].
+    Reinforce,
 }
 
 impl Kernel {
@@ -47,7 +50,7 @@ impl Kernel {
     }
     /// Whether the kernel needs ∇ℓ.
     pub fn needs_gradient(self) -> bool {
-        !matches!(self, Kernel::Rmh)
+        !matches!(self, Kernel::Rmh | Kernel::Reinforce)
     }
 }
 
@@ -192,6 +195,11 @@ pub fn refresh<T: Target + ?Sized>(
 /// Advances every chain `cfg.steps` steps. ℓ and g at the current states must
 /// be valid (call [`refresh`] after the target changed).
 pub fn run<T: Target + ?Sized>(t: &T, chains: &mut Chains, cfg: &StepConfig) -> Result<Stats> {
+    if cfg.kernel == Kernel::Reinforce {
+        return Err(crate::Error::runtime(
+            "the REINFORCE kernel runs through algo::baselines::reinforce",
+        ));
+    }
     let (n, d) = (chains.n, chains.dim);
     let eps = cfg.step_size;
     let noise_scale = (2.0 * eps).sqrt();
@@ -213,7 +221,7 @@ pub fn run<T: Target + ?Sized>(t: &T, chains: &mut Chains, cfg: &StepConfig) -> 
                         out[i] = x[i] + eps * g[i];
                     }
                 }
-                Kernel::Mala | Kernel::Rmh => {
+                Kernel::Mala | Kernel::Rmh | Kernel::Reinforce => {
                     Philox::at(cfg.seed, cfg.chain_offset + c, s, cfg.propose).normals(&mut xi);
                     let drift = if cfg.kernel == Kernel::Mala { eps } else { 0.0 };
                     for i in 0..d {

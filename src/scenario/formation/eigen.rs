@@ -37,7 +37,11 @@ pub fn jacobi<R: Real>(a: &mut [R], v: &mut [R], n: usize) -> usize {
     if scale == 0.0 || !scale.is_finite() {
         return 0;
     }
-    let tol = scale * 1e-30;
+    // Stop when the off-diagonal mass is below 1e-24 of the total: entries
+    // ≲ 1e-12·‖A‖, eigenvalue errors ≲ 1e-24‖A‖²/gap (below rounding).
+    let tol = scale * 1e-24;
+    // Entries this small are left alone (their rotation changes nothing).
+    let skip = (tol / (n * n) as f64).sqrt() * 1e-3;
     for sweep in 0..MAX_SWEEPS {
         let mut off = 0.0;
         for p in 0..n {
@@ -51,7 +55,7 @@ pub fn jacobi<R: Real>(a: &mut [R], v: &mut [R], n: usize) -> usize {
         for p in 0..n {
             for q in p + 1..n {
                 let apq = a[p * n + q];
-                if apq.value() == 0.0 {
+                if apq.value().abs() <= skip {
                     continue;
                 }
                 // Rotation angle: cot 2φ = (a_qq − a_pp) / (2 a_pq); take the
