@@ -15,6 +15,7 @@ pub mod agv;
 pub mod ballistic;
 pub mod double_well;
 pub mod manipulation;
+pub mod formation;
 pub mod registry;
 pub mod satellite;
 pub mod search;
@@ -194,6 +195,13 @@ pub trait Scenario: Send + Sync {
     /// The system's nominal (initial) design, where design optimisation
     /// starts when no `--design` file is given; `None` if it has none.
     fn nominal_design(&self) -> Option<Vec<f64>> {
+        None
+    }
+    /// The initial design population of `n` chains for a run seeded with
+    /// `seed` (row-major), for systems whose design chains do not start at
+    /// prior draws (formation: straight lines plus noise). `None`, the
+    /// default, means: draw them from the design prior.
+    fn initial_designs(&self, _seed: u64, _n: usize) -> Option<Vec<f64>> {
         None
     }
 }
