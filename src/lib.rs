@@ -14,6 +14,7 @@ pub mod backend;
 pub mod cli;
 pub mod config;
 pub mod error;
+pub mod predict;
 pub mod prior;
 pub mod report;
 pub mod rng;

@@ -8,6 +8,8 @@
 //! Philox draws and sampler semantics (module [`crate::sample`]).
 
 pub mod cpu;
+#[cfg(feature = "gpu")]
+pub mod gpu;
 
 use crate::error::Result;
 use crate::sample::targets::Role;
@@ -68,4 +70,51 @@ pub trait Engine: Send + Sync {
     /// Advances every chain `phase.steps` steps; ℓ and ∇ℓ are recomputed at
     /// the start (the counterpart changed) and left valid at the end.
     fn advance(&self, sc: &dyn Scenario, phase: &Phase, chains: &mut Chains) -> Result<Stats>;
+    /// Device bytes a sampler phase of `population` chains of `role` against
+    /// `counterpart` members needs, checked against the device's limits
+    /// before a run starts: `Ok(None)` where memory is not a constraint (the
+    /// CPU), an error with the figure where the run would not fit.
+    fn check_memory(
+        &self,
+        _sc: &dyn Scenario,
+        _role: Role,
+        _population: usize,
+        _counterpart: usize,
+    ) -> Result<Option<u64>> {
+        Ok(None)
+    }
+}
+
+/// The engine a `--backend` flag names.
+///
+/// * `cpu`: the `f64` reference.
+/// * `gpu`: any GPU adapter, software ones included; with none, an error
+///   naming what was looked for. Systems without GPU kernels are refused.
+/// * `auto`: a hardware GPU adapter if there is one (said in one line on
+///   stderr), systems without GPU kernels then computed on the CPU; else the
+///   CPU.
+pub fn select(name: &str) -> Result<Box<dyn Engine>> {
+    match name {
+        "cpu" => Ok(Box::new(cpu::Cpu)),
+        #[cfg(feature = "gpu")]
+        "gpu" => Ok(Box::new(gpu::GpuEngine::require()?)),
+        #[cfg(feature = "gpu")]
+        "auto" => match gpu::GpuEngine::open(gpu::device::Want::Hardware, true)? {
+            Some(g) => {
+                let i = g.info();
+                eprintln!("backend auto: using GPU {} ({})", i.device, i.driver);
+                Ok(Box::new(g))
+            }
+            None => Ok(Box::new(cpu::Cpu)),
+        },
+        #[cfg(not(feature = "gpu"))]
+        "gpu" => Err(crate::Error::input(
+            "--backend gpu: this failmode was built without the gpu feature",
+        )),
+        #[cfg(not(feature = "gpu"))]
+        "auto" => Ok(Box::new(cpu::Cpu)),
+        other => Err(crate::Error::input(format!(
+            "--backend {other}: expected auto, cpu or gpu"
+        ))),
+    }
 }

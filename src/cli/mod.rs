@@ -3,6 +3,7 @@
 
 pub mod common;
 pub mod list;
+pub mod predict;
 
 use clap::{Parser, Subcommand};
 
@@ -20,6 +21,8 @@ pub struct Cli {
 pub enum Command {
     /// Every system with its dimensions, threshold J* and defaults.
     List(list::ListArgs),
+    /// Failure prediction against fixed designs, large populations.
+    Predict(Box<predict::PredictArgs>),
 }
 
 /// Parses the command line, runs the subcommand and returns the exit code.
@@ -34,6 +37,7 @@ pub fn main() -> i32 {
     };
     let res = match &cli.command {
         Command::List(a) => list::run(a),
+        Command::Predict(a) => predict::run(a),
     };
     match res {
         Ok(()) => 0,

@@ -1,0 +1,232 @@
+// Job: K sampler steps (MALA, RMH or quench) of a whole population in one
+// dispatch, the counterpart population fixed (one phase of a RADIUM round,
+// Algorithm 5.2.1), with no read-back between steps. Semantics and Philox
+// draws as src/sample/mod.rs; log-density as src/sample/targets.rs:
+//
+//   designs (OWN_SEEK):     l(x) = log p0(x) - tau L mean_q elu(J(x, q) - J*)
+//   exogenous (!OWN_SEEK):  l(x) = log p0(x) - tau L mean_q elu(J* - J(q, x))
+//
+// Invocation c is chain c: it refreshes l and the clipped gradient at its
+// state (the counterpart changed), then for each step s proposes with
+// xi = Philox(seed, chain_offset + c, s, propose) normals, evaluates, and
+// accepts with u = Philox(seed, chain_offset + c, s, accept) word 0.
+// Pieces: prelude, philox.wgsl, dual.wgsl, search.wgsl, search_pair.wgsl.
+
+struct SamplerParams {
+    n_chains: u32,
+    n_other: u32,
+    steps: u32,
+    step_offset: u32,
+    kernel: u32,
+    seed_lo: u32,
+    seed_hi: u32,
+    stream_propose: u32,
+    stream_accept: u32,
+    chain_offset: u32,
+    _pad0: u32,
+    _pad1: u32,
+    eps: f32,
+    clip: f32,
+    weight: f32,
+    threshold: f32,
+}
+
+const KERNEL_MALA: u32 = 0u;
+const KERNEL_RMH: u32 = 1u;
+const KERNEL_QUENCH: u32 = 2u;
+const F32_MAX: f32 = 3.4028235e38;
+
+// Per-coordinate prior terms: (kind, a, b, k); kind 0 smooth box on [a, b]
+// with sharpness k, 1 Gaussian N(a, b^2), 2 flat.
+@group(0) @binding(0) var<uniform> params: SamplerParams;
+@group(0) @binding(2) var<storage, read> prior: array<vec4<f32>>;
+@group(0) @binding(3) var<storage, read_write> state: array<f32>;
+@group(0) @binding(4) var<storage, read_write> logp: array<f32>;
+@group(0) @binding(5) var<storage, read_write> grad: array<f32>;
+// counts[c]: accepted proposals of chain c; counts[n_chains + c]: non-finite ones.
+@group(0) @binding(6) var<storage, read_write> counts: array<u32>;
+
+var<private> gt: array<f32, DIM_OWN>;
+
+fn log_prior(want: bool) -> f32 {
+    var lp = 0.0;
+    for (var i = 0u; i < DIM_OWN; i++) {
+        let pr = prior[i];
+        let x = ctrl[i];
+        var g = 0.0;
+        if (pr.x == 0.0) {
+            let a = pr.w * (x - pr.y);
+            let b = pr.w * (pr.z - x);
+            lp += log_sigmoid(a) + log_sigmoid(b);
+            g = pr.w * (sigmoid(-a) - sigmoid(-b));
+        } else if (pr.x == 1.0) {
+            let z = (x - pr.y) / pr.z;
+            lp += -0.5 * z * z - log(pr.z) - 0.9189385;
+            g = -z / pr.z;
+        }
+        if (want) {
+            gt[i] = g;
+        }
+    }
+    return lp;
+}
+
+// l(ctrl) and, when `want`, its gradient into gt (unclipped).
+fn eval_target(want: bool) -> f32 {
+    var lp = log_prior(want);
+    let n = params.n_other;
+    var like = 0.0;
+    let w = params.weight;
+    for (var q = 0u; q < n; q++) {
+        let c = pair_value(q);
+        if (!is_finite(c)) {
+            return nan_f32();
+        }
+        var term: f32;
+        var slope: f32;
+        if (OWN_SEEK) {
+            term = elu(c - params.threshold);
+            slope = elu_prime(c - params.threshold);
+        } else {
+            term = elu(params.threshold - c);
+            slope = -elu_prime(params.threshold - c);
+        }
+        like += term;
+        if (want) {
+            pair_grad(q);
+            let k = w * slope / f32(n);
+            for (var i = 0u; i < DIM_OWN; i++) {
+                gt[i] -= k * gpair[i];
+            }
+        }
+    }
+    return lp - w * like / f32(max(n, 1u));
+}
+
+// NaN components to 0, infinities to the largest finite value, then the norm
+// limited to clip * sqrt(dim) (clip < 0: no limit), as src/sample/mod.rs.
+fn clip_gt() {
+    var big = 0.0;
+    for (var i = 0u; i < DIM_OWN; i++) {
+        var x = gt[i];
+        if (!is_finite(x)) {
+            if ((bitcast<u32>(x) & 0x007fffffu) != 0u) {
+                x = 0.0;
+            } else {
+                x = select(F32_MAX, -F32_MAX, x < 0.0);
+            }
+        }
+        gt[i] = x;
+        big = max(big, abs(x));
+    }
+    if (params.clip >= 0.0 && big > 0.0) {
+        var s2 = 0.0;
+        for (var i = 0u; i < DIM_OWN; i++) {
+            let y = gt[i] / big;
+            s2 += y * y;
+        }
+        let norm = big * sqrt(s2);
+        let limit = params.clip * sqrt(f32(DIM_OWN));
+        if (norm > limit) {
+            let s = limit / norm;
+            for (var i = 0u; i < DIM_OWN; i++) {
+                gt[i] *= s;
+            }
+        }
+    }
+}
+
+@compute @workgroup_size(WG)
+fn advance(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let c = gid.x;
+    if (c >= params.n_chains) {
+        return;
+    }
+    let need = params.kernel != KERNEL_RMH;
+    let eps = params.eps;
+    let noise = sqrt(2.0 * eps);
+    let drift = select(0.0, eps, params.kernel == KERNEL_MALA);
+    let seed = vec2<u32>(params.seed_lo, params.seed_hi);
+    let chain = params.chain_offset + c;
+    var xcur: array<f32, DIM_OWN>;
+    var gcur: array<f32, DIM_OWN>;
+    for (var i = 0u; i < DIM_OWN; i++) {
+        xcur[i] = state[c * DIM_OWN + i];
+        ctrl[i] = xcur[i];
+        gt[i] = 0.0;
+    }
+    var lcur = eval_target(need);
+    if (need) {
+        clip_gt();
+    }
+    for (var i = 0u; i < DIM_OWN; i++) {
+        gcur[i] = select(0.0, gt[i], need);
+    }
+    var accepted = 0u;
+    var nonfinite = 0u;
+    for (var k = 0u; k < params.steps; k++) {
+        let s = params.step_offset + k;
+        if (params.kernel == KERNEL_QUENCH) {
+            for (var i = 0u; i < DIM_OWN; i++) {
+                ctrl[i] = xcur[i] + eps * gcur[i];
+            }
+        } else {
+            for (var b = 0u; 2u * b < DIM_OWN; b++) {
+                let w = philox_block(seed, chain, s, params.stream_propose, b);
+                let z = philox_box_muller(w.x, w.y);
+                let i0 = 2u * b;
+                ctrl[i0] = xcur[i0] + drift * gcur[i0] + noise * z.x;
+                if (i0 + 1u < DIM_OWN) {
+                    ctrl[i0 + 1u] = xcur[i0 + 1u] + drift * gcur[i0 + 1u] + noise * z.y;
+                }
+            }
+        }
+        for (var i = 0u; i < DIM_OWN; i++) {
+            gt[i] = 0.0;
+        }
+        let lnew = eval_target(need);
+        if (need) {
+            clip_gt();
+        }
+        var accept = false;
+        if (!is_finite(lnew)) {
+            nonfinite += 1u;
+        } else if (params.kernel == KERNEL_QUENCH) {
+            accept = true;
+        } else {
+            var log_alpha = lnew - lcur;
+            if (params.kernel == KERNEL_MALA) {
+                var fwd = 0.0;
+                var rev = 0.0;
+                for (var i = 0u; i < DIM_OWN; i++) {
+                    let a = ctrl[i] - xcur[i] - eps * gcur[i];
+                    let r = xcur[i] - ctrl[i] - eps * gt[i];
+                    fwd += a * a;
+                    rev += r * r;
+                }
+                log_alpha += (fwd - rev) / (4.0 * eps);
+            }
+            if (!is_finite(log_alpha)) {
+                nonfinite += 1u;
+            } else {
+                let u = philox_block(seed, chain, s, params.stream_accept, 0u);
+                accept = philox_ln_uniform(u.x) < log_alpha;
+            }
+        }
+        if (accept) {
+            accepted += 1u;
+            lcur = lnew;
+            for (var i = 0u; i < DIM_OWN; i++) {
+                xcur[i] = ctrl[i];
+                gcur[i] = select(0.0, gt[i], need);
+            }
+        }
+    }
+    for (var i = 0u; i < DIM_OWN; i++) {
+        state[c * DIM_OWN + i] = xcur[i];
+        grad[c * DIM_OWN + i] = gcur[i];
+    }
+    logp[c] = lcur;
+    counts[c] = accepted;
+    counts[params.n_chains + c] = nonfinite;
+}

@@ -1,0 +1,112 @@
+//! Adapter and device selection (DESIGN.md, "Adapters").
+//!
+//! * `auto`: a hardware adapter (discrete, integrated or virtual GPU) if any;
+//!   otherwise none, and the caller falls back to the CPU.
+//! * `gpu`: any adapter, software ones (lavapipe, llvmpipe) included; with
+//!   none, an error naming the backends that were searched.
+//!
+//! The device is requested with the adapter's own limits, so large
+//! populations can use what the hardware offers; [`Gpu::limits`] is what
+//! memory checks compare against.
+
+use crate::error::{Error, Result};
+
+/// Which adapters are acceptable.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Want {
+    /// Hardware adapters only.
+    Hardware,
+    /// Any adapter, software included.
+    Any,
+}
+
+/// A device and its queue, with what the adapter says about itself.
+pub struct Gpu {
+    /// The logical device.
+    pub device: wgpu::Device,
+    /// Its queue.
+    pub queue: wgpu::Queue,
+    /// Adapter name, driver, backend and type.
+    pub info: wgpu::AdapterInfo,
+    /// The limits the device was created with.
+    pub limits: wgpu::Limits,
+}
+
+fn is_hardware(t: wgpu::DeviceType) -> bool {
+    matches!(
+        t,
+        wgpu::DeviceType::DiscreteGpu
+            | wgpu::DeviceType::IntegratedGpu
+            | wgpu::DeviceType::VirtualGpu
+    )
+}
+
+fn rank(t: wgpu::DeviceType) -> u8 {
+    match t {
+        wgpu::DeviceType::DiscreteGpu => 0,
+        wgpu::DeviceType::IntegratedGpu => 1,
+        wgpu::DeviceType::VirtualGpu => 2,
+        wgpu::DeviceType::Other => 3,
+        wgpu::DeviceType::Cpu => 4,
+    }
+}
+
+/// The backends searched, for messages.
+pub const SEARCHED: &str = "Vulkan, Metal and DX12 adapters (wgpu 30)";
+
+impl Gpu {
+    /// Opens the best acceptable adapter; `Ok(None)` when there is none.
+    pub fn open(want: Want) -> Result<Option<Gpu>> {
+        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle());
+        let mut adapters = pollster::block_on(instance.enumerate_adapters(wgpu::Backends::all()));
+        adapters.retain(|a| want == Want::Any || is_hardware(a.get_info().device_type));
+        adapters.sort_by_key(|a| rank(a.get_info().device_type));
+        let Some(adapter) = adapters.into_iter().next() else {
+            return Ok(None);
+        };
+        let info = adapter.get_info();
+        let limits = adapter.limits();
+        let desc = wgpu::DeviceDescriptor {
+            label: Some("failmode"),
+            required_limits: limits.clone(),
+            ..Default::default()
+        };
+        let (device, queue) = pollster::block_on(adapter.request_device(&desc)).map_err(|e| {
+            Error::runtime(format!(
+                "GPU adapter {}: cannot open a device: {e}",
+                info.name
+            ))
+        })?;
+        Ok(Some(Gpu {
+            device,
+            queue,
+            info,
+            limits,
+        }))
+    }
+
+    /// Opens an adapter or explains which were looked for.
+    pub fn require(want: Want) -> Result<Gpu> {
+        Gpu::open(want)?.ok_or_else(|| {
+            Error::runtime(format!(
+                "--backend gpu: no GPU adapter found (searched {SEARCHED}, software adapters \
+                 included); install a Vulkan driver (e.g. mesa-vulkan-drivers for lavapipe) \
+                 or use --backend cpu"
+            ))
+        })
+    }
+
+    /// `name (type), driver, backend` for manifests.
+    pub fn describe(&self) -> (String, String) {
+        let i = &self.info;
+        (
+            format!("{} ({:?})", i.name, i.device_type),
+            format!("{} {} ({:?})", i.driver, i.driver_info, i.backend),
+        )
+    }
+
+    /// Whether the adapter is a software one.
+    pub fn is_software(&self) -> bool {
+        !is_hardware(self.info.device_type)
+    }
+}

@@ -1,0 +1,227 @@
+//! Host mirrors of the WGSL uniform and storage structs (`bytemuck::Pod`),
+//! tested field by field against the offsets naga computes for the shaders.
+
+use bytemuck::{Pod, Zeroable};
+
+/// `PathsParams` of paths.wgsl and `ReduceParams` of reduce.wgsl /
+/// philox_check.wgsl: a count and an offset, padded to 16 bytes.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct CountParams {
+    /// Members, values or cases.
+    pub n: u32,
+    /// First element (reductions only).
+    pub offset: u32,
+    /// Padding.
+    pub _pad: [u32; 2],
+}
+
+/// `PairParams` of rollout.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct PairParams {
+    /// Designs (rows).
+    pub n: u32,
+    /// Exogenous samples (columns).
+    pub m: u32,
+    /// Invocations per row of the 2-D dispatch grid.
+    pub row_stride: u32,
+    /// 1 to compute gradients.
+    pub want_grad: u32,
+}
+
+/// `StressParams` of stress.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct StressParams {
+    /// Designs.
+    pub n: u32,
+    /// Exogenous samples.
+    pub m: u32,
+    /// Invocations per row of the 2-D dispatch grid.
+    pub row_stride: u32,
+    /// J*.
+    pub threshold: f32,
+}
+
+/// `SamplerParams` of sampler.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct SamplerParams {
+    /// Chains.
+    pub n_chains: u32,
+    /// Counterpart members.
+    pub n_other: u32,
+    /// Steps K.
+    pub steps: u32,
+    /// Global index of the first step.
+    pub step_offset: u32,
+    /// 0 MALA, 1 RMH, 2 quench.
+    pub kernel: u32,
+    /// Seed, low word.
+    pub seed_lo: u32,
+    /// Seed, high word.
+    pub seed_hi: u32,
+    /// Philox stream of the proposal noise.
+    pub stream_propose: u32,
+    /// Philox stream of the accept uniforms.
+    pub stream_accept: u32,
+    /// Offset added to chain indices.
+    pub chain_offset: u32,
+    /// Padding.
+    pub _pad: [u32; 2],
+    /// Step size ε.
+    pub eps: f32,
+    /// Clipping constant (negative: none).
+    pub clip: f32,
+    /// τ·L.
+    pub weight: f32,
+    /// J*.
+    pub threshold: f32,
+}
+
+/// `PhiloxCase` of philox_check.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct PhiloxCase {
+    /// (c0, c1, c2, c3).
+    pub counter: [u32; 4],
+    /// (k0, k1, unused, unused).
+    pub key: [u32; 4],
+}
+
+/// `PhiloxOut` of philox_check.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct PhiloxOut {
+    /// The four output words.
+    pub words: [u32; 4],
+    /// Box–Muller normals from words 0 and 1.
+    pub normals: [f32; 2],
+    /// ln u(word 0).
+    pub ln_uniform: f32,
+    /// u(word 0).
+    pub uniform: f32,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::backend::gpu::shaders::{self, Job, SearchConsts};
+    use crate::scenario::search::{PRESETS, Search};
+    use std::mem::{offset_of, size_of};
+
+    /// (size, member offsets by name) of a WGSL struct, as naga lays it out.
+    fn wgsl_layout(src: &str, name: &str) -> (u32, Vec<(String, u32)>) {
+        let module = naga::front::wgsl::parse_str(src).expect("parse");
+        for (_, ty) in module.types.iter() {
+            if ty.name.as_deref() == Some(name) {
+                if let naga::TypeInner::Struct { members, span } = &ty.inner {
+                    let m = members
+                        .iter()
+                        .map(|m| (m.name.clone().unwrap_or_default(), m.offset))
+                        .collect();
+                    return (*span, m);
+                }
+            }
+        }
+        panic!("no struct {name}");
+    }
+
+    fn check(src: &str, name: &str, size: usize, fields: &[(&str, usize)]) {
+        let (span, members) = wgsl_layout(src, name);
+        assert_eq!(span as usize, size, "{name}: WGSL size {span}, host {size}");
+        for (f, off) in fields {
+            let m = members
+                .iter()
+                .find(|(n, _)| n == f)
+                .unwrap_or_else(|| panic!("{name}.{f} missing in WGSL"));
+            assert_eq!(m.1 as usize, *off, "{name}.{f}");
+        }
+    }
+
+    #[test]
+    fn host_and_shader_struct_layouts_match() {
+        let s = Search::new(&PRESETS[0], Search::constants(&PRESETS[0])).unwrap();
+        let c = SearchConsts::of(&s, false);
+        check(
+            &c.module(Job::Sampler),
+            "SamplerParams",
+            size_of::<SamplerParams>(),
+            &[
+                ("n_chains", offset_of!(SamplerParams, n_chains)),
+                ("n_other", offset_of!(SamplerParams, n_other)),
+                ("steps", offset_of!(SamplerParams, steps)),
+                ("step_offset", offset_of!(SamplerParams, step_offset)),
+                ("kernel", offset_of!(SamplerParams, kernel)),
+                ("seed_lo", offset_of!(SamplerParams, seed_lo)),
+                ("seed_hi", offset_of!(SamplerParams, seed_hi)),
+                ("stream_propose", offset_of!(SamplerParams, stream_propose)),
+                ("stream_accept", offset_of!(SamplerParams, stream_accept)),
+                ("chain_offset", offset_of!(SamplerParams, chain_offset)),
+                ("eps", offset_of!(SamplerParams, eps)),
+                ("clip", offset_of!(SamplerParams, clip)),
+                ("weight", offset_of!(SamplerParams, weight)),
+                ("threshold", offset_of!(SamplerParams, threshold)),
+            ],
+        );
+        check(
+            &c.module(Job::Rollout),
+            "PairParams",
+            size_of::<PairParams>(),
+            &[
+                ("n", offset_of!(PairParams, n)),
+                ("m", offset_of!(PairParams, m)),
+                ("row_stride", offset_of!(PairParams, row_stride)),
+                ("want_grad", offset_of!(PairParams, want_grad)),
+            ],
+        );
+        check(
+            &c.module(Job::Stress),
+            "StressParams",
+            size_of::<StressParams>(),
+            &[
+                ("n", offset_of!(StressParams, n)),
+                ("m", offset_of!(StressParams, m)),
+                ("row_stride", offset_of!(StressParams, row_stride)),
+                ("threshold", offset_of!(StressParams, threshold)),
+            ],
+        );
+        check(
+            &c.module(Job::Paths),
+            "PathsParams",
+            size_of::<CountParams>(),
+            &[("members", offset_of!(CountParams, n))],
+        );
+        check(
+            &shaders::reduce_module(),
+            "ReduceParams",
+            size_of::<CountParams>(),
+            &[
+                ("n", offset_of!(CountParams, n)),
+                ("offset", offset_of!(CountParams, offset)),
+            ],
+        );
+        let pc = shaders::philox_check_module();
+        check(
+            &pc,
+            "PhiloxCase",
+            size_of::<PhiloxCase>(),
+            &[
+                ("counter", offset_of!(PhiloxCase, counter)),
+                ("key", offset_of!(PhiloxCase, key)),
+            ],
+        );
+        check(
+            &pc,
+            "PhiloxOut",
+            size_of::<PhiloxOut>(),
+            &[
+                ("words", offset_of!(PhiloxOut, words)),
+                ("normals", offset_of!(PhiloxOut, normals)),
+                ("ln_uniform", offset_of!(PhiloxOut, ln_uniform)),
+                ("uniform", offset_of!(PhiloxOut, uniform)),
+            ],
+        );
+    }
+}

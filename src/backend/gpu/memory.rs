@@ -1,0 +1,135 @@
+//! Device memory a GPU run needs, as a formula of the population sizes, and
+//! its check against the adapter's limits before anything is allocated.
+//!
+//! With P own members of dimension d, n counterpart members of dimension d'
+//! whose R' robots have paths of LEN samples, all values `f32` (4 bytes):
+//!
+//! * sampler phase: state 4Pd + ℓ 4P + gradient 4Pd + counts 8P + prior 16d
+//!   + counterpart parameters 4nd' + counterpart paths 8nR'·LEN, plus the
+//!   read-back copies of state, ℓ, gradient and counts (4P(2d + 1) + 8P);
+//! * cost matrix of n × m pairs with gradients of dimension g: costs 4nm +
+//!   gradients 4nmg + own parameters + counterpart parameters and paths, plus
+//!   read-back copies of costs and gradients.
+//!
+//! Every single buffer must fit `max_storage_buffer_binding_size` and
+//! `max_buffer_size`; a run that does not is refused with the figures.
+
+use crate::error::{Error, Result};
+
+/// The buffers of one GPU job: (name, bytes).
+#[derive(Clone, Debug, Default)]
+pub struct Footprint {
+    /// Each buffer the job allocates.
+    pub buffers: Vec<(&'static str, u64)>,
+    /// Bytes of read-back (staging) copies.
+    pub staging: u64,
+}
+
+impl Footprint {
+    /// Total device bytes, staging included.
+    pub fn total(&self) -> u64 {
+        self.buffers.iter().map(|b| b.1).sum::<u64>() + self.staging
+    }
+    /// Refuses the job when a buffer exceeds the limits, naming it.
+    pub fn check(&self, limits: &wgpu::Limits, what: &str) -> Result<()> {
+        let cap = limits
+            .max_storage_buffer_binding_size
+            .min(limits.max_buffer_size);
+        for (name, b) in &self.buffers {
+            if *b > cap {
+                return Err(Error::runtime(format!(
+                    "{what}: needs {} MiB of device memory in all; its {name} buffer alone is {} MiB, \
+                     over this adapter's limit of {} MiB per storage buffer; use smaller populations \
+                     or --backend cpu",
+                    mib(self.total()),
+                    mib(*b),
+                    mib(cap)
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
+fn mib(b: u64) -> String {
+    format!("{:.1}", b as f64 / (1024.0 * 1024.0))
+}
+
+/// The footprint of one sampler phase (formula in the module doc).
+pub fn sampler(
+    p: usize,
+    d: usize,
+    n: usize,
+    d_other: usize,
+    r_other: usize,
+    len: usize,
+) -> Footprint {
+    let (p, d, n, d_other, r_other, len) = (
+        p as u64,
+        d as u64,
+        n as u64,
+        d_other as u64,
+        r_other as u64,
+        len as u64,
+    );
+    Footprint {
+        buffers: vec![
+            ("state", 4 * p * d),
+            ("log-density", 4 * p),
+            ("gradient", 4 * p * d),
+            ("counts", 8 * p),
+            ("prior", 16 * d),
+            ("counterpart", 4 * n * d_other),
+            ("counterpart paths", 8 * n * r_other * len),
+        ],
+        staging: 4 * p * (2 * d + 1) + 8 * p,
+    }
+}
+
+/// The footprint of an n × m cost matrix with gradients of dimension `g`
+/// (own members `own` of dimension `d_own`, counterpart members `other`).
+#[allow(clippy::too_many_arguments)]
+pub fn matrix(
+    n: usize,
+    m: usize,
+    g: usize,
+    own: usize,
+    d_own: usize,
+    other: usize,
+    d_other: usize,
+    r_other: usize,
+    len: usize,
+) -> Footprint {
+    let pairs = (n * m) as u64;
+    let g = g as u64;
+    Footprint {
+        buffers: vec![
+            ("cost", 4 * pairs),
+            ("gradient", 4 * pairs * g),
+            ("own parameters", 4 * (own * d_own) as u64),
+            ("counterpart", 4 * (other * d_other) as u64),
+            ("counterpart paths", 8 * (other * r_other * len) as u64),
+        ],
+        staging: 4 * pairs * (1 + g),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn formula_counts_every_buffer_and_refuses_with_the_figure() {
+        // search-3v5 prediction: 65536 hider chains (d = 50) against 10
+        // designs (3 seekers, 101 samples): 4·65536·(2·50 + 1) + 8·65536 +
+        // 16·50 + 4·10·30 + 8·10·3·101 bytes, plus staging.
+        let f = sampler(65536, 50, 10, 30, 3, 101);
+        let device = 4 * 65536 * 101 + 8 * 65536 + 800 + 1200 + 24240;
+        assert_eq!(f.total(), device + 4 * 65536 * 101 + 8 * 65536);
+        let mut small = wgpu::Limits::default();
+        small.max_storage_buffer_binding_size = 1 << 20;
+        let e = f.check(&small, "predict").unwrap_err().to_string();
+        assert!(e.contains("12.5 MiB") && e.contains("1.0 MiB"), "{e}");
+        assert!(f.check(&wgpu::Limits::default(), "predict").is_ok());
+    }
+}

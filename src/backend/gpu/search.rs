@@ -1,0 +1,289 @@
+//! The search system on the GPU: counterpart paths, pair costs with
+//! gradients, stress tests and sampler phases (kernels in `shaders/`).
+
+use super::GpuEngine;
+use super::buffers::grid;
+use super::layout::{CountParams, PairParams, SamplerParams, StressParams};
+use super::memory;
+use super::shaders::{Job, SearchConsts, WG};
+use crate::backend::Phase;
+use crate::backend::cpu::streams;
+use crate::error::{Error, Result};
+use crate::prior::Prior;
+use crate::sample::targets::Role;
+use crate::sample::{Chains, Kernel, Stats};
+use crate::scenario::search::{PER_ROBOT, PRESETS, Search};
+use crate::scenario::{Evals, Scenario, Wrt};
+
+/// The search system behind a scenario, rebuilt from its name and constants;
+/// `None` when the scenario is not a search preset.
+pub fn search_of(sc: &dyn Scenario) -> Option<Search> {
+    let spec = sc.spec();
+    let p = PRESETS.iter().find(|p| p.name == spec.name)?;
+    Search::new(p, spec.constants.clone()).ok()
+}
+
+/// Per-coordinate prior terms (kind, a, b, k) for sampler.wgsl, or `None`
+/// for a prior the kernel does not know.
+pub fn prior_terms(prior: &Prior) -> Option<Vec<[f32; 4]>> {
+    let mut out = Vec::new();
+    fn walk(p: &Prior, out: &mut Vec<[f32; 4]>) -> bool {
+        match p {
+            Prior::Flat { dim } => {
+                out.extend(std::iter::repeat_n([2.0, 0.0, 0.0, 0.0], *dim));
+                true
+            }
+            Prior::Gaussian { mean, std } => {
+                for (m, s) in mean.iter().zip(std) {
+                    out.push([1.0, *m as f32, *s as f32, 0.0]);
+                }
+                true
+            }
+            Prior::SmoothBox { lo, hi, k } => {
+                for i in 0..lo.len() {
+                    out.push([0.0, lo[i] as f32, hi[i] as f32, k[i] as f32]);
+                }
+                true
+            }
+            Prior::Product(bs) => bs.iter().all(|b| walk(&b.prior, out)),
+        }
+    }
+    walk(prior, &mut out).then_some(out)
+}
+
+fn to_f32(x: &[f64]) -> Vec<f32> {
+    x.iter().map(|&v| v as f32).collect()
+}
+
+impl GpuEngine {
+    /// Writes the paths of `count` counterpart members into a new buffer.
+    fn paths(&self, c: &SearchConsts, other: &[f32], count: usize) -> Result<wgpu::Buffer> {
+        let gpu = &self.gpu;
+        let pipe = self.pipeline(c, Job::Paths);
+        let out = gpu.storage_zeroed("paths", (8 * count * c.n_other() * c.len()) as u64);
+        let params = gpu.uniform(
+            "paths params",
+            &CountParams {
+                n: count as u32,
+                ..Default::default()
+            },
+        );
+        let input = gpu.storage("counterpart", other);
+        let bg = gpu.bind(&pipe, &[(0, &params), (1, &out), (2, &input)]);
+        let (g, _) = grid(
+            count * c.n_other(),
+            WG,
+            gpu.limits.max_compute_workgroups_per_dimension,
+        )?;
+        gpu.dispatch(&[(&pipe, &bg, g)]);
+        Ok(out)
+    }
+
+    /// C[j, i] = J(θ_j, φ_i) with gradients, in `f32`, for a search preset.
+    pub fn search_matrix(
+        &self,
+        s: &Search,
+        thetas: &[f64],
+        phis: &[f64],
+        wrt: Wrt,
+    ) -> Result<Evals> {
+        let (dt, dp) = (s.n_seek * PER_ROBOT, s.n_hide * PER_ROBOT);
+        let (n, m) = (thetas.len() / dt, phis.len() / dp);
+        let own_seek = wrt == Wrt::Design;
+        let c = SearchConsts::of(s, own_seek);
+        let (own, other, n_own, n_other) = if own_seek {
+            (thetas, phis, n, m)
+        } else {
+            (phis, thetas, m, n)
+        };
+        let d_own = c.n_own() * PER_ROBOT;
+        let d_other = c.n_other() * PER_ROBOT;
+        let dim = if wrt == Wrt::None { 0 } else { d_own };
+        let mut ev = Evals::new(n, m, dim);
+        if n * m == 0 {
+            return Ok(ev);
+        }
+        memory::matrix(
+            n,
+            m,
+            dim,
+            n_own,
+            d_own,
+            n_other,
+            d_other,
+            c.n_other(),
+            c.len(),
+        )
+        .check(&self.gpu.limits, "GPU cost matrix")?;
+        let gpu = &self.gpu;
+        let paths = self.paths(&c, &to_f32(other), n_other)?;
+        let own_buf = gpu.storage("own", &to_f32(own));
+        let cost = gpu.storage_zeroed("cost", (4 * n * m) as u64);
+        let (g, stride) = grid(n * m, WG, gpu.limits.max_compute_workgroups_per_dimension)?;
+        if wrt == Wrt::None {
+            let pipe = self.pipeline(&c, Job::Stress);
+            let fail = gpu.storage_zeroed("failures", (4 * n * m) as u64);
+            let params = gpu.uniform(
+                "stress params",
+                &StressParams {
+                    n: n as u32,
+                    m: m as u32,
+                    row_stride: stride,
+                    threshold: s_threshold(s),
+                },
+            );
+            let bg = gpu.bind(
+                &pipe,
+                &[
+                    (0, &params),
+                    (1, &paths),
+                    (2, &own_buf),
+                    (3, &cost),
+                    (4, &fail),
+                ],
+            );
+            gpu.dispatch(&[(&pipe, &bg, g)]);
+        } else {
+            let pipe = self.pipeline(&c, Job::Rollout);
+            let grad = gpu.storage_zeroed("gradient", (4 * n * m * dim) as u64);
+            let params = gpu.uniform(
+                "pair params",
+                &PairParams {
+                    n: n as u32,
+                    m: m as u32,
+                    row_stride: stride,
+                    want_grad: 1,
+                },
+            );
+            let bg = gpu.bind(
+                &pipe,
+                &[
+                    (0, &params),
+                    (1, &paths),
+                    (2, &own_buf),
+                    (3, &cost),
+                    (4, &grad),
+                ],
+            );
+            gpu.dispatch(&[(&pipe, &bg, g)]);
+            let gr: Vec<f32> = gpu.read(&grad, n * m * dim)?;
+            ev.grad = gr.iter().map(|&v| v as f64).collect();
+        }
+        let cs: Vec<f32> = gpu.read(&cost, n * m)?;
+        ev.cost = cs.iter().map(|&v| v as f64).collect();
+        Ok(ev)
+    }
+
+    /// One sampler phase of a search preset: every chain advanced
+    /// `phase.steps` steps in one dispatch.
+    pub fn search_advance(
+        &self,
+        s: &Search,
+        sc: &dyn Scenario,
+        phase: &Phase,
+        chains: &mut Chains,
+    ) -> Result<Stats> {
+        let own_seek = match phase.role {
+            Role::Design => true,
+            Role::Exogenous => false,
+            Role::Plain => {
+                return Err(Error::runtime(
+                    "GPU: search has exogenous parameters; a plain target is not defined",
+                ));
+            }
+        };
+        let c = SearchConsts::of(s, own_seek);
+        let d = c.n_own() * PER_ROBOT;
+        let d_other = c.n_other() * PER_ROBOT;
+        if chains.dim != d {
+            return Err(Error::runtime(format!(
+                "GPU: chains of dimension {} for a {d}-dimensional target",
+                chains.dim
+            )));
+        }
+        let p = chains.n;
+        let n_other = phase.counterpart.len() / d_other;
+        let mut stats = Stats::default();
+        if p == 0 {
+            return Ok(stats);
+        }
+        let spec = sc.spec();
+        let prior = if own_seek {
+            &spec.design_prior
+        } else {
+            &spec.exogenous_prior
+        };
+        let terms =
+            prior_terms(prior).ok_or_else(|| Error::runtime("GPU: this prior has no GPU form"))?;
+        memory::sampler(p, d, n_other, d_other, c.n_other(), c.len())
+            .check(&self.gpu.limits, "GPU sampler phase")?;
+        let gpu = &self.gpu;
+        let paths = self.paths(&c, &to_f32(phase.counterpart), n_other)?;
+        let pipe = self.pipeline(&c, Job::Sampler);
+        let (propose, accept) = streams(phase.role);
+        let params = SamplerParams {
+            n_chains: p as u32,
+            n_other: n_other as u32,
+            steps: phase.steps as u32,
+            step_offset: phase.step_offset as u32,
+            kernel: match phase.kernel {
+                Kernel::Mala => 0,
+                Kernel::Rmh => 1,
+                Kernel::Quench => 2,
+            },
+            seed_lo: phase.seed as u32,
+            seed_hi: (phase.seed >> 32) as u32,
+            stream_propose: propose as u32,
+            stream_accept: accept as u32,
+            chain_offset: 0,
+            _pad: [0; 2],
+            eps: phase.step_size as f32,
+            clip: if phase.clip.is_finite() {
+                phase.clip as f32
+            } else {
+                -1.0
+            },
+            weight: (phase.tau * phase.potential) as f32,
+            threshold: phase.threshold as f32,
+        };
+        let ub = gpu.uniform("sampler params", &params);
+        let pb = gpu.storage("prior", &terms);
+        let state = gpu.storage("state", &to_f32(&chains.x));
+        let logp = gpu.storage_zeroed("log-density", (4 * p) as u64);
+        let grad = gpu.storage_zeroed("gradient", (4 * p * d) as u64);
+        let counts = gpu.storage_zeroed("counts", (8 * p) as u64);
+        let bg = gpu.bind(
+            &pipe,
+            &[
+                (0, &ub),
+                (1, &paths),
+                (2, &pb),
+                (3, &state),
+                (4, &logp),
+                (5, &grad),
+                (6, &counts),
+            ],
+        );
+        let (g, _) = grid(p, WG, gpu.limits.max_compute_workgroups_per_dimension)?;
+        if g[1] != 1 {
+            return Err(Error::runtime(format!(
+                "GPU: {p} chains exceed one row of workgroups"
+            )));
+        }
+        gpu.dispatch(&[(&pipe, &bg, g)]);
+        let x: Vec<f32> = gpu.read(&state, p * d)?;
+        let lp: Vec<f32> = gpu.read(&logp, p)?;
+        let gr: Vec<f32> = gpu.read(&grad, p * d)?;
+        chains.x = x.iter().map(|&v| v as f64).collect();
+        chains.logp = lp.iter().map(|&v| v as f64).collect();
+        chains.grad = gr.iter().map(|&v| v as f64).collect();
+        stats.proposals = (p * phase.steps) as u64;
+        stats.accepted = self.sum_u32(&counts, 0, p)?;
+        stats.nonfinite = self.sum_u32(&counts, p, p)?;
+        Ok(stats)
+    }
+}
+
+fn s_threshold(s: &Search) -> f32 {
+    crate::scenario::System::spec(s).defaults.threshold as f32
+}
