@@ -1,0 +1,289 @@
+//! GPU backend against the CPU reference, on whatever adapter wgpu finds
+//! (lavapipe in CI). Without an adapter each test prints a loud SKIP, unless
+//! FAILMODE_REQUIRE_GPU=1, when it fails.
+#![cfg(feature = "gpu")]
+
+use failmode::backend::cpu::Cpu;
+use failmode::backend::gpu::GpuEngine;
+use failmode::backend::gpu::bench::population;
+use failmode::backend::gpu::device::Want;
+use failmode::backend::gpu::layout::PhiloxCase;
+use failmode::backend::{Engine, Phase};
+use failmode::rng::{Philox, box_muller, philox4x32_10, uniform_from_u32};
+use failmode::sample::targets::Role;
+use failmode::sample::{Chains, Kernel};
+use failmode::scenario::{Scenario, Wrt, registry};
+use std::sync::OnceLock;
+
+fn gpu() -> Option<&'static GpuEngine> {
+    static ENGINE: OnceLock<Option<GpuEngine>> = OnceLock::new();
+    let e = ENGINE.get_or_init(|| GpuEngine::open(Want::Any, false).expect("opening the GPU"));
+    if e.is_none() {
+        if std::env::var("FAILMODE_REQUIRE_GPU").as_deref() == Ok("1") {
+            panic!(
+                "FAILMODE_REQUIRE_GPU=1 but no GPU adapter was found (install mesa-vulkan-drivers)"
+            );
+        }
+        eprintln!(
+            "\n!!!!!!!! SKIP: no GPU adapter (not even lavapipe); GPU test not run !!!!!!!!\n"
+        );
+    }
+    e.as_ref()
+}
+
+/// Rows of `n` draws from a prior, with the given Philox seed.
+fn draws(sc: &dyn Scenario, design: bool, n: usize, seed: u64) -> Vec<f64> {
+    population(sc, design, n, seed)
+}
+
+#[test]
+fn philox_streams_are_bit_identical() {
+    let Some(g) = gpu() else { return };
+    let edges = [
+        0u32,
+        1,
+        2,
+        0x7fff_ffff,
+        0x8000_0000,
+        0x8000_0001,
+        0xffff_fffe,
+        u32::MAX,
+        0xdead_beef,
+    ];
+    let mut cases = Vec::new();
+    for &a in &edges {
+        for &b in &edges {
+            cases.push(PhiloxCase {
+                counter: [a, b, a ^ b, b.wrapping_mul(3)],
+                key: [b, a, 0, 0],
+            });
+        }
+    }
+    let mut seq = Philox::new(99, 0, 0, 0).sequence();
+    for _ in 0..4000 {
+        let w: Vec<u32> = (0..6).map(|_| seq.next_u32()).collect();
+        cases.push(PhiloxCase {
+            counter: [w[0], w[1], w[2], w[3]],
+            key: [w[4], w[5], 0, 0],
+        });
+    }
+    let out = g.philox_check(&cases).unwrap();
+    let mut worst_z = 0.0f64;
+    for (c, o) in cases.iter().zip(&out) {
+        let w = philox4x32_10(c.counter, [c.key[0], c.key[1]]);
+        assert_eq!(o.words, w, "counter {:?} key {:?}", c.counter, c.key);
+        // Normals: the f32 uniform carries 2⁻²⁴ relative rounding, ln and
+        // sqrt add a few ulps, cos/sin of an argument in (−π, π) with 2⁻²⁴
+        // relative error give ≈ 4·10⁻⁷ absolute; r ≤ 6.7, so |Δz| ≤
+        // 4·10⁻⁶ + 10⁻⁵·|z| bounds the f32 path (measured worst printed).
+        let (z0, z1) = box_muller(w[0], w[1]);
+        for (gz, cz) in [(o.normals[0], z0), (o.normals[1], z1)] {
+            let err = (gz as f64 - cz).abs();
+            worst_z = worst_z.max(err);
+            assert!(
+                err <= 4e-6 + 1e-5 * cz.abs(),
+                "normal {gz} vs {cz} for words {w:?}"
+            );
+        }
+        let lu = uniform_from_u32(w[0]).ln();
+        assert!(
+            (o.ln_uniform as f64 - lu).abs() <= 1e-6 * lu.abs() + 1e-7,
+            "ln u {} vs {lu}",
+            o.ln_uniform
+        );
+    }
+    eprintln!(
+        "philox: {} cases bit-identical; worst normal error {worst_z:.2e}",
+        cases.len()
+    );
+}
+
+/// Tolerances of the f32 search rollout against f64 (stated with the test):
+/// u = 2⁻²⁴; T = 100 steps of a contraction with positions of size ≤ S = W + H
+/// accumulate at most c·T·u·S absolute in a position (c = 8 for the ~8
+/// rounded operations per step), which bounds the error of every distance,
+/// softmin and softmax alike: atol_J = 8·T·u·S, rtol_J = 8·T·u. Gradients
+/// weigh terms by exp(−b·(d − d_min)); an error δ in d changes a weight by
+/// b·δ relative, so rtol_g = b·atol_J + 8·T·u, applied to the gradient's
+/// largest component.
+fn tolerances(sc: &dyn Scenario) -> (f64, f64, f64) {
+    let u = 2f64.powi(-24);
+    let c = &sc.spec().constants;
+    let t = c.get("duration") / c.get("dt");
+    let s = c.get("width") + c.get("height");
+    let atol = 8.0 * t * u * s;
+    let rtol = 8.0 * t * u;
+    (atol, rtol, c.get("sharpness") * atol + rtol)
+}
+
+fn check_matrix(g: &GpuEngine, name: &str, n: usize, m: usize, seed: u64, grads: bool) {
+    let sc = registry::build(name, &[]).unwrap();
+    let sc = sc.as_ref();
+    let th = draws(sc, true, n, seed);
+    let ph = draws(sc, false, m, seed + 1);
+    let (atol, rtol, rtol_g) = tolerances(sc);
+    let wrts: &[Wrt] = if grads {
+        &[Wrt::None, Wrt::Design, Wrt::Exogenous]
+    } else {
+        &[Wrt::None]
+    };
+    for &wrt in wrts {
+        let t0 = std::time::Instant::now();
+        let cpu = Cpu.cost_matrix(sc, &th, &ph, wrt).unwrap();
+        let gpu = g.cost_matrix(sc, &th, &ph, wrt).unwrap();
+        eprintln!("{name} {wrt:?}: {:.2} s", t0.elapsed().as_secs_f64());
+        assert_eq!((gpu.n, gpu.m, gpu.dim), (cpu.n, cpu.m, cpu.dim));
+        for p in 0..n * m {
+            let (a, b) = (gpu.cost[p], cpu.cost[p]);
+            assert!(
+                (a - b).abs() <= rtol * b.abs() + atol,
+                "{name} {wrt:?} pair {p}: J {a} vs {b}"
+            );
+            if cpu.dim > 0 {
+                let gc = &cpu.grad[p * cpu.dim..(p + 1) * cpu.dim];
+                let gg = &gpu.grad[p * cpu.dim..(p + 1) * cpu.dim];
+                let scale = gc.iter().fold(0.0f64, |x, y| x.max(y.abs()));
+                for k in 0..cpu.dim {
+                    assert!(
+                        (gg[k] - gc[k]).abs() <= rtol_g * scale + 1e-6,
+                        "{name} {wrt:?} pair {p} component {k}: {} vs {} (scale {scale})",
+                        gg[k],
+                        gc[k]
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn search_costs_and_gradients_match_the_cpu() {
+    let Some(g) = gpu() else { return };
+    check_matrix(g, "search-3v5", 3, 4, 21, true);
+    check_matrix(g, "search-6v10", 2, 2, 22, true);
+    check_matrix(g, "search-12v20", 1, 2, 23, true);
+    // The stress path: many samples against one design.
+    check_matrix(g, "search-3v5", 1, 300, 24, false);
+}
+
+fn phase<'a>(
+    role: Role,
+    kernel: Kernel,
+    counterpart: &'a [f64],
+    steps: usize,
+    seed: u64,
+) -> Phase<'a> {
+    Phase {
+        role,
+        kernel,
+        steps,
+        step_size: 1e-2,
+        clip: 10.0,
+        tau: 0.7,
+        potential: 100.0,
+        threshold: 0.0,
+        counterpart,
+        seed,
+        step_offset: 5,
+    }
+}
+
+#[test]
+fn sampler_phase_follows_the_cpu_chains() {
+    // Same Philox draws: chains agree until an f32 rounding flips an
+    // accept/reject decision whose ln u lies within rounding of log α, which
+    // is rare; we require 90% of chains to end within 1e-3 of the CPU state.
+    let Some(g) = gpu() else { return };
+    let sc = registry::build("search-3v5", &[]).unwrap();
+    let sc = sc.as_ref();
+    for (role, kernel) in [
+        (Role::Exogenous, Kernel::Mala),
+        (Role::Exogenous, Kernel::Rmh),
+        (Role::Design, Kernel::Mala),
+        (Role::Design, Kernel::Quench),
+    ] {
+        let design = role == Role::Design;
+        let own = draws(sc, design, 24, 31);
+        let other = draws(sc, !design, 3, 32);
+        let d = own.len() / 24;
+        let ph = phase(role, kernel, &other, 4, 33);
+        let mut a = Chains::new(own.clone(), d);
+        let mut b = Chains::new(own, d);
+        let sa = Cpu.advance(sc, &ph, &mut a).unwrap();
+        let sb = g.advance(sc, &ph, &mut b).unwrap();
+        assert_eq!(sa.proposals, sb.proposals);
+        let close = (0..24)
+            .filter(|&c| {
+                a.state(c)
+                    .iter()
+                    .zip(b.state(c))
+                    .all(|(x, y)| (x - y).abs() <= 1e-3)
+            })
+            .count();
+        eprintln!(
+            "{role:?} {kernel:?}: {close}/24 chains follow the CPU; accepted {} (CPU {})",
+            sb.accepted, sa.accepted
+        );
+        assert!(
+            close >= 22,
+            "{role:?} {kernel:?}: {close}/24 chains follow the CPU"
+        );
+        let acc_diff = (sa.accepted as i64 - sb.accepted as i64).abs();
+        assert!(
+            acc_diff <= 4,
+            "{role:?} {kernel:?}: accepted {} vs {}",
+            sa.accepted,
+            sb.accepted
+        );
+        for c in 0..24 {
+            if a.logp[c].is_finite() {
+                assert!(
+                    (a.logp[c] - b.logp[c]).abs() <= 1e-2 * (1.0 + a.logp[c].abs())
+                        || a.state(c)
+                            .iter()
+                            .zip(b.state(c))
+                            .any(|(x, y)| (x - y).abs() > 1e-3),
+                    "{role:?} {kernel:?} chain {c}: ℓ {} vs {}",
+                    a.logp[c],
+                    b.logp[c]
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn population_sums_are_exact_for_counts_and_close_for_values() {
+    let Some(g) = gpu() else { return };
+    let xs: Vec<f64> = (0..10_001)
+        .map(|i| ((i * 37) % 101) as f64 / 7.0 - 3.0)
+        .collect();
+    let exact = xs.iter().sum::<f64>() / xs.len() as f64;
+    let m = g.population_mean(&xs).unwrap();
+    // f32 inputs (2⁻²⁴ relative each) and a 256-wide f32 tree: ≤ 9 roundings
+    // of partial sums ≤ 256·15: 10⁻⁵ absolute on the mean is generous.
+    assert!((m - exact).abs() < 1e-5, "{m} vs {exact}");
+    let counts: Vec<u32> = (0..70_000u32).map(|i| i % 3).collect();
+    let buf = g.gpu.storage("counts", &counts);
+    let want: u64 = counts.iter().map(|&c| c as u64).sum();
+    assert_eq!(g.sum_u32(&buf, 0, counts.len()).unwrap(), want);
+    assert_eq!(
+        g.sum_u32(&buf, 100, 500).unwrap(),
+        counts[100..600].iter().map(|&c| c as u64).sum::<u64>()
+    );
+}
+
+#[test]
+fn gpu_refuses_systems_without_kernels_by_name() {
+    let Some(_) = gpu() else { return };
+    let e = GpuEngine::require().unwrap();
+    let sc = registry::build("double-well", &[]).unwrap();
+    let err = e
+        .cost_matrix(sc.as_ref(), &[0.0], &[], Wrt::None)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("double-well") && err.contains("--backend cpu"),
+        "{err}"
+    );
+}
