@@ -21,6 +21,7 @@ pub mod config;
 pub mod error;
 pub mod optim;
 pub mod power;
+pub mod predict;
 pub mod prior;
 pub mod report;
 pub mod rng;

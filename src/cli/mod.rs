@@ -6,6 +6,7 @@ pub mod common;
 pub mod eval;
 pub mod gev;
 pub mod list;
+pub mod predict;
 pub mod run;
 pub mod sample;
 pub mod sample_prior;
@@ -28,6 +29,8 @@ pub struct Cli {
 pub enum Command {
     /// Every system with its dimensions, threshold J* and defaults.
     List(list::ListArgs),
+    /// Failure prediction against fixed designs, large populations.
+    Predict(Box<predict::PredictArgs>),
     /// RADIUM: predict and repair the failures of a system (Algorithm 5.2.1).
     Run(run::RunArgs),
     /// Optimisation as inference for systems without exogenous parameters.
@@ -58,6 +61,7 @@ pub fn main() -> i32 {
     };
     let res = match &cli.command {
         Command::List(a) => list::run(a),
+        Command::Predict(a) => predict::run(a),
         Command::Run(a) => run::run(a),
         Command::Sample(a) => sample::run(a),
         Command::Eval(a) => eval::run(a),
