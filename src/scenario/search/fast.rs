@@ -56,8 +56,8 @@ pub struct Paths {
     pub lin: Vec<[f64; 3]>,
 }
 
-/// Optional adjoint buffers (seekers, hiders) filled by [`Search::pair_cost`].
-pub type Adjoints<'a> = Option<(&'a mut [[f64; 2]], &'a mut [[f64; 2]])>;
+/// Position adjoints ∂J/∂p(t) of (seekers, hiders), indexed like [`Paths::p`].
+pub type Adjoints<'a> = (&'a mut [[f64; 2]], &'a mut [[f64; 2]]);
 
 /// A borrowed set of consecutive robots of a [`Paths`].
 #[derive(Clone, Copy)]
@@ -394,12 +394,12 @@ impl Search {
     /// J from paths; with `adj = Some((seek_adj, hide_adj))`, also adds
     /// ∂J/∂p(t) of every seeker and hider sample into those buffers (indexed
     /// like [`Paths::p`]). A NaN position gives a NaN cost.
-    pub fn pair_cost(&self, seek: &Paths, hide: &Paths, adj: Adjoints) -> f64 {
+    pub fn pair_cost(&self, seek: &Paths, hide: &Paths, adj: Option<Adjoints<'_>>) -> f64 {
         let mut ws = CostScratch::default();
         self.pair_cost_in(seek.view(), hide.view(), adj, &mut ws)
     }
 
-    fn pair_cost_in(&self, seek: View, hide: View, adj: Adjoints, ws: &mut CostScratch) -> f64 {
+    fn pair_cost_in(&self, seek: View, hide: View, adj: Option<Adjoints<'_>>, ws: &mut CostScratch) -> f64 {
         #[cfg(target_arch = "x86_64")]
         {
             if std::is_x86_feature_detected!("avx2") {
@@ -416,14 +416,14 @@ impl Search {
         &self,
         seek: View,
         hide: View,
-        adj: Adjoints,
+        adj: Option<Adjoints<'_>>,
         ws: &mut CostScratch,
     ) -> f64 {
         self.pair_cost_lanes(seek, hide, adj, ws)
     }
 
     #[inline(always)]
-    fn pair_cost_lanes(&self, seek: View, hide: View, adj: Adjoints, ws: &mut CostScratch) -> f64 {
+    fn pair_cost_lanes(&self, seek: View, hide: View, adj: Option<Adjoints<'_>>, ws: &mut CostScratch) -> f64 {
         let b = self.sharpness;
         let len = seek.len;
         let nd = seek.robots * len;
