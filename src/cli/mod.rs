@@ -3,6 +3,7 @@
 
 pub mod common;
 pub mod list;
+pub mod optimize;
 pub mod run;
 
 use clap::{Parser, Subcommand};
@@ -21,6 +22,8 @@ pub struct Cli {
 pub enum Command {
     /// Every system with its dimensions, threshold J* and defaults.
     List(list::ListArgs),
+    /// Variance-regularised design optimisation (seed section 3.2, eqs. 3.1-3.2).
+    Optimize(optimize::OptimizeArgs),
     /// RADIUM: predict and repair the failures of a system (Algorithm 5.2.1).
     Run(run::RunArgs),
 }
@@ -37,6 +40,7 @@ pub fn main() -> i32 {
     };
     let res = match &cli.command {
         Command::List(a) => list::run(a),
+        Command::Optimize(a) => optimize::run(a),
         Command::Run(a) => run::run(a),
     };
     match res {

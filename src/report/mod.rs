@@ -1,6 +1,7 @@
 //! Files a person reads: atomic writes, output folders, CSV tables of
 //! parameter vectors, the run manifest.
 
+pub mod behaviour;
 pub mod csv;
 pub mod files;
 pub mod radium;

@@ -17,10 +17,12 @@
 //!
 //! 1. navigation function V(x, y) = 2(x² + y²) + 0.05/d (A.1; d the distance
 //!    to the nearest obstacle surface) and its gradient at the estimate;
-//! 2. controller: the desired direction is u = −∇V(x̂, ŷ); with the heading
+//! 2. controller: the desired velocity is u = −∇V(x̂, ŷ); with the heading
 //!    h = (cos θ̂, sin θ̂), v = v_max·tanh(k_v (u·h)/v_max) and
-//!    ω = k_ω · (h × u/‖u‖ₛ), the sine of the heading error (smooth, no angle
-//!    wrapping; ‖u‖ₛ = √(‖u‖² + 10⁻⁶));
+//!    ω = ω_max·tanh(k_ω (h × u)/ω_max): forward speed from the component of
+//!    u along the heading, turn rate from the component across it (‖u‖ times
+//!    the sine of the heading error: smooth, no angle wrapping, and fading at
+//!    the goal where the direction of u is only noise);
 //! 3. Dubins step q ← q + Δt (v cos(θ + Δtω/2), v sin(θ + Δtω/2), ω) + w_t;
 //! 4. EKF prediction with the same model and Jacobian, Q as above; measurement
 //!    z = (‖p − b₁‖², ‖p − b₂‖², θ) + v_t of the new true state; EKF update with
@@ -33,7 +35,7 @@
 //! `--set`): two circular obstacles of radius 0.35 m centred at (−1, ±0.55)
 //! (a 0.4 m doorway on the straight line to the goal); the mean initial state
 //! q̄₀ = (−2.5, 0, 0); the gains are bounded to [0, 2]; the speed saturates
-//! smoothly at v_max = 1 m/s. The "nearest obstacle" distance d of V is made
+//! smoothly at v_max = 1 m/s and the turn rate at ω_max = 2 rad/s. The "nearest obstacle" distance d of V is made
 //! smooth, so that ∇V and the closed loop are continuous: d is the soft
 //! minimum (sharpness 50 m⁻¹, at most log 2/50 ≈ 1.4 cm below the hard one)
 //! of the distances to both obstacle surfaces, floored by ε·softplus(d/ε),
@@ -41,7 +43,7 @@
 //! there (a collision penalty through the 0.1 max_t V term). The initial
 //! design puts both beacons on the robot's line of travel, b₁ = (−2, 0),
 //! b₂ = (−0.5, 0), where squared ranges carry no information about y, and
-//! k = (0.05, 1.0) (0.46 m/s at the start).
+//! k = (0.05, 0.1) (0.46 m/s and up to 1 rad/s at the start).
 //!
 //! **Trace metrics** (for `certify --metric`): `max_estimation_error`,
 //! max_t ‖(x_t, y_t) − (x̂_t, ŷ_t)‖ in metres (the quantity certified in
@@ -81,6 +83,7 @@ pub struct Agv {
     obstacle_radius: f64,
     distance_floor: f64,
     v_max: f64,
+    omega_max: f64,
     initial: Vec<f64>,
 }
 
@@ -157,6 +160,11 @@ impl Agv {
             )
             .with("gain_max", 2.0, "upper bound of both gains (chosen)")
             .with("v_max", 1.0, "speed saturation v_max, m/s (chosen)")
+            .with(
+                "omega_max",
+                2.0,
+                "turn-rate saturation ω_max, rad/s (chosen)",
+            )
     }
 
     /// Builds the system from its constants.
@@ -179,9 +187,9 @@ impl Agv {
                 "agv: gain_max = {gain_max} must be positive"
             )));
         }
-        if c.get("v_max") <= 0.0 || c.get("distance_floor") <= 0.0 {
+        if c.get("v_max") <= 0.0 || c.get("omega_max") <= 0.0 || c.get("distance_floor") <= 0.0 {
             return Err(crate::Error::input(
-                "agv: v_max and distance_floor must be positive",
+                "agv: v_max, omega_max and distance_floor must be positive",
             ));
         }
         let steps = steps as usize;
@@ -242,7 +250,8 @@ impl Agv {
             obstacle_radius: c.get("obstacle_radius"),
             distance_floor: c.get("distance_floor"),
             v_max: c.get("v_max"),
-            initial: vec![-2.0, 0.0, -0.5, 0.0, 0.05, 1.0],
+            omega_max: c.get("omega_max"),
+            initial: vec![-2.0, 0.0, -0.5, 0.0, 0.05, 0.1],
             spec: Spec {
                 name: "agv".into(),
                 summary: "AGV beacon placement: EKF + navigation function through a doorway (ch. 3, Table A.1)".into(),
@@ -369,9 +378,9 @@ impl Agv {
             let g = self.navigation_grad(qh[0], qh[1]);
             let (ux, uy) = (-g[0], -g[1]);
             let (hc, hs) = (qh[2].cos(), qh[2].sin());
-            let un = (ux * ux + uy * uy + R::cst(1e-6)).sqrt();
-            let v = R::cst(self.v_max) * (kv * (ux * hc + uy * hs) / R::cst(self.v_max)).tanh();
-            let om = kw * (hc * uy - hs * ux) / un;
+            let (vm, wm) = (R::cst(self.v_max), R::cst(self.omega_max));
+            let v = vm * (kv * (ux * hc + uy * hs) / vm).tanh();
+            let om = wm * (kw * (hc * uy - hs * ux) / wm).tanh();
             // 3. True Dubins step with actuation noise.
             let a = q[2] + half_dt * om;
             q = [
