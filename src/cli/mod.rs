@@ -7,6 +7,7 @@ pub mod eval;
 pub mod gev;
 pub mod list;
 pub mod predict;
+pub mod optimize;
 pub mod run;
 pub mod sample;
 pub mod sample_prior;
@@ -31,6 +32,8 @@ pub enum Command {
     List(list::ListArgs),
     /// Failure prediction against fixed designs, large populations.
     Predict(Box<predict::PredictArgs>),
+    /// Variance-regularised design optimisation (seed section 3.2, eqs. 3.1-3.2).
+    Optimize(optimize::OptimizeArgs),
     /// RADIUM: predict and repair the failures of a system (Algorithm 5.2.1).
     Run(run::RunArgs),
     /// Optimisation as inference for systems without exogenous parameters.
@@ -62,6 +65,7 @@ pub fn main() -> i32 {
     let res = match &cli.command {
         Command::List(a) => list::run(a),
         Command::Predict(a) => predict::run(a),
+        Command::Optimize(a) => optimize::run(a),
         Command::Run(a) => run::run(a),
         Command::Sample(a) => sample::run(a),
         Command::Eval(a) => eval::run(a),
