@@ -105,6 +105,12 @@ fn posterior_levels_cover_at_nominal_rates() {
             .into_par_iter()
             .map(|rep| {
                 let p = sample_posterior(&sample(&g, N, rep), &cfg(rep)).unwrap();
+                // A frozen chain shows as a large R̂ (mixed chains of 600 draws: ≈ 1.01).
+                assert!(
+                    p.r_hat.iter().all(|&r| r < 1.1),
+                    "replicate {rep}: R̂ {:?}",
+                    p.r_hat
+                );
                 let (lo, hi) = (p.levels(0.03), p.levels(0.97));
                 [0, 1, 2].map(|k| {
                     (

@@ -95,6 +95,9 @@ fn fit(a: &FitArgs) -> Result<()> {
         Error::Input(m) => Error::input(format!("{origin}: {m}")),
         other => other,
     })?;
+    if let Some(w) = s.mixing_warning() {
+        eprintln!("warning: {w}");
+    }
     if let Some(w) = s.prior_warning() {
         eprintln!("warning: {w}");
     }

@@ -1,6 +1,7 @@
 //! The `failmode` command: argument parsing and dispatch to one module per
 //! subcommand. Exit codes: 0 success, 2 bad input, 1 failure at run time.
 
+pub mod certify;
 pub mod common;
 pub mod gev;
 pub mod list;
@@ -26,6 +27,8 @@ pub enum Command {
     Run(run::RunArgs),
     /// Generalised extreme value fits of block maxima (seed eq. 3.4).
     Gev(gev::GevArgs),
+    /// Certify a design: GEV bounds on its worst cost or sensitivity (Algorithms 3.3.1–3.3.2).
+    Certify(certify::CertifyArgs),
 }
 
 /// Parses the command line, runs the subcommand and returns the exit code.
@@ -42,6 +45,7 @@ pub fn main() -> i32 {
         Command::List(a) => list::run(a),
         Command::Run(a) => run::run(a),
         Command::Gev(a) => gev::run(a),
+        Command::Certify(a) => certify::run(a),
     };
     match res {
         Ok(()) => 0,

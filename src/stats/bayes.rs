@@ -10,7 +10,8 @@
 //! suits every data set; the log-density in u adds the Jacobian log σ of
 //! σ = e^{log σ} (L is constant). The step size is tuned during warm-up
 //! towards an acceptance rate of about 0.6, and the warm-up draws are
-//! discarded. Per-parameter levels are the marginal posterior quantiles.
+//! discarded. The drift is clipped (‖g‖ ≤ 5√3), which keeps the kernel exact
+//! and keeps chains from freezing where the likelihood's support ends. Per-parameter levels are the marginal posterior quantiles.
 //!
 //! The priors are those of the seed and are stated on the data's own scale:
 //! they are weak for block maxima of order one to ten, and informative for
@@ -33,6 +34,8 @@ pub const PRIOR_RATE: f64 = 1.0;
 /// Chain index offset of the GEV posterior chains in the Philox counter, far
 /// from any population index.
 pub const CHAIN_OFFSET: usize = 0x4000_0000;
+/// Gradient clipping constant c of the posterior chains (‖g‖ ≤ c√3).
+pub const GRADIENT_CLIP: f64 = 5.0;
 
 /// The log posterior of (μ, log σ, ξ) given block maxima, up to a constant,
 /// generic over the scalar type (the Jacobian of σ = e^{log σ} included).
@@ -229,14 +232,21 @@ pub fn sample_posterior(data: &[f64], cfg: &SamplerConfig) -> Result<Posterior> 
     for c in 0..nc {
         let mut z = [0.0; 3];
         Philox::at(cfg.seed, CHAIN_OFFSET + c, 0, Stream::InitExogenous).normals(&mut z);
-        init[3 * c..3 * c + 3].copy_from_slice(&z);
+        // Half the Laplace spread: dispersed, yet rarely at the support's edge.
+        for k in 0..3 {
+            init[3 * c + k] = 0.5 * z[k];
+        }
     }
     let mut chains = Chains::new(init, 3);
     let mut step = StepConfig {
         kernel: Kernel::Mala,
         steps: 0,
         step_size: 0.5,
-        clip: f64::INFINITY,
+        // Near the support's edge the gradient is huge; clipping it (the MH
+        // correction uses the clipped drift both ways, so the chain stays
+        // exact) keeps a chain from freezing there. Typical ‖g‖ in whitened
+        // coordinates is about √3.
+        clip: GRADIENT_CLIP,
         seed: cfg.seed,
         step_offset: 0,
         propose: Stream::ProposeExogenous,

@@ -6,11 +6,13 @@
 //! Algorithms 3.3.1 and 3.3.2 ([`certify`]).
 
 pub mod bayes;
+pub mod certify;
 pub mod empirical;
 pub mod gev;
 pub mod ks;
 pub mod mle;
 pub mod optim;
+pub mod plot;
 pub mod special;
 pub mod summary;
 

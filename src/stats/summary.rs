@@ -141,6 +141,18 @@ impl GevSummary {
         })
     }
 
+    /// A warning when the posterior chains have not mixed (R̂ above 1.05).
+    pub fn mixing_warning(&self) -> Option<String> {
+        let p = self.posterior.as_ref()?;
+        let worst = p.r_hat.iter().copied().fold(0.0, f64::max);
+        (!(worst < 1.05)).then(|| {
+            format!(
+                "the posterior chains have not mixed well (largest R-hat {worst:.3} > 1.05): \
+                 treat the levels with caution"
+            )
+        })
+    }
+
     /// The summary as a JSON object: `mu`, `sigma`, `xi` (point estimates),
     /// `level`, `lower` and `upper` (the parameters at levels 1 − q and q),
     /// `bound` (`{kind: upper_end | quantile, value}`), `n`, `method`, `mle`

@@ -1,0 +1,131 @@
+//! The CDF plot of a certificate (seed Figs. 3.5b and 3.10): the empirical
+//! CDF of the fresh block maxima against the GEV at the posterior medians and
+//! at the lower and upper confidence levels, with the bound when there is one.
+
+use super::certify::Certificate;
+use super::summary::{Bound, fmt_pct};
+use crate::error::{Error, Result};
+use plotters::prelude::*;
+
+/// The plot as an SVG document.
+pub fn cdf_svg(c: &Certificate) -> Result<String> {
+    let mut fresh = c.check.values.clone();
+    fresh.sort_by(f64::total_cmp);
+    let s = &c.summary;
+    let (mut x0, mut x1) = (fresh[0], fresh[fresh.len() - 1]);
+    // Show where the fits reach 0.1% and 99.9% too, and the bound if it is near.
+    for g in [&s.lower, &s.upper] {
+        x0 = x0.min(g.quantile(0.001));
+        x1 = x1.max(g.quantile(0.999));
+    }
+    // Extend the axis to the bound only when that keeps the data readable.
+    if let Bound::UpperEnd(b) = s.bound {
+        if b.is_finite() && b < x1 + 0.3 * (x1 - x0) {
+            x1 = x1.max(b);
+        }
+    }
+    if !(x0.is_finite() && x1.is_finite() && x1 > x0) {
+        x0 = fresh[0];
+        x1 = fresh[fresh.len() - 1].max(x0 + 1e-9);
+    }
+    let pad = 0.03 * (x1 - x0);
+    let (x0, x1) = (x0 - pad, x1 + pad);
+    let mut out = String::new();
+    {
+        let root = SVGBackend::with_string(&mut out, (800, 520)).into_drawing_area();
+        let e = |e: &dyn std::fmt::Display| Error::runtime(format!("plot: {e}"));
+        root.fill(&WHITE).map_err(|x| e(&x))?;
+        let title = format!(
+            "{}: block maxima of {} (N = {})",
+            c.system,
+            c.what(),
+            c.plan.block_size
+        );
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 20))
+            .margin(12)
+            .x_label_area_size(44)
+            .y_label_area_size(56)
+            .build_cartesian_2d(x0..x1, 0.0..1.0)
+            .map_err(|x| e(&x))?;
+        chart
+            .configure_mesh()
+            .x_desc("z")
+            .y_desc("P(max ≤ z)")
+            .draw()
+            .map_err(|x| e(&x))?;
+        let grid: Vec<f64> = (0..=400)
+            .map(|i| x0 + (x1 - x0) * i as f64 / 400.0)
+            .collect();
+        let (hi, lo) = (fmt_pct(100.0 * s.level), fmt_pct(100.0 * (1.0 - s.level)));
+        let curves = [
+            (s.point, BLACK, "GEV at posterior medians".to_string()),
+            (s.upper, RED, format!("GEV at {hi}% levels")),
+            (s.lower, BLUE, format!("GEV at {lo}% levels")),
+        ];
+        for (g, colour, label) in curves {
+            chart
+                .draw_series(LineSeries::new(
+                    grid.iter().map(|&z| (z, g.cdf(z))),
+                    colour.stroke_width(2),
+                ))
+                .map_err(|x| e(&x))?
+                .label(label)
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+                });
+        }
+        // The empirical CDF as a step line.
+        let n = fresh.len() as f64;
+        let mut steps = vec![(x0, 0.0)];
+        for (i, &z) in fresh.iter().enumerate() {
+            steps.push((z, i as f64 / n));
+            steps.push((z, (i + 1) as f64 / n));
+        }
+        steps.push((x1, 1.0));
+        let green = RGBColor(0, 140, 60);
+        chart
+            .draw_series(LineSeries::new(steps, green.stroke_width(1)))
+            .map_err(|x| e(&x))?
+            .label(format!("empirical, {} fresh maxima", fresh.len()))
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], green.stroke_width(1))
+            });
+        if let Bound::UpperEnd(b) = s.bound {
+            if b > x1 {
+                // Off the plot: say where it is.
+                chart
+                    .draw_series(std::iter::empty::<PathElement<(f64, f64)>>())
+                    .map_err(|x| e(&x))?
+                    .label(format!(
+                        "bound mu - sigma/xi at {hi}% levels = {} (off the plot)",
+                        super::summary::num(b)
+                    ))
+                    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], WHITE));
+            } else {
+                let grey = RGBColor(120, 120, 120);
+                chart
+                    .draw_series(DashedLineSeries::new(
+                        vec![(b, 0.0), (b, 1.0)],
+                        6,
+                        4,
+                        grey.stroke_width(1),
+                    ))
+                    .map_err(|x| e(&x))?
+                    .label(format!("bound mu - sigma/xi at {hi}% levels"))
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], grey.stroke_width(1))
+                    });
+            }
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|x| e(&x))?;
+        root.present().map_err(|x| e(&x))?;
+    }
+    Ok(out)
+}
