@@ -18,6 +18,9 @@
 //! maxima in the hundreds (μ) or scales far above one (σ). [`Posterior`]
 //! reports the MLE next to the posterior median so a caller can warn.
 
+// Index loops read like the matrix formulas they implement.
+#![allow(clippy::needless_range_loop)]
+
 use super::gev::{Gev, log_likelihood_generic};
 use super::mle::{self, MleFit};
 use super::optim::{NelderMead, cholesky, hessian, spd_inverse};

@@ -93,7 +93,7 @@ pub fn fit(data: &[f64]) -> Result<MleFit> {
         )));
     }
     let (centre, scale) = mean_std(data);
-    if !(scale > 0.0) || scale < 1e-12 * centre.abs() {
+    if scale.is_nan() || scale <= 0.0 || scale < 1e-12 * centre.abs() {
         return Err(Error::input(
             "the block maxima are all equal: a GEV cannot be fitted to a constant",
         ));

@@ -3,6 +3,9 @@
 //! a bracketing root finder (Illinois variant of regula falsi), central
 //! finite-difference Hessians, and dense symmetric solves by Cholesky.
 
+// Index loops read like the matrix formulas they implement.
+#![allow(clippy::needless_range_loop)]
+
 /// The result of a minimisation.
 #[derive(Clone, Debug)]
 pub struct Minimum {
@@ -275,7 +278,7 @@ pub fn cholesky(a: &[Vec<f64>]) -> Option<Vec<Vec<f64>>> {
                 s -= l[i][k] * l[j][k];
             }
             if i == j {
-                if !(s > 0.0) || !s.is_finite() {
+                if s.is_nan() || s <= 0.0 || !s.is_finite() {
                     return None;
                 }
                 l[i][i] = s.sqrt();

@@ -145,7 +145,7 @@ impl GevSummary {
     pub fn mixing_warning(&self) -> Option<String> {
         let p = self.posterior.as_ref()?;
         let worst = p.r_hat.iter().copied().fold(0.0, f64::max);
-        (!(worst < 1.05)).then(|| {
+        (worst.is_nan() || worst >= 1.05).then(|| {
             format!(
                 "the posterior chains have not mixed well (largest R-hat {worst:.3} > 1.05): \
                  treat the levels with caution"
