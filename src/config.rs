@@ -12,6 +12,15 @@ pub enum Algo {
     R1,
     /// R0: random-walk Metropolis, gradient-free.
     R0,
+    /// Baseline GD_r: quenched designs against fixed prior failures (domain
+    /// randomisation; seed section 5.3.1, [`crate::algo::baselines`]).
+    #[serde(rename = "gd-r")]
+    GdR,
+    /// Baseline GD_a: quenched designs and quenched failures, in turn.
+    #[serde(rename = "gd-a")]
+    GdA,
+    /// Baseline L2C (learning to collide): REINFORCE on both populations.
+    L2c,
 }
 
 impl Algo {
@@ -20,8 +29,11 @@ impl Algo {
         match s {
             "r1" | "mala" => Ok(Algo::R1),
             "r0" | "rmh" => Ok(Algo::R0),
+            "gd-r" | "gdr" => Ok(Algo::GdR),
+            "gd-a" | "gda" => Ok(Algo::GdA),
+            "l2c" => Ok(Algo::L2c),
             _ => Err(Error::input(format!(
-                "unknown algorithm '{s}'; expected r1 (MALA) or r0 (RMH)"
+                "unknown algorithm '{s}'; expected r1 (MALA), r0 (RMH), or a baseline: gd-r, gd-a, l2c"
             ))),
         }
     }
@@ -30,7 +42,18 @@ impl Algo {
         match self {
             Algo::R1 => "r1",
             Algo::R0 => "r0",
+            Algo::GdR => "gd-r",
+            Algo::GdA => "gd-a",
+            Algo::L2c => "l2c",
         }
+    }
+    /// Whether this is one of the baselines of [`crate::algo::baselines`].
+    pub fn is_baseline(self) -> bool {
+        !matches!(self, Algo::R1 | Algo::R0)
+    }
+    /// Whether the method uses gradients of the cost (R1, GD_r, GD_a).
+    pub fn uses_gradients(self) -> bool {
+        matches!(self, Algo::R1 | Algo::GdR | Algo::GdA)
     }
 }
 
@@ -38,7 +61,7 @@ impl Algo {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Hyper {
-    /// Sampler: r1 (MALA) or r0 (RMH).
+    /// Sampler: r1 (MALA) or r0 (RMH), or a baseline (gd-r, gd-a, l2c).
     pub algo: Algo,
     /// N, the number of rounds.
     pub rounds: usize,
@@ -60,7 +83,9 @@ pub struct Hyper {
     pub quench: usize,
     /// Quench both populations in the last R rounds, not only designs.
     pub quench_both: bool,
-    /// Gradient clipping constant c: ‖g‖ ≤ c·√dim (infinity: no clipping).
+    /// Gradient clipping constant c: ‖g‖ ≤ c·√dim (infinity: no clipping;
+    /// written as the string "inf" in manifests).
+    #[serde(serialize_with = "ser_inf", deserialize_with = "de_inf")]
     pub clip: f64,
     /// Potential weight L of the ELU potentials (eqs. 5.3–5.4).
     pub potential: f64,
@@ -204,5 +229,29 @@ fn finite(name: &str, x: f64) -> Result<f64> {
         Ok(x)
     } else {
         Err(Error::input(format!("--set {name}={x}: must be finite")))
+    }
+}
+
+fn ser_inf<S: serde::Serializer>(x: &f64, s: S) -> std::result::Result<S::Ok, S::Error> {
+    if x.is_infinite() {
+        s.serialize_str(if *x > 0.0 { "inf" } else { "-inf" })
+    } else {
+        s.serialize_f64(*x)
+    }
+}
+
+fn de_inf<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<f64, D::Error> {
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum Num {
+        F(f64),
+        S(String),
+    }
+    match Num::deserialize(d)? {
+        Num::F(x) => Ok(x),
+        Num::S(s) if s == "inf" => Ok(f64::INFINITY),
+        Num::S(s) => Err(serde::de::Error::custom(format!(
+            "expected a number or \"inf\", found {s:?}"
+        ))),
     }
 }

@@ -2,10 +2,16 @@
 //! subcommand. Exit codes: 0 success, 2 bad input, 1 failure at run time.
 
 pub mod certify;
+pub mod bench;
 pub mod common;
+pub mod eval;
 pub mod gev;
 pub mod list;
 pub mod run;
+pub mod sample;
+pub mod sample_prior;
+pub mod stl;
+pub mod powerflow;
 
 use clap::{Parser, Subcommand};
 
@@ -25,10 +31,22 @@ pub enum Command {
     List(list::ListArgs),
     /// RADIUM: predict and repair the failures of a system (Algorithm 5.2.1).
     Run(run::RunArgs),
+    /// Optimisation as inference for systems without exogenous parameters.
+    Sample(sample::SampleArgs),
+    /// Costs (and gradients) of given designs and exogenous parameters.
+    Eval(eval::EvalArgs),
+    /// Draws from a design or exogenous prior, as CSV.
+    SamplePrior(sample_prior::SamplePriorArgs),
+    /// Throughput: evaluations per second and seconds per RADIUM round.
+    Bench(bench::BenchArgs),
+    /// Robustness and satisfaction of an STL formula on a CSV signal.
+    Stl(stl::StlArgs),
     /// Generalised extreme value fits of block maxima (seed eq. 3.4).
     Gev(gev::GevArgs),
     /// Certify a design: GEV bounds on its worst cost or sensitivity (Algorithms 3.3.1–3.3.2).
     Certify(certify::CertifyArgs),
+    /// AC power flow of a MATPOWER case (a file or a built-in name such as case14).
+    Powerflow(powerflow::PowerflowArgs),
 }
 
 /// Parses the command line, runs the subcommand and returns the exit code.
@@ -44,8 +62,14 @@ pub fn main() -> i32 {
     let res = match &cli.command {
         Command::List(a) => list::run(a),
         Command::Run(a) => run::run(a),
+        Command::Sample(a) => sample::run(a),
+        Command::Eval(a) => eval::run(a),
+        Command::SamplePrior(a) => sample_prior::run(a),
+        Command::Bench(a) => bench::run(a),
+        Command::Stl(a) => stl::run(a),
         Command::Gev(a) => gev::run(a),
         Command::Certify(a) => certify::run(a),
+        Command::Powerflow(a) => powerflow::run(a),
     };
     match res {
         Ok(()) => 0,

@@ -11,9 +11,13 @@
 //! [`registry`] names every built-in system; [`Constants`] are the named,
 //! overridable constants of a system (`--set NAME=VALUE`).
 
+pub mod agv;
 pub mod ballistic;
 pub mod double_well;
+pub mod manipulation;
+pub mod formation;
 pub mod registry;
+pub mod satellite;
 pub mod search;
 
 use crate::ad::{Real, Tape, Var};
@@ -188,13 +192,25 @@ pub trait Scenario: Send + Sync {
     fn metrics(&self, _theta: &[f64], _phi: &[f64]) -> Vec<f64> {
         Vec::new()
     }
+    /// The system's nominal (initial) design, where design optimisation
+    /// starts when no `--design` file is given; `None` if it has none.
+    fn nominal_design(&self) -> Option<Vec<f64>> {
+        None
+    }
+    /// The initial design population of `n` chains for a run seeded with
+    /// `seed` (row-major), for systems whose design chains do not start at
+    /// prior draws (formation: straight lines plus noise). `None`, the
+    /// default, means: draw them from the design prior.
+    fn initial_designs(&self, _seed: u64, _n: usize) -> Option<Vec<f64>> {
+        None
+    }
 }
 
 /// The default batched evaluation: every pair on its own, in parallel.
 pub fn pairwise<S: Scenario + ?Sized>(sc: &S, thetas: &[f64], phis: &[f64], wrt: Wrt) -> Evals {
     let (dt, dp) = (sc.spec().design_dim(), sc.spec().exogenous_dim());
-    let n = if dt == 0 { 1 } else { thetas.len() / dt };
-    let m = if dp == 0 { 1 } else { phis.len() / dp };
+    let n = thetas.len().checked_div(dt).unwrap_or(1);
+    let m = phis.len().checked_div(dp).unwrap_or(1);
     let dim = match wrt {
         Wrt::None => 0,
         Wrt::Design => dt,
@@ -266,4 +282,47 @@ pub fn generic_cost_grad<S: System>(
         }
         y.val()
     })
+}
+
+/// Costs (and gradients) of k independent pairs (θ_k, φ_k), in parallel: the
+/// "batched rollouts" of benchmarks and `failmode eval`. A population of one
+/// row is paired with every row of the other. Returns costs and, unless
+/// `wrt` is [`Wrt::None`], row-major gradients.
+pub fn pairs<S: Scenario + ?Sized>(
+    sc: &S,
+    thetas: &[f64],
+    phis: &[f64],
+    wrt: Wrt,
+) -> (Vec<f64>, Vec<f64>) {
+    let (dt, dp) = (sc.spec().design_dim(), sc.spec().exogenous_dim());
+    let nt = thetas.len().checked_div(dt).unwrap_or(1);
+    let np = phis.len().checked_div(dp).unwrap_or(1);
+    let k = nt.max(np);
+    let dim = match wrt {
+        Wrt::None => 0,
+        Wrt::Design => dt,
+        Wrt::Exogenous => dp,
+    };
+    let mut cost = vec![0.0; k];
+    let mut grad = vec![0.0; k * dim];
+    let row = |p: usize| {
+        let j = if nt == 1 { 0 } else { p };
+        let i = if np == 1 { 0 } else { p };
+        (&thetas[j * dt..(j + 1) * dt], &phis[i * dp..(i + 1) * dp])
+    };
+    if dim == 0 {
+        cost.par_iter_mut().enumerate().for_each(|(p, c)| {
+            let (th, ph) = row(p);
+            *c = sc.cost(th, ph);
+        });
+    } else {
+        cost.par_iter_mut()
+            .zip(grad.par_chunks_mut(dim))
+            .enumerate()
+            .for_each(|(p, (c, g))| {
+                let (th, ph) = row(p);
+                *c = sc.cost_grad(th, ph, wrt, g);
+            });
+    }
+    (cost, grad)
 }
