@@ -1,17 +1,17 @@
 //! The `failmode` command: argument parsing and dispatch to one module per
 //! subcommand. Exit codes: 0 success, 2 bad input, 1 failure at run time.
 
-pub mod certify;
 pub mod bench;
+pub mod certify;
 pub mod common;
 pub mod eval;
 pub mod gev;
 pub mod list;
+pub mod powerflow;
 pub mod run;
 pub mod sample;
 pub mod sample_prior;
 pub mod stl;
-pub mod powerflow;
 
 use clap::{Parser, Subcommand};
 
