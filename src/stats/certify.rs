@@ -85,6 +85,10 @@ pub struct Maxima {
     pub nonfinite: usize,
     /// Rollouts simulated (each sensitivity sample counts two).
     pub simulations: usize,
+    /// Wall-clock seconds spent drawing φ from the prior.
+    pub seconds_draw: f64,
+    /// Wall-clock seconds spent in the simulations.
+    pub seconds_simulate: f64,
 }
 
 /// The nominal value of each coordinate of a prior: Gaussian mean, box centre,
@@ -225,17 +229,20 @@ pub fn block_maxima(
                 });
             phis
         };
+        let t0 = std::time::Instant::now();
         let phi1 = draw(0);
-        let x: Vec<f64> = match plan.vary {
+        let phi2 = plan.vary.as_ref().map(|_| draw(1));
+        let t1 = std::time::Instant::now();
+        out.seconds_draw += (t1 - t0).as_secs_f64();
+        let x: Vec<f64> = match &phi2 {
             None => {
                 out.simulations += count;
                 evaluate(sc, engine, theta, &phi1, &plan.quantity)?
             }
-            Some(_) => {
-                let phi2 = draw(1);
+            Some(phi2) => {
                 out.simulations += 2 * count;
                 let j1 = evaluate(sc, engine, theta, &phi1, &plan.quantity)?;
-                let j2 = evaluate(sc, engine, theta, &phi2, &plan.quantity)?;
+                let j2 = evaluate(sc, engine, theta, phi2, &plan.quantity)?;
                 (0..count)
                     .map(|r| {
                         let d: f64 = (0..dp)
@@ -247,6 +254,7 @@ pub fn block_maxima(
                     .collect()
             }
         };
+        out.seconds_simulate += t1.elapsed().as_secs_f64();
         for blk in x.chunks(n) {
             let mut m = f64::NEG_INFINITY;
             let mut any = false;
@@ -308,6 +316,8 @@ pub struct Certificate {
     pub exceed: usize,
     /// Wilson 95% interval of the exceedance fraction.
     pub exceed_interval: (f64, f64),
+    /// Wall-clock seconds of the GEV posterior (MLE start, mode, MCMC).
+    pub seconds_posterior: f64,
 }
 
 impl Certificate {
@@ -366,8 +376,13 @@ impl Certificate {
                 }
             ),
             Bound::Quantile(b) => format!(
-                " The {p}% posterior level of the shape xi is {} >= 0, so no finite bound is claimed; the {p}% quantile of the {p}%-level GEV of the maximum over {n} draws is {}.",
+                " The {p}% posterior level of the shape xi is {} >= 0, so no finite bound is claimed; the {p}% quantile of the {p}%-level GEV of the maximum over {n} {} is {}.",
                 num(self.summary.upper.xi),
+                if self.plan.vary.is_some() {
+                    "pairs of draws"
+                } else {
+                    "draws"
+                },
                 num(b)
             ),
         };
@@ -473,6 +488,11 @@ impl Certificate {
                 "fresh_maxima_largest": fresh_sorted.last(),
                 "fresh_maxima_empirical_quantile": quantile(&fresh_sorted, self.summary.level),
             },
+            "timing_seconds": {
+                "draw_exogenous": self.fit.seconds_draw + self.check.seconds_draw,
+                "simulate": self.fit.seconds_simulate + self.check.seconds_simulate,
+                "posterior": self.seconds_posterior,
+            },
             "observed_largest_fit_maximum": self.fit.values.iter().copied().fold(f64::NEG_INFINITY, f64::max),
         })
     }
@@ -571,7 +591,9 @@ pub fn certify(
         seed: plan.seed,
         ..plan.sampler
     };
+    let t = std::time::Instant::now();
     let summary = summary::summarise_bayes(&fit.values, plan.level, &sampler)?;
+    let seconds_posterior = t.elapsed().as_secs_f64();
     let (optimism, conservatism) = soundness(&summary, &check.values, plan.vary.is_some());
     let b = summary.bound.value();
     let exceed = check.values.iter().filter(|&&v| v > b).count();
@@ -597,5 +619,6 @@ pub fn certify(
         conservatism,
         exceed,
         exceed_interval,
+        seconds_posterior,
     })
 }
