@@ -20,7 +20,12 @@
 //! Random streams: rollout j of block i draws φ from
 //! `Philox(seed, chain = i, step = j, stream = 16 + 0x100·s + k)`, with s = 1
 //! for the fit and s = 2 for the check, k = 0 for φ (φ₁) and k = 1 for φ₂.
-//! Results do not depend on the number of threads.
+//! A Gaussian prior (or a product of Gaussian blocks, such as the AGV's
+//! hundreds of noise terms) is drawn as φ = mean + std ⊙ z, where block b of
+//! that counter gives the four normals z₄b..z₄b₊₃ by Box–Muller on its words
+//! (0, 1) and (2, 3): every word is used, so a draw costs a quarter of a Philox
+//! block per coordinate. Other priors are drawn by [`Prior::sample`] on that
+//! counter's sequence. Results do not depend on the number of threads.
 
 use super::bayes::SamplerConfig;
 use super::empirical::{quantile, wilson};
@@ -144,6 +149,35 @@ pub fn resolve_vary(sc: &dyn Scenario, names: &[String]) -> Result<Vec<usize>> {
     Ok(idx)
 }
 
+/// (mean, std) of a prior made only of Gaussian blocks.
+pub fn gaussian_parts(prior: &Prior) -> Option<(Vec<f64>, Vec<f64>)> {
+    match prior {
+        Prior::Gaussian { mean, std } => Some((mean.clone(), std.clone())),
+        Prior::Product(bs) => {
+            let (mut m, mut s) = (Vec::new(), Vec::new());
+            for b in bs {
+                let (bm, bs) = gaussian_parts(&b.prior)?;
+                m.extend(bm);
+                s.extend(bs);
+            }
+            Some((m, s))
+        }
+        _ => None,
+    }
+}
+
+/// Standard normals from one Philox counter, four per block (see the module docs).
+pub fn normals4(g: &Philox, out: &mut [f64]) {
+    for (b, chunk) in out.chunks_mut(4).enumerate() {
+        let w = g.block(b as u32);
+        let (z0, z1) = crate::rng::box_muller(w[0], w[1]);
+        let (z2, z3) = crate::rng::box_muller(w[2], w[3]);
+        for (o, z) in chunk.iter_mut().zip([z0, z1, z2, z3]) {
+            *o = z;
+        }
+    }
+}
+
 fn stream(set: u32, k: u32) -> u32 {
     Stream::Other as u32 + 0x100 * set + k
 }
@@ -152,6 +186,7 @@ fn stream(set: u32, k: u32) -> u32 {
 /// outside `vary` are set to `nominal`.
 fn draw_phi(
     prior: &Prior,
+    gauss: Option<&(Vec<f64>, Vec<f64>)>,
     seed: u64,
     i: usize,
     j: usize,
@@ -159,8 +194,16 @@ fn draw_phi(
     vary: Option<(&[usize], &[f64])>,
     out: &mut [f64],
 ) {
-    let mut seq = Philox::new(seed, i as u32, j as u32, stream).sequence();
-    prior.sample(&mut seq, out);
+    let g = Philox::new(seed, i as u32, j as u32, stream);
+    match gauss {
+        Some((mean, std)) => {
+            normals4(&g, out);
+            for ((o, m), s) in out.iter_mut().zip(mean).zip(std) {
+                *o = m + s * *o;
+            }
+        }
+        None => prior.sample(&mut g.sequence(), out),
+    }
     if let Some((v, nom)) = vary {
         let mut keep = vec![false; out.len()];
         v.iter().for_each(|&k| keep[k] = true);
@@ -204,7 +247,10 @@ pub fn block_maxima(
     let n = plan.block_size;
     let nom = nominal(&spec.exogenous_prior);
     let vary = plan.vary.as_deref().map(|v| (v, nom.as_slice()));
-    let per_chunk = (plan.chunk / n).max(1);
+    let gauss = gaussian_parts(&spec.exogenous_prior);
+    // At most 2²² numbers of φ (32 MiB) per draw, whatever the dimension.
+    let rollouts = plan.chunk.min((1 << 22) / dp.max(1));
+    let per_chunk = (rollouts / n).max(1);
     let mut out = Maxima::default();
     let mut b0 = 0;
     while b0 < blocks {
@@ -218,6 +264,7 @@ pub fn block_maxima(
                     if dp > 0 {
                         draw_phi(
                             &spec.exogenous_prior,
+                            gauss.as_ref(),
                             plan.seed,
                             b0 + r / n,
                             r % n,
@@ -621,4 +668,61 @@ pub fn certify(
         exceed_interval,
         seconds_posterior,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::registry;
+
+    #[test]
+    fn four_normals_per_block_are_standard_and_uncorrelated() {
+        // 50 000 counters × 8 normals: mean and variance with standard errors
+        // 1/√N and √(2/N) (N = 400 000), and the correlation of neighbouring
+        // normals (same block, and the cosine/sine halves) with 1/√(N/8); 5σ.
+        let mut z = vec![0.0; 8];
+        let (mut s, mut s2) = (0.0, 0.0);
+        let mut cross = [0.0; 3];
+        let reps = 50_000;
+        for r in 0..reps {
+            normals4(&Philox::new(9, r, 0, 1), &mut z);
+            for &v in &z {
+                s += v;
+                s2 += v * v;
+            }
+            cross[0] += z[0] * z[1];
+            cross[1] += z[1] * z[2];
+            cross[2] += z[3] * z[4];
+        }
+        let n = (8 * reps) as f64;
+        assert!((s / n).abs() < 5.0 / n.sqrt());
+        assert!((s2 / n - 1.0).abs() < 5.0 * (2.0 / n).sqrt());
+        for c in cross {
+            assert!((c / reps as f64).abs() < 5.0 / (reps as f64).sqrt(), "{c}");
+        }
+    }
+
+    #[test]
+    fn nominal_values_and_varied_coordinates() {
+        let sc = registry::build("search-3v5", &[]).unwrap();
+        let nom = nominal(&sc.spec().exogenous_prior);
+        assert_eq!(nom.len(), 50);
+        assert!(
+            nom.iter().all(|&v| v.abs() < 1e-12),
+            "box centres are 0: {nom:?}"
+        );
+        let v = resolve_vary(sc.as_ref(), &["hider1".into(), "hider0_cp0_y".into()]).unwrap();
+        assert_eq!(v, [1].into_iter().chain(10..20).collect::<Vec<_>>());
+        assert!(resolve_vary(sc.as_ref(), &["hider9".into()]).is_err());
+        assert!(gaussian_parts(&sc.spec().exogenous_prior).is_none());
+        let g = Prior::Product(vec![crate::prior::Block {
+            name: "a".into(),
+            prior: Prior::Gaussian {
+                mean: vec![1.0, 2.0],
+                std: vec![0.5, 3.0],
+            },
+        }]);
+        assert_eq!(gaussian_parts(&g), Some((vec![1.0, 2.0], vec![0.5, 3.0])));
+        assert_eq!(nominal(&g), vec![1.0, 2.0]);
+    }
 }
