@@ -182,34 +182,34 @@ fn stream(set: u32, k: u32) -> u32 {
     Stream::Other as u32 + 0x100 * set + k
 }
 
-/// Draws φ for rollout j of block i into `out`; for sensitivity, coordinates
-/// outside `vary` are set to `nominal`.
-fn draw_phi(
-    prior: &Prior,
-    gauss: Option<&(Vec<f64>, Vec<f64>)>,
+/// Draws of φ from the exogenous prior on the certificate's counters.
+struct PhiDraws<'a> {
+    prior: &'a Prior,
+    gauss: Option<(Vec<f64>, Vec<f64>)>,
     seed: u64,
-    i: usize,
-    j: usize,
-    stream: u32,
-    vary: Option<(&[usize], &[f64])>,
-    out: &mut [f64],
-) {
-    let g = Philox::new(seed, i as u32, j as u32, stream);
-    match gauss {
-        Some((mean, std)) => {
-            normals4(&g, out);
-            for ((o, m), s) in out.iter_mut().zip(mean).zip(std) {
-                *o = m + s * *o;
+    /// Nominal values of the coordinates held fixed (sensitivity), if any.
+    frozen: Option<Vec<Option<f64>>>,
+}
+
+impl PhiDraws<'_> {
+    /// Draws φ for rollout j of block i from `stream` into `out`; for
+    /// sensitivity, the coordinates outside `vary` take their nominal values.
+    fn draw(&self, i: usize, j: usize, stream: u32, out: &mut [f64]) {
+        let g = Philox::new(self.seed, i as u32, j as u32, stream);
+        match &self.gauss {
+            Some((mean, std)) => {
+                normals4(&g, out);
+                for ((o, m), s) in out.iter_mut().zip(mean).zip(std) {
+                    *o = m + s * *o;
+                }
             }
+            None => self.prior.sample(&mut g.sequence(), out),
         }
-        None => prior.sample(&mut g.sequence(), out),
-    }
-    if let Some((v, nom)) = vary {
-        let mut keep = vec![false; out.len()];
-        v.iter().for_each(|&k| keep[k] = true);
-        for (k, o) in out.iter_mut().enumerate() {
-            if !keep[k] {
-                *o = nom[k];
+        if let Some(f) = &self.frozen {
+            for (o, v) in out.iter_mut().zip(f) {
+                if let Some(v) = v {
+                    *o = *v;
+                }
             }
         }
     }
@@ -246,8 +246,16 @@ pub fn block_maxima(
     let dp = spec.exogenous_dim();
     let n = plan.block_size;
     let nom = nominal(&spec.exogenous_prior);
-    let vary = plan.vary.as_deref().map(|v| (v, nom.as_slice()));
-    let gauss = gaussian_parts(&spec.exogenous_prior);
+    let draws = PhiDraws {
+        prior: &spec.exogenous_prior,
+        gauss: gaussian_parts(&spec.exogenous_prior),
+        seed: plan.seed,
+        frozen: plan.vary.as_deref().map(|v| {
+            let mut f: Vec<Option<f64>> = nom.iter().map(|&x| Some(x)).collect();
+            v.iter().for_each(|&k| f[k] = None);
+            f
+        }),
+    };
     // At most 2²² numbers of φ (32 MiB) per draw, whatever the dimension.
     let rollouts = plan.chunk.min((1 << 22) / dp.max(1));
     let per_chunk = (rollouts / n).max(1);
@@ -262,16 +270,7 @@ pub fn block_maxima(
                 .enumerate()
                 .for_each(|(r, out)| {
                     if dp > 0 {
-                        draw_phi(
-                            &spec.exogenous_prior,
-                            gauss.as_ref(),
-                            plan.seed,
-                            b0 + r / n,
-                            r % n,
-                            stream(set, k),
-                            vary,
-                            out,
-                        )
+                        draws.draw(b0 + r / n, r % n, stream(set, k), out)
                     }
                 });
             phis
