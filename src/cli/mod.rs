@@ -2,17 +2,18 @@
 //! subcommand. Exit codes: 0 success, 2 bad input, 1 failure at run time.
 
 pub mod bench;
+pub mod certify;
 pub mod common;
 pub mod eval;
 pub mod gev;
 pub mod list;
 pub mod predict;
 pub mod optimize;
+pub mod powerflow;
 pub mod run;
 pub mod sample;
 pub mod sample_prior;
 pub mod stl;
-pub mod powerflow;
 
 use clap::{Parser, Subcommand};
 
@@ -48,6 +49,8 @@ pub enum Command {
     Stl(stl::StlArgs),
     /// Generalised extreme value fits of block maxima (seed eq. 3.4).
     Gev(gev::GevArgs),
+    /// Certify a design: GEV bounds on its worst cost or sensitivity (Algorithms 3.3.1–3.3.2).
+    Certify(certify::CertifyArgs),
     /// AC power flow of a MATPOWER case (a file or a built-in name such as case14).
     Powerflow(powerflow::PowerflowArgs),
 }
@@ -73,6 +76,7 @@ pub fn main() -> i32 {
         Command::Bench(a) => bench::run(a),
         Command::Stl(a) => stl::run(a),
         Command::Gev(a) => gev::run(a),
+        Command::Certify(a) => certify::run(a),
         Command::Powerflow(a) => powerflow::run(a),
     };
     match res {
