@@ -4,11 +4,14 @@
 pub mod bench;
 pub mod common;
 pub mod eval;
+pub mod explain;
 pub mod list;
+pub mod plot;
+pub mod powerflow;
 pub mod run;
 pub mod sample;
 pub mod sample_prior;
-pub mod powerflow;
+pub mod stress;
 
 use clap::{Parser, Subcommand};
 
@@ -38,6 +41,12 @@ pub enum Command {
     Bench(bench::BenchArgs),
     /// AC power flow of a MATPOWER case (a file or a built-in name such as case14).
     Powerflow(powerflow::PowerflowArgs),
+    /// Cost distribution of one design over many prior samples (failure rate, quantiles, worst).
+    Stress(stress::StressArgs),
+    /// What the predicted failures of a power run mean: impaired lines, violated limits.
+    Explain(explain::ExplainArgs),
+    /// Draws the network of each predicted failure of a power run (SVG).
+    Plot(plot::PlotArgs),
 }
 
 /// Parses the command line, runs the subcommand and returns the exit code.
@@ -58,6 +67,9 @@ pub fn main() -> i32 {
         Command::SamplePrior(a) => sample_prior::run(a),
         Command::Bench(a) => bench::run(a),
         Command::Powerflow(a) => powerflow::run(a),
+        Command::Stress(a) => stress::run(a),
+        Command::Explain(a) => explain::run(a),
+        Command::Plot(a) => plot::run(a),
     };
     match res {
         Ok(()) => 0,

@@ -324,6 +324,7 @@ pub fn run(a: &RunArgs) -> Result<()> {
         extra: serde_json::json!({
             "init_design": a.init_design.as_ref().map(|p| p.display().to_string()),
             "centred_prior": a.centred_prior,
+            "case": a.common.case.as_deref().map(super::stress::case_string),
         }),
     };
     write_run(&out, &ctx, &res)?;

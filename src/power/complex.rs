@@ -72,7 +72,11 @@ impl Mul for C64 {
 impl Div for C64 {
     type Output = C64;
     fn div(self, o: C64) -> C64 {
-        self * o.inv()
+        let d = o.norm_sqr();
+        C64::new(
+            (self.re * o.re + self.im * o.im) / d,
+            (self.im * o.re - self.re * o.im) / d,
+        )
     }
 }
 impl Neg for C64 {

@@ -17,6 +17,9 @@
 //! - Gradients by one adjoint solve with the converged Jacobian (implicit
 //!   differentiation), for θ and for φ.
 
+// Index loops mirror the equations (bus i, line l); iterators would obscure them.
+#![allow(clippy::needless_range_loop)]
+
 use super::case::Case;
 use super::flow::{FlowOptions, Setpoints, Status, Workspace};
 use super::network::Network;
@@ -26,6 +29,11 @@ use crate::error::{Error, Result};
 use crate::prior::{Block, Prior};
 use crate::scenario::{Constants, Evals, Scenario, Spec, Wrt};
 use rayon::prelude::*;
+
+/// Whether J counts as a failure against J*: J > J*, or J not a number.
+pub fn is_failure(cost: f64, threshold: f64) -> bool {
+    cost.is_nan() || cost > threshold
+}
 
 /// Φ⁻¹(0.95): the prior mean of a line state.
 pub const LINE_MEAN: f64 = 1.644_853_626_951_472_2;
@@ -243,7 +251,7 @@ impl Dispatch {
             )));
         }
         let max_it = c.get("max_it");
-        if !(max_it >= 1.0 && max_it <= 1000.0) {
+        if !(1.0..=1000.0).contains(&max_it) {
             return Err(Error::input(format!(
                 "--set max_it={max_it}: must be in 1..1000"
             )));
@@ -362,6 +370,11 @@ impl Dispatch {
             },
             net,
         })
+    }
+
+    /// The registry name of the system.
+    pub fn spec_name(&self) -> &str {
+        &self.spec.name
     }
 
     /// Scratch space for evaluations.

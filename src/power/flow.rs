@@ -19,6 +19,9 @@
 //! dC/dp = ∂C/∂p − λᵀ ∂F/∂p with Jᵀ λ = ∂C/∂x (one adjoint solve for the
 //! whole gradient, [`Workspace::adjoint`]).
 
+// Index loops mirror the equations (bus i, line l); iterators would obscure them.
+#![allow(clippy::needless_range_loop)]
+
 use super::case::BusType;
 use super::complex::C64;
 use super::network::Network;

@@ -9,7 +9,7 @@
 use crate::rng::Philox;
 
 /// The seed of the layout's start positions.
-pub const LAYOUT_SEED: u64 = 0x5EED_F12;
+pub const LAYOUT_SEED: u64 = 0x05EE_DF12;
 
 /// Positions (x, y) in [0, 1]² of `n` nodes joined by `edges`.
 pub fn force_directed(n: usize, edges: &[(usize, usize)], iterations: usize) -> Vec<[f64; 2]> {
@@ -68,9 +68,11 @@ pub fn force_directed(n: usize, edges: &[(usize, usize)], iterations: usize) -> 
         y0 = y0.min(q[1]);
         y1 = y1.max(q[1]);
     }
+    // Scale by the larger extent and centre the smaller one.
     let s = (x1 - x0).max(y1 - y0).max(1e-12);
+    let (ox, oy) = ((1.0 - (x1 - x0) / s) / 2.0, (1.0 - (y1 - y0) / s) / 2.0);
     p.iter()
-        .map(|q| [(q[0] - x0) / s, (q[1] - y0) / s])
+        .map(|q| [ox + (q[0] - x0) / s, oy + (q[1] - y0) / s])
         .collect()
 }
 

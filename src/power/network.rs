@@ -13,6 +13,9 @@
 //! non-reference bus, |V| at PQ buses) and their fill-reducing order: buses in
 //! minimum-degree order of the network graph, each bus's angle then magnitude.
 
+// Index loops mirror the equations (bus i, line l); iterators would obscure them.
+#![allow(clippy::needless_range_loop)]
+
 use super::case::{BusType, Case};
 use super::complex::C64;
 use super::sparse::{Pattern, minimum_degree};

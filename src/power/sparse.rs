@@ -13,6 +13,9 @@
 //! Both factorisations solve A x = b and Aᵀ z = c (the adjoint solve of the
 //! implicit gradient).
 
+// Index loops mirror the equations (bus i, line l); iterators would obscure them.
+#![allow(clippy::needless_range_loop)]
+
 /// The symbolic structure: the filled pattern of L + U, row by row.
 #[derive(Clone, Debug)]
 pub struct Pattern {
@@ -103,7 +106,7 @@ impl Pattern {
                 work[c] = 0.0;
             }
             let piv = vals[d];
-            if !(piv.abs() > 1e-13 * scale) || !piv.is_finite() {
+            if piv.is_nan() || piv.abs() <= 1e-13 * scale || !piv.is_finite() {
                 return Err(Singular);
             }
         }
@@ -167,7 +170,7 @@ impl DenseLu {
                     bv = a[i * n + k].abs();
                 }
             }
-            if !(bv > 1e-14 * scale) || !bv.is_finite() {
+            if bv.is_nan() || bv <= 1e-14 * scale || !bv.is_finite() {
                 return Err(Singular);
             }
             if best != k {
