@@ -16,8 +16,9 @@
 use super::common::Common;
 use crate::algo::metrics::{PERCENTILE_NAMES, summarize, wilson};
 use crate::error::{Error, Result};
+use crate::power::folder::Lenient;
 use crate::report::OutDir;
-use crate::report::csv::{fmt_num, read, read_vectors};
+use crate::report::csv::fmt_num;
 use crate::rng::{Philox, Stream};
 use crate::scenario::{Scenario, Wrt};
 use rayon::prelude::*;
@@ -57,40 +58,17 @@ pub struct StressArgs {
 }
 
 /// Reads one design from a CSV file: `row`, else the row marked `chosen`,
-/// else the only row.
+/// else the only row (any non-parameter column, such as a run's `logp`, may
+/// be non-finite).
 pub fn read_design(
     sc: &dyn Scenario,
     path: &Path,
     row: Option<usize>,
 ) -> Result<(Vec<f64>, usize)> {
-    let names = &sc.spec().design_names;
-    let (rows, count) = read_vectors(path, names)?;
-    let d = names.len();
-    let k = match row {
-        Some(r) if r < count => r,
-        Some(r) => {
-            return Err(Error::input(format!(
-                "--row {r}: {} has {count} design rows",
-                path.display()
-            )));
-        }
-        None => {
-            let t = read(path)?;
-            match t.col("chosen") {
-                Some(c) => t.rows.iter().position(|r| r[c] == 1.0).ok_or_else(|| {
-                    Error::input(format!("{}: no row has chosen = 1", path.display()))
-                })?,
-                None if count == 1 => 0,
-                None => {
-                    return Err(Error::input(format!(
-                        "{}: {count} designs and no 'chosen' column; pick one with --row",
-                        path.display()
-                    )));
-                }
-            }
-        }
-    };
-    Ok((rows[k * d..(k + 1) * d].to_vec(), k))
+    let t = Lenient::read(path)?;
+    let k = t.chosen(row)?;
+    let rows = t.vectors(&sc.spec().design_names)?;
+    Ok((rows[k].clone(), k))
 }
 
 /// Sample `i` of the exogenous prior for `seed`.

@@ -13,7 +13,8 @@
 //! - Cost: Σ_g c2·P_g² + c1·P_g/baseMVA (MATPOWER's polynomial cost without its
 //!   constant, divided by baseMVA², P_g in p.u.) plus
 //!   L·Σ([x − x_max]₊ + [x_min − x]₊) over P_g, Q_g, P_l, Q_l and |V| at every
-//!   bus, L = 500; J = +∞ when the power flow does not converge.
+//!   bus, L = 500; J = +∞ when the power flow does not converge (constant
+//!   `nonconverged_cost`, overridable: the JAX peer uses 1000).
 //! - Gradients by one adjoint solve with the converged Jacobian (implicit
 //!   differentiation), for θ and for φ.
 
@@ -92,7 +93,7 @@ pub enum DesignKind {
 }
 
 /// The dispatch system on one network.
-#[derive(Clone, Debug)]
+#[derive(Debug)]
 pub struct Dispatch {
     spec: Spec,
     /// The network.
@@ -117,6 +118,10 @@ pub struct Dispatch {
     pub penalty: f64,
     /// Newton stopping rule.
     pub flow: FlowOptions,
+    /// J of a power flow that does not converge (+∞ by default), gradient 0.
+    pub nonconverged_cost: f64,
+    /// Reusable scratch spaces for single evaluations ([`Scenario::cost`]).
+    pool: std::sync::Mutex<Vec<Scratch>>,
 }
 
 /// A violated constraint.
@@ -182,6 +187,7 @@ fn excess_slope(x: f64, lo: f64, hi: f64) -> f64 {
 }
 
 /// Per-pair scratch: a flow workspace and set-points.
+#[derive(Debug)]
 pub struct Scratch {
     ws: Workspace,
     sp: Setpoints,
@@ -214,6 +220,11 @@ impl Dispatch {
             )
             .with("line_std", 1.0, "prior standard deviation of a line state")
             .with("max_it", 10.0, "most Newton iterations of a power flow")
+            .with(
+                "nonconverged_cost",
+                f64::INFINITY,
+                "J when the power flow does not converge (SCENARIOS.md: +inf; the JAX peer uses 1000)",
+            )
     }
 
     /// Builds a preset on its built-in case.
@@ -363,13 +374,26 @@ impl Dispatch {
             pl_bounds,
             ql_bounds,
             penalty: c.get("penalty"),
+            nonconverged_cost: c.get("nonconverged_cost"),
             flow: FlowOptions {
                 tol: 1e-10,
                 accept: 1e-8,
                 max_it: max_it as usize,
             },
             net,
+            pool: std::sync::Mutex::new(Vec::new()),
         })
+    }
+
+    /// Runs `f` with a scratch space from the pool (allocating one if none is free).
+    fn with_scratch<T>(&self, f: impl FnOnce(&mut Scratch) -> T) -> T {
+        let taken = self.pool.lock().ok().and_then(|mut p| p.pop());
+        let mut s = taken.unwrap_or_else(|| self.scratch());
+        let out = f(&mut s);
+        if let Ok(mut p) = self.pool.lock() {
+            p.push(s);
+        }
+        out
     }
 
     /// The registry name of the system.
@@ -464,7 +488,7 @@ impl Dispatch {
     ) -> f64 {
         grad.iter_mut().for_each(|g| *g = 0.0);
         if !self.flow(theta, phi, s).ok() {
-            return f64::INFINITY;
+            return self.nonconverged_cost;
         }
         let n = &self.net;
         let (np, ng, nld) = (self.pg_free.len(), n.gens.len(), self.loads.len());
@@ -493,7 +517,7 @@ impl Dispatch {
             a_vm[b] = l * excess_slope(v, n.vmin[b], n.vmax[b]);
         }
         if !j.is_finite() {
-            return f64::INFINITY;
+            return self.nonconverged_cost;
         }
         if wrt == Wrt::None {
             return j;
@@ -506,7 +530,7 @@ impl Dispatch {
         }
         let Ok(adj) = s.ws.adjoint(n, &a_p, &a_q, &a_vm) else {
             grad.iter_mut().for_each(|g| *g = 0.0);
-            return f64::INFINITY;
+            return self.nonconverged_cost;
         };
         match wrt {
             Wrt::Exogenous => {
@@ -621,10 +645,10 @@ impl Scenario for Dispatch {
         &self.spec
     }
     fn cost(&self, theta: &[f64], phi: &[f64]) -> f64 {
-        self.cost_with(theta, phi, Wrt::None, &mut [], &mut self.scratch())
+        self.with_scratch(|s| self.cost_with(theta, phi, Wrt::None, &mut [], s))
     }
     fn cost_grad(&self, theta: &[f64], phi: &[f64], wrt: Wrt, grad: &mut [f64]) -> f64 {
-        self.cost_with(theta, phi, wrt, grad, &mut self.scratch())
+        self.with_scratch(|s| self.cost_with(theta, phi, wrt, grad, s))
     }
     fn cost_matrix(&self, thetas: &[f64], phis: &[f64], wrt: Wrt) -> Evals {
         let (dt, dp) = (self.spec.design_dim(), self.spec.exogenous_dim());
@@ -652,9 +676,8 @@ impl Scenario for Dispatch {
             .par_chunks_mut(CHUNK)
             .zip(gchunks.into_par_iter())
             .enumerate()
-            .for_each_init(
-                || self.scratch(),
-                |s, (c, (cs, gs))| {
+            .for_each(|(c, (cs, gs))| {
+                self.with_scratch(|s| {
                     for (o, cost) in cs.iter_mut().enumerate() {
                         let p = c * CHUNK + o;
                         let (j, i) = (p / m, p % m);
@@ -667,8 +690,8 @@ impl Scenario for Dispatch {
                         };
                         *cost = self.cost_with(th, ph, wrt, g, s);
                     }
-                },
-            );
+                })
+            });
         ev
     }
 }

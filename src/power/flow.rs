@@ -119,6 +119,8 @@ pub struct Workspace {
     pub vm: Vec<f64>,
     /// Complex voltages.
     pub v: Vec<C64>,
+    /// Unit phasors V/|V|.
+    pub vn: Vec<C64>,
     /// Injected currents Ybus·V.
     pub i: Vec<C64>,
     /// Injected complex powers S = V·conj(I), p.u.
@@ -145,6 +147,7 @@ impl Workspace {
             va: vec![0.0; nb],
             vm: vec![1.0; nb],
             v: vec![C64::ZERO; nb],
+            vn: vec![C64::ZERO; nb],
             i: vec![C64::ZERO; nb],
             s: vec![C64::ZERO; nb],
             iterations: 0,
@@ -160,7 +163,8 @@ impl Workspace {
 
     fn injections(&mut self, net: &Network) {
         for k in 0..net.nb {
-            self.v[k] = C64::polar(self.vm[k], self.va[k]);
+            self.vn[k] = C64::polar(1.0, self.va[k]);
+            self.v[k] = self.vn[k].scale(self.vm[k]);
         }
         for r in 0..net.nb {
             let mut acc = C64::ZERO;
@@ -200,7 +204,7 @@ impl Workspace {
     fn ds(&self, net: &Network, p: usize) -> (C64, C64) {
         let (i, k) = (net.y_row[p], net.y_col[p]);
         let yv = self.y[p] * self.v[k];
-        let vnk = C64::polar(1.0, self.va[k]);
+        let vnk = self.vn[k];
         let mut dth = -yv;
         let mut dvm = self.v[i] * (self.y[p] * vnk).conj();
         if i == k {
