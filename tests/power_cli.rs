@@ -76,7 +76,9 @@ fn write_folder(dir: &Path, sys: &Dispatch, theta: &[f64], phis: &[Vec<f64>]) {
     let mut d = format!("index,chosen,logp,{}\n", sp.design_names.join(","));
     for j in 0..2 {
         let v: Vec<String> = theta.iter().map(|x| fmt_num(*x)).collect();
-        d += &format!("{j},{},0,{}\n", u8::from(j == 1), v.join(","));
+        // A run writes logp = -inf for a chain stuck at zero density.
+        let logp = if j == 0 { "-inf" } else { "-3.5" };
+        d += &format!("{j},{},{logp},{}\n", u8::from(j == 1), v.join(","));
     }
     std::fs::write(dir.join("designs.csv"), d).unwrap();
     let mut f = format!("index,cost,{}\n", sp.exogenous_names.join(","));

@@ -341,7 +341,8 @@ impl Dispatch {
         let spec = Spec {
             name: p.name.into(),
             summary: format!(
-                "AC dispatch of {} ({} buses, {} generators) under line outages; J = cost + {}·violations",
+                "{}AC dispatch of {} ({} buses, {} generators) under line outages; J = cost + {}·violations",
+                if p.name == "power" { "any MATPOWER case (--case FILE): " } else { "" },
                 case.name,
                 net.nb,
                 net.gens.len(),

@@ -48,7 +48,7 @@ pub fn network_svg(sys: &Dispatch, ev: &Evaluation, impaired: f64, title: &str) 
         let grey = RGBColor(120, 120, 120);
         root.draw(&Text::new(title.to_string(), (20, 15), ("sans-serif", 18)))
             .map_err(|e| err(e.to_string()))?;
-        let legend = "red: impaired line (width ∝ admittance left); orange: bus voltage outside limits; square: generator (thick outline: reference)";
+        let legend = "red: impaired line (width ∝ admittance left); orange: bus voltage outside limits; square: generator (thick outline: reference); dark red text: generator limit violated";
         root.draw(&Text::new(legend, (20, 40), ("sans-serif", 12)))
             .map_err(|e| err(e.to_string()))?;
         for (k, l) in n.lines.iter().enumerate() {
@@ -103,6 +103,24 @@ pub fn network_svg(sys: &Dispatch, ev: &Evaluation, impaired: f64, title: &str) 
                 ("sans-serif", 13),
             ))
             .map_err(|e| err(e.to_string()))?;
+            let id = n.bus_id(b);
+            let notes: Vec<String> = ev
+                .violations
+                .iter()
+                .filter(|v| v.bus == id && (v.quantity == "Pg" || v.quantity == "Qg"))
+                .map(|v| {
+                    let side = if v.value > v.max { "high" } else { "low" };
+                    format!("{} {side} by {:.3}", v.quantity, v.amount)
+                })
+                .collect();
+            if !notes.is_empty() {
+                root.draw(&Text::new(
+                    notes.join(", "),
+                    (c.0 + 10, c.1 - 18),
+                    ("sans-serif", 12).into_font().color(&RGBColor(150, 0, 0)),
+                ))
+                .map_err(|e| err(e.to_string()))?;
+            }
         }
         root.present().map_err(|e| err(e.to_string()))?;
     }
