@@ -9,17 +9,25 @@
 //! their costs), [`backend`] (batched evaluation), [`sample`] (MALA, RMH,
 //! quench), [`algo`] (RADIUM), [`report`] (files a person reads).
 
+#![warn(missing_docs)]
+// Numeric kernels index several arrays in lockstep; iterator rewrites hide that.
+#![allow(clippy::needless_range_loop)]
+
 pub mod ad;
 pub mod algo;
 pub mod backend;
 pub mod cli;
 pub mod config;
 pub mod error;
+pub mod optim;
 pub mod power;
+pub mod predict;
 pub mod prior;
 pub mod report;
 pub mod rng;
 pub mod sample;
 pub mod scenario;
+pub mod stats;
+pub mod stl;
 
 pub use error::{Error, Result};

@@ -5,12 +5,15 @@ pub mod bench;
 pub mod common;
 pub mod eval;
 pub mod explain;
+pub mod gev;
 pub mod list;
 pub mod plot;
 pub mod powerflow;
+pub mod predict;
 pub mod run;
 pub mod sample;
 pub mod sample_prior;
+pub mod stl;
 pub mod stress;
 
 use clap::{Parser, Subcommand};
@@ -29,6 +32,8 @@ pub struct Cli {
 pub enum Command {
     /// Every system with its dimensions, threshold J* and defaults.
     List(list::ListArgs),
+    /// Failure prediction against fixed designs, large populations.
+    Predict(Box<predict::PredictArgs>),
     /// RADIUM: predict and repair the failures of a system (Algorithm 5.2.1).
     Run(run::RunArgs),
     /// Optimisation as inference for systems without exogenous parameters.
@@ -39,6 +44,10 @@ pub enum Command {
     SamplePrior(sample_prior::SamplePriorArgs),
     /// Throughput: evaluations per second and seconds per RADIUM round.
     Bench(bench::BenchArgs),
+    /// Robustness and satisfaction of an STL formula on a CSV signal.
+    Stl(stl::StlArgs),
+    /// Generalised extreme value fits of block maxima (seed eq. 3.4).
+    Gev(gev::GevArgs),
     /// AC power flow of a MATPOWER case (a file or a built-in name such as case14).
     Powerflow(powerflow::PowerflowArgs),
     /// Cost distribution of one design over many prior samples (failure rate, quantiles, worst).
@@ -61,11 +70,14 @@ pub fn main() -> i32 {
     };
     let res = match &cli.command {
         Command::List(a) => list::run(a),
+        Command::Predict(a) => predict::run(a),
         Command::Run(a) => run::run(a),
         Command::Sample(a) => sample::run(a),
         Command::Eval(a) => eval::run(a),
         Command::SamplePrior(a) => sample_prior::run(a),
         Command::Bench(a) => bench::run(a),
+        Command::Stl(a) => stl::run(a),
+        Command::Gev(a) => gev::run(a),
         Command::Powerflow(a) => powerflow::run(a),
         Command::Stress(a) => stress::run(a),
         Command::Explain(a) => explain::run(a),

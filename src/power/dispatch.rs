@@ -31,10 +31,7 @@ use crate::prior::{Block, Prior};
 use crate::scenario::{Constants, Evals, Scenario, Spec, Wrt};
 use rayon::prelude::*;
 
-/// Whether J counts as a failure against J*: J > J*, or J not a number.
-pub fn is_failure(cost: f64, threshold: f64) -> bool {
-    cost.is_nan() || cost > threshold
-}
+pub use crate::algo::metrics::is_failure;
 
 /// Φ⁻¹(0.95): the prior mean of a line state.
 pub const LINE_MEAN: f64 = 1.644_853_626_951_472_2;
@@ -342,7 +339,11 @@ impl Dispatch {
             name: p.name.into(),
             summary: format!(
                 "{}AC dispatch of {} ({} buses, {} generators) under line outages; J = cost + {}·violations",
-                if p.name == "power" { "any MATPOWER case (--case FILE): " } else { "" },
+                if p.name == "power" {
+                    "any MATPOWER case (--case FILE): "
+                } else {
+                    ""
+                },
                 case.name,
                 net.nb,
                 net.gens.len(),

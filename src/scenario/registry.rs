@@ -1,8 +1,12 @@
 //! Every built-in system by name: `failmode list` prints this table and every
 //! command looks systems up here.
 
+use super::agv::Agv;
 use super::ballistic::Ballistic;
 use super::double_well::DoubleWell;
+use super::formation::{self, Formation};
+use super::manipulation::Manipulation;
+use super::satellite::Satellite;
 use super::search::{self, Search};
 use super::{Constants, Generic, Scenario};
 use crate::error::{Error, Result};
@@ -39,6 +43,16 @@ macro_rules! search_entry {
     };
 }
 
+macro_rules! formation_entry {
+    ($i:expr) => {
+        Entry {
+            name: formation::PRESETS[$i].name,
+            constants: Formation::constants,
+            build: |c| Ok(Box::new(Formation::new(&formation::PRESETS[$i], c)?)),
+        }
+    };
+}
+
 /// The built-in systems.
 pub fn entries() -> Vec<Entry> {
     vec![
@@ -62,12 +76,44 @@ pub fn entries() -> Vec<Entry> {
             constants: || Ballistic::constants(1000),
             build: |c| Ok(Box::new(Generic(Ballistic::new(c)?))),
         },
+        Entry {
+            name: "agv",
+            constants: Agv::constants,
+            build: |c| Ok(Box::new(Agv::new(c)?)),
+        },
+        Entry {
+            name: "manipulation",
+            constants: Manipulation::constants,
+            build: |c| Ok(Box::new(Manipulation::new(c)?)),
+        },
+        Entry {
+            name: "satellite-1",
+            constants: || Satellite::constants(1, false),
+            build: |c| Ok(Box::new(Generic(Satellite::new(1, false, c)?))),
+        },
+        Entry {
+            name: "satellite-2",
+            constants: || Satellite::constants(2, false),
+            build: |c| Ok(Box::new(Generic(Satellite::new(2, false, c)?))),
+        },
+        Entry {
+            name: "satellite-1-seed",
+            constants: || Satellite::constants(1, true),
+            build: |c| Ok(Box::new(Generic(Satellite::new(1, true, c)?))),
+        },
+        Entry {
+            name: "satellite-2-seed",
+            constants: || Satellite::constants(2, true),
+            build: |c| Ok(Box::new(Generic(Satellite::new(2, true, c)?))),
+        },
         search_entry!(0),
         search_entry!(1),
         search_entry!(2),
         power_entry!(0),
         power_entry!(1),
         power_entry!(2),
+        formation_entry!(0),
+        formation_entry!(1),
     ]
 }
 
