@@ -15,6 +15,7 @@ pub mod backend;
 pub mod cli;
 pub mod config;
 pub mod error;
+pub mod plot;
 pub mod prior;
 pub mod report;
 pub mod rng;

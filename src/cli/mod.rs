@@ -3,8 +3,10 @@
 
 pub mod bench;
 pub mod common;
+pub mod compare;
 pub mod eval;
 pub mod list;
+pub mod plot;
 pub mod run;
 pub mod sample;
 pub mod sample_prior;
@@ -35,6 +37,11 @@ pub enum Command {
     SamplePrior(sample_prior::SamplePriorArgs),
     /// Throughput: evaluations per second and seconds per RADIUM round.
     Bench(bench::BenchArgs),
+    /// Every method (RADIUM r1/r0 and the baselines) over several seeds:
+    /// tables, convergence curves and simulation times (Figs. 5.6, 5.8, Table 5.1).
+    Compare(compare::CompareArgs),
+    /// SVG pictures of a run (or of every run of a compare folder).
+    Plot(plot::PlotArgs),
 }
 
 /// Parses the command line, runs the subcommand and returns the exit code.
@@ -54,6 +61,8 @@ pub fn main() -> i32 {
         Command::Eval(a) => eval::run(a),
         Command::SamplePrior(a) => sample_prior::run(a),
         Command::Bench(a) => bench::run(a),
+        Command::Compare(a) => compare::run(a),
+        Command::Plot(a) => plot::run(a),
     };
     match res {
         Ok(()) => 0,

@@ -1,0 +1,622 @@
+//! `failmode compare SYSTEM`: every method — RADIUM's R1 (MALA) and R0 (RMH)
+//! and the baselines GD_r, GD_a, L2C ([`crate::algo::baselines`]) — for every
+//! seed, with the same hyper-parameters, as in the seed's Figs. 5.6 and 5.8
+//! and Table 5.1 (section 5.3.1: mean and standard deviation over four seeds).
+//!
+//! Runs go in parallel on the thread pool (runs and their batched evaluations
+//! share it; results do not depend on the thread count). The output folder
+//! holds `compare.csv` (one row per run), `compare.md` (failure rate, mean and
+//! 99th-percentile test cost, mean ± sd over seeds, costs also normalised by the
+//! maximum over methods; time per run), `convergence.csv` and
+//! `convergence.svg` (test p99 per round and method), `simtime.md` (seconds
+//! per rollout with and without gradients) and every run's folder under
+//! `runs/ALGO-seedS/` (which `failmode plot` draws).
+
+use super::common::Common;
+use super::run::{RunArgs, apply_flags, interrupt_flag};
+use crate::algo::radium::{self, Control, RadiumResult, RunOptions};
+use crate::backend::{self, Engine};
+use crate::config::{Algo, Hyper};
+use crate::error::{Error, Result};
+use crate::plot::convergence::{self, Curve, mean_sd};
+use crate::report::OutDir;
+use crate::report::csv::fmt_num;
+use crate::report::radium::{RunContext, write_run};
+use crate::scenario::{Scenario, Wrt};
+use rayon::prelude::*;
+use std::fmt::Write as _;
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+
+/// Flags of `failmode compare`.
+#[derive(clap::Args, Debug)]
+pub struct CompareArgs {
+    /// The system (see `failmode list`).
+    pub system: String,
+    /// Number of seeds: `--seed`, `--seed`+1, … .
+    #[arg(long, default_value_t = 4)]
+    pub seeds: usize,
+    /// Methods, comma-separated: r1, r0, gd-r, gd-a, l2c.
+    #[arg(long, value_delimiter = ',', default_value = "r1,r0,gd-r,gd-a,l2c")]
+    pub algos: Vec<String>,
+    /// Rounds N.
+    #[arg(long)]
+    pub rounds: Option<usize>,
+    /// Steps K per round and population.
+    #[arg(long)]
+    pub steps: Option<usize>,
+    /// Size of the design population.
+    #[arg(long)]
+    pub designs: Option<usize>,
+    /// Size of the failure population.
+    #[arg(long)]
+    pub failures: Option<usize>,
+    /// Tempering rate α (turns tempering on).
+    #[arg(long, value_name = "ALPHA", conflicts_with = "no_temper")]
+    pub temper: Option<f64>,
+    /// Turn tempering off.
+    #[arg(long)]
+    pub no_temper: bool,
+    /// Quench the last R rounds (R1 only).
+    #[arg(long, value_name = "R")]
+    pub quench: Option<usize>,
+    /// Quench both populations in those rounds.
+    #[arg(long)]
+    pub quench_both: bool,
+    /// Step size ε of the design chains.
+    #[arg(long)]
+    pub step_design: Option<f64>,
+    /// Step size ε of the failure chains.
+    #[arg(long)]
+    pub step_exogenous: Option<f64>,
+    /// Gradient clipping constant c; `inf` for none.
+    #[arg(long)]
+    pub clip: Option<String>,
+    /// Single rollouts timed for `simtime.md` (per kind; 0 skips it).
+    #[arg(long, default_value_t = 100)]
+    pub simtime_trials: usize,
+    /// Output folder.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Replace the results of an existing, non-empty output folder.
+    #[arg(long)]
+    pub overwrite: bool,
+    /// Flags shared by every computing command (`--seed` is the first seed).
+    #[command(flatten)]
+    pub common: Common,
+}
+
+/// One finished run of the sweep.
+struct Job {
+    algo: Algo,
+    seed: u64,
+    result: RadiumResult,
+}
+
+fn run_args(a: &CompareArgs) -> RunArgs {
+    RunArgs {
+        system: a.system.clone(),
+        algo: None,
+        rounds: a.rounds,
+        steps: a.steps,
+        designs: a.designs,
+        failures: a.failures,
+        temper: a.temper,
+        no_temper: a.no_temper,
+        quench: a.quench,
+        quench_both: a.quench_both,
+        step_design: a.step_design,
+        step_exogenous: a.step_exogenous,
+        clip: a.clip.clone(),
+        init_design: None,
+        centred_prior: None,
+        confirm: 0,
+        out: None,
+        overwrite: false,
+        common: a.common.clone(),
+    }
+}
+
+/// The CPU model of this machine (first `model name` of /proc/cpuinfo).
+pub fn cpu_model() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|m| m.trim().to_string())
+        })
+        .unwrap_or_else(|| std::env::consts::ARCH.to_string())
+}
+
+/// Whole-sweep progress: a bar on a terminal, a line per finished run and per
+/// tenth of the rounds otherwise.
+struct Sweep {
+    bar: Option<indicatif::ProgressBar>,
+    total: usize,
+    runs: usize,
+    rounds_done: AtomicUsize,
+    runs_done: AtomicUsize,
+    start: Instant,
+}
+
+impl Sweep {
+    fn new(label: &str, runs: usize, rounds: usize) -> Sweep {
+        let total = runs * rounds;
+        let bar = std::io::stderr().is_terminal().then(|| {
+            let b = indicatif::ProgressBar::new(total as u64);
+            b.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{prefix} [{bar:30}] {pos}/{len} rounds, eta {eta} {msg}",
+                )
+                .expect("valid template")
+                .progress_chars("=> "),
+            );
+            b.set_prefix(label.to_string());
+            b.set_message(format!("0/{runs} runs done"));
+            b
+        });
+        Sweep {
+            bar,
+            total,
+            runs,
+            rounds_done: AtomicUsize::new(0),
+            runs_done: AtomicUsize::new(0),
+            start: Instant::now(),
+        }
+    }
+    fn round(&self) {
+        let k = self.rounds_done.fetch_add(1, Ordering::SeqCst) + 1;
+        match &self.bar {
+            Some(b) => b.set_position(k as u64),
+            None => {
+                let tenth = (self.total / 10).max(1);
+                if k % tenth == 0 {
+                    eprintln!(
+                        "sweep: {k}/{} rounds ({:.0} s)",
+                        self.total,
+                        self.start.elapsed().as_secs_f64()
+                    );
+                }
+            }
+        }
+    }
+    fn run_done(&self, algo: Algo, seed: u64, r: &RadiumResult) {
+        let k = self.runs_done.fetch_add(1, Ordering::SeqCst) + 1;
+        let line = format!(
+            "[{k}/{}] {} seed {seed}: failure rate {:.3}, mean {:.4}, p99 {:.4} ({:.1} s)",
+            self.runs,
+            algo.name(),
+            r.final_test.failure_rate,
+            r.final_test.mean,
+            r.final_test.percentiles[5],
+            r.seconds
+        );
+        match &self.bar {
+            Some(b) => {
+                b.set_message(format!("{k}/{} runs done", self.runs));
+                b.println(line);
+            }
+            None => eprintln!("{line}"),
+        }
+    }
+    fn finish(&self) {
+        if let Some(b) = &self.bar {
+            b.finish_and_clear();
+        }
+    }
+}
+
+/// Runs the command.
+pub fn run(a: &CompareArgs) -> Result<()> {
+    if a.seeds == 0 {
+        return Err(Error::input("--seeds 0: must be positive"));
+    }
+    let algos: Vec<Algo> = a
+        .algos
+        .iter()
+        .map(|s| Algo::parse(s.trim()))
+        .collect::<Result<_>>()?;
+    if algos.is_empty() {
+        return Err(Error::input("--algos: give at least one method"));
+    }
+    let mut r = a.common.resolve(&a.system)?;
+    apply_flags(&mut r.hyper, &run_args(a))?;
+    let base = r.hyper.clone();
+    let sc = r.scenario.as_ref();
+    let engine = backend::select(&a.common.backend)?;
+    let out = OutDir::prepare(&a.out, a.overwrite)?;
+    let stop = interrupt_flag();
+    let seeds: Vec<u64> = (0..a.seeds as u64).map(|k| a.common.seed + k).collect();
+    let plan: Vec<(Algo, u64)> = algos
+        .iter()
+        .flat_map(|&al| seeds.iter().map(move |&s| (al, s)))
+        .collect();
+    let started = Instant::now();
+    let (jobs, threads, info, sim) = a.common.with_pool(|| -> Result<_> {
+        let engine: &dyn Engine = engine.as_ref();
+        let sweep = Sweep::new(&a.system, plan.len(), base.rounds);
+        let done: Mutex<Vec<Job>> = Mutex::new(Vec::new());
+        plan.par_iter()
+            .with_max_len(1)
+            .try_for_each(|&(algo, seed)| -> Result<()> {
+                let mut h = base.clone();
+                h.algo = algo;
+                let opts = RunOptions {
+                    seed,
+                    ..RunOptions::default()
+                };
+                let res = radium::run(sc, engine, &h, &opts, &mut |_| {
+                    sweep.round();
+                    if stop.load(Ordering::SeqCst) {
+                        Control::Stop
+                    } else {
+                        Control::Continue
+                    }
+                })?;
+                sweep.run_done(algo, seed, &res);
+                done.lock().expect("no poisoned lock").push(Job {
+                    algo,
+                    seed,
+                    result: res,
+                });
+                Ok(())
+            })?;
+        sweep.finish();
+        let sim = if a.simtime_trials > 0 {
+            Some(simtime(sc, engine, a.simtime_trials, a.common.seed)?)
+        } else {
+            None
+        };
+        let mut jobs = done.into_inner().expect("no poisoned lock");
+        jobs.sort_by_key(|j| (algos.iter().position(|&x| x == j.algo).unwrap_or(0), j.seed));
+        Ok((jobs, rayon::current_num_threads(), engine.info(), sim))
+    })??;
+    let wall = started.elapsed().as_secs_f64();
+    for j in &jobs {
+        let mut h = base.clone();
+        h.algo = j.algo;
+        let dir = OutDir::prepare(
+            &out.file(&format!("runs/{}-seed{}", j.algo.name(), j.seed)),
+            true,
+        )?;
+        let ctx = RunContext {
+            command: "compare",
+            spec: sc.spec(),
+            hyper: &h,
+            overrides: &r.overrides,
+            seed: j.seed,
+            engine: info.clone(),
+            threads,
+            extra: serde_json::json!({ "compare": a.out.display().to_string() }),
+        };
+        write_run(&dir, &ctx, &j.result)?;
+    }
+    out.write("compare.csv", compare_csv(&a.system, &base, &jobs))?;
+    out.write("convergence.csv", convergence_csv(&jobs))?;
+    let curves = curves(&algos, &jobs);
+    out.write(
+        "convergence.svg",
+        convergence::svg(
+            &format!(
+                "{}: test-set p99 cost of the best design per round",
+                a.system
+            ),
+            "p99 cost",
+            &curves,
+            false,
+        )?,
+    )?;
+    let md = compare_md(a, &base, &algos, &jobs, threads, wall);
+    out.write("compare.md", &md)?;
+    if let Some(sim) = &sim {
+        out.write("simtime.md", simtime_md(&a.system, sim, threads))?;
+    }
+    print!("{md}");
+    println!(
+        "wrote {}/{{compare.csv, compare.md, convergence.csv, convergence.svg{}}} and runs/",
+        out.path.display(),
+        if sim.is_some() { ", simtime.md" } else { "" }
+    );
+    Ok(())
+}
+
+fn compare_csv(system: &str, h: &Hyper, jobs: &[Job]) -> String {
+    let mut s = String::from(
+        "system,algo,seed,complete,rounds,test_failure_rate,test_mean,test_p50,test_p99,test_max,\
+         predicted_failing,predicted,seconds\n",
+    );
+    for j in jobs {
+        let t = &j.result.final_test;
+        let failing = j
+            .result
+            .failure_costs
+            .iter()
+            .filter(|&&c| !(c <= h.threshold))
+            .count();
+        let _ = writeln!(
+            s,
+            "{system},{},{},{},{},{},{},{},{},{},{failing},{},{}",
+            j.algo.name(),
+            j.seed,
+            u8::from(j.result.complete),
+            j.result.rounds.len(),
+            fmt_num(t.failure_rate),
+            fmt_num(t.mean),
+            fmt_num(t.percentiles[1]),
+            fmt_num(t.percentiles[5]),
+            fmt_num(t.percentiles[7]),
+            j.result.failure_costs.len(),
+            fmt_num(j.result.seconds)
+        );
+    }
+    s
+}
+
+fn convergence_csv(jobs: &[Job]) -> String {
+    let mut s = String::from("algo,seed,round,test_failure_rate,test_mean,test_p99\n");
+    for j in jobs {
+        for m in &j.result.rounds {
+            let _ = writeln!(
+                s,
+                "{},{},{},{},{},{}",
+                j.algo.name(),
+                j.seed,
+                m.round,
+                fmt_num(m.test.failure_rate),
+                fmt_num(m.test.mean),
+                fmt_num(m.test.percentiles[5])
+            );
+        }
+    }
+    s
+}
+
+fn curves(algos: &[Algo], jobs: &[Job]) -> Vec<Curve> {
+    algos
+        .iter()
+        .map(|&al| {
+            let runs: Vec<&Job> = jobs.iter().filter(|j| j.algo == al).collect();
+            let n = runs
+                .iter()
+                .map(|j| j.result.rounds.len())
+                .max()
+                .unwrap_or(0);
+            let points = (0..n)
+                .map(|i| {
+                    let xs: Vec<f64> = runs
+                        .iter()
+                        .filter_map(|j| j.result.rounds.get(i).map(|m| m.test.percentiles[5]))
+                        .filter(|x| x.is_finite())
+                        .collect();
+                    let (m, sd) = mean_sd(&xs);
+                    ((i + 1) as f64, m, sd)
+                })
+                .collect();
+            Curve {
+                label: al.name().into(),
+                points,
+            }
+        })
+        .collect()
+}
+
+/// Per method: (failure rate, mean cost, p99 cost, seconds) as (mean, sd) over seeds.
+type Row = [(f64, f64); 4];
+
+fn rows(algos: &[Algo], jobs: &[Job]) -> Vec<(Algo, Row, usize)> {
+    algos
+        .iter()
+        .map(|&al| {
+            let runs: Vec<&Job> = jobs.iter().filter(|j| j.algo == al).collect();
+            let col =
+                |f: &dyn Fn(&Job) -> f64| mean_sd(&runs.iter().map(|j| f(j)).collect::<Vec<_>>());
+            (
+                al,
+                [
+                    col(&|j| j.result.final_test.failure_rate),
+                    col(&|j| j.result.final_test.mean),
+                    col(&|j| j.result.final_test.percentiles[5]),
+                    col(&|j| j.result.seconds),
+                ],
+                runs.len(),
+            )
+        })
+        .collect()
+}
+
+fn pm(x: (f64, f64), digits: usize) -> String {
+    format!("{:.*} ± {:.*}", digits, x.0, digits, x.1)
+}
+
+fn compare_md(
+    a: &CompareArgs,
+    h: &Hyper,
+    algos: &[Algo],
+    jobs: &[Job],
+    threads: usize,
+    wall: f64,
+) -> String {
+    let rs = rows(algos, jobs);
+    let max_mean = rs.iter().map(|r| r.1[1].0).fold(f64::NAN, f64::max);
+    let max_p99 = rs.iter().map(|r| r.1[2].0).fold(f64::NAN, f64::max);
+    let mut s = String::new();
+    let _ = writeln!(s, "## compare: {}\n", a.system);
+    let _ = writeln!(
+        s,
+        "{} seeds ({}..{}), {} rounds × {} steps, populations {} × {}, ε_θ = {:e}, ε_φ = {:e}, \
+         α = {}{}, quench {} (R1), clip {}, L = {}, J* = {}, test set {} prior samples per seed.  ",
+        a.seeds,
+        a.common.seed,
+        a.common.seed + a.seeds as u64 - 1,
+        h.rounds,
+        h.steps,
+        h.designs,
+        h.failures,
+        h.step_design,
+        h.step_exogenous,
+        h.alpha,
+        if h.temper { "" } else { " (tempering off)" },
+        h.quench,
+        h.clip,
+        h.potential,
+        h.threshold,
+        h.test_size
+    );
+    let _ = writeln!(
+        s,
+        "Machine: {}, {threads} threads, runs sharing them; sweep wall time {wall:.1} s. \
+         Time per run is the wall time of one run while the others ran beside it.\n",
+        cpu_model()
+    );
+    let _ = writeln!(
+        s,
+        "| method | gradients | failure rate | mean cost | p99 cost | mean cost / max | p99 / max | time per run (s) |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
+    for (al, r, n) in &rs {
+        let _ = writeln!(
+            s,
+            "| {}{} | {} | {} | {} | {} | {} | {} | {} |",
+            al.name(),
+            if *n < a.seeds {
+                format!(" ({n} seeds)")
+            } else {
+                String::new()
+            },
+            if al.uses_gradients() { "yes" } else { "no" },
+            pm(r[0], 4),
+            pm(r[1], 4),
+            pm(r[2], 4),
+            pm((r[1].0 / max_mean, r[1].1 / max_mean), 3),
+            pm((r[2].0 / max_p99, r[2].1 / max_p99), 3),
+            pm(r[3], 1)
+        );
+    }
+    let best = |grad: bool| {
+        rs.iter()
+            .filter(|r| r.0.uses_gradients() == grad)
+            .min_by(|x, y| {
+                x.1[0]
+                    .0
+                    .total_cmp(&y.1[0].0)
+                    .then(x.1[2].0.total_cmp(&y.1[2].0))
+            })
+            .map(|r| r.0.name())
+    };
+    let _ = writeln!(s);
+    if let Some(b) = best(true) {
+        let _ = writeln!(
+            s,
+            "Lowest failure rate among gradient-based methods (ties broken by p99): **{b}** (the seed, Fig. 5.6: r1)."
+        );
+    }
+    let fr = |al: Algo| rs.iter().find(|r| r.0 == al).map(|r| r.1);
+    if let (Some(r0), Some(l2c)) = (fr(Algo::R0), fr(Algo::L2c)) {
+        let _ = writeln!(
+            s,
+            "Gradient-free: r0 failure rate {:.4} and p99 {:.4} vs l2c {:.4} and {:.4} (the seed: r0 beats l2c).",
+            r0[0].0, r0[2].0, l2c[0].0, l2c[2].0
+        );
+    }
+    let incomplete = jobs.iter().filter(|j| !j.result.complete).count();
+    if incomplete > 0 {
+        let _ = writeln!(
+            s,
+            "\n{incomplete} runs were interrupted before their last round."
+        );
+    }
+    s
+}
+
+/// Per-rollout timings of one kind: single rollouts (mean, sd) and batched.
+struct SimTime {
+    kinds: Vec<(&'static str, (f64, f64), f64)>,
+}
+
+fn simtime(sc: &dyn Scenario, engine: &dyn Engine, trials: usize, seed: u64) -> Result<SimTime> {
+    let spec = sc.spec();
+    let designs = match sc.initial_designs(seed, 10) {
+        Some(x) => x,
+        None => radium::draw_prior(&spec.design_prior, 10, seed, crate::rng::Stream::InitDesign)?,
+    };
+    let phis = radium::test_set(sc, trials.max(10), seed)?;
+    let (dt, dp) = (spec.design_dim(), spec.exogenous_dim());
+    let mut kinds = Vec::new();
+    for (name, wrt) in [
+        ("w/o AD", Wrt::None),
+        ("w/ AD, ∂J/∂θ", Wrt::Design),
+        ("w/ AD, ∂J/∂φ", Wrt::Exogenous),
+    ] {
+        let gd = match wrt {
+            Wrt::None => 0,
+            Wrt::Design => dt,
+            Wrt::Exogenous => dp,
+        };
+        let mut g = vec![0.0; gd];
+        let mut times = Vec::with_capacity(trials);
+        for k in 0..trials {
+            let th = &designs[(k % 10) * dt..(k % 10 + 1) * dt];
+            let ph = &phis[k * dp..(k + 1) * dp];
+            let t0 = Instant::now();
+            let c = if wrt == Wrt::None {
+                sc.cost(th, ph)
+            } else {
+                sc.cost_grad(th, ph, wrt, &mut g)
+            };
+            times.push(t0.elapsed().as_secs_f64());
+            std::hint::black_box(c);
+        }
+        let t0 = Instant::now();
+        let ev = engine.cost_matrix(sc, &designs, &phis, wrt)?;
+        let batched = t0.elapsed().as_secs_f64() / ev.cost.len().max(1) as f64;
+        kinds.push((name, mean_sd(&times), batched));
+    }
+    Ok(SimTime { kinds })
+}
+
+/// The seed's Table 5.1 (seconds per rollout, AMD Threadripper 3990X, JAX).
+fn seed_table(system: &str) -> Option<(f64, f64)> {
+    match system {
+        "formation-5" => Some((0.0326, 0.0543)),
+        "formation-10" => Some((0.628, 0.714)),
+        "search-3v5" => Some((0.00147, 0.00358)),
+        "search-12v20" => Some((0.00461, 0.0107)),
+        _ => None,
+    }
+}
+
+fn simtime_md(system: &str, sim: &SimTime, threads: usize) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "## simulation time: {system}\n");
+    let _ = writeln!(
+        s,
+        "Seconds per rollout on {} (CPU f64 backend). Single: one rollout at a time on one \
+         thread, mean ± sd over the trials (as Table 5.1). Batched: 10 designs × the trial φs \
+         in one cost matrix on {threads} threads, wall time / rollouts.\n",
+        cpu_model()
+    );
+    let _ = writeln!(
+        s,
+        "| kind | single rollout (s) | batched, per rollout (s) |"
+    );
+    let _ = writeln!(s, "|---|---|---|");
+    for (name, single, batched) in &sim.kinds {
+        let _ = writeln!(
+            s,
+            "| {name} | {:.3e} ± {:.1e} | {:.3e} |",
+            single.0, single.1, batched
+        );
+    }
+    if let Some((wo, w)) = seed_table(system) {
+        let _ = writeln!(
+            s,
+            "\nThe seed's Table 5.1 for this system (JAX, AMD Threadripper 3990X): {wo} s w/o AD, {w} s w/ AD."
+        );
+    }
+    s
+}

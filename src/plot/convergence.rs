@@ -1,0 +1,154 @@
+//! Convergence curves (seed Fig. 5.8): a test-set statistic per round for each
+//! method, the mean over seeds with a band of ± one standard deviation.
+
+use super::chart::{SIZE, colour};
+use super::draw_err;
+use crate::error::Result;
+use plotters::prelude::*;
+
+/// One method's curve: per round (1-based index = position), the mean and the
+/// standard deviation over seeds.
+#[derive(Clone, Debug)]
+pub struct Curve {
+    /// Legend label.
+    pub label: String,
+    /// (round, mean, sd) per round.
+    pub points: Vec<(f64, f64, f64)>,
+}
+
+/// Mean and (sample) standard deviation; sd = 0 for one value, NaN for none.
+pub fn mean_sd(xs: &[f64]) -> (f64, f64) {
+    let n = xs.len();
+    if n == 0 {
+        return (f64::NAN, f64::NAN);
+    }
+    let m = xs.iter().sum::<f64>() / n as f64;
+    if n == 1 {
+        return (m, 0.0);
+    }
+    let v = xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1) as f64;
+    (m, v.sqrt())
+}
+
+/// Renders the curves as an SVG document. Non-finite points are skipped;
+/// `log_y` plots log10 of the statistic (labelled as such).
+pub fn svg(title: &str, y_label: &str, curves: &[Curve], log_y: bool) -> Result<String> {
+    let tf = |y: f64| if log_y { y.max(1e-12).log10() } else { y };
+    let mut xmax: f64 = 1.0;
+    let (mut ylo, mut yhi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for c in curves {
+        for &(x, m, s) in &c.points {
+            if m.is_finite() {
+                xmax = xmax.max(x);
+                let s = if s.is_finite() { s } else { 0.0 };
+                ylo = ylo.min(tf(m - s).min(tf(m)));
+                yhi = yhi.max(tf(m + s));
+            }
+        }
+    }
+    if !ylo.is_finite() || !yhi.is_finite() {
+        (ylo, yhi) = (0.0, 1.0);
+    }
+    if yhi - ylo < 1e-9 {
+        yhi = ylo + 1.0;
+    }
+    let pad = 0.05 * (yhi - ylo);
+    let mut out = String::new();
+    {
+        let root = SVGBackend::with_string(&mut out, SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(draw_err)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 22))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(70)
+            .build_cartesian_2d(1.0..xmax.max(2.0), (ylo - pad)..(yhi + pad))
+            .map_err(draw_err)?;
+        let yl = if log_y {
+            format!("log10 {y_label}")
+        } else {
+            y_label.to_string()
+        };
+        chart
+            .configure_mesh()
+            .x_desc("round")
+            .y_desc(yl)
+            .light_line_style(WHITE.mix(0.0))
+            .draw()
+            .map_err(draw_err)?;
+        for (k, c) in curves.iter().enumerate() {
+            let col = colour(k);
+            let pts: Vec<(f64, f64, f64)> = c
+                .points
+                .iter()
+                .copied()
+                .filter(|p| p.1.is_finite())
+                .collect();
+            if pts.len() > 1 {
+                let mut band: Vec<(f64, f64)> = pts
+                    .iter()
+                    .map(|&(x, m, s)| (x, tf(m + if s.is_finite() { s } else { 0.0 })))
+                    .collect();
+                band.extend(
+                    pts.iter()
+                        .rev()
+                        .map(|&(x, m, s)| (x, tf(m - if s.is_finite() { s } else { 0.0 }))),
+                );
+                chart
+                    .draw_series(std::iter::once(Polygon::new(band, col.mix(0.08))))
+                    .map_err(draw_err)?;
+            }
+            chart
+                .draw_series(LineSeries::new(
+                    pts.iter().map(|&(x, m, _)| (x, tf(m))),
+                    col.stroke_width(2),
+                ))
+                .map_err(draw_err)?
+                .label(c.label.clone())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(draw_err)?;
+        root.present().map_err(draw_err)?;
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn renders_curves_with_text() {
+        let curves = vec![
+            Curve {
+                label: "r1".into(),
+                points: (1..=10).map(|i| (i as f64, 10.0 / i as f64, 0.5)).collect(),
+            },
+            Curve {
+                label: "gd-a".into(),
+                points: (1..=10).map(|i| (i as f64, 5.0, f64::NAN)).collect(),
+            },
+        ];
+        let s = svg("test p99 per round", "p99 cost", &curves, false).unwrap();
+        assert!(s.starts_with("<svg") || s.contains("<svg"));
+        // Title, axis label and legend entries are real SVG text.
+        for t in ["test p99 per round", "round", "r1", "gd-a"] {
+            assert!(
+                s.contains(&format!(">{t}<")) || s.contains(t),
+                "missing text {t}"
+            );
+        }
+        assert!(s.matches("<text").count() > 8);
+        assert!(s.contains("<polyline") || s.contains("<path"));
+        let (m, sd) = mean_sd(&[1.0, 2.0, 3.0]);
+        assert!((m - 2.0).abs() < 1e-15 && (sd - 1.0).abs() < 1e-15);
+    }
+}
