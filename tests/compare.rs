@@ -1,0 +1,148 @@
+//! `failmode compare` and `failmode plot` end to end on tiny sweeps: the files
+//! exist, the tables have one row per run, the pictures are SVG with text.
+
+use std::path::Path;
+use std::process::Command;
+
+fn failmode(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_failmode"))
+        .args(args)
+        .output()
+        .expect("failmode runs")
+}
+
+fn sweep(system: &str, dir: &Path, algos: &str) {
+    let out = failmode(&[
+        "compare",
+        system,
+        "--seeds",
+        "2",
+        "--algos",
+        algos,
+        "--rounds",
+        "2",
+        "--steps",
+        "2",
+        "--quench",
+        "1",
+        "--set",
+        "test_size=40",
+        "--simtime-trials",
+        "4",
+        "--threads",
+        "2",
+        "--out",
+        dir.to_str().unwrap(),
+        "--overwrite",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+#[test]
+fn compare_and_plot_search() {
+    let dir = std::env::temp_dir().join(format!("failmode-compare-search-{}", std::process::id()));
+    sweep("search-3v5", &dir, "r1,r0,gd-r,gd-a,l2c");
+    let csv = std::fs::read_to_string(dir.join("compare.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 5 * 2, "{csv}");
+    let md = std::fs::read_to_string(dir.join("compare.md")).unwrap();
+    for m in [
+        "| r1 |",
+        "| r0 |",
+        "| gd-r |",
+        "| gd-a |",
+        "| l2c |",
+        "p99 / max",
+    ] {
+        assert!(md.contains(m), "compare.md lacks {m}");
+    }
+    let conv = std::fs::read_to_string(dir.join("convergence.csv")).unwrap();
+    assert_eq!(conv.lines().count(), 1 + 5 * 2 * 2);
+    let svg = std::fs::read_to_string(dir.join("convergence.svg")).unwrap();
+    assert!(svg.contains("<svg") && svg.contains("<text") && svg.contains("gd-a"));
+    assert!(
+        std::fs::read_to_string(dir.join("simtime.md"))
+            .unwrap()
+            .contains("w/ AD")
+    );
+    let out = failmode(&["plot", dir.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let pic = std::fs::read_to_string(dir.join("runs/r1-seed0/search.svg")).unwrap();
+    assert!(pic.contains("<text") && pic.contains("escaping hiders"));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn compare_and_plot_formation() {
+    let dir =
+        std::env::temp_dir().join(format!("failmode-compare-formation-{}", std::process::id()));
+    sweep("formation-5", &dir, "r1,gd-r");
+    let csv = std::fs::read_to_string(dir.join("compare.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 2 * 2);
+    let out = failmode(&["plot", dir.join("runs/gd-r-seed1").to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let pic = std::fs::read_to_string(dir.join("runs/gd-r-seed1/formation.svg")).unwrap();
+    assert!(pic.contains("<text") && pic.contains("connectivity"));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn plot_refuses_a_folder_without_a_run() {
+    let dir = std::env::temp_dir().join(format!("failmode-plot-empty-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = failmode(&["plot", dir.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn run_accepts_the_baselines() {
+    let dir = std::env::temp_dir().join(format!("failmode-run-gda-{}", std::process::id()));
+    let out = failmode(&[
+        "run",
+        "search-3v5",
+        "--algo",
+        "gd-a",
+        "--rounds",
+        "2",
+        "--steps",
+        "2",
+        "--quench",
+        "0",
+        "--confirm",
+        "0",
+        "--set",
+        "test_size=20",
+        "--out",
+        dir.to_str().unwrap(),
+        "--overwrite",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let m = std::fs::read_to_string(dir.join("manifest.json")).unwrap();
+    assert!(m.contains("\"gd-a\""));
+    let bad = failmode(&[
+        "run",
+        "search-3v5",
+        "--algo",
+        "gd-x",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert_eq!(bad.status.code(), Some(2));
+    std::fs::remove_dir_all(&dir).ok();
+}
