@@ -336,7 +336,7 @@ fn compare_csv(system: &str, h: &Hyper, jobs: &[Job]) -> String {
             .result
             .failure_costs
             .iter()
-            .filter(|&&c| !(c <= h.threshold))
+            .filter(|&&c| c > h.threshold || c.is_nan())
             .count();
         let _ = writeln!(
             s,

@@ -25,6 +25,9 @@
 //! [`System::cost`] is the generic reference; module [`fast`] is the fast
 //! `f64` path with forward tangents per drone, tested against it.
 
+// Index loops below mirror the equations' subscripts.
+#![allow(clippy::needless_range_loop)]
+
 pub mod eigen;
 pub mod fast;
 

@@ -127,6 +127,7 @@ pub fn advance<T: Target + ?Sized>(
 }
 
 #[cfg(test)]
+#[allow(clippy::needless_range_loop)]
 mod tests {
     use super::*;
 

@@ -8,6 +8,8 @@
 //! ℓ(φ) = −φ²/2 − mean_j (e^{J* − J(θ_j, φ)} − 1), gradient
 //! −φ + 0.2φ·mean_j e^{J* − J(θ_j, φ)}, mode φ = 0.
 
+#![allow(clippy::needless_range_loop)]
+
 use super::*;
 use crate::ad::Real;
 use crate::backend::cpu::Cpu;
