@@ -22,6 +22,7 @@ pub mod error;
 pub mod optim;
 pub mod power;
 pub mod predict;
+pub mod plot;
 pub mod prior;
 pub mod report;
 pub mod rng;

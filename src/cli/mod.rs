@@ -4,6 +4,7 @@
 pub mod bench;
 pub mod certify;
 pub mod common;
+pub mod compare;
 pub mod eval;
 pub mod explain;
 pub mod gev;
@@ -60,7 +61,10 @@ pub enum Command {
     Stress(stress::StressArgs),
     /// What the predicted failures of a power run mean: impaired lines, violated limits.
     Explain(explain::ExplainArgs),
-    /// Draws the network of each predicted failure of a power run (SVG).
+    /// Every method (RADIUM r1/r0 and the baselines) over several seeds:
+    /// tables, convergence curves and simulation times (Figs. 5.6, 5.8, Table 5.1).
+    Compare(compare::CompareArgs),
+    /// SVG pictures of a run (or of every run of a compare folder).
     Plot(plot::PlotArgs),
 }
 
@@ -89,6 +93,7 @@ pub fn main() -> i32 {
         Command::Powerflow(a) => powerflow::run(a),
         Command::Stress(a) => stress::run(a),
         Command::Explain(a) => explain::run(a),
+        Command::Compare(a) => compare::run(a),
         Command::Plot(a) => plot::run(a),
     };
     match res {

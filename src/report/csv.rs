@@ -36,8 +36,21 @@ impl Table {
     }
 }
 
-/// Parses CSV text (comma-separated numbers, optional header).
+/// Parses CSV text (comma-separated numbers, optional header); every number
+/// must be finite.
 pub fn parse(text: &str, origin: &str) -> Result<Table> {
+    parse_with(text, origin, false)
+}
+
+/// Reads a file failmode wrote itself (a run folder), where `inf`, `-inf`
+/// and `NaN` are meaningful values (a chain at zero density, a power flow that
+/// did not converge).
+pub fn read_results(path: &Path) -> Result<Table> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    parse_with(&text, &path.display().to_string(), true)
+}
+
+fn parse_with(text: &str, origin: &str, allow_nonfinite: bool) -> Result<Table> {
     let mut t = Table::default();
     for (ln, line) in text.lines().enumerate() {
         let line = line.trim();
@@ -74,7 +87,7 @@ pub fn parse(text: &str, origin: &str) -> Result<Table> {
                     ))
                 })?,
             };
-            if !x.is_finite() {
+            if !x.is_finite() && !allow_nonfinite {
                 return Err(Error::input(format!(
                     "{origin}:{}: column {} ('{}'): {f} is not a finite number",
                     ln + 1,
