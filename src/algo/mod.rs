@@ -1,4 +1,5 @@
 //! Algorithms built on the samplers: RADIUM (chapter 5) and its metrics.
 
+pub mod counterexample;
 pub mod metrics;
 pub mod radium;

@@ -3,6 +3,7 @@
 
 pub mod bench;
 pub mod common;
+pub mod compare_stl;
 pub mod eval;
 pub mod list;
 pub mod run;
@@ -36,6 +37,8 @@ pub enum Command {
     SamplePrior(sample_prior::SamplePriorArgs),
     /// Throughput: evaluations per second and seconds per RADIUM round.
     Bench(bench::BenchArgs),
+    /// Compare design methods on a satellite system (counterexample-guided vs domain randomisation).
+    Compare(compare_stl::CompareArgs),
     /// Robustness and satisfaction of an STL formula on a CSV signal.
     Stl(stl::StlArgs),
 }
@@ -57,6 +60,7 @@ pub fn main() -> i32 {
         Command::Eval(a) => eval::run(a),
         Command::SamplePrior(a) => sample_prior::run(a),
         Command::Bench(a) => bench::run(a),
+        Command::Compare(a) => compare_stl::run(a),
         Command::Stl(a) => stl::run(a),
     };
     match res {

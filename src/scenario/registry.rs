@@ -3,7 +3,7 @@
 
 use super::ballistic::Ballistic;
 use super::double_well::DoubleWell;
-use super::satellite::Satellite;
+use super::satellite::{Satellite, SatelliteScenario};
 use super::search::{self, Search};
 use super::{Constants, Generic, Scenario};
 use crate::error::{Error, Result};
@@ -54,22 +54,22 @@ pub fn entries() -> Vec<Entry> {
         Entry {
             name: "satellite-1",
             constants: || Satellite::constants(1, false),
-            build: |c| Ok(Box::new(Generic(Satellite::new(1, false, c)?))),
+            build: |c| Ok(Box::new(SatelliteScenario(Satellite::new(1, false, c)?))),
         },
         Entry {
             name: "satellite-2",
             constants: || Satellite::constants(2, false),
-            build: |c| Ok(Box::new(Generic(Satellite::new(2, false, c)?))),
+            build: |c| Ok(Box::new(SatelliteScenario(Satellite::new(2, false, c)?))),
         },
         Entry {
             name: "satellite-1-seed",
             constants: || Satellite::constants(1, true),
-            build: |c| Ok(Box::new(Generic(Satellite::new(1, true, c)?))),
+            build: |c| Ok(Box::new(SatelliteScenario(Satellite::new(1, true, c)?))),
         },
         Entry {
             name: "satellite-2-seed",
             constants: || Satellite::constants(2, true),
-            build: |c| Ok(Box::new(Generic(Satellite::new(2, true, c)?))),
+            build: |c| Ok(Box::new(SatelliteScenario(Satellite::new(2, true, c)?))),
         },
         search_entry!(0),
         search_entry!(1),

@@ -19,7 +19,8 @@
 //! The design box (planned states, thrusts and gains) is not given by the
 //! seed; its bounds are constants (`--set plan_pos_max=…` etc.).
 
-use super::{Constants, Spec, System};
+use super::{Constants, Scenario, Spec, System, Wrt};
+use crate::ad::{Tape, Var};
 use crate::ad::Real;
 use crate::config::Hyper;
 use crate::error::{Error, Result};
@@ -358,7 +359,8 @@ impl Satellite {
     /// A random initial design for optimisation run `seed`: a straight-line
     /// plan from a random initial state in the φ box to the target, reached
     /// at a random fraction (50–90 %) of the horizon, with consistent planned
-    /// velocities, zero planned thrust, and random diagonal gains.
+    /// velocities, zero planned thrust, and random diagonal gains (position
+    /// 20–60 %, velocity 40–90 % of `gain_max`, which stabilise both presets).
     pub fn initial_design(&self, seed: u64) -> Vec<f64> {
         let r = |k: usize| Philox::new(seed, 0xC0, k as u32, 11).uniform();
         let t_n = self.steps;
@@ -381,13 +383,146 @@ impl Satellite {
         let g = 9 * t_n;
         let km = self.design_hi[g];
         for i in 0..3 {
-            theta[g + 6 * i + i] = km * (0.05 + 0.3 * r(10 + i));
-            theta[g + 6 * i + 3 + i] = km * (0.2 + 0.6 * r(20 + i));
+            theta[g + 6 * i + i] = km * (0.2 + 0.4 * r(10 + i));
+            theta[g + 6 * i + 3 + i] = km * (0.4 + 0.5 * r(20 + i));
         }
         for (k, x) in theta.iter_mut().enumerate() {
             *x = x.clamp(self.design_lo[k], self.design_hi[k]);
         }
         theta
+    }
+}
+
+/// Which gradients [`Satellite::adjoint`] computes.
+pub struct Grads<'a> {
+    /// ∂/∂θ, if wanted.
+    pub theta: Option<&'a mut [f64]>,
+    /// ∂/∂φ, if wanted.
+    pub phi: Option<&'a mut [f64]>,
+}
+
+impl Satellite {
+    /// −ρ(ψ) + w·I and its gradients by a hand-written adjoint of the linear
+    /// closed loop: the robustness's gradient with respect to the signal
+    /// columns r, v comes from a reverse-mode tape over the monitor only, and
+    /// is pulled back through the norms and the dynamics,
+    /// λ̄ₜ = gₜ + Aᵀλ̄ₜ₊₁ − Kᵀūₜ with ūₜ = Bᵀλ̄ₜ₊₁ + w·dt·uₜ/‖uₜ‖.
+    /// It equals the generic reverse-mode gradient (tested) at a fraction of its cost.
+    pub fn adjoint(
+        &self,
+        theta: &[f64],
+        phi: &[f64],
+        smoothing: Smoothing,
+        impulse_weight: f64,
+        grads: Grads<'_>,
+    ) -> f64 {
+        let t_n = self.steps;
+        let traj = self.simulate(theta, phi);
+        let cols = self.signal(&traj);
+        let sem = Semantics {
+            smoothing,
+            ..Default::default()
+        };
+        let want = grads.theta.is_some() || grads.phi.is_some();
+        if !want {
+            let rho = stl::robustness(&self.formula, &self.times, &cols, &sem);
+            return -rho + impulse_weight * traj.impulse;
+        }
+        let (rho, dcols) = Tape::record(|| {
+            let r: Vec<Var> = cols[0].iter().map(|&x| Tape::input(x)).collect();
+            let v: Vec<Var> = cols[1].iter().map(|&x| Tape::input(x)).collect();
+            let rho = stl::robustness(&self.formula, &self.times, &[r.clone(), v.clone()], &sem);
+            let mut all = r;
+            all.extend(v);
+            (rho.val(), Tape::gradient(rho, &all))
+        });
+        let value = -rho + impulse_weight * traj.impulse;
+        let (_, rest) = theta.split_at(6 * t_n);
+        let (_, gains) = rest.split_at(3 * t_n);
+        let mut gt = grads.theta;
+        if let Some(g) = gt.as_deref_mut() {
+            g.iter_mut().for_each(|x| *x = 0.0);
+        }
+        // ∂J/∂xₜ through r = ‖p‖ and v = ‖v‖.
+        let direct = |t: usize| -> [f64; 6] {
+            let x = &traj.states[t];
+            let (dr, dv) = (-dcols[t], -dcols[t_n + 1 + t]);
+            let (r, v) = (cols[0][t], cols[1][t]);
+            let sr = if r > 0.0 { dr / r } else { 0.0 };
+            let sv = if v > 0.0 { dv / v } else { 0.0 };
+            [x[0] * sr, x[1] * sr, x[2] * sr, x[3] * sv, x[4] * sv, x[5] * sv]
+        };
+        let mut lam = direct(t_n);
+        for t in (0..t_n).rev() {
+            let u = &traj.inputs[t];
+            let nu = (u[0] * u[0] + u[1] * u[1] + u[2] * u[2] + 1e-12).sqrt();
+            let ubar: [f64; 3] = std::array::from_fn(|i| {
+                let mut s = impulse_weight * self.dt * u[i] / nu;
+                for j in 0..6 {
+                    s += self.b[j][i] * lam[j];
+                }
+                s
+            });
+            let x = &traj.states[t];
+            let e: [f64; 6] = std::array::from_fn(|j| x[j] - theta[6 * t + j]);
+            let ebar: [f64; 6] = std::array::from_fn(|j| {
+                -(0..3).map(|i| gains[6 * i + j] * ubar[i]).sum::<f64>()
+            });
+            if let Some(g) = gt.as_deref_mut() {
+                for j in 0..6 {
+                    g[6 * t + j] = -ebar[j];
+                }
+                for i in 0..3 {
+                    g[6 * t_n + 3 * t + i] = ubar[i];
+                    for j in 0..6 {
+                        g[9 * t_n + 6 * i + j] -= ubar[i] * e[j];
+                    }
+                }
+            }
+            let d = direct(t);
+            lam = std::array::from_fn(|j| {
+                let mut s = d[j] + ebar[j];
+                for i in 0..6 {
+                    s += self.a[i][j] * lam[i];
+                }
+                s
+            });
+        }
+        if let Some(g) = grads.phi {
+            g.copy_from_slice(&lam);
+        }
+        value
+    }
+}
+
+/// The satellite system as the engine drives it: values in `f64`, gradients
+/// by [`Satellite::adjoint`].
+pub struct SatelliteScenario(pub Satellite);
+
+impl Scenario for SatelliteScenario {
+    fn spec(&self) -> &Spec {
+        &self.0.spec
+    }
+    fn cost(&self, theta: &[f64], phi: &[f64]) -> f64 {
+        System::cost(&self.0, theta, phi)
+    }
+    fn cost_grad(&self, theta: &[f64], phi: &[f64], wrt: Wrt, grad: &mut [f64]) -> f64 {
+        let sm = Smoothing::Smooth(self.0.gamma);
+        let grads = match wrt {
+            Wrt::None => Grads {
+                theta: None,
+                phi: None,
+            },
+            Wrt::Design => Grads {
+                theta: Some(grad),
+                phi: None,
+            },
+            Wrt::Exogenous => Grads {
+                theta: None,
+                phi: Some(grad),
+            },
+        };
+        self.0.adjoint(theta, phi, sm, self.0.lambda, grads)
     }
 }
 
@@ -453,6 +588,30 @@ mod tests {
             let bu: f64 = (0..3).map(|j| b[i][j] * u[j]).sum();
             // RK4 error O(h⁴) with h = 1e-4: far below 1e-12.
             assert!((bu - x[i]).abs() < 1e-12, "row {i}: {bu} vs {}", x[i]);
+        }
+    }
+
+    #[test]
+    fn adjoint_matches_reverse_mode() {
+        for (mission, preset) in [(1, true), (2, false), (2, true)] {
+            let sys = Satellite::new(mission, preset, Satellite::constants(mission, preset)).unwrap();
+            let theta = sys.initial_design(5);
+            let phi = [12.0, 10.5, 2.0, -0.7, 0.4, 0.1];
+            let fast = SatelliteScenario(Satellite::new(mission, preset, Satellite::constants(mission, preset)).unwrap());
+            let slow = super::super::Generic(sys);
+            use super::super::{Scenario, Wrt};
+            for wrt in [Wrt::Design, Wrt::Exogenous] {
+                let d = if wrt == Wrt::Design { theta.len() } else { 6 };
+                let (mut g1, mut g2) = (vec![0.0; d], vec![0.0; d]);
+                let c1 = fast.cost_grad(&theta, &phi, wrt, &mut g1);
+                let c2 = slow.cost_grad(&theta, &phi, wrt, &mut g2);
+                assert!((c1 - c2).abs() <= 1e-9 * (1.0 + c2.abs()), "{c1} vs {c2}");
+                let scale = g2.iter().fold(1.0f64, |m, x| m.max(x.abs()));
+                for k in 0..d {
+                    // Same operations in another order: agreement to rounding.
+                    assert!((g1[k] - g2[k]).abs() <= 1e-9 * scale, "{wrt:?} {k}: {} vs {}", g1[k], g2[k]);
+                }
+            }
         }
     }
 

@@ -145,6 +145,23 @@ impl Mode {
         } else {
             f64::INFINITY
         });
+        let n = xs.len();
+        if w.iter().all(|&(_, hi)| hi == n) {
+            // Every window runs to the end of the signal (interval [a, ∞)): one
+            // backward scan of suffix folds, one operation per sample.
+            let mut suffix = vec![empty; n + 1];
+            for k in (0..n).rev() {
+                suffix[k] = if want_max {
+                    self.max(xs[k], suffix[k + 1])
+                } else {
+                    self.min(xs[k], suffix[k + 1])
+                };
+            }
+            return w.iter().map(|&(lo, _)| suffix[lo.min(n)]).collect();
+        }
+        if w.iter().all(|&(lo, hi)| lo >= hi) {
+            return vec![empty; w.len()];
+        }
         match self {
             Mode::Hard => sliding_extreme(xs, w, want_max, empty),
             Mode::Soft(_) => sliding_fold(xs, w, |a, b| {
@@ -245,9 +262,22 @@ fn until<R: Real>(
             UntilKind::Strict => (phi[k], psi[k]),
         })
         .collect();
-    let folds = sliding_fold(&items, &w, |(a1, b1), (a2, b2)| {
-        (mode.min(a1, a2), mode.max(b1, mode.min(a1, b2)))
-    });
+    let folds: Vec<Option<(R, R)>> = if w.iter().all(|&(_, hi)| hi == n) {
+        // Interval [a, ∞): the fold of a suffix is a backward recurrence on B
+        // alone, B_k = max(B_item_k, min(A_item_k, B_{k+1})), two operations
+        // per sample (the A part of a fold is never read).
+        let mut b = vec![R::cst(f64::NEG_INFINITY); n + 1];
+        for k in (0..n).rev() {
+            b[k] = mode.max(items[k].1, mode.min(items[k].0, b[k + 1]));
+        }
+        w.iter()
+            .map(|&(lo, _)| (lo < n).then(|| (R::zero(), b[lo])))
+            .collect()
+    } else {
+        sliding_fold(&items, &w, |(a1, b1), (a2, b2)| {
+            (mode.min(a1, a2), mode.max(b1, mode.min(a1, b2)))
+        })
+    };
     folds
         .into_iter()
         .zip(p)
