@@ -24,6 +24,11 @@ pub struct CgOptions {
     pub max_rounds: usize,
     /// A counterexample closer than this to the previous one ends the loop.
     pub repeat_distance: f64,
+    /// Also end the loop when the new counterexample is no worse (by this
+    /// margin of the adversary's objective) than the worst member of the
+    /// dataset the design was just optimised against: the design has already
+    /// been fitted to a case as bad. `None` keeps only the seed's test.
+    pub no_worse_margin: Option<f64>,
     /// Optimiser of the design step (line 4) in the first round.
     pub design: Options,
     /// Optimiser of the design step in later rounds (warm-started).
@@ -43,6 +48,7 @@ impl Default for CgOptions {
             initial: 8,
             max_rounds: 10,
             repeat_distance: 0.1,
+            no_worse_margin: None,
             design: Options {
                 max_iter: 1000,
                 ..Options::default()
@@ -52,7 +58,7 @@ impl Default for CgOptions {
                 ..Options::default()
             },
             adversary_starts: 8,
-            adversary_corners: 4,
+            adversary_corners: 8,
             adversary: Options {
                 max_iter: 50,
                 ..Options::default()
@@ -70,7 +76,7 @@ pub struct DesignRun {
     pub dataset: Vec<Vec<f64>>,
     /// Rounds of Algorithm 4.3.1 done (1 for the baseline).
     pub rounds: usize,
-    /// Whether the loop stopped on a repeated counterexample.
+    /// Whether the loop stopped on a repeated (or no worse) counterexample.
     pub repeated: bool,
     /// Objective evaluations (each a gradient of the mean cost over D).
     pub evaluations: usize,
@@ -87,27 +93,45 @@ pub struct Round {
     pub mean_cost: f64,
     /// max_{φ ∈ D} J(θ*, φ) after the design step.
     pub max_cost: f64,
-    /// J(θ*, φ*) of the adversary's counterexample.
+    /// The adversary's objective at its counterexample φ*.
     pub adversary_cost: f64,
     /// L-BFGS-B iterations of the design step.
     pub iterations: usize,
 }
 
 /// Uniform draws in the box [lo, hi]: `count` points for run `seed`, `stream`.
-pub fn uniform_points(lo: &[f64], hi: &[f64], count: usize, seed: u64, stream: u32) -> Vec<Vec<f64>> {
+pub fn uniform_points(
+    lo: &[f64],
+    hi: &[f64],
+    count: usize,
+    seed: u64,
+    stream: u32,
+) -> Vec<Vec<f64>> {
     (0..count)
         .map(|k| {
             let mut u = vec![0.0; lo.len()];
             Philox::new(seed, k as u32, 0, stream).uniforms(&mut u);
-            (0..lo.len()).map(|i| lo[i] + u[i] * (hi[i] - lo[i])).collect()
+            (0..lo.len())
+                .map(|i| lo[i] + u[i] * (hi[i] - lo[i]))
+                .collect()
         })
         .collect()
 }
 
 /// Corners of the box: all 2^d when `count` is `None`, else `count` random ones.
-pub fn corners(lo: &[f64], hi: &[f64], count: Option<usize>, seed: u64, stream: u32) -> Vec<Vec<f64>> {
+pub fn corners(
+    lo: &[f64],
+    hi: &[f64],
+    count: Option<usize>,
+    seed: u64,
+    stream: u32,
+) -> Vec<Vec<f64>> {
     let d = lo.len();
-    let corner = |bits: u64| (0..d).map(|i| if bits >> i & 1 == 1 { hi[i] } else { lo[i] }).collect();
+    let corner = |bits: u64| {
+        (0..d)
+            .map(|i| if bits >> i & 1 == 1 { hi[i] } else { lo[i] })
+            .collect()
+    };
     match count {
         None => (0..1u64 << d).map(corner).collect(),
         Some(c) => (0..c)
@@ -154,7 +178,11 @@ pub fn attack(
     let mut best = (starts[0].clone(), f64::INFINITY);
     for s in starts {
         let sol = lbfgsb::minimize(&mut f, s, lo, hi, opts);
-        let v = if sol.f.is_finite() { sol.f } else { f64::INFINITY };
+        let v = if sol.f.is_finite() {
+            sol.f
+        } else {
+            f64::INFINITY
+        };
         if v < best.1 {
             best = (sol.x, v);
         }
@@ -165,14 +193,16 @@ pub fn attack(
 /// Line 5: φ* = argmax_φ J(θ, φ) by bounded quasi-Newton ascent from random
 /// starts, the worst corners of the box (all corners are screened by their
 /// cost, which costs one evaluation each) and the worst member of the dataset.
+/// Returns φ*, the objective there and the objective's max over the dataset.
 fn adversary(
     sc: &dyn Scenario,
+    objective: &Objective<'_>,
     theta: &[f64],
     dataset: &[Vec<f64>],
     opts: &CgOptions,
     seed: u64,
     round: usize,
-) -> (Vec<f64>, f64) {
+) -> (Vec<f64>, f64, f64) {
     let (lo, hi): (Vec<f64>, Vec<f64>) = sc.spec().exogenous_prior.bounds().into_iter().unzip();
     let stream = 100 + round as u32;
     let mut starts = uniform_points(&lo, &hi, opts.adversary_starts, seed, stream);
@@ -182,19 +212,29 @@ fn adversary(
         } else {
             corners(&lo, &hi, Some(256), seed, stream)
         };
-        let mut scored: Vec<(f64, Vec<f64>)> = all.into_iter().map(|c| (sc.cost(theta, &c), c)).collect();
+        let mut g = vec![0.0; lo.len()];
+        let mut scored: Vec<(f64, Vec<f64>)> = all
+            .into_iter()
+            .map(|c| (objective(theta, &c, &mut g), c))
+            .collect();
         scored.sort_by(|a, b| b.0.total_cmp(&a.0));
-        starts.extend(scored.into_iter().take(opts.adversary_corners).map(|(_, c)| c));
+        starts.extend(
+            scored
+                .into_iter()
+                .take(opts.adversary_corners)
+                .map(|(_, c)| c),
+        );
     }
+    let mut g = vec![0.0; lo.len()];
     let worst = dataset
         .iter()
-        .map(|p| (sc.cost(theta, p), p))
-        .max_by(|a, b| a.0.total_cmp(&b.0))
-        .map(|(_, p)| p.clone());
-    starts.extend(worst);
+        .map(|p| (objective(theta, p, &mut g), p))
+        .max_by(|a, b| a.0.total_cmp(&b.0));
+    let worst_in_dataset = worst.as_ref().map_or(f64::NEG_INFINITY, |w| w.0);
+    starts.extend(worst.map(|(_, p)| p.clone()));
     let (phi, neg) = attack(
         |p, g| {
-            let c = sc.cost_grad(theta, p, Wrt::Exogenous, g);
+            let c = objective(theta, p, g);
             g.iter_mut().for_each(|x| *x = -*x);
             -c
         },
@@ -203,11 +243,33 @@ fn adversary(
         &starts,
         &opts.adversary,
     );
-    (phi, -neg)
+    (phi, -neg, worst_in_dataset)
 }
 
-/// Algorithm 4.3.1 from the initial design `theta0`, randomness from `seed`.
-pub fn counterexample_guided(sc: &dyn Scenario, theta0: &[f64], seed: u64, opts: &CgOptions) -> DesignRun {
+/// What the adversary maximises over φ for a design θ: `f(θ, φ, ∂f/∂φ) -> f`.
+pub type Objective<'a> = dyn Fn(&[f64], &[f64], &mut [f64]) -> f64 + Sync + 'a;
+
+/// Algorithm 4.3.1 from the initial design `theta0`, randomness from `seed`;
+/// the adversary maximises the cost J itself (line 5).
+pub fn counterexample_guided(
+    sc: &dyn Scenario,
+    theta0: &[f64],
+    seed: u64,
+    opts: &CgOptions,
+) -> DesignRun {
+    let cost = |t: &[f64], p: &[f64], g: &mut [f64]| sc.cost_grad(t, p, Wrt::Exogenous, g);
+    counterexample_guided_with(sc, &cost, theta0, seed, opts)
+}
+
+/// Algorithm 4.3.1 with the adversary maximising `objective` instead of J,
+/// e.g. the negated robustness alone when the cost also counts fuel.
+pub fn counterexample_guided_with(
+    sc: &dyn Scenario,
+    objective: &Objective<'_>,
+    theta0: &[f64],
+    seed: u64,
+    opts: &CgOptions,
+) -> DesignRun {
     let (lo, hi): (Vec<f64>, Vec<f64>) = sc.spec().exogenous_prior.bounds().into_iter().unzip();
     let mut dataset = uniform_points(&lo, &hi, opts.initial, seed, 50);
     let mut theta = theta0.to_vec();
@@ -216,11 +278,16 @@ pub fn counterexample_guided(sc: &dyn Scenario, theta0: &[f64], seed: u64, opts:
     let mut history = Vec::new();
     for round in 0..opts.max_rounds {
         rounds = round + 1;
-        let o = if round == 0 { &opts.design } else { &opts.refine };
+        let o = if round == 0 {
+            &opts.design
+        } else {
+            &opts.refine
+        };
         let sol = optimise_design(sc, &theta, &dataset, o);
         evaluations += sol.evaluations;
         theta = sol.x;
-        let (phi, adv) = adversary(sc, &theta, &dataset, opts, seed, round);
+        let (phi, adv, worst_in_dataset) =
+            adversary(sc, objective, &theta, &dataset, opts, seed, round);
         let max_cost = dataset
             .iter()
             .map(|p| sc.cost(&theta, p))
@@ -232,8 +299,20 @@ pub fn counterexample_guided(sc: &dyn Scenario, theta0: &[f64], seed: u64, opts:
             adversary_cost: adv,
             iterations: sol.iterations,
         });
+        if opts
+            .no_worse_margin
+            .is_some_and(|m| adv <= worst_in_dataset + m)
+        {
+            repeated = true;
+            break;
+        }
         if let Some(p) = &prev {
-            let d: f64 = p.iter().zip(&phi).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt();
+            let d: f64 = p
+                .iter()
+                .zip(&phi)
+                .map(|(a, b)| (a - b).powi(2))
+                .sum::<f64>()
+                .sqrt();
             if d < opts.repeat_distance {
                 repeated = true;
                 break;
@@ -316,8 +395,15 @@ mod tests {
         // After the two extremes 0 and 1 are in D, the mean-cost design is
         // mean(D) and the worst case is |θ − end| ≥ 0.5; the minimax θ is 0.5.
         let worst = |t: f64| (t - 0.0).powi(2).max((t - 1.0).powi(2));
-        assert!(run.dataset.iter().any(|p| p[0] < 1e-6) && run.dataset.iter().any(|p| p[0] > 1.0 - 1e-6));
-        assert!(worst(run.theta[0]) < worst(0.9) && worst(run.theta[0]) < worst(0.1), "{:?}", run);
+        assert!(
+            run.dataset.iter().any(|p| p[0] < 1e-6)
+                && run.dataset.iter().any(|p| p[0] > 1.0 - 1e-6)
+        );
+        assert!(
+            worst(run.theta[0]) < worst(0.9) && worst(run.theta[0]) < worst(0.1),
+            "{:?}",
+            run
+        );
         assert!(run.repeated || run.rounds == 10);
         let all = corners(&[0.0, 0.0, 0.0], &[1.0, 2.0, 3.0], None, 0, 0);
         assert_eq!(all.len(), 8);

@@ -20,8 +20,8 @@ use crate::error::{Error, Result};
 use crate::optim::lbfgsb::Options;
 use crate::report::OutDir;
 use crate::report::csv::fmt_num;
-use crate::scenario::satellite::{Grads, PHI_HI, PHI_LO, Satellite, SatelliteScenario};
 use crate::scenario::Scenario;
+use crate::scenario::satellite::{Grads, PHI_HI, PHI_LO, Satellite, SatelliteScenario};
 use crate::stl::Smoothing;
 use rayon::prelude::*;
 use std::fmt::Write as _;
@@ -52,6 +52,16 @@ pub struct CompareArgs {
     /// L-BFGS-B iterations of each later, warm-started round of cg.
     #[arg(long, default_value_t = 300)]
     pub refine_iters: usize,
+    /// What the cg adversary maximises: `robustness` (−ρ̃_γ, the default: the
+    /// fuel term plays no part in falsification) or `cost` (J itself, line 5 of
+    /// Algorithm 4.3.1 as written).
+    #[arg(long, default_value = "robustness", value_parser = ["robustness", "cost"])]
+    pub adversary: String,
+    /// cg also stops when its new counterexample is no worse, by this margin of
+    /// the adversary's objective, than the worst one already in its dataset
+    /// (pass a negative value to keep only the seed's repeated-φ test).
+    #[arg(long, default_value_t = 1e-3, allow_negative_numbers = true)]
+    pub no_worse_margin: f64,
     /// Shared flags.
     #[command(flatten)]
     pub common: Common,
@@ -199,6 +209,7 @@ pub fn run(args: &CompareArgs) -> Result<()> {
             max_iter: args.refine_iters,
             ..Options::default()
         },
+        no_worse_margin: (args.no_worse_margin >= 0.0).then_some(args.no_worse_margin),
         ..CgOptions::default()
     };
     let base = args.common.seed;
@@ -215,7 +226,20 @@ pub fn run(args: &CompareArgs) -> Result<()> {
                 let t0 = Instant::now();
                 let c0 = thread_cpu_seconds();
                 let run = match methods[m] {
-                    Method::Cg => counterexample::counterexample_guided(&sc, &theta0, key, &cg),
+                    Method::Cg if args.adversary == "cost" => {
+                        counterexample::counterexample_guided(&sc, &theta0, key, &cg)
+                    }
+                    Method::Cg => {
+                        // −ρ̃_γ alone: the fuel term plays no part in falsification.
+                        let neg_rho = |t: &[f64], p: &[f64], g: &mut [f64]| {
+                            let grads = Grads {
+                                theta: None,
+                                phi: Some(g),
+                            };
+                            sc.0.adjoint(t, p, Smoothing::Smooth(sc.0.gamma()), 0.0, grads)
+                        };
+                        counterexample::counterexample_guided_with(&sc, &neg_rho, &theta0, key, &cg)
+                    }
                     Method::Dr(n) => counterexample::domain_randomised(&sc, &theta0, n, key, &design),
                 };
                 let seconds = t0.elapsed().as_secs_f64();
@@ -312,6 +336,8 @@ pub fn run(args: &CompareArgs) -> Result<()> {
         "seed": base,
         "design_iters": args.design_iters,
         "refine_iters": args.refine_iters,
+        "adversary": args.adversary,
+        "no_worse_margin": args.no_worse_margin,
         "overrides": resolved.overrides,
         "constants": sc.spec().constants.0.iter().map(|c| (c.name, c.value)).collect::<std::collections::BTreeMap<_, _>>(),
         "threads": rayon::current_num_threads(),
@@ -330,7 +356,8 @@ pub fn run(args: &CompareArgs) -> Result<()> {
 
 fn trajectories_svg(sys: &Satellite, o: &Outcome, system: &str) -> String {
     let theta = &o.run.theta;
-    let mut phis: Vec<(Vec<f64>, bool)> = o.run.dataset.iter().map(|p| (p.clone(), false)).collect();
+    let mut phis: Vec<(Vec<f64>, bool)> =
+        o.run.dataset.iter().map(|p| (p.clone(), false)).collect();
     phis.push((o.worst_phi.clone(), true));
     let trajs: Vec<(Vec<[f64; 6]>, bool)> = phis
         .iter()
@@ -354,7 +381,10 @@ fn trajectories_svg(sys: &Satellite, o: &Outcome, system: &str) -> String {
     let (lo, hi) = (-2.0, 15.0);
     let mx = |x: f64| x0 + (x - lo) / (hi - lo) * pw;
     let my = |y: f64| y0 + ph - (y - lo) / (hi - lo) * ph;
-    let _ = writeln!(s, "<rect x=\"{x0}\" y=\"{y0}\" width=\"{pw}\" height=\"{ph}\" fill=\"none\" stroke=\"black\"/>");
+    let _ = writeln!(
+        s,
+        "<rect x=\"{x0}\" y=\"{y0}\" width=\"{pw}\" height=\"{ph}\" fill=\"none\" stroke=\"black\"/>"
+    );
     for (r, col) in [(2.0, "#f5a623"), (3.0, "#f5a623"), (0.1, "#2a9d8f")] {
         let _ = writeln!(
             s,
@@ -366,12 +396,36 @@ fn trajectories_svg(sys: &Satellite, o: &Outcome, system: &str) -> String {
         );
     }
     for (tr, worst) in &trajs {
-        let pts: Vec<String> = tr.iter().map(|x| format!("{:.1},{:.1}", mx(x[0]), my(x[1]))).collect();
-        let (c, wdt) = if *worst { ("#d62828", 2.0) } else { ("#999999", 1.0) };
-        let _ = writeln!(s, "<polyline points=\"{}\" fill=\"none\" stroke=\"{c}\" stroke-width=\"{wdt}\"/>", pts.join(" "));
+        let pts: Vec<String> = tr
+            .iter()
+            .map(|x| format!("{:.1},{:.1}", mx(x[0]), my(x[1])))
+            .collect();
+        let (c, wdt) = if *worst {
+            ("#d62828", 2.0)
+        } else {
+            ("#999999", 1.0)
+        };
+        let _ = writeln!(
+            s,
+            "<polyline points=\"{}\" fill=\"none\" stroke=\"{c}\" stroke-width=\"{wdt}\"/>",
+            pts.join(" ")
+        );
     }
-    let _ = writeln!(s, "<text x=\"{}\" y=\"{}\">p_x (m)</text><text x=\"8\" y=\"{}\">p_y</text>", x0 + pw / 2.0, y0 + ph + 16.0, y0 + ph / 2.0);
-    let _ = writeln!(s, "<text x=\"{}\" y=\"{}\">{lo}</text><text x=\"{}\" y=\"{}\">{hi}</text>", x0, y0 + ph + 16.0, x0 + pw - 14.0, y0 + ph + 16.0);
+    let _ = writeln!(
+        s,
+        "<text x=\"{}\" y=\"{}\">p_x (m)</text><text x=\"8\" y=\"{}\">p_y</text>",
+        x0 + pw / 2.0,
+        y0 + ph + 16.0,
+        y0 + ph / 2.0
+    );
+    let _ = writeln!(
+        s,
+        "<text x=\"{}\" y=\"{}\">{lo}</text><text x=\"{}\" y=\"{}\">{hi}</text>",
+        x0,
+        y0 + ph + 16.0,
+        x0 + pw - 14.0,
+        y0 + ph + 16.0
+    );
     // Right: range r(t) (log scale) and speed v(t).
     let (x1, pw1) = (480.0, 390.0);
     let t_max = *times.last().unwrap_or(&1.0);
@@ -381,7 +435,10 @@ fn trajectories_svg(sys: &Satellite, o: &Outcome, system: &str) -> String {
         let l = v.max(1e-3).log10().clamp(l0, l1);
         y0 + ph - (l - l0) / (l1 - l0) * ph
     };
-    let _ = writeln!(s, "<rect x=\"{x1}\" y=\"{y0}\" width=\"{pw1}\" height=\"{ph}\" fill=\"none\" stroke=\"black\"/>");
+    let _ = writeln!(
+        s,
+        "<rect x=\"{x1}\" y=\"{y0}\" width=\"{pw1}\" height=\"{ph}\" fill=\"none\" stroke=\"black\"/>"
+    );
     for (v, label) in [(0.1, "0.1"), (2.0, "2"), (3.0, "3")] {
         let _ = writeln!(
             s,
@@ -397,16 +454,36 @@ fn trajectories_svg(sys: &Satellite, o: &Outcome, system: &str) -> String {
         let r: Vec<String> = tr
             .iter()
             .enumerate()
-            .map(|(k, x)| format!("{:.1},{:.1}", tx(times[k]), ly((x[0].sq() + x[1].sq() + x[2].sq()).sqrt())))
+            .map(|(k, x)| {
+                format!(
+                    "{:.1},{:.1}",
+                    tx(times[k]),
+                    ly((x[0].sq() + x[1].sq() + x[2].sq()).sqrt())
+                )
+            })
             .collect();
         let v: Vec<String> = tr
             .iter()
             .enumerate()
-            .map(|(k, x)| format!("{:.1},{:.1}", tx(times[k]), ly((x[3].sq() + x[4].sq() + x[5].sq()).sqrt())))
+            .map(|(k, x)| {
+                format!(
+                    "{:.1},{:.1}",
+                    tx(times[k]),
+                    ly((x[3].sq() + x[4].sq() + x[5].sq()).sqrt())
+                )
+            })
             .collect();
         let op = if *worst { "1" } else { "0.35" };
-        let _ = writeln!(s, "<polyline points=\"{}\" fill=\"none\" stroke=\"#1d3557\" stroke-opacity=\"{op}\"/>", r.join(" "));
-        let _ = writeln!(s, "<polyline points=\"{}\" fill=\"none\" stroke=\"#e76f51\" stroke-opacity=\"{op}\"/>", v.join(" "));
+        let _ = writeln!(
+            s,
+            "<polyline points=\"{}\" fill=\"none\" stroke=\"#1d3557\" stroke-opacity=\"{op}\"/>",
+            r.join(" ")
+        );
+        let _ = writeln!(
+            s,
+            "<polyline points=\"{}\" fill=\"none\" stroke=\"#e76f51\" stroke-opacity=\"{op}\"/>",
+            v.join(" ")
+        );
     }
     let _ = writeln!(
         s,

@@ -20,8 +20,8 @@
 //! seed; its bounds are constants (`--set plan_pos_max=…` etc.).
 
 use super::{Constants, Scenario, Spec, System, Wrt};
-use crate::ad::{Tape, Var};
 use crate::ad::Real;
+use crate::ad::{Tape, Var};
 use crate::config::Hyper;
 use crate::error::{Error, Result};
 use crate::prior::Prior;
@@ -276,6 +276,10 @@ impl Satellite {
         })
     }
 
+    /// Sharpness γ of the smooth robustness in the cost.
+    pub fn gamma(&self) -> f64 {
+        self.gamma
+    }
     /// Number of control steps T.
     pub fn steps(&self) -> usize {
         self.steps
@@ -450,7 +454,14 @@ impl Satellite {
             let (r, v) = (cols[0][t], cols[1][t]);
             let sr = if r > 0.0 { dr / r } else { 0.0 };
             let sv = if v > 0.0 { dv / v } else { 0.0 };
-            [x[0] * sr, x[1] * sr, x[2] * sr, x[3] * sv, x[4] * sv, x[5] * sv]
+            [
+                x[0] * sr,
+                x[1] * sr,
+                x[2] * sr,
+                x[3] * sv,
+                x[4] * sv,
+                x[5] * sv,
+            ]
         };
         let mut lam = direct(t_n);
         for t in (0..t_n).rev() {
@@ -465,9 +476,8 @@ impl Satellite {
             });
             let x = &traj.states[t];
             let e: [f64; 6] = std::array::from_fn(|j| x[j] - theta[6 * t + j]);
-            let ebar: [f64; 6] = std::array::from_fn(|j| {
-                -(0..3).map(|i| gains[6 * i + j] * ubar[i]).sum::<f64>()
-            });
+            let ebar: [f64; 6] =
+                std::array::from_fn(|j| -(0..3).map(|i| gains[6 * i + j] * ubar[i]).sum::<f64>());
             if let Some(g) = gt.as_deref_mut() {
                 for j in 0..6 {
                     g[6 * t + j] = -ebar[j];
@@ -594,10 +604,13 @@ mod tests {
     #[test]
     fn adjoint_matches_reverse_mode() {
         for (mission, preset) in [(1, true), (2, false), (2, true)] {
-            let sys = Satellite::new(mission, preset, Satellite::constants(mission, preset)).unwrap();
+            let sys =
+                Satellite::new(mission, preset, Satellite::constants(mission, preset)).unwrap();
             let theta = sys.initial_design(5);
             let phi = [12.0, 10.5, 2.0, -0.7, 0.4, 0.1];
-            let fast = SatelliteScenario(Satellite::new(mission, preset, Satellite::constants(mission, preset)).unwrap());
+            let fast = SatelliteScenario(
+                Satellite::new(mission, preset, Satellite::constants(mission, preset)).unwrap(),
+            );
             let slow = super::super::Generic(sys);
             use super::super::{Scenario, Wrt};
             for wrt in [Wrt::Design, Wrt::Exogenous] {
@@ -609,7 +622,12 @@ mod tests {
                 let scale = g2.iter().fold(1.0f64, |m, x| m.max(x.abs()));
                 for k in 0..d {
                     // Same operations in another order: agreement to rounding.
-                    assert!((g1[k] - g2[k]).abs() <= 1e-9 * scale, "{wrt:?} {k}: {} vs {}", g1[k], g2[k]);
+                    assert!(
+                        (g1[k] - g2[k]).abs() <= 1e-9 * scale,
+                        "{wrt:?} {k}: {} vs {}",
+                        g1[k],
+                        g2[k]
+                    );
                 }
             }
         }
