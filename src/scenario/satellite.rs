@@ -19,6 +19,8 @@
 //! The design box (planned states, thrusts and gains) is not given by the
 //! seed; its bounds are constants (`--set plan_pos_max=…` etc.).
 
+#![allow(clippy::needless_range_loop)] // index loops mirror the matrix algebra
+
 use super::{Constants, Scenario, Spec, System, Wrt};
 use crate::ad::Real;
 use crate::ad::{Tape, Var};
