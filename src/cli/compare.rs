@@ -36,12 +36,28 @@ use std::time::Instant;
 pub struct CompareArgs {
     /// The system (see `failmode list`).
     pub system: String,
-    /// Number of seeds: `--seed`, `--seed`+1, … .
-    #[arg(long, default_value_t = 4)]
-    pub seeds: usize,
-    /// Methods, comma-separated: r1, r0, gd-r, gd-a, l2c.
-    #[arg(long, value_delimiter = ',', default_value = "r1,r0,gd-r,gd-a,l2c")]
-    pub algos: Vec<String>,
+    /// Number of seeds: `--seed`, `--seed`+1, … (default 4; 50 for satellite systems).
+    #[arg(long)]
+    pub seeds: Option<usize>,
+    /// Methods, comma-separated: r1, r0, gd-r, gd-a, l2c (default all five);
+    /// for satellite systems cg and drN (default cg,dr32,dr64).
+    #[arg(long, value_delimiter = ',')]
+    pub algos: Option<Vec<String>>,
+    /// Satellite systems: L-BFGS-B iterations of a design optimisation from
+    /// the initial design (every baseline's only one, and cg's first round).
+    #[arg(long, default_value_t = 1000)]
+    pub design_iters: usize,
+    /// Satellite systems: L-BFGS-B iterations of each later round of cg.
+    #[arg(long, default_value_t = 300)]
+    pub refine_iters: usize,
+    /// Satellite systems: what the cg adversary maximises, `robustness`
+    /// (−ρ̃_γ) or `cost` (J itself, Algorithm 4.3.1 as written).
+    #[arg(long, default_value = "robustness", value_parser = ["robustness", "cost"])]
+    pub adversary: String,
+    /// Satellite systems: cg also stops when its new counterexample is no
+    /// worse than the worst one so far by this margin (negative: off).
+    #[arg(long, default_value_t = 1e-3, allow_negative_numbers = true)]
+    pub no_worse_margin: f64,
     /// Rounds N.
     #[arg(long)]
     pub rounds: Option<usize>,
@@ -213,11 +229,36 @@ impl Sweep {
 
 /// Runs the command.
 pub fn run(a: &CompareArgs) -> Result<()> {
-    if a.seeds == 0 {
+    if a.system.starts_with("satellite") {
+        return super::compare_stl::run(&super::compare_stl::CompareArgs {
+            system: a.system.clone(),
+            algos: a
+                .algos
+                .as_ref()
+                .map(|v| v.join(","))
+                .unwrap_or_else(|| "cg,dr32,dr64".into()),
+            seeds: a.seeds.unwrap_or(50),
+            out: a.out.clone(),
+            overwrite: a.overwrite,
+            design_iters: a.design_iters,
+            refine_iters: a.refine_iters,
+            adversary: a.adversary.clone(),
+            no_worse_margin: a.no_worse_margin,
+            common: a.common.clone(),
+        });
+    }
+    let n_seeds = a.seeds.unwrap_or(4);
+    if n_seeds == 0 {
         return Err(Error::input("--seeds 0: must be positive"));
     }
+    let default_algos: Vec<String> = ["r1", "r0", "gd-r", "gd-a", "l2c"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
     let algos: Vec<Algo> = a
         .algos
+        .as_ref()
+        .unwrap_or(&default_algos)
         .iter()
         .map(|s| Algo::parse(s.trim()))
         .collect::<Result<_>>()?;
@@ -231,7 +272,7 @@ pub fn run(a: &CompareArgs) -> Result<()> {
     let engine = backend::select(&a.common.backend)?;
     let out = OutDir::prepare(&a.out, a.overwrite)?;
     let stop = interrupt_flag();
-    let seeds: Vec<u64> = (0..a.seeds as u64).map(|k| a.common.seed + k).collect();
+    let seeds: Vec<u64> = (0..n_seeds as u64).map(|k| a.common.seed + k).collect();
     let plan: Vec<(Algo, u64)> = algos
         .iter()
         .flat_map(|&al| seeds.iter().map(move |&s| (al, s)))
@@ -441,6 +482,7 @@ fn compare_md(
     threads: usize,
     wall: f64,
 ) -> String {
+    let n_seeds = a.seeds.unwrap_or(4);
     let rs = rows(algos, jobs);
     let max_mean = rs.iter().map(|r| r.1[1].0).fold(f64::NAN, f64::max);
     let max_p99 = rs.iter().map(|r| r.1[2].0).fold(f64::NAN, f64::max);
@@ -450,9 +492,9 @@ fn compare_md(
         s,
         "{} seeds ({}..{}), {} rounds × {} steps, populations {} × {}, ε_θ = {:e}, ε_φ = {:e}, \
          α = {}{}, quench {} (R1), clip {}, L = {}, J* = {}, test set {} prior samples per seed.  ",
-        a.seeds,
+        n_seeds,
         a.common.seed,
-        a.common.seed + a.seeds as u64 - 1,
+        a.common.seed + n_seeds as u64 - 1,
         h.rounds,
         h.steps,
         h.designs,
@@ -483,7 +525,7 @@ fn compare_md(
             s,
             "| {}{} | {} | {} | {} | {} | {} | {} | {} |",
             al.name(),
-            if *n < a.seeds {
+            if *n < n_seeds {
                 format!(" ({n} seeds)")
             } else {
                 String::new()
