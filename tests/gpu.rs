@@ -287,3 +287,94 @@ fn gpu_refuses_systems_without_kernels_by_name() {
         "{err}"
     );
 }
+
+/// Two-sample Kolmogorov–Smirnov statistic.
+fn ks(a: &[f64], b: &[f64]) -> f64 {
+    let mut a = a.to_vec();
+    let mut b = b.to_vec();
+    a.sort_by(f64::total_cmp);
+    b.sort_by(f64::total_cmp);
+    let (mut i, mut j, mut d) = (0, 0, 0.0f64);
+    while i < a.len() && j < b.len() {
+        let x = a[i].min(b[j]);
+        while i < a.len() && a[i] <= x {
+            i += 1;
+        }
+        while j < b.len() && b[j] <= x {
+            j += 1;
+        }
+        d = d.max((i as f64 / a.len() as f64 - j as f64 / b.len() as f64).abs());
+    }
+    d
+}
+
+#[test]
+fn predict_on_each_backend_ends_with_indistinguishable_failures() {
+    use failmode::predict::{Options, predict};
+    let Some(g) = gpu() else { return };
+    let sc = registry::build("search-3v5", &[]).unwrap();
+    let sc = sc.as_ref();
+    let mut h = sc.spec().defaults.clone();
+    h.failures = 64;
+    h.rounds = 3;
+    h.steps = 5;
+    h.quench = 0;
+    let (mut cpu_costs, mut gpu_costs) = (Vec::new(), Vec::new());
+    let (mut cpu_fail, mut gpu_fail) = (0.0, 0.0);
+    for seed in 0..4u64 {
+        let designs = draws(sc, true, 2, 100 + seed);
+        let a = predict(&Cpu, sc, &designs, &h, seed, Options::default(), |_| {}).unwrap();
+        let b = predict(g, sc, &designs, &h, seed, Options::default(), |_| {}).unwrap();
+        cpu_costs.extend(a.cost);
+        gpu_costs.extend(b.cost);
+        cpu_fail += a.rounds.last().unwrap().failure_fraction;
+        gpu_fail += b.rounds.last().unwrap().failure_fraction;
+    }
+    // KS at α = 0.001 for n = m = 256: D_crit = 1.95·√(2/256) ≈ 0.172.
+    let d = ks(&cpu_costs, &gpu_costs);
+    eprintln!(
+        "predict: KS D = {d:.4}; failing fraction CPU {:.4}, GPU {:.4}",
+        cpu_fail / 4.0,
+        gpu_fail / 4.0
+    );
+    assert!(d < 1.95 * (2.0f64 / 256.0).sqrt(), "KS D = {d}");
+}
+
+#[test]
+fn radium_on_each_backend_ends_with_indistinguishable_test_metrics() {
+    use failmode::algo::radium::{self, Control, RunOptions};
+    let Some(g) = gpu() else { return };
+    let sc = registry::build("search-3v5", &[]).unwrap();
+    let sc = sc.as_ref();
+    let mut h = sc.spec().defaults.clone();
+    h.rounds = 4;
+    h.steps = 4;
+    h.designs = 4;
+    h.failures = 16;
+    h.quench = 1;
+    h.test_size = 256;
+    let (mut fc, mut fg, mut n) = (0.0, 0.0, 0.0);
+    for seed in 0..3u64 {
+        let opts = RunOptions {
+            seed,
+            ..RunOptions::default()
+        };
+        let a = radium::run(sc, &Cpu, &h, &opts, &mut |_| Control::Continue).unwrap();
+        let b = radium::run(sc, g, &h, &opts, &mut |_| Control::Continue).unwrap();
+        fc += a.final_test.failure_rate * a.final_test.count as f64;
+        fg += b.final_test.failure_rate * b.final_test.count as f64;
+        n += a.final_test.count as f64;
+    }
+    // The chains follow the same draws, but f32 rounding flips some accept
+    // decisions and the chosen design can differ, so the final test metrics
+    // are compared as samples: a two-proportion z test on the pooled
+    // test-set failures of the chosen designs, |z| < 3.29 (α = 0.001).
+    let p = (fc + fg) / (2.0 * n);
+    let z = if p > 0.0 && p < 1.0 {
+        (fc - fg) / n / (2.0 * p * (1.0 - p) / n).sqrt()
+    } else {
+        0.0
+    };
+    eprintln!("radium: test failures CPU {fc}, GPU {fg} of {n} each; z = {z:.3}");
+    assert!(z.abs() < 3.29, "z = {z}");
+}

@@ -111,6 +111,8 @@ pub fn run(args: &PredictArgs) -> Result<()> {
     if let Some(a) = args.alpha {
         h.alpha = a;
     }
+    // Quenching only applies to failures with quench_both; keep R within N.
+    h.quench = h.quench.min(h.rounds);
     h.validate()?;
     if h.failures == 0 {
         return Err(Error::input("--failures 0: must be positive"));
@@ -298,7 +300,7 @@ fn write_traces(out: &OutDir, r: &Prediction, d: usize) -> Result<serde_json::Va
     let flat: Vec<f64> = r.traces.iter().flatten().copied().collect();
     let (bytes, err) = to_half(&flat);
     out.write("traces.f16", bytes)?;
-    let chains = if d == 0 { 0 } else { r.failures.len() / d };
+    let chains = r.failures.len().checked_div(d).unwrap_or(0);
     let info = serde_json::json!({
         "file": "traces.f16",
         "format": "IEEE 754 binary16, little-endian, C order [step][chain][coordinate]",

@@ -4,9 +4,9 @@
 //! With P own members of dimension d, n counterpart members of dimension d'
 //! whose R' robots have paths of LEN samples, all values `f32` (4 bytes):
 //!
-//! * sampler phase: state 4Pd + ℓ 4P + gradient 4Pd + counts 8P + prior 16d
-//!   + counterpart parameters 4nd' + counterpart paths 8nR'·LEN, plus the
-//!   read-back copies of state, ℓ, gradient and counts (4P(2d + 1) + 8P);
+//! * sampler phase: state 4Pd, ℓ 4P, gradient 4Pd, counts 8P, prior 16d,
+//!   counterpart parameters 4nd', counterpart paths 8nR'·LEN, plus the
+//!   read-back copies of state, ℓ, gradient and counts, 4P(2d + 1) + 8P;
 //! * cost matrix of n × m pairs with gradients of dimension g: costs 4nm +
 //!   gradients 4nmg + own parameters + counterpart parameters and paths, plus
 //!   read-back copies of costs and gradients.
@@ -126,8 +126,10 @@ mod tests {
         let f = sampler(65536, 50, 10, 30, 3, 101);
         let device = 4 * 65536 * 101 + 8 * 65536 + 800 + 1200 + 24240;
         assert_eq!(f.total(), device + 4 * 65536 * 101 + 8 * 65536);
-        let mut small = wgpu::Limits::default();
-        small.max_storage_buffer_binding_size = 1 << 20;
+        let small = wgpu::Limits {
+            max_storage_buffer_binding_size: 1 << 20,
+            ..Default::default()
+        };
         let e = f.check(&small, "predict").unwrap_err().to_string();
         assert!(e.contains("12.5 MiB") && e.contains("1.0 MiB"), "{e}");
         assert!(f.check(&wgpu::Limits::default(), "predict").is_ok());

@@ -242,7 +242,7 @@ impl Engine for GpuEngine {
             counterpart,
             c.n_other() * PER_ROBOT,
             c.n_other(),
-            c.len(),
+            c.path_len(),
         );
         f.check(&self.gpu.limits, "GPU sampler phase")?;
         Ok(Some(f.total()))

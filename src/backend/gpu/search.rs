@@ -60,7 +60,7 @@ impl GpuEngine {
     fn paths(&self, c: &SearchConsts, other: &[f32], count: usize) -> Result<wgpu::Buffer> {
         let gpu = &self.gpu;
         let pipe = self.pipeline(c, Job::Paths);
-        let out = gpu.storage_zeroed("paths", (8 * count * c.n_other() * c.len()) as u64);
+        let out = gpu.storage_zeroed("paths", (8 * count * c.n_other() * c.path_len()) as u64);
         let params = gpu.uniform(
             "paths params",
             &CountParams {
@@ -112,7 +112,7 @@ impl GpuEngine {
             n_other,
             d_other,
             c.n_other(),
-            c.len(),
+            c.path_len(),
         )
         .check(&self.gpu.limits, "GPU cost matrix")?;
         let gpu = &self.gpu;
@@ -215,7 +215,7 @@ impl GpuEngine {
         };
         let terms =
             prior_terms(prior).ok_or_else(|| Error::runtime("GPU: this prior has no GPU form"))?;
-        memory::sampler(p, d, n_other, d_other, c.n_other(), c.len())
+        memory::sampler(p, d, n_other, d_other, c.n_other(), c.path_len())
             .check(&self.gpu.limits, "GPU sampler phase")?;
         let gpu = &self.gpu;
         let paths = self.paths(&c, &to_f32(phase.counterpart), n_other)?;

@@ -120,7 +120,7 @@ impl SearchConsts {
         }
     }
     /// Samples per path.
-    pub fn len(&self) -> usize {
+    pub fn path_len(&self) -> usize {
         self.steps + 1
     }
     /// The WGSL prelude of constants.
@@ -136,7 +136,7 @@ impl SearchConsts {
             self.n_seek,
             self.n_hide,
             self.steps,
-            self.len(),
+            self.path_len(),
             f(self.dt),
             f(self.gain),
             f(self.v_max),
