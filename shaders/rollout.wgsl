@@ -34,8 +34,11 @@ fn rollout(@builtin(global_invocation_id) gid: vec3<u32>) {
     let c = pair_value(q);
     cost_out[p] = c;
     if (params.want_grad != 0u) {
+        for (var k = 0u; k < DIM_OWN; k++) {
+            gpair[k] = 0.0;
+        }
         if (is_finite(c)) {
-            pair_grad(q);
+            pair_grad(q, 1.0);
         } else {
             for (var k = 0u; k < DIM_OWN; k++) {
                 gpair[k] = nan_f32();

@@ -46,8 +46,6 @@ const F32_MAX: f32 = 3.4028235e38;
 // counts[c]: accepted proposals of chain c; counts[n_chains + c]: non-finite ones.
 @group(0) @binding(6) var<storage, read_write> counts: array<u32>;
 
-var<private> gt: array<f32, DIM_OWN>;
-
 fn log_prior(want: bool) -> f32 {
     var lp = 0.0;
     for (var i = 0u; i < DIM_OWN; i++) {
@@ -65,13 +63,14 @@ fn log_prior(want: bool) -> f32 {
             g = -z / pr.z;
         }
         if (want) {
-            gt[i] = g;
+            gpair[i] = g;
         }
     }
     return lp;
 }
 
-// l(ctrl) and, when `want`, its gradient into gt (unclipped).
+// l(ctrl) and, when `want`, its gradient into gpair (unclipped; the
+// gradient is accumulated in place, one array, to keep private memory small).
 fn eval_target(want: bool) -> f32 {
     var lp = log_prior(want);
     let n = params.n_other;
@@ -93,11 +92,7 @@ fn eval_target(want: bool) -> f32 {
         }
         like += term;
         if (want) {
-            pair_grad(q);
-            let k = w * slope / f32(n);
-            for (var i = 0u; i < DIM_OWN; i++) {
-                gt[i] -= k * gpair[i];
-            }
+            pair_grad(q, -w * slope / f32(n));
         }
     }
     return lp - w * like / f32(max(n, 1u));
@@ -105,10 +100,10 @@ fn eval_target(want: bool) -> f32 {
 
 // NaN components to 0, infinities to the largest finite value, then the norm
 // limited to clip * sqrt(dim) (clip < 0: no limit), as src/sample/mod.rs.
-fn clip_gt() {
+fn clip_gpair() {
     var big = 0.0;
     for (var i = 0u; i < DIM_OWN; i++) {
-        var x = gt[i];
+        var x = gpair[i];
         if (!is_finite(x)) {
             if ((bitcast<u32>(x) & 0x007fffffu) != 0u) {
                 x = 0.0;
@@ -116,13 +111,13 @@ fn clip_gt() {
                 x = select(F32_MAX, -F32_MAX, x < 0.0);
             }
         }
-        gt[i] = x;
+        gpair[i] = x;
         big = max(big, abs(x));
     }
     if (params.clip >= 0.0 && big > 0.0) {
         var s2 = 0.0;
         for (var i = 0u; i < DIM_OWN; i++) {
-            let y = gt[i] / big;
+            let y = gpair[i] / big;
             s2 += y * y;
         }
         let norm = big * sqrt(s2);
@@ -130,7 +125,7 @@ fn clip_gt() {
         if (norm > limit) {
             let s = limit / norm;
             for (var i = 0u; i < DIM_OWN; i++) {
-                gt[i] *= s;
+                gpair[i] *= s;
             }
         }
     }
@@ -148,45 +143,51 @@ fn advance(@builtin(global_invocation_id) gid: vec3<u32>) {
     let drift = select(0.0, eps, params.kernel == KERNEL_MALA);
     let seed = vec2<u32>(params.seed_lo, params.seed_hi);
     let chain = params.chain_offset + c;
-    var xcur: array<f32, DIM_OWN>;
-    var gcur: array<f32, DIM_OWN>;
-    for (var i = 0u; i < DIM_OWN; i++) {
-        xcur[i] = state[c * DIM_OWN + i];
-        ctrl[i] = xcur[i];
-        gt[i] = 0.0;
-    }
-    var lcur = eval_target(need);
-    if (need) {
-        clip_gt();
-    }
-    for (var i = 0u; i < DIM_OWN; i++) {
-        gcur[i] = select(0.0, gt[i], need);
-    }
+    // The current state and its clipped gradient live in the chain's rows
+    // of `state` and `grad` (not in large function-local arrays, which cost
+    // registers and which lavapipe mis-compiled at 100 coordinates).
+    let row = c * DIM_OWN;
+    var lcur = 0.0;
     var accepted = 0u;
     var nonfinite = 0u;
-    for (var k = 0u; k < params.steps; k++) {
-        let s = params.step_offset + k;
-        if (params.kernel == KERNEL_QUENCH) {
+    // Iteration 0 refreshes l and the gradient at the current state (the
+    // counterpart changed); iterations 1..K are the steps. One call site of
+    // eval_target keeps the kernel small (lavapipe mis-compiled the version
+    // with a separate refresh on search-12v20).
+    for (var k = 0u; k <= params.steps; k++) {
+        let s = params.step_offset + k - 1u;
+        if (k == 0u) {
             for (var i = 0u; i < DIM_OWN; i++) {
-                ctrl[i] = xcur[i] + eps * gcur[i];
+                ctrl[i] = state[row + i];
+            }
+        } else if (params.kernel == KERNEL_QUENCH) {
+            for (var i = 0u; i < DIM_OWN; i++) {
+                ctrl[i] = state[row + i] + eps * grad[row + i];
             }
         } else {
             for (var b = 0u; 2u * b < DIM_OWN; b++) {
                 let w = philox_block(seed, chain, s, params.stream_propose, b);
                 let z = philox_box_muller(w.x, w.y);
                 let i0 = 2u * b;
-                ctrl[i0] = xcur[i0] + drift * gcur[i0] + noise * z.x;
+                ctrl[i0] = state[row + i0] + drift * grad[row + i0] + noise * z.x;
                 if (i0 + 1u < DIM_OWN) {
-                    ctrl[i0 + 1u] = xcur[i0 + 1u] + drift * gcur[i0 + 1u] + noise * z.y;
+                    ctrl[i0 + 1u] = state[row + i0 + 1u] + drift * grad[row + i0 + 1u] + noise * z.y;
                 }
             }
         }
         for (var i = 0u; i < DIM_OWN; i++) {
-            gt[i] = 0.0;
+            gpair[i] = 0.0;
         }
         let lnew = eval_target(need);
         if (need) {
-            clip_gt();
+            clip_gpair();
+        }
+        if (k == 0u) {
+            lcur = lnew;
+            for (var i = 0u; i < DIM_OWN; i++) {
+                grad[row + i] = select(0.0, gpair[i], need);
+            }
+            continue;
         }
         var accept = false;
         if (!is_finite(lnew)) {
@@ -199,8 +200,9 @@ fn advance(@builtin(global_invocation_id) gid: vec3<u32>) {
                 var fwd = 0.0;
                 var rev = 0.0;
                 for (var i = 0u; i < DIM_OWN; i++) {
-                    let a = ctrl[i] - xcur[i] - eps * gcur[i];
-                    let r = xcur[i] - ctrl[i] - eps * gt[i];
+                    let x = state[row + i];
+                    let a = ctrl[i] - x - eps * grad[row + i];
+                    let r = x - ctrl[i] - eps * gpair[i];
                     fwd += a * a;
                     rev += r * r;
                 }
@@ -213,18 +215,15 @@ fn advance(@builtin(global_invocation_id) gid: vec3<u32>) {
                 accept = philox_ln_uniform(u.x) < log_alpha;
             }
         }
+        // Branch-free copy of the accepted proposal.
+        for (var i = 0u; i < DIM_OWN; i++) {
+            state[row + i] = select(state[row + i], ctrl[i], accept);
+            grad[row + i] = select(grad[row + i], select(0.0, gpair[i], need), accept);
+        }
         if (accept) {
             accepted += 1u;
             lcur = lnew;
-            for (var i = 0u; i < DIM_OWN; i++) {
-                xcur[i] = ctrl[i];
-                gcur[i] = select(0.0, gt[i], need);
-            }
         }
-    }
-    for (var i = 0u; i < DIM_OWN; i++) {
-        state[c * DIM_OWN + i] = xcur[i];
-        grad[c * DIM_OWN + i] = gcur[i];
     }
     logp[c] = lcur;
     counts[c] = accepted;

@@ -79,12 +79,11 @@ fn pair_value(q: u32) -> f32 {
     return mx + log(z) / SHARP;
 }
 
-// Requires the state pair_value(q) left behind.
-fn pair_grad(q: u32) {
-    for (var k = 0u; k < DIM_OWN; k++) {
-        gpair[k] = 0.0;
-    }
+// Adds scale * dJ/d(own parameters) into gpair (not zeroed here). Requires
+// the state pair_value(q) left behind.
+fn pair_grad(q: u32, scale: f32) {
     for (var r = 0u; r < N_OWN; r++) {
+        var gsum: array<f32, 10>;
         let c = own_params(r);
         let s0 = start_pos(OWN_SEEK, r);
         var px = dual_cst(s0.x);
@@ -113,14 +112,21 @@ fn pair_grad(q: u32) {
                 let d = sqrt(dot(e, e));
                 let h = select(r, o, OWN_SEEK);
                 let acc = hider_acc[h];
-                let wt = hider_w[h] * exp(-SHARP * (d - acc.x)) / acc.y;
+                // The exponent is <= 0 up to rounding (acc.x is the minimum
+                // distance); clamping keeps every term finite, since WGSL
+                // implementations may assume no inf or NaN arises (lavapipe
+                // mis-evaluated 0 * inf guards here on search-12v20).
+                let wt = hider_w[h] * exp(min(-SHARP * (d - acc.x), 0.0)) / acc.y;
                 if (d > 0.0 && wt > 0.0) {
                     let cf = wt / d;
                     for (var k = 0u; k < PER_ROBOT; k++) {
-                        gpair[r * PER_ROBOT + k] += cf * (e.x * px.d[k] + e.y * py.d[k]);
+                        gsum[k] += cf * (e.x * px.d[k] + e.y * py.d[k]);
                     }
                 }
             }
+        }
+        for (var k = 0u; k < PER_ROBOT; k++) {
+            gpair[r * PER_ROBOT + k] += scale * gsum[k];
         }
     }
 }

@@ -378,3 +378,55 @@ fn radium_on_each_backend_ends_with_indistinguishable_test_metrics() {
     eprintln!("radium: test failures CPU {fc}, GPU {fg} of {n} each; z = {z:.3}");
     assert!(z.abs() < 3.29, "z = {z}");
 }
+
+#[test]
+fn sampler_phases_of_the_larger_presets_follow_the_cpu() {
+    // As above, fewer chains: 6v10, both roles, MALA. search-12v20 sampler
+    // phases are refused (their gradients disagreed on lavapipe).
+    let Some(g) = gpu() else { return };
+    let big = registry::build("search-12v20", &[]).unwrap();
+    let own = draws(big.as_ref(), false, 2, 1);
+    let other = draws(big.as_ref(), true, 1, 2);
+    let mut ch = Chains::new(own, 200);
+    let err = g
+        .advance(
+            big.as_ref(),
+            &phase(Role::Exogenous, Kernel::Mala, &other, 1, 3),
+            &mut ch,
+        )
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("search-12v20") && err.contains("--backend cpu"),
+        "{err}"
+    );
+    for name in ["search-6v10"] {
+        let sc = registry::build(name, &[]).unwrap();
+        let sc = sc.as_ref();
+        for role in [Role::Exogenous, Role::Design] {
+            let design = role == Role::Design;
+            let own = draws(sc, design, 6, 41);
+            let other = draws(sc, !design, 2, 42);
+            let d = own.len() / 6;
+            let ph = phase(role, Kernel::Mala, &other, 2, 43);
+            let mut a = Chains::new(own.clone(), d);
+            let mut b = Chains::new(own, d);
+            let t0 = std::time::Instant::now();
+            Cpu.advance(sc, &ph, &mut a).unwrap();
+            g.advance(sc, &ph, &mut b).unwrap();
+            let close = (0..6)
+                .filter(|&c| {
+                    a.state(c)
+                        .iter()
+                        .zip(b.state(c))
+                        .all(|(x, y)| (x - y).abs() <= 1e-3)
+                })
+                .count();
+            eprintln!(
+                "{name} {role:?}: {close}/6 chains follow the CPU ({:.1} s)",
+                t0.elapsed().as_secs_f64()
+            );
+            assert!(close >= 5, "{name} {role:?}: {close}/6");
+        }
+    }
+}

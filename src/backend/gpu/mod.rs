@@ -74,13 +74,20 @@ impl GpuEngine {
         if let Some(p) = cache.get(&key) {
             return p.clone();
         }
-        let module = self
-            .gpu
-            .device
-            .create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some(entry),
-                source: wgpu::ShaderSource::Wgsl(key.0.as_str().into()),
-            });
+        let desc = wgpu::ShaderModuleDescriptor {
+            label: Some(entry),
+            source: wgpu::ShaderSource::Wgsl(key.0.as_str().into()),
+        };
+        // Bounds checks stay on; the loop bounding wgpu injects by default is
+        // left out: every loop of these kernels has a constant or uniform trip
+        // count, and lavapipe mis-executed nested loops carrying it (the
+        // sampler's second step copied one coordinate of an accepted state).
+        let mut checks = wgpu::ShaderRuntimeChecks::checked();
+        checks.force_loop_bounding = false;
+        // SAFETY: every loop in shaders/ terminates (bounded trip counts), the
+        // only requirement of disabling force_loop_bounding; no ray queries or
+        // mesh shaders are used.
+        let module = unsafe { self.gpu.device.create_shader_module_trusted(desc, checks) };
         let p = Arc::new(self.gpu.device.create_compute_pipeline(
             &wgpu::ComputePipelineDescriptor {
                 label: Some(entry),

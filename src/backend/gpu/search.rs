@@ -15,6 +15,10 @@ use crate::sample::{Chains, Kernel, Stats};
 use crate::scenario::search::{PER_ROBOT, PRESETS, Search};
 use crate::scenario::{Evals, Scenario, Wrt};
 
+/// The largest chain dimension whose sampler kernel was verified against
+/// the CPU (search-6v10 hiders); search-12v20 (120 and 200) is refused.
+pub const MAX_SAMPLER_DIM: usize = 100;
+
 /// The search system behind a scenario, rebuilt from its name and constants;
 /// `None` when the scenario is not a search preset.
 pub fn search_of(sc: &dyn Scenario) -> Option<Search> {
@@ -199,6 +203,15 @@ impl GpuEngine {
             return Err(Error::runtime(format!(
                 "GPU: chains of dimension {} for a {d}-dimensional target",
                 chains.dim
+            )));
+        }
+        if d > MAX_SAMPLER_DIM {
+            return Err(Error::runtime(format!(
+                "GPU: sampler phases of {}-dimensional chains ({}) are not supported: on lavapipe \
+                 the kernel's gradients disagreed with the CPU beyond {MAX_SAMPLER_DIM} \
+                 dimensions (see docs/gpu.md); use --backend cpu",
+                d,
+                sc.spec().name
             )));
         }
         let p = chains.n;
