@@ -194,6 +194,10 @@ fn advance(@builtin(global_invocation_id) gid: vec3<u32>) {
             nonfinite += 1u;
         } else if (params.kernel == KERNEL_QUENCH) {
             accept = true;
+        } else if (lcur < -3.0e38) {
+            // Zero density at the current state (ℓ = −∞): accept any proposal
+            // of positive density, as the CPU sampler does.
+            accept = true;
         } else {
             var log_alpha = lnew - lcur;
             if (params.kernel == KERNEL_MALA) {

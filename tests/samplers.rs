@@ -320,6 +320,14 @@ fn nan_costs_are_rejected_and_counted() {
         }
         assert_eq!(st.proposals, 64 * 200);
     }
+    // A chain at zero density (ℓ = −∞, as after its counterpart moved) is not
+    // stuck: it accepts the first proposal of positive density.
+    let mut ch = Chains::new(vec![0.5; 8], 1);
+    sample::refresh(&NanBeyondOne, &mut ch, Kernel::Mala, 100.0).unwrap();
+    ch.logp.iter_mut().for_each(|l| *l = f64::NEG_INFINITY);
+    let st = sample::run(&NanBeyondOne, &mut ch, &config(Kernel::Mala, 5, 0.01, 4)).unwrap();
+    assert!(ch.logp.iter().all(|l| l.is_finite()), "{:?}", ch.logp);
+    assert!(st.accepted >= 8);
     // A chain whose every proposal is NaN keeps its state exactly.
     struct AllNan;
     impl Target for AllNan {

@@ -11,7 +11,9 @@
 //! * log α = ℓ(x') − ℓ(x) − ‖x − x' − ε g(x')‖²/(4ε) + ‖x' − x − ε g(x)‖²/(4ε)
 //!   (the drift terms vanish for RMH);
 //! * u = `Philox(seed, c, s, accept).uniform()`; accept iff log α is finite and
-//!   ln u < log α. A non-finite ℓ(x') or log α is a rejection, counted.
+//!   ln u < log α. A non-finite ℓ(x') or log α is a rejection, counted; the one
+//!   exception is a chain whose current ℓ(x) is −∞ (zero density, e.g. after
+//!   the counterpart moved), which accepts any proposal with finite ℓ(x').
 //!
 //! The whole population is evaluated in one batched call per step
 //! ([`Target::eval`]), so a backend can spread it over cores or a GPU.
@@ -241,6 +243,12 @@ pub fn run<T: Target + ?Sized>(t: &T, chains: &mut Chains, cfg: &StepConfig) -> 
             let (accept, nonfinite) = if !lnew.is_finite() {
                 (false, true)
             } else if cfg.kernel == Kernel::Quench {
+                (true, false)
+            } else if chains.logp[c] == f64::NEG_INFINITY {
+                // The current state has zero density (e.g. its cost became
+                // infinite when the counterpart population moved): the ratio
+                // p(x')/p(x) is +∞, so a proposal of positive density is
+                // accepted rather than leaving the chain stuck forever.
                 (true, false)
             } else {
                 let x = &chains.x[c * d..(c + 1) * d];
