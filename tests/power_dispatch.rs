@@ -221,3 +221,19 @@ fn cost_matrix_matches_single_evaluations() {
         }
     }
 }
+
+#[test]
+fn metrics_of_the_case_design_show_the_reference_generators_reactive_violation() {
+    let sys = system("power-14");
+    let th = sys.nominal_design().unwrap();
+    assert_eq!(th, sys.case_design());
+    // Lines at σ(2·20) ≈ 1 − 4e-18 of their admittance: the case's own flow
+    // (runpf output), where generator 1 absorbs 16.549 MVAr below its Qmin = 0
+    // and |V| exceeds 1.06 at bus 8 (1.09), bus 6 (1.07) and bus 7 (1.06152).
+    let m = sys.metrics(&th, &vec![20.0; sys.spec().exogenous_dim()]);
+    assert_eq!(sys.metric_names().len(), m.len());
+    let expected = 0.16549 + 0.03 + 0.01 + 0.00152;
+    // runpf prints 3 decimals of MVAr / 6 of |V|: agreement to 1e-5 p.u.
+    assert!((m[1] - expected).abs() < 1e-5, "total violation {}", m[1]);
+    assert!((m[2] - 1.010).abs() < 1e-9 && (m[3] - 1.090).abs() < 1e-9, "{m:?}");
+}

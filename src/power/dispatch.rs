@@ -652,6 +652,25 @@ impl Scenario for Dispatch {
     fn cost_grad(&self, theta: &[f64], phi: &[f64], wrt: Wrt, grad: &mut [f64]) -> f64 {
         self.with_scratch(|s| self.cost_with(theta, phi, wrt, grad, s))
     }
+    fn metric_names(&self) -> Vec<String> {
+        ["generation_cost", "total_violation", "min_vm", "max_vm"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect()
+    }
+    fn metrics(&self, theta: &[f64], phi: &[f64]) -> Vec<f64> {
+        let ev = self.evaluate(theta, phi);
+        if !ev.converged {
+            return vec![f64::NAN; 4];
+        }
+        let viol: f64 = ev.violations.iter().map(|v| v.amount).sum();
+        let min = ev.vm.iter().copied().fold(f64::INFINITY, f64::min);
+        let max = ev.vm.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        vec![ev.generation_cost, viol, min, max]
+    }
+    fn nominal_design(&self) -> Option<Vec<f64>> {
+        Some(self.case_design())
+    }
     fn cost_matrix(&self, thetas: &[f64], phis: &[f64], wrt: Wrt) -> Evals {
         let (dt, dp) = (self.spec.design_dim(), self.spec.exogenous_dim());
         let n = thetas.len() / dt;
