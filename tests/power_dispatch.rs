@@ -235,5 +235,8 @@ fn metrics_of_the_case_design_show_the_reference_generators_reactive_violation()
     let expected = 0.16549 + 0.03 + 0.01 + 0.00152;
     // runpf prints 3 decimals of MVAr / 6 of |V|: agreement to 1e-5 p.u.
     assert!((m[1] - expected).abs() < 1e-5, "total violation {}", m[1]);
-    assert!((m[2] - 1.010).abs() < 1e-9 && (m[3] - 1.090).abs() < 1e-9, "{m:?}");
+    assert!(
+        (m[2] - 1.010).abs() < 1e-9 && (m[3] - 1.090).abs() < 1e-9,
+        "{m:?}"
+    );
 }
