@@ -6,12 +6,12 @@ pub mod common;
 pub mod eval;
 pub mod gev;
 pub mod list;
+pub mod powerflow;
 pub mod predict;
 pub mod run;
 pub mod sample;
 pub mod sample_prior;
 pub mod stl;
-pub mod powerflow;
 
 use clap::{Parser, Subcommand};
 
