@@ -1,6 +1,6 @@
 #!/bin/bash
-cd /work/wt-tests
-PY=/root/.cache/failmode-peers-venv/bin/python
+cd "$(dirname "$0")/../../.."
+PY=${PY:-$(bash /work/shared/peers/setup.sh)}
 mkdir -p /tmp/benchrun
 B=${B:-$(ls -t target/release/deps/search-* | grep -v "\.d$" | head -1)}
 for round in 1 2; do
