@@ -20,6 +20,7 @@ pub mod cli;
 pub mod config;
 pub mod error;
 pub mod optim;
+pub mod plot;
 pub mod power;
 pub mod predict;
 pub mod prior;

@@ -15,6 +15,10 @@ use crate::sample::{Chains, Kernel, Stats};
 use crate::scenario::search::{PER_ROBOT, PRESETS, Search};
 use crate::scenario::{Evals, Scenario, Wrt};
 
+/// The largest chain dimension whose sampler kernel was verified against
+/// the CPU (search-6v10 hiders); search-12v20 (120 and 200) is refused.
+pub const MAX_SAMPLER_DIM: usize = 100;
+
 /// The search system behind a scenario, rebuilt from its name and constants;
 /// `None` when the scenario is not a search preset.
 pub fn search_of(sc: &dyn Scenario) -> Option<Search> {
@@ -60,7 +64,7 @@ impl GpuEngine {
     fn paths(&self, c: &SearchConsts, other: &[f32], count: usize) -> Result<wgpu::Buffer> {
         let gpu = &self.gpu;
         let pipe = self.pipeline(c, Job::Paths);
-        let out = gpu.storage_zeroed("paths", (8 * count * c.n_other() * c.len()) as u64);
+        let out = gpu.storage_zeroed("paths", (8 * count * c.n_other() * c.path_len()) as u64);
         let params = gpu.uniform(
             "paths params",
             &CountParams {
@@ -112,7 +116,7 @@ impl GpuEngine {
             n_other,
             d_other,
             c.n_other(),
-            c.len(),
+            c.path_len(),
         )
         .check(&self.gpu.limits, "GPU cost matrix")?;
         let gpu = &self.gpu;
@@ -201,6 +205,15 @@ impl GpuEngine {
                 chains.dim
             )));
         }
+        if d > MAX_SAMPLER_DIM {
+            return Err(Error::runtime(format!(
+                "GPU: sampler phases of {}-dimensional chains ({}) are not supported: on lavapipe \
+                 the kernel's gradients disagreed with the CPU beyond {MAX_SAMPLER_DIM} \
+                 dimensions (see docs/gpu.md); use --backend cpu",
+                d,
+                sc.spec().name
+            )));
+        }
         let p = chains.n;
         let n_other = phase.counterpart.len() / d_other;
         let mut stats = Stats::default();
@@ -215,7 +228,7 @@ impl GpuEngine {
         };
         let terms =
             prior_terms(prior).ok_or_else(|| Error::runtime("GPU: this prior has no GPU form"))?;
-        memory::sampler(p, d, n_other, d_other, c.n_other(), c.len())
+        memory::sampler(p, d, n_other, d_other, c.n_other(), c.path_len())
             .check(&self.gpu.limits, "GPU sampler phase")?;
         let gpu = &self.gpu;
         let paths = self.paths(&c, &to_f32(phase.counterpart), n_other)?;
