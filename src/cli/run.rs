@@ -244,7 +244,7 @@ pub fn print_summary(sys: &str, hyper: &Hyper, seed: u64, res: &RadiumResult, ou
     let failing = res
         .failure_costs
         .iter()
-        .filter(|&&c| !(c <= hyper.threshold))
+        .filter(|&&c| crate::algo::metrics::is_failure(c, hyper.threshold))
         .count();
     println!(
         "  predicted failures against the chosen design: {failing} of {} exceed J*",
@@ -324,6 +324,7 @@ pub fn run(a: &RunArgs) -> Result<()> {
         extra: serde_json::json!({
             "init_design": a.init_design.as_ref().map(|p| p.display().to_string()),
             "centred_prior": a.centred_prior,
+            "case": a.common.case.as_deref().map(super::stress::case_string),
         }),
     };
     write_run(&out, &ctx, &res)?;

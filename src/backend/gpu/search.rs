@@ -243,6 +243,11 @@ impl GpuEngine {
                 Kernel::Mala => 0,
                 Kernel::Rmh => 1,
                 Kernel::Quench => 2,
+                Kernel::Reinforce => {
+                    return Err(Error::input(
+                        "GPU: the REINFORCE kernel (l2c) runs on the CPU backend only",
+                    ));
+                }
             },
             seed_lo: phase.seed as u32,
             seed_hi: (phase.seed >> 32) as u32,
