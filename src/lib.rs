@@ -26,7 +26,7 @@ pub mod report;
 pub mod rng;
 pub mod sample;
 pub mod scenario;
-pub mod stl;
 pub mod stats;
+pub mod stl;
 
 pub use error::{Error, Result};

@@ -31,7 +31,16 @@ fn history(dir: &Path) -> Vec<Vec<f64>> {
 fn agv_optimisation_writes_a_readable_design_and_lowers_the_objective() {
     let out = scratch("agv");
     let o = bin()
-        .args(["optimize", "agv", "--samples", "32", "--iterations", "8", "--threads", "2"])
+        .args([
+            "optimize",
+            "agv",
+            "--samples",
+            "32",
+            "--iterations",
+            "8",
+            "--threads",
+            "2",
+        ])
         .arg("--out")
         .arg(&out)
         .output()
@@ -39,8 +48,20 @@ fn agv_optimisation_writes_a_readable_design_and_lowers_the_objective() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let stderr = String::from_utf8_lossy(&o.stderr);
     // Not a terminal: one progress line per iteration.
-    assert!(stderr.lines().filter(|l| l.starts_with("iteration ")).count() >= 2, "{stderr}");
-    for f in ["design.csv", "history.csv", "manifest.json", "behaviour.svg"] {
+    assert!(
+        stderr
+            .lines()
+            .filter(|l| l.starts_with("iteration "))
+            .count()
+            >= 2,
+        "{stderr}"
+    );
+    for f in [
+        "design.csv",
+        "history.csv",
+        "manifest.json",
+        "behaviour.svg",
+    ] {
         assert!(out.join(f).is_file(), "{f} missing");
     }
     let design = std::fs::read_to_string(out.join("design.csv")).unwrap();
@@ -49,7 +70,12 @@ fn agv_optimisation_writes_a_readable_design_and_lowers_the_objective() {
         lines.next().unwrap(),
         "chosen,beacon1_x,beacon1_y,beacon2_x,beacon2_y,gain_v,gain_w"
     );
-    let row: Vec<f64> = lines.next().unwrap().split(',').map(|f| f.parse().unwrap()).collect();
+    let row: Vec<f64> = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(|f| f.parse().unwrap())
+        .collect();
     assert_eq!(row[0], 1.0);
     // Beacons inside the box of Table A.1.
     for k in [1, 3] {
@@ -96,7 +122,12 @@ fn bad_input_is_refused_with_exit_code_2() {
         vec!["optimize", "no-such-system"],
     ] {
         let o = bin().args(&args).arg("--out").arg(&out).output().unwrap();
-        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(
+            o.status.code(),
+            Some(2),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
         assert!(!out.exists(), "{args:?} created the output folder");
     }
 }

@@ -7,11 +7,11 @@ pub mod eval;
 pub mod gev;
 pub mod list;
 pub mod optimize;
+pub mod powerflow;
 pub mod run;
 pub mod sample;
 pub mod sample_prior;
 pub mod stl;
-pub mod powerflow;
 
 use clap::{Parser, Subcommand};
 

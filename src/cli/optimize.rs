@@ -92,7 +92,7 @@ fn start_design(sc: &dyn Scenario, file: &Option<PathBuf>) -> Result<Vec<f64>> {
 fn parse_optimizer(a: &OptimizeArgs) -> Result<Optimizer> {
     match a.optimizer.as_str() {
         "lbfgsb" | "l-bfgs-b" => {
-            if !(a.pgtol >= 0.0) {
+            if a.pgtol.is_nan() || a.pgtol < 0.0 {
                 return Err(Error::input(format!(
                     "--pgtol {}: must be non-negative",
                     a.pgtol
@@ -304,7 +304,7 @@ fn behaviour_svg(
     if !matches!(a.system.as_str(), "agv" | "manipulation") {
         return Ok(None);
     }
-    let seed = a.common.seed ^ 0x5eed_f16;
+    let seed = a.common.seed ^ 0x05ee_df16;
     let titles = |n: &str| {
         [
             format!("{n}: initial design"),

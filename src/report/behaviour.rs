@@ -51,7 +51,7 @@ pub fn agv_svg(sys: &Agv, designs: [(&str, &[f64]); 2], phis: &[f64]) -> Result<
                 .draw()
                 .map_err(plot_err)?;
             // Navigation function on a grid, log-shaded.
-            let (nx, ny) = (95, 60);
+            let (nx, ny) = (76, 48);
             let (dx, dy) = (3.8 / nx as f64, 2.4 / ny as f64);
             let mut cells = Vec::with_capacity(nx * ny);
             for i in 0..nx {

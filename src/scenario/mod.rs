@@ -14,8 +14,8 @@
 pub mod agv;
 pub mod ballistic;
 pub mod double_well;
-pub mod manipulation;
 pub mod formation;
+pub mod manipulation;
 pub mod registry;
 pub mod satellite;
 pub mod search;

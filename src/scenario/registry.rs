@@ -4,9 +4,9 @@
 use super::agv::Agv;
 use super::ballistic::Ballistic;
 use super::double_well::DoubleWell;
+use super::formation::{self, Formation};
 use super::manipulation::Manipulation;
 use super::satellite::Satellite;
-use super::formation::{self, Formation};
 use super::search::{self, Search};
 use super::{Constants, Generic, Scenario};
 use crate::error::{Error, Result};
