@@ -308,3 +308,54 @@ fn gev_fit_command_reads_a_users_csv() {
     }
     let _ = std::fs::remove_file(&f);
 }
+
+#[test]
+fn certify_command_certifies_a_trace_metric_of_the_agv() {
+    // The AGV's initial design (appendix A, as chosen in the system's docs),
+    // its maximum estimation error over 30 blocks of 30 rollouts.
+    let out = tmp("agv");
+    let design = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/fixtures/designs/agv-initial.csv"
+    );
+    let o = failmode()
+        .args([
+            "certify",
+            "agv",
+            "--design",
+            design,
+            "--metric",
+            "max_estimation_error",
+        ])
+        .args(["--blocks", "30", "--block-size", "30"])
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("certificate.json")).unwrap())
+            .unwrap();
+    assert_eq!(j["quantity"], "the metric 'max_estimation_error'");
+    assert_eq!(j["simulations"]["total"], 2 * 30 * 30);
+    assert_eq!(j["design"]["gain_v"], 0.05);
+    // An estimation error is positive; its block maxima are too.
+    let m = std::fs::read_to_string(out.join("maxima.csv")).unwrap();
+    let vals: Vec<f64> = m
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(1).unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(vals.len(), 30);
+    assert!(vals.iter().all(|&v| v > 0.0 && v.is_finite()));
+    // An unknown metric names the AGV's metrics.
+    let o = failmode()
+        .args(["certify", "agv", "--design", design, "--metric", "speed"])
+        .arg("--out")
+        .arg(tmp("agv-bad"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("max_estimation_error"));
+    let _ = std::fs::remove_dir_all(&out);
+}
