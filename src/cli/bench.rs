@@ -72,6 +72,35 @@ pub fn time_pairs(
     Ok(median(times))
 }
 
+/// Median seconds of one batch on an engine's population path: `batch`
+/// exogenous samples against one design (cost, ∂J/∂φ), or `batch` designs
+/// against one exogenous sample (∂J/∂θ). This is how a GPU engine batches.
+pub fn time_engine(
+    sc: &dyn Scenario,
+    engine: &dyn Engine,
+    batch: usize,
+    reps: usize,
+    seed: u64,
+    wrt: Wrt,
+) -> Result<f64> {
+    let mut times = Vec::with_capacity(reps);
+    for rep in 0..=reps {
+        let (th, ph) = draws(sc, batch, seed, rep)?;
+        let (dt, dp) = (sc.spec().design_dim(), sc.spec().exogenous_dim());
+        let t = Instant::now();
+        let ev = if wrt == Wrt::Design {
+            engine.cost_matrix(sc, &th, &ph[..dp], wrt)?
+        } else {
+            engine.cost_matrix(sc, &th[..dt], &ph, wrt)?
+        };
+        std::hint::black_box(&ev);
+        if rep > 0 {
+            times.push(t.elapsed().as_secs_f64());
+        }
+    }
+    Ok(median(times))
+}
+
 /// Median seconds of one RADIUM round (repair K steps, then predict K steps)
 /// at the system's default hyper-parameters, on fresh populations.
 pub fn time_round(sc: &dyn Scenario, engine: &dyn Engine, reps: usize, seed: u64) -> Result<f64> {
@@ -148,13 +177,19 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     let out = a.common.with_pool(|| -> Result<serde_json::Value> {
         let threads = rayon::current_num_threads();
         let has_phi = sc.spec().exogenous_dim() > 0;
-        let t_cost = time_pairs(sc, a.batch, a.reps, seed, Wrt::None)?;
-        let t_gt = time_pairs(sc, a.batch, a.reps, seed, Wrt::Design)?;
-        let t_gp = if has_phi {
-            time_pairs(sc, a.batch, a.reps, seed, Wrt::Exogenous)?
-        } else {
-            f64::NAN
+        // The CPU times independent (θ, φ) pairs; a GPU engine batches a
+        // population against one counterpart member.
+        let on_gpu = engine.info().kind == "gpu";
+        let time = |wrt| {
+            if on_gpu {
+                time_engine(sc, engine.as_ref(), a.batch, a.reps, seed, wrt)
+            } else {
+                time_pairs(sc, a.batch, a.reps, seed, wrt)
+            }
         };
+        let t_cost = time(Wrt::None)?;
+        let t_gt = time(Wrt::Design)?;
+        let t_gp = if has_phi { time(Wrt::Exogenous)? } else { f64::NAN };
         let round = if has_phi {
             time_round(sc, engine.as_ref(), a.round_reps, seed)?
         } else {
@@ -164,7 +199,8 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         Ok(serde_json::json!({
             "system": sc.spec().name,
             "backend": engine.info(),
-            "precision": "f64",
+            "precision": if on_gpu { "f32" } else { "f64" },
+            "batching": if on_gpu { "one counterpart member x batch" } else { "independent pairs" },
             "batch": a.batch,
             "threads": threads,
             "batch_seconds": t_cost,
@@ -183,11 +219,14 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         );
     } else {
         println!(
-            "{} on {} ({} threads), batches of {} independent pairs, f64:",
+            "{} on {} {} ({} threads), batches of {} ({}), {}:",
             out["system"].as_str().unwrap_or(""),
             out["backend"]["kind"].as_str().unwrap_or(""),
+            out["backend"]["device"].as_str().unwrap_or(""),
             out["threads"],
-            a.batch
+            a.batch,
+            out["batching"].as_str().unwrap_or(""),
+            out["precision"].as_str().unwrap_or("")
         );
         println!(
             "  cost:                {:>12.0} evals/s ({:.2} ms per batch)",
