@@ -14,7 +14,6 @@
 //!   associative but not invertible.
 
 use super::ast::Interval;
-use std::collections::VecDeque;
 
 /// Relative slack when comparing times, so that 0.1 + 0.2 lies in [0, 0.3].
 const TIME_EPS: f64 = 1e-9;
@@ -50,37 +49,50 @@ pub fn sliding_extreme<T: Copy + PartialOrd>(
     want_max: bool,
     empty: T,
 ) -> Vec<T> {
-    let mut dq: VecDeque<usize> = VecDeque::new();
+    if want_max {
+        extreme::<T, true>(xs, windows, empty)
+    } else {
+        extreme::<T, false>(xs, windows, empty)
+    }
+}
+
+/// The monotone deque, stored as a vector of (index, value) with a moving
+/// head: each sample is pushed once, so the vector never exceeds n entries.
+fn extreme<T: Copy + PartialOrd, const MAX: bool>(
+    xs: &[T],
+    windows: &[(usize, usize)],
+    empty: T,
+) -> Vec<T> {
+    let mut dq: Vec<(usize, T)> = Vec::with_capacity(64);
+    let mut head = 0usize;
     let mut next = 0usize;
-    let better = |a: T, b: T| if want_max { a >= b } else { a <= b };
-    windows
-        .iter()
-        .map(|&(lo, hi)| {
-            while next < hi {
-                while let Some(&k) = dq.back() {
-                    if better(xs[next], xs[k]) {
-                        dq.pop_back();
-                    } else {
-                        break;
-                    }
-                }
-                dq.push_back(next);
-                next += 1;
-            }
-            while let Some(&k) = dq.front() {
-                if k < lo {
-                    dq.pop_front();
+    let mut out = Vec::with_capacity(windows.len());
+    for &(lo, hi) in windows {
+        while next < hi {
+            let x = xs[next];
+            while dq.len() > head {
+                let back = dq[dq.len() - 1].1;
+                let dominated = if MAX { x >= back } else { x <= back };
+                if dominated {
+                    dq.pop();
                 } else {
                     break;
                 }
             }
-            if lo >= hi {
-                empty
-            } else {
-                xs[*dq.front().expect("non-empty window")]
+            if head == dq.len() && head > 0 {
+                // The deque is empty: restart at the front of the vector.
+                dq.clear();
+                head = 0;
             }
-        })
-        .collect()
+            dq.push((next, x));
+            next += 1;
+        }
+        while head < dq.len() && dq[head].0 < lo {
+            head += 1;
+        }
+        out.push(if lo >= hi { empty } else { dq[head].1 });
+    }
+    out
 }
 
 /// A FIFO queue that folds its contents with an associative operator in
