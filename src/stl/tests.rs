@@ -2,6 +2,8 @@
 //! definitions of seed section 4.1, of the smooth semantics' limit and of
 //! gradients through them.
 
+#![allow(clippy::needless_range_loop)] // index loops compare several arrays at once
+
 use super::*;
 use crate::ad::{Dual, Real, Tape, Var};
 use crate::rng::Philox;

@@ -171,6 +171,7 @@ pub fn sliding_fold<T: Copy>(
 }
 
 #[cfg(test)]
+#[allow(clippy::needless_range_loop)] // index loops compare several arrays at once
 mod tests {
     use super::*;
 
