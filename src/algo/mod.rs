@@ -1,5 +1,7 @@
-//! Algorithms built on the samplers: RADIUM (chapter 5) and its metrics.
+//! Algorithms built on the samplers: RADIUM (chapter 5), its baselines (section 5.3.1) and its metrics.
 
+pub mod baselines;
 pub mod counterexample;
+pub mod design;
 pub mod metrics;
 pub mod radium;

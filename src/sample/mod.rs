@@ -11,7 +11,9 @@
 //! * log α = ℓ(x') − ℓ(x) − ‖x − x' − ε g(x')‖²/(4ε) + ‖x' − x − ε g(x)‖²/(4ε)
 //!   (the drift terms vanish for RMH);
 //! * u = `Philox(seed, c, s, accept).uniform()`; accept iff log α is finite and
-//!   ln u < log α. A non-finite ℓ(x') or log α is a rejection, counted.
+//!   ln u < log α. A non-finite ℓ(x') or log α is a rejection, counted; the one
+//!   exception is a chain whose current ℓ(x) is −∞ (zero density, e.g. after
+//!   the counterpart moved), which accepts any proposal with finite ℓ(x').
 //!
 //! The whole population is evaluated in one batched call per step
 //! ([`Target::eval`]), so a backend can spread it over cores or a GPU.
@@ -31,6 +33,9 @@ pub enum Kernel {
     Rmh,
     /// Gradient ascent on log p: no noise, no accept/reject.
     Quench,
+    /// Score-function (REINFORCE) ascent on log p, the L2C baseline; run by
+    /// [`crate::algo::baselines::reinforce`], not by [`run`].
+    Reinforce,
 }
 
 impl Kernel {
@@ -47,7 +52,7 @@ impl Kernel {
     }
     /// Whether the kernel needs ∇ℓ.
     pub fn needs_gradient(self) -> bool {
-        !matches!(self, Kernel::Rmh)
+        !matches!(self, Kernel::Rmh | Kernel::Reinforce)
     }
 }
 
@@ -79,7 +84,7 @@ pub struct Chains {
 impl Chains {
     /// Chains at the given row-major states (ℓ and g not yet evaluated).
     pub fn new(x: Vec<f64>, dim: usize) -> Chains {
-        let n = if dim == 0 { 0 } else { x.len() / dim };
+        let n = x.len().checked_div(dim).unwrap_or(0);
         Chains {
             n,
             dim,
@@ -192,6 +197,11 @@ pub fn refresh<T: Target + ?Sized>(
 /// Advances every chain `cfg.steps` steps. ℓ and g at the current states must
 /// be valid (call [`refresh`] after the target changed).
 pub fn run<T: Target + ?Sized>(t: &T, chains: &mut Chains, cfg: &StepConfig) -> Result<Stats> {
+    if cfg.kernel == Kernel::Reinforce {
+        return Err(crate::Error::runtime(
+            "the REINFORCE kernel runs through algo::baselines::reinforce",
+        ));
+    }
     let (n, d) = (chains.n, chains.dim);
     let eps = cfg.step_size;
     let noise_scale = (2.0 * eps).sqrt();
@@ -213,7 +223,7 @@ pub fn run<T: Target + ?Sized>(t: &T, chains: &mut Chains, cfg: &StepConfig) -> 
                         out[i] = x[i] + eps * g[i];
                     }
                 }
-                Kernel::Mala | Kernel::Rmh => {
+                Kernel::Mala | Kernel::Rmh | Kernel::Reinforce => {
                     Philox::at(cfg.seed, cfg.chain_offset + c, s, cfg.propose).normals(&mut xi);
                     let drift = if cfg.kernel == Kernel::Mala { eps } else { 0.0 };
                     for i in 0..d {
@@ -233,6 +243,12 @@ pub fn run<T: Target + ?Sized>(t: &T, chains: &mut Chains, cfg: &StepConfig) -> 
             let (accept, nonfinite) = if !lnew.is_finite() {
                 (false, true)
             } else if cfg.kernel == Kernel::Quench {
+                (true, false)
+            } else if chains.logp[c] == f64::NEG_INFINITY {
+                // The current state has zero density (e.g. its cost became
+                // infinite when the counterpart population moved): the ratio
+                // p(x')/p(x) is +∞, so a proposal of positive density is
+                // accepted rather than leaving the chain stuck forever.
                 (true, false)
             } else {
                 let x = &chains.x[c * d..(c + 1) * d];

@@ -1,0 +1,55 @@
+//! `failmode plot DIR`: SVG pictures of a run folder (or of every run of a
+//! `compare` folder), chosen by the system's family (module [`crate::plot`]).
+
+use crate::error::{Error, Result};
+use std::path::PathBuf;
+
+/// Flags of `failmode plot`.
+#[derive(clap::Args, Debug)]
+pub struct PlotArgs {
+    /// A run folder (`failmode run --out`), or a `compare` folder, whose runs
+    /// under `runs/` are all drawn.
+    pub dir: PathBuf,
+    /// Write the pictures into this folder instead of the run folder.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// Runs the command.
+pub fn run(a: &PlotArgs) -> Result<()> {
+    let dirs: Vec<PathBuf> = if a.dir.join("manifest.json").is_file() {
+        vec![a.dir.clone()]
+    } else if a.dir.join("runs").is_dir() {
+        let mut v: Vec<PathBuf> = std::fs::read_dir(a.dir.join("runs"))
+            .map_err(|e| Error::io(a.dir.join("runs"), e))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.join("manifest.json").is_file())
+            .collect();
+        v.sort();
+        v
+    } else {
+        return Err(Error::input(format!(
+            "{}: not a run folder (no manifest.json) nor a compare folder (no runs/)",
+            a.dir.display()
+        )));
+    };
+    if dirs.is_empty() {
+        return Err(Error::input(format!(
+            "{}: no runs to draw",
+            a.dir.display()
+        )));
+    }
+    for d in dirs {
+        let out = a.out.as_ref().map(|o| {
+            if d == a.dir {
+                o.clone()
+            } else {
+                o.join(d.file_name().unwrap_or_default())
+            }
+        });
+        for f in crate::plot::plot_run(&d, out.as_deref())? {
+            println!("wrote {}", f.display());
+        }
+    }
+    Ok(())
+}
