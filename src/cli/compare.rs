@@ -6,8 +6,8 @@
 //! Runs go in parallel on the thread pool (runs and their batched evaluations
 //! share it; results do not depend on the thread count). The output folder
 //! holds `compare.csv` (one row per run), `compare.md` (failure rate, mean and
-//! 99th-percentile test cost, mean ± sd over seeds, costs also normalised by the
-//! maximum over methods; time per run), `convergence.csv` and
+//! 99th-percentile test cost, mean ± sd over seeds, costs also divided by the
+//! largest magnitude over methods; time per run), `convergence.csv` and
 //! `convergence.svg` (test p99 per round and method), `simtime.md` (seconds
 //! per rollout with and without gradients) and every run's folder under
 //! `runs/ALGO-seedS/` (which `failmode plot` draws).
@@ -442,8 +442,10 @@ fn compare_md(
     wall: f64,
 ) -> String {
     let rs = rows(algos, jobs);
-    let max_mean = rs.iter().map(|r| r.1[1].0).fold(f64::NAN, f64::max);
-    let max_p99 = rs.iter().map(|r| r.1[2].0).fold(f64::NAN, f64::max);
+    // Normalised by the largest magnitude over methods, so that negative
+    // costs (search) keep their sign and every entry lies in [−1, 1].
+    let max_mean = rs.iter().map(|r| r.1[1].0.abs()).fold(f64::NAN, f64::max);
+    let max_p99 = rs.iter().map(|r| r.1[2].0.abs()).fold(f64::NAN, f64::max);
     let mut s = String::new();
     let _ = writeln!(s, "## compare: {}\n", a.system);
     let _ = writeln!(
@@ -475,7 +477,7 @@ fn compare_md(
     );
     let _ = writeln!(
         s,
-        "| method | gradients | failure rate | mean cost | p99 cost | mean cost / max | p99 / max | time per run (s) |"
+        "| method | gradients | failure rate | mean cost | p99 cost | mean / max\\|·\\| | p99 / max\\|·\\| | time per run (s) |"
     );
     let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
     for (al, r, n) in &rs {
