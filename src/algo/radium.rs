@@ -438,4 +438,7 @@ impl Scenario for WithDesignPrior<'_> {
     fn initial_designs(&self, seed: u64, n: usize) -> Option<Vec<f64>> {
         self.inner.initial_designs(seed, n)
     }
+    fn nominal_design(&self) -> Option<Vec<f64>> {
+        self.inner.nominal_design()
+    }
 }

@@ -2,14 +2,22 @@
 //! subcommand. Exit codes: 0 success, 2 bad input, 1 failure at run time.
 
 pub mod bench;
+pub mod certify;
 pub mod common;
 pub mod compare;
 pub mod eval;
+pub mod explain;
+pub mod gev;
 pub mod list;
+pub mod optimize;
 pub mod plot;
+pub mod powerflow;
+pub mod predict;
 pub mod run;
 pub mod sample;
 pub mod sample_prior;
+pub mod stl;
+pub mod stress;
 
 use clap::{Parser, Subcommand};
 
@@ -27,6 +35,10 @@ pub struct Cli {
 pub enum Command {
     /// Every system with its dimensions, threshold J* and defaults.
     List(list::ListArgs),
+    /// Failure prediction against fixed designs, large populations.
+    Predict(Box<predict::PredictArgs>),
+    /// Variance-regularised design optimisation (seed section 3.2, eqs. 3.1-3.2).
+    Optimize(optimize::OptimizeArgs),
     /// RADIUM: predict and repair the failures of a system (Algorithm 5.2.1).
     Run(run::RunArgs),
     /// Optimisation as inference for systems without exogenous parameters.
@@ -37,6 +49,18 @@ pub enum Command {
     SamplePrior(sample_prior::SamplePriorArgs),
     /// Throughput: evaluations per second and seconds per RADIUM round.
     Bench(bench::BenchArgs),
+    /// Robustness and satisfaction of an STL formula on a CSV signal.
+    Stl(stl::StlArgs),
+    /// Generalised extreme value fits of block maxima (seed eq. 3.4).
+    Gev(gev::GevArgs),
+    /// Certify a design: GEV bounds on its worst cost or sensitivity (Algorithms 3.3.1–3.3.2).
+    Certify(certify::CertifyArgs),
+    /// AC power flow of a MATPOWER case (a file or a built-in name such as case14).
+    Powerflow(powerflow::PowerflowArgs),
+    /// Cost distribution of one design over many prior samples (failure rate, quantiles, worst).
+    Stress(stress::StressArgs),
+    /// What the predicted failures of a power run mean: impaired lines, violated limits.
+    Explain(explain::ExplainArgs),
     /// Every method (RADIUM r1/r0 and the baselines) over several seeds:
     /// tables, convergence curves and simulation times (Figs. 5.6, 5.8, Table 5.1).
     Compare(compare::CompareArgs),
@@ -56,11 +80,19 @@ pub fn main() -> i32 {
     };
     let res = match &cli.command {
         Command::List(a) => list::run(a),
+        Command::Predict(a) => predict::run(a),
+        Command::Optimize(a) => optimize::run(a),
         Command::Run(a) => run::run(a),
         Command::Sample(a) => sample::run(a),
         Command::Eval(a) => eval::run(a),
         Command::SamplePrior(a) => sample_prior::run(a),
         Command::Bench(a) => bench::run(a),
+        Command::Stl(a) => stl::run(a),
+        Command::Gev(a) => gev::run(a),
+        Command::Certify(a) => certify::run(a),
+        Command::Powerflow(a) => powerflow::run(a),
+        Command::Stress(a) => stress::run(a),
+        Command::Explain(a) => explain::run(a),
         Command::Compare(a) => compare::run(a),
         Command::Plot(a) => plot::run(a),
     };

@@ -10,6 +10,9 @@ pub struct PlotArgs {
     /// A run folder (`failmode run --out`), or a `compare` folder, whose runs
     /// under `runs/` are all drawn.
     pub dir: PathBuf,
+    /// Write the pictures into this folder instead of the run folder.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
 }
 
 /// Runs the command.
@@ -37,7 +40,14 @@ pub fn run(a: &PlotArgs) -> Result<()> {
         )));
     }
     for d in dirs {
-        for f in crate::plot::plot_run(&d)? {
+        let out = a.out.as_ref().map(|o| {
+            if d == a.dir {
+                o.clone()
+            } else {
+                o.join(d.file_name().unwrap_or_default())
+            }
+        });
+        for f in crate::plot::plot_run(&d, out.as_deref())? {
             println!("wrote {}", f.display());
         }
     }

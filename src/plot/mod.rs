@@ -14,6 +14,7 @@
 pub mod chart;
 pub mod convergence;
 pub mod formation;
+pub mod power;
 pub mod search;
 
 use crate::error::{Error, Result};
@@ -66,8 +67,8 @@ impl RunFolder {
             constants,
             threshold,
             algo,
-            designs: csv::read(&dir.join("designs.csv"))?,
-            failures: csv::read(&dir.join("failures.csv"))?,
+            designs: csv::read_results(&dir.join("designs.csv"))?,
+            failures: csv::read_results(&dir.join("failures.csv"))?,
         })
     }
 
@@ -122,15 +123,17 @@ pub fn plotter(family: &str) -> Option<Plotter> {
     match family {
         "search" => Some(search::plot),
         "formation" => Some(formation::plot),
+        "power" => Some(power::plot),
         _ => None,
     }
 }
 
 /// Families with a plotter, for error messages.
-pub const FAMILIES: &[&str] = &["search", "formation"];
+pub const FAMILIES: &[&str] = &["search", "formation", "power"];
 
-/// Renders a run folder's pictures and writes them into it; returns the files.
-pub fn plot_run(dir: &Path) -> Result<Vec<PathBuf>> {
+/// Renders a run folder's pictures and writes them into `out` (the run folder
+/// itself when `None`); returns the files.
+pub fn plot_run(dir: &Path, out: Option<&Path>) -> Result<Vec<PathBuf>> {
     let run = RunFolder::read(dir)?;
     let fam = family(&run.system);
     let Some(p) = plotter(fam) else {
@@ -141,13 +144,15 @@ pub fn plot_run(dir: &Path) -> Result<Vec<PathBuf>> {
             FAMILIES.join(", ")
         )));
     };
-    let mut out = Vec::new();
+    let target = out.unwrap_or(dir);
+    std::fs::create_dir_all(target).map_err(|e| Error::io(target, e))?;
+    let mut written = Vec::new();
     for (name, svg) in p(&run)? {
-        let path = dir.join(&name);
+        let path = target.join(&name);
         crate::report::write_atomic(&path, svg.as_bytes())?;
-        out.push(path);
+        written.push(path);
     }
-    Ok(out)
+    Ok(written)
 }
 
 /// Maps a plotting error to a run-time error.

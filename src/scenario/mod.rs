@@ -11,10 +11,13 @@
 //! [`registry`] names every built-in system; [`Constants`] are the named,
 //! overridable constants of a system (`--set NAME=VALUE`).
 
+pub mod agv;
 pub mod ballistic;
 pub mod double_well;
 pub mod formation;
+pub mod manipulation;
 pub mod registry;
+pub mod satellite;
 pub mod search;
 
 use crate::ad::{Real, Tape, Var};
@@ -180,6 +183,12 @@ pub trait Scenario: Send + Sync {
     fn cost_matrix(&self, thetas: &[f64], phis: &[f64], wrt: Wrt) -> Evals {
         pairwise(self, thetas, phis, wrt)
     }
+    /// Costs (and gradients) of independent pairs (θ_k, φ_k), as [`pairs`]
+    /// returns them; the default evaluates every pair on its own, in
+    /// parallel ([`pairs_each`]); a system may batch pairs together.
+    fn cost_pairs(&self, thetas: &[f64], phis: &[f64], wrt: Wrt) -> (Vec<f64>, Vec<f64>) {
+        pairs_each(self, thetas, phis, wrt)
+    }
     /// Names of extra per-rollout trace metrics the system reports (e.g. the
     /// AGV's maximum estimation error), for `certify --metric NAME`.
     fn metric_names(&self) -> Vec<String> {
@@ -188,6 +197,11 @@ pub trait Scenario: Send + Sync {
     /// The values of [`Scenario::metric_names`] for one rollout.
     fn metrics(&self, _theta: &[f64], _phi: &[f64]) -> Vec<f64> {
         Vec::new()
+    }
+    /// The system's nominal (initial) design, where design optimisation
+    /// starts when no `--design` file is given; `None` if it has none.
+    fn nominal_design(&self) -> Option<Vec<f64>> {
+        None
     }
     /// The initial design population of `n` chains for a run seeded with
     /// `seed` (row-major), for systems whose design chains do not start at
@@ -201,8 +215,8 @@ pub trait Scenario: Send + Sync {
 /// The default batched evaluation: every pair on its own, in parallel.
 pub fn pairwise<S: Scenario + ?Sized>(sc: &S, thetas: &[f64], phis: &[f64], wrt: Wrt) -> Evals {
     let (dt, dp) = (sc.spec().design_dim(), sc.spec().exogenous_dim());
-    let n = if dt == 0 { 1 } else { thetas.len() / dt };
-    let m = if dp == 0 { 1 } else { phis.len() / dp };
+    let n = thetas.len().checked_div(dt).unwrap_or(1);
+    let m = phis.len().checked_div(dp).unwrap_or(1);
     let dim = match wrt {
         Wrt::None => 0,
         Wrt::Design => dt,
@@ -279,16 +293,29 @@ pub fn generic_cost_grad<S: System>(
 /// Costs (and gradients) of k independent pairs (θ_k, φ_k), in parallel: the
 /// "batched rollouts" of benchmarks and `failmode eval`. A population of one
 /// row is paired with every row of the other. Returns costs and, unless
-/// `wrt` is [`Wrt::None`], row-major gradients.
+/// `wrt` is [`Wrt::None`], row-major gradients. Delegates to
+/// [`Scenario::cost_pairs`].
 pub fn pairs<S: Scenario + ?Sized>(
     sc: &S,
     thetas: &[f64],
     phis: &[f64],
     wrt: Wrt,
 ) -> (Vec<f64>, Vec<f64>) {
+    sc.cost_pairs(thetas, phis, wrt)
+}
+
+/// [`pairs`] with every pair evaluated on its own by [`Scenario::cost`] or
+/// [`Scenario::cost_grad`], in parallel (the default of
+/// [`Scenario::cost_pairs`]).
+pub fn pairs_each<S: Scenario + ?Sized>(
+    sc: &S,
+    thetas: &[f64],
+    phis: &[f64],
+    wrt: Wrt,
+) -> (Vec<f64>, Vec<f64>) {
     let (dt, dp) = (sc.spec().design_dim(), sc.spec().exogenous_dim());
-    let nt = if dt == 0 { 1 } else { thetas.len() / dt };
-    let np = if dp == 0 { 1 } else { phis.len() / dp };
+    let nt = thetas.len().checked_div(dt).unwrap_or(1);
+    let np = phis.len().checked_div(dp).unwrap_or(1);
     let k = nt.max(np);
     let dim = match wrt {
         Wrt::None => 0,
