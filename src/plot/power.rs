@@ -28,11 +28,7 @@ pub fn plot(run: &RunFolder) -> Result<Pictures> {
             ev.violations.iter().filter(|v| v.quantity == "Vm").count()
         );
         let svg = network_svg(sys, &ev, IMPAIRED, &title)?;
-        let key = if ev.cost.is_nan() {
-            f64::INFINITY
-        } else {
-            ev.cost
-        };
+        let key = if ev.cost.is_nan() { f64::INFINITY } else { ev.cost };
         if worst.as_ref().is_none_or(|(c, _)| key > *c) {
             worst = Some((key, svg.clone()));
         }

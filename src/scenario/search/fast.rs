@@ -399,13 +399,7 @@ impl Search {
         self.pair_cost_in(seek.view(), hide.view(), adj, &mut ws)
     }
 
-    fn pair_cost_in(
-        &self,
-        seek: View,
-        hide: View,
-        adj: Option<Adjoints<'_>>,
-        ws: &mut CostScratch,
-    ) -> f64 {
+    fn pair_cost_in(&self, seek: View, hide: View, adj: Option<Adjoints<'_>>, ws: &mut CostScratch) -> f64 {
         #[cfg(target_arch = "x86_64")]
         {
             if std::is_x86_feature_detected!("avx2") {
@@ -429,13 +423,7 @@ impl Search {
     }
 
     #[inline(always)]
-    fn pair_cost_lanes(
-        &self,
-        seek: View,
-        hide: View,
-        adj: Option<Adjoints<'_>>,
-        ws: &mut CostScratch,
-    ) -> f64 {
+    fn pair_cost_lanes(&self, seek: View, hide: View, adj: Option<Adjoints<'_>>, ws: &mut CostScratch) -> f64 {
         let b = self.sharpness;
         let len = seek.len;
         let nd = seek.robots * len;
