@@ -7,9 +7,11 @@ use failmode::scenario::registry;
 
 /// Issue 2, item 12: with the defaults, RADIUM (R1) on search-3v5 on seeds 0–3,
 /// confirmed on 10⁴ further prior samples. The target is at most 1% on every
-/// seed; measured (BENCHMARKS.md): 0.34%, 0%, 0%, 1.46% — seed 3 misses it, so
-/// this test guards what is reached: every seed at most 2%, the mean over the
-/// four seeds at most 1%, and every seed far below its starting failure rate.
+/// seed; measured (BENCHMARKS.md): 0.10%, 0.72%, 0.05%, 0.36% confirmed, but
+/// 1.6% on seed 1's 1,000-sample test set, and an earlier build put seed 3 at
+/// 1.46%. So this test guards what is reliably reached: every seed at most 2%
+/// on both sets, the mean over the four seeds at most 1%, and every seed far
+/// below its starting failure rate.
 #[test]
 fn radium_repairs_search_3v5_on_seeds_0_to_3() {
     let sc = registry::build("search-3v5", &[]).unwrap();
