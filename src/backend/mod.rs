@@ -99,6 +99,8 @@ pub fn select(name: &str) -> Result<Box<dyn Engine>> {
         #[cfg(feature = "gpu")]
         "gpu" => Ok(Box::new(gpu::GpuEngine::require()?)),
         #[cfg(feature = "gpu")]
+        "auto" if !may_have_hardware_gpu() => Ok(Box::new(cpu::Cpu)),
+        #[cfg(feature = "gpu")]
         "auto" => match gpu::GpuEngine::open(gpu::device::Want::Hardware, true)? {
             Some(g) => {
                 let i = g.info();
@@ -117,4 +119,24 @@ pub fn select(name: &str) -> Result<Box<dyn Engine>> {
             "--backend {other}: expected auto, cpu or gpu"
         ))),
     }
+}
+
+/// Whether this machine may have a hardware GPU. On Linux a GPU driver exposes
+/// `/dev/dri/renderD*` or `/dev/nvidia*`; without either, `auto` goes straight
+/// to the CPU instead of waking software drivers (which also print noise such
+/// as "XDG_RUNTIME_DIR is invalid" while they are probed). Elsewhere: yes.
+#[cfg(feature = "gpu")]
+pub fn may_have_hardware_gpu() -> bool {
+    if !cfg!(target_os = "linux") {
+        return true;
+    }
+    let has = |dir: &str, prefix: &str| {
+        std::fs::read_dir(dir)
+            .map(|d| {
+                d.filter_map(|e| e.ok())
+                    .any(|e| e.file_name().to_string_lossy().starts_with(prefix))
+            })
+            .unwrap_or(false)
+    };
+    has("/dev/dri", "renderD") || has("/dev", "nvidia")
 }
