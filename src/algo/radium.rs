@@ -345,23 +345,16 @@ pub fn run(
         },
         &mut failures,
     )?;
-    let failure_costs = costs_of(engine, sc, &theta_star, &failures.x)?;
-    let final_test = summarize(&costs_of(engine, sc, &theta_star, &tests)?, hyper.threshold);
-    if final_test.nonfinite > 0 {
-        warnings.push(format!(
-            "{} of {} test samples gave a non-finite cost (counted as failures)",
-            final_test.nonfinite, final_test.count
-        ));
-    }
-    let confirm = if opts.confirm > 0 {
-        let more = draw_prior(&spec.exogenous_prior, opts.confirm, seed, Stream::Prior)?;
-        Some(summarize(
-            &costs_of(engine, sc, &theta_star, &more)?,
-            hyper.threshold,
-        ))
-    } else {
-        None
-    };
+    let (failure_costs, final_test, confirm) = final_metrics(
+        engine,
+        sc,
+        hyper,
+        opts,
+        &theta_star,
+        &failures.x,
+        &tests,
+        &mut warnings,
+    )?;
     Ok(RadiumResult {
         designs,
         failures,
@@ -375,6 +368,42 @@ pub fn run(
         complete,
         seconds: start.elapsed().as_secs_f64(),
     })
+}
+
+/// The metrics of the chosen design θ* after the last round, shared by RADIUM
+/// and the baselines: the costs of the final failures against it, its test-set
+/// summary (a warning if some test costs were non-finite), and, when
+/// `opts.confirm > 0`, its summary on that many further prior samples.
+#[allow(clippy::too_many_arguments)]
+pub fn final_metrics(
+    engine: &dyn Engine,
+    sc: &dyn Scenario,
+    hyper: &Hyper,
+    opts: &RunOptions,
+    theta_star: &[f64],
+    failures: &[f64],
+    tests: &[f64],
+    warnings: &mut Vec<String>,
+) -> Result<(Vec<f64>, CostSummary, Option<CostSummary>)> {
+    let failure_costs = costs_of(engine, sc, theta_star, failures)?;
+    let final_test = summarize(&costs_of(engine, sc, theta_star, tests)?, hyper.threshold);
+    if final_test.nonfinite > 0 {
+        warnings.push(format!(
+            "{} of {} test samples gave a non-finite cost (counted as failures)",
+            final_test.nonfinite, final_test.count
+        ));
+    }
+    let confirm = if opts.confirm > 0 {
+        let prior = &sc.spec().exogenous_prior;
+        let more = draw_prior(prior, opts.confirm, opts.seed, Stream::Prior)?;
+        Some(summarize(
+            &costs_of(engine, sc, theta_star, &more)?,
+            hyper.threshold,
+        ))
+    } else {
+        None
+    };
+    Ok((failure_costs, final_test, confirm))
 }
 
 /// Index of the largest value (NaN never wins).

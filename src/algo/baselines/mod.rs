@@ -23,7 +23,8 @@ pub mod reinforce;
 
 use super::metrics::summarize;
 use super::radium::{
-    Control, RadiumResult, RoundMetrics, RunOptions, argmax, costs_of, draw_prior, mean, test_set,
+    Control, RadiumResult, RoundMetrics, RunOptions, argmax, costs_of, draw_prior, final_metrics,
+    mean, test_set,
 };
 use crate::backend::{Engine, Phase};
 use crate::config::{Algo, Hyper};
@@ -287,23 +288,16 @@ pub fn run(
             &mut failures,
         )?;
     }
-    let failure_costs = costs_of(engine, sc, &theta_star, &failures.x)?;
-    let final_test = summarize(&costs_of(engine, sc, &theta_star, &tests)?, hyper.threshold);
-    if final_test.nonfinite > 0 {
-        warnings.push(format!(
-            "{} of {} test samples gave a non-finite cost (counted as failures)",
-            final_test.nonfinite, final_test.count
-        ));
-    }
-    let confirm = if opts.confirm > 0 {
-        let more = draw_prior(&spec.exogenous_prior, opts.confirm, seed, Stream::Prior)?;
-        Some(summarize(
-            &costs_of(engine, sc, &theta_star, &more)?,
-            hyper.threshold,
-        ))
-    } else {
-        None
-    };
+    let (failure_costs, final_test, confirm) = final_metrics(
+        engine,
+        sc,
+        hyper,
+        opts,
+        &theta_star,
+        &failures.x,
+        &tests,
+        &mut warnings,
+    )?;
     Ok(RadiumResult {
         designs,
         failures,
