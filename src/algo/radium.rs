@@ -162,12 +162,20 @@ pub fn run(
     observe: &mut dyn FnMut(&RoundMetrics) -> Control,
 ) -> Result<RadiumResult> {
     hyper.validate()?;
+    // A replaced design prior (e.g. centred on θ₀) applies to every method.
+    let owned;
+    let sc: &dyn Scenario = if let Some(p) = &opts.design_prior {
+        owned = WithDesignPrior::new(sc, p.clone())?;
+        &owned
+    } else {
+        sc
+    };
     if hyper.algo.is_baseline() {
         return super::baselines::run(sc, engine, hyper, opts, observe);
     }
     let start = Instant::now();
     let spec = sc.spec();
-    let (dt, dp) = (spec.design_dim(), spec.exogenous_dim());
+    let dp = spec.exogenous_dim();
     if dp == 0 {
         return Err(Error::input(format!(
             "{} has no exogenous parameters: RADIUM needs failures to predict; use `failmode sample`",
@@ -175,43 +183,8 @@ pub fn run(
         )));
     }
     let seed = opts.seed;
-    let owned;
-    let view: &dyn Scenario = if let Some(p) = &opts.design_prior {
-        owned = WithDesignPrior::new(sc, p.clone())?;
-        &owned
-    } else {
-        sc
-    };
-    let sc = view;
     let spec = sc.spec();
-    let x0 = match &opts.init_designs {
-        Some(rows) => {
-            if rows.is_empty() || rows.len() % dt != 0 {
-                return Err(Error::input(
-                    "initial designs: rows do not match the design dimension",
-                ));
-            }
-            let r = rows.len() / dt;
-            (0..hyper.designs)
-                .flat_map(|j| rows[(j % r) * dt..(j % r + 1) * dt].to_vec())
-                .collect()
-        }
-        None => match sc.initial_designs(seed, hyper.designs) {
-            Some(x) => x,
-            None => draw_prior(&spec.design_prior, hyper.designs, seed, Stream::InitDesign)?,
-        },
-    };
-    let mut designs = Chains::new(x0, dt);
-    let mut failures = Chains::new(
-        draw_prior(
-            &spec.exogenous_prior,
-            hyper.failures,
-            seed,
-            Stream::InitExogenous,
-        )?,
-        dp,
-    );
-    let tests = test_set(sc, hyper.test_size, seed)?;
+    let (mut designs, mut failures, tests) = initial_populations(sc, hyper, opts)?;
     let kernel = sampler_kernel(hyper.algo);
     let quench_allowed = hyper.algo == Algo::R1;
     let mut warnings = Vec::new();
@@ -368,6 +341,48 @@ pub fn run(
         complete,
         seconds: start.elapsed().as_secs_f64(),
     })
+}
+
+/// The starting point shared by RADIUM and the baselines: the design chains
+/// (from `opts.init_designs` cycled over the population, else the system's
+/// own initial designs, else prior draws), the failure chains (prior draws)
+/// and the fixed test set of the seed.
+pub fn initial_populations(
+    sc: &dyn Scenario,
+    hyper: &Hyper,
+    opts: &RunOptions,
+) -> Result<(Chains, Chains, Vec<f64>)> {
+    let spec = sc.spec();
+    let (dt, dp) = (spec.design_dim(), spec.exogenous_dim());
+    let seed = opts.seed;
+    let x0 = match &opts.init_designs {
+        Some(rows) => {
+            if rows.is_empty() || rows.len() % dt != 0 {
+                return Err(Error::input(
+                    "initial designs: rows do not match the design dimension",
+                ));
+            }
+            let r = rows.len() / dt;
+            (0..hyper.designs)
+                .flat_map(|j| rows[(j % r) * dt..(j % r + 1) * dt].to_vec())
+                .collect()
+        }
+        None => match sc.initial_designs(seed, hyper.designs) {
+            Some(x) => x,
+            None => draw_prior(&spec.design_prior, hyper.designs, seed, Stream::InitDesign)?,
+        },
+    };
+    let failures = draw_prior(
+        &spec.exogenous_prior,
+        hyper.failures,
+        seed,
+        Stream::InitExogenous,
+    )?;
+    Ok((
+        Chains::new(x0, dt),
+        Chains::new(failures, dp),
+        test_set(sc, hyper.test_size, seed)?,
+    ))
 }
 
 /// The metrics of the chosen design θ* after the last round, shared by RADIUM

@@ -23,8 +23,8 @@ pub mod reinforce;
 
 use super::metrics::summarize;
 use super::radium::{
-    Control, RadiumResult, RoundMetrics, RunOptions, argmax, costs_of, draw_prior, final_metrics,
-    mean, test_set,
+    Control, RadiumResult, RoundMetrics, RunOptions, argmax, costs_of, final_metrics,
+    initial_populations, mean,
 };
 use crate::backend::{Engine, Phase};
 use crate::config::{Algo, Hyper};
@@ -159,7 +159,7 @@ pub fn run(
     }
     let start = Instant::now();
     let spec = sc.spec();
-    let (dt, dp) = (spec.design_dim(), spec.exogenous_dim());
+    let dp = spec.exogenous_dim();
     if dp == 0 {
         return Err(Error::input(format!(
             "{} has no exogenous parameters: the baselines need failures",
@@ -167,34 +167,7 @@ pub fn run(
         )));
     }
     let seed = opts.seed;
-    let x0 = match &opts.init_designs {
-        Some(rows) => {
-            if rows.is_empty() || rows.len() % dt != 0 {
-                return Err(Error::input(
-                    "initial designs: rows do not match the design dimension",
-                ));
-            }
-            let r = rows.len() / dt;
-            (0..hyper.designs)
-                .flat_map(|j| rows[(j % r) * dt..(j % r + 1) * dt].to_vec())
-                .collect()
-        }
-        None => match sc.initial_designs(seed, hyper.designs) {
-            Some(x) => x,
-            None => draw_prior(&spec.design_prior, hyper.designs, seed, Stream::InitDesign)?,
-        },
-    };
-    let mut designs = Chains::new(x0, dt);
-    let mut failures = Chains::new(
-        draw_prior(
-            &spec.exogenous_prior,
-            hyper.failures,
-            seed,
-            Stream::InitExogenous,
-        )?,
-        dp,
-    );
-    let tests = test_set(sc, hyper.test_size, seed)?;
+    let (mut designs, mut failures, tests) = initial_populations(sc, hyper, opts)?;
     let init_best = argmax(
         &(0..designs.n)
             .map(|j| spec.design_prior.log_density::<f64>(designs.state(j)))

@@ -12,6 +12,7 @@
 
 use super::*;
 use crate::ad::Real;
+use crate::algo::radium::draw_prior;
 use crate::backend::cpu::Cpu;
 use crate::prior::Prior;
 use crate::scenario::{Constants, Generic, Spec, System};
