@@ -12,7 +12,11 @@ fn failmode(args: &[&str]) -> std::process::Output {
 }
 
 fn sweep(system: &str, dir: &Path, algos: &str) {
-    let out = failmode(&[
+    sweep_with(system, dir, algos, &[]);
+}
+
+fn sweep_with(system: &str, dir: &Path, algos: &str, extra: &[&str]) {
+    let mut args = vec![
         "compare",
         system,
         "--seeds",
@@ -34,7 +38,9 @@ fn sweep(system: &str, dir: &Path, algos: &str) {
         "--out",
         dir.to_str().unwrap(),
         "--overwrite",
-    ]);
+    ];
+    args.extend_from_slice(extra);
+    let out = failmode(&args);
     assert!(
         out.status.success(),
         "{}",
@@ -76,6 +82,59 @@ fn compare_and_plot_search() {
     );
     let pic = std::fs::read_to_string(dir.join("runs/r1-seed0/search.svg")).unwrap();
     assert!(pic.contains("<text") && pic.contains("escaping hiders"));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Fig. 5.11 and 5.13 on power-14: the further test samples of each run are
+/// those `failmode stress` draws for the run's seed, so its failure rate must
+/// agree exactly; the convergence picture marks where R1 starts quenching.
+#[test]
+fn compare_power_overconfidence_matches_stress() {
+    let dir = std::env::temp_dir().join(format!("failmode-compare-power-{}", std::process::id()));
+    sweep_with("power-14", &dir, "r1,gd-r", &["--stress-samples", "300"]);
+    let oc = std::fs::read_to_string(dir.join("overconfidence.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = oc.lines().skip(1).map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 2 * 2, "{oc}");
+    let svg = std::fs::read_to_string(dir.join("overconfidence.svg")).unwrap();
+    assert!(svg.contains("<svg") && svg.contains("gd-r") && svg.contains("J* = 4"));
+    let conv = std::fs::read_to_string(dir.join("convergence.svg")).unwrap();
+    assert!(
+        conv.contains("R1 quenches from round 2"),
+        "no quench marker"
+    );
+    assert!(
+        std::fs::read_to_string(dir.join("compare.md"))
+            .unwrap()
+            .contains("Fig. 5.11")
+    );
+    // Row of r1, seed 1 against `failmode stress` of its chosen design.
+    let r1s1 = rows.iter().find(|r| r[0] == "r1" && r[1] == "1").unwrap();
+    let st = dir.join("stress-r1-seed1");
+    let out = failmode(&[
+        "stress",
+        "power-14",
+        "--design",
+        dir.join("runs/r1-seed1/designs.csv").to_str().unwrap(),
+        "--samples",
+        "300",
+        "--seed",
+        "1",
+        "--threads",
+        "2",
+        "--out",
+        st.to_str().unwrap(),
+        "--overwrite",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let js: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(st.join("stress.json")).unwrap()).unwrap();
+    let fr: f64 = r1s1[2].parse().unwrap();
+    let want = js["failure_rate"].as_f64().unwrap();
+    assert_eq!(fr, want, "compare's further samples differ from stress's");
     std::fs::remove_dir_all(&dir).ok();
 }
 

@@ -18,7 +18,8 @@ use crate::algo::radium::{self, Control, RadiumResult, RunOptions};
 use crate::backend::{self, Engine};
 use crate::config::{Algo, Hyper};
 use crate::error::{Error, Result};
-use crate::plot::convergence::{self, Curve, mean_sd};
+use crate::plot::convergence::{self, Curve, Marker, mean_sd};
+use crate::plot::overconfidence::{self, Column};
 use crate::report::OutDir;
 use crate::report::csv::fmt_num;
 use crate::report::radium::{RunContext, write_run};
@@ -94,6 +95,11 @@ pub struct CompareArgs {
     /// Single rollouts timed for `simtime.md` (per kind; 0 skips it).
     #[arg(long, default_value_t = 100)]
     pub simtime_trials: usize,
+    /// Evaluate every run's chosen design on this many further prior
+    /// samples and draw its predicted failures against them
+    /// (`overconfidence.svg`, seed Fig. 5.11; the seed uses 10⁶); 0 skips it.
+    #[arg(long, default_value_t = 0)]
+    pub stress_samples: usize,
     /// Output folder.
     #[arg(long)]
     pub out: PathBuf,
@@ -340,6 +346,17 @@ pub fn run(a: &CompareArgs) -> Result<()> {
     out.write("compare.csv", compare_csv(&a.system, &base, &jobs))?;
     out.write("convergence.csv", convergence_csv(&jobs))?;
     let curves = curves(&algos, &jobs);
+    let markers: Vec<Marker> = if algos.contains(&Algo::R1) && base.quench > 0 {
+        vec![Marker {
+            round: (base.rounds.saturating_sub(base.quench) + 1) as f64,
+            label: format!(
+                "R1 quenches from round {}",
+                base.rounds.saturating_sub(base.quench) + 1
+            ),
+        }]
+    } else {
+        Vec::new()
+    };
     out.write(
         "convergence.svg",
         convergence::svg(
@@ -349,21 +366,197 @@ pub fn run(a: &CompareArgs) -> Result<()> {
             ),
             "p99 cost",
             &curves,
-            false,
+            wide_positive(&curves),
+            &markers,
         )?,
     )?;
-    let md = compare_md(a, &base, &algos, &jobs, threads, wall);
+    let stress = if a.stress_samples > 0 {
+        let st = a
+            .common
+            .with_pool(|| stress_rows(sc, &algos, &jobs, a.stress_samples, base.threshold))?;
+        out.write("overconfidence.csv", overconfidence_csv(&st))?;
+        out.write(
+            "overconfidence.svg",
+            overconfidence::svg(
+                &format!(
+                    "{}: predicted failures vs {} test samples per run",
+                    a.system, a.stress_samples
+                ),
+                &st.columns,
+                base.threshold,
+            )?,
+        )?;
+        Some(st)
+    } else {
+        None
+    };
+    let mut md = compare_md(a, &base, &algos, &jobs, threads, wall);
+    if let Some(st) = &stress {
+        md.push_str(&overconfidence_md(st, a.stress_samples, base.threshold));
+    }
     out.write("compare.md", &md)?;
     if let Some(sim) = &sim {
         out.write("simtime.md", simtime_md(&a.system, sim, threads))?;
     }
     print!("{md}");
     println!(
-        "wrote {}/{{compare.csv, compare.md, convergence.csv, convergence.svg{}}} and runs/",
+        "wrote {}/{{compare.csv, compare.md, convergence.csv, convergence.svg{}{}}} and runs/",
         out.path.display(),
-        if sim.is_some() { ", simtime.md" } else { "" }
+        if sim.is_some() { ", simtime.md" } else { "" },
+        if stress.is_some() {
+            ", overconfidence.csv, overconfidence.svg"
+        } else {
+            ""
+        }
     );
     Ok(())
+}
+
+/// Log scale for the convergence curves when every finite mean is positive
+/// and they span more than two decades (power: from hundreds to below J*).
+fn wide_positive(curves: &[Curve]) -> bool {
+    let ys: Vec<f64> = curves
+        .iter()
+        .flat_map(|c| c.points.iter().map(|p| p.1))
+        .filter(|y| y.is_finite())
+        .collect();
+    let lo = ys.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = ys.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    lo > 0.0 && hi / lo > 100.0
+}
+
+/// Fig. 5.11's data: per run, the chosen design's costs on further prior
+/// samples summarised, and per method the pooled column of the figure.
+struct Stress {
+    runs: Vec<StressRun>,
+    columns: Vec<Column>,
+}
+
+/// One run's chosen design on the further prior samples.
+struct StressRun {
+    algo: Algo,
+    seed: u64,
+    failure_rate: f64,
+    nonfinite: usize,
+    /// [`overconfidence::quantiles`] of its costs.
+    quantiles: [f64; 6],
+    /// Costs of its predicted failures.
+    predicted: Vec<f64>,
+}
+
+/// Evaluates every run's chosen design on `n` prior samples of its seed
+/// (the `failmode stress` samples: sample i is the same for every method of
+/// a seed), one run at a time so that only one run's costs are held.
+fn stress_rows(
+    sc: &dyn Scenario,
+    algos: &[Algo],
+    jobs: &[Job],
+    n: usize,
+    threshold: f64,
+) -> Stress {
+    let dt = sc.spec().design_dim();
+    let mut runs = Vec::new();
+    let mut columns = Vec::new();
+    for &al in algos {
+        let mut pooled: Vec<f64> = Vec::new();
+        let mut predicted = Vec::new();
+        for j in jobs.iter().filter(|j| j.algo == al) {
+            let k = j.result.chosen;
+            let theta = &j.result.designs.x[k * dt..(k + 1) * dt];
+            let costs = super::stress::stress_costs(sc, theta, j.seed, n, 16_384, |_| {});
+            let fails = costs
+                .iter()
+                .filter(|&&c| c > threshold || c.is_nan())
+                .count();
+            let nonfinite = costs.iter().filter(|c| !c.is_finite()).count();
+            runs.push(StressRun {
+                algo: al,
+                seed: j.seed,
+                failure_rate: fails as f64 / n as f64,
+                nonfinite,
+                quantiles: overconfidence::quantiles(&costs),
+                predicted: j.result.failure_costs.clone(),
+            });
+            predicted.extend_from_slice(&j.result.failure_costs);
+            pooled.extend_from_slice(&costs);
+        }
+        columns.push(Column {
+            label: al.name().into(),
+            quantiles: overconfidence::quantiles(&pooled),
+            predicted,
+        });
+    }
+    Stress { runs, columns }
+}
+
+fn overconfidence_csv(st: &Stress) -> String {
+    let mut s =
+        String::from("algo,seed,failure_rate,nonfinite,p1,p25,p50,p75,p99,max,predicted_costs\n");
+    for r in &st.runs {
+        let pred: Vec<String> = r.predicted.iter().map(|&c| fmt_num(c)).collect();
+        let _ = writeln!(
+            s,
+            "{},{},{},{},{},\"{}\"",
+            r.algo.name(),
+            r.seed,
+            fmt_num(r.failure_rate),
+            r.nonfinite,
+            r.quantiles
+                .iter()
+                .map(|&v| fmt_num(v))
+                .collect::<Vec<_>>()
+                .join(","),
+            pred.join(";")
+        );
+    }
+    s
+}
+
+fn overconfidence_md(st: &Stress, n: usize, threshold: f64) -> String {
+    let mut s = format!(
+        "\n### Predicted failures against {n} test samples per run (Fig. 5.11)\n\n\
+         Failure rate of each chosen design on {n} further prior samples, its p99 test cost, \
+         and its predicted failures' median cost and the share of them above J* = {threshold} \
+         (mean ± sd over seeds). A method whose predicted failures cost much less than the \
+         test set's tail is overconfident. Figure: `overconfidence.svg`.\n\n\
+         | method | failure rate | p99 test cost | median predicted cost | predicted above J* |\n\
+         |---|---|---|---|---|\n"
+    );
+    for c in &st.columns {
+        let rs: Vec<&StressRun> = st
+            .runs
+            .iter()
+            .filter(|r| r.algo.name() == c.label)
+            .collect();
+        let fr = mean_sd(&rs.iter().map(|r| r.failure_rate).collect::<Vec<_>>());
+        let p99 = mean_sd(&rs.iter().map(|r| r.quantiles[4]).collect::<Vec<_>>());
+        let med = mean_sd(
+            &rs.iter()
+                .map(|r| crate::stats::empirical::quantile(&r.predicted, 0.5))
+                .collect::<Vec<_>>(),
+        );
+        let above = mean_sd(
+            &rs.iter()
+                .map(|r| {
+                    r.predicted
+                        .iter()
+                        .filter(|&&v| v > threshold || v.is_nan())
+                        .count() as f64
+                        / r.predicted.len().max(1) as f64
+                })
+                .collect::<Vec<_>>(),
+        );
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} |",
+            c.label,
+            pm(fr, 4),
+            pm(p99, 3),
+            pm(med, 3),
+            pm(above, 2)
+        );
+    }
+    s
 }
 
 fn compare_csv(system: &str, h: &Hyper, jobs: &[Job]) -> String {

@@ -30,9 +30,26 @@ pub fn mean_sd(xs: &[f64]) -> (f64, f64) {
     (m, v.sqrt())
 }
 
+/// A vertical line at a round, with its legend text (e.g. where R1's
+/// quenching starts, seed Fig. 5.13).
+#[derive(Clone, Debug)]
+pub struct Marker {
+    /// Round (x position).
+    pub round: f64,
+    /// Legend text.
+    pub label: String,
+}
+
 /// Renders the curves as an SVG document. Non-finite points are skipped;
-/// `log_y` plots log10 of the statistic (labelled as such).
-pub fn svg(title: &str, y_label: &str, curves: &[Curve], log_y: bool) -> Result<String> {
+/// `log_y` plots log10 of the statistic (labelled as such); each marker is a
+/// dashed vertical line.
+pub fn svg(
+    title: &str,
+    y_label: &str,
+    curves: &[Curve],
+    log_y: bool,
+    markers: &[Marker],
+) -> Result<String> {
     let tf = |y: f64| if log_y { y.max(1e-12).log10() } else { y };
     let mut xmax: f64 = 1.0;
     let (mut ylo, mut yhi) = (f64::INFINITY, f64::NEG_INFINITY);
@@ -76,6 +93,18 @@ pub fn svg(title: &str, y_label: &str, curves: &[Curve], log_y: bool) -> Result<
             .light_line_style(WHITE.mix(0.0))
             .draw()
             .map_err(draw_err)?;
+        for m in markers {
+            chart
+                .draw_series(DashedLineSeries::new(
+                    [(m.round, ylo - pad), (m.round, yhi + pad)],
+                    6,
+                    4,
+                    BLACK.stroke_width(1),
+                ))
+                .map_err(draw_err)?
+                .label(m.label.clone())
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+        }
         for (k, c) in curves.iter().enumerate() {
             let col = colour(k);
             let pts: Vec<(f64, f64, f64)> = c
@@ -137,10 +166,14 @@ mod tests {
                 points: (1..=10).map(|i| (i as f64, 5.0, f64::NAN)).collect(),
             },
         ];
-        let s = svg("test p99 per round", "p99 cost", &curves, false).unwrap();
+        let quench = [Marker {
+            round: 7.0,
+            label: "quench starts".into(),
+        }];
+        let s = svg("test p99 per round", "p99 cost", &curves, false, &quench).unwrap();
         assert!(s.starts_with("<svg") || s.contains("<svg"));
         // Title, axis label and legend entries are real SVG text.
-        for t in ["test p99 per round", "round", "r1", "gd-a"] {
+        for t in ["test p99 per round", "round", "r1", "gd-a", "quench starts"] {
             assert!(
                 s.contains(&format!(">{t}<")) || s.contains(t),
                 "missing text {t}"

@@ -14,6 +14,7 @@
 pub mod chart;
 pub mod convergence;
 pub mod formation;
+pub mod overconfidence;
 pub mod power;
 pub mod search;
 
