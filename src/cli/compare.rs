@@ -13,7 +13,8 @@
 //! `runs/ALGO-seedS/` (which `failmode plot` draws).
 
 use super::common::Common;
-use super::run::{RunArgs, apply_flags, interrupt_flag};
+use super::flags::RadiumFlags;
+use super::run::interrupt_flag;
 use crate::algo::radium::{self, Control, RadiumResult, RunOptions};
 use crate::backend::{self, Engine};
 use crate::config::{Algo, Hyper};
@@ -59,39 +60,9 @@ pub struct CompareArgs {
     /// worse than the worst one so far by this margin (negative: off).
     #[arg(long, default_value_t = 1e-3, allow_negative_numbers = true)]
     pub no_worse_margin: f64,
-    /// Rounds N.
-    #[arg(long)]
-    pub rounds: Option<usize>,
-    /// Steps K per round and population.
-    #[arg(long)]
-    pub steps: Option<usize>,
-    /// Size of the design population.
-    #[arg(long)]
-    pub designs: Option<usize>,
-    /// Size of the failure population.
-    #[arg(long)]
-    pub failures: Option<usize>,
-    /// Tempering rate α (turns tempering on).
-    #[arg(long, value_name = "ALPHA", conflicts_with = "no_temper")]
-    pub temper: Option<f64>,
-    /// Turn tempering off.
-    #[arg(long)]
-    pub no_temper: bool,
-    /// Quench the last R rounds (R1 only).
-    #[arg(long, value_name = "R")]
-    pub quench: Option<usize>,
-    /// Quench both populations in those rounds.
-    #[arg(long)]
-    pub quench_both: bool,
-    /// Step size ε of the design chains.
-    #[arg(long)]
-    pub step_design: Option<f64>,
-    /// Step size ε of the failure chains.
-    #[arg(long)]
-    pub step_exogenous: Option<f64>,
-    /// Gradient clipping constant c; `inf` for none.
-    #[arg(long)]
-    pub clip: Option<String>,
+    /// RADIUM hyper-parameters, the same for every method (`--quench` applies to R1 only).
+    #[command(flatten)]
+    pub radium: RadiumFlags,
     /// Single rollouts timed for `simtime.md` (per kind; 0 skips it).
     #[arg(long, default_value_t = 100)]
     pub simtime_trials: usize,
@@ -116,30 +87,6 @@ struct Job {
     algo: Algo,
     seed: u64,
     result: RadiumResult,
-}
-
-fn run_args(a: &CompareArgs) -> RunArgs {
-    RunArgs {
-        system: a.system.clone(),
-        algo: None,
-        rounds: a.rounds,
-        steps: a.steps,
-        designs: a.designs,
-        failures: a.failures,
-        temper: a.temper,
-        no_temper: a.no_temper,
-        quench: a.quench,
-        quench_both: a.quench_both,
-        step_design: a.step_design,
-        step_exogenous: a.step_exogenous,
-        clip: a.clip.clone(),
-        init_design: None,
-        centred_prior: None,
-        confirm: 0,
-        out: None,
-        overwrite: false,
-        common: a.common.clone(),
-    }
 }
 
 /// The CPU model of this machine (first `model name` of /proc/cpuinfo).
@@ -272,7 +219,7 @@ pub fn run(a: &CompareArgs) -> Result<()> {
         return Err(Error::input("--algos: give at least one method"));
     }
     let mut r = a.common.resolve(&a.system)?;
-    apply_flags(&mut r.hyper, &run_args(a))?;
+    a.radium.apply(&mut r.hyper)?;
     let base = r.hyper.clone();
     let sc = r.scenario.as_ref();
     let engine = backend::select(&a.common.backend)?;

@@ -8,6 +8,7 @@ pub mod compare;
 pub mod compare_stl;
 pub mod eval;
 pub mod explain;
+pub mod flags;
 pub mod gev;
 pub mod list;
 pub mod optimize;

@@ -4,6 +4,7 @@
 //! and marks the manifest incomplete.
 
 use super::common::Common;
+use super::flags::RadiumFlags;
 use crate::algo::metrics::wilson;
 use crate::algo::radium::{self, Control, RadiumResult, RoundMetrics, RunOptions};
 use crate::backend::{self, Engine};
@@ -27,39 +28,9 @@ pub struct RunArgs {
     /// Algorithm: r1 (RADIUM with MALA) or r0 (RADIUM with RMH).
     #[arg(long)]
     pub algo: Option<String>,
-    /// Rounds N.
-    #[arg(long)]
-    pub rounds: Option<usize>,
-    /// Sampler steps K per round and population.
-    #[arg(long)]
-    pub steps: Option<usize>,
-    /// Size of the design population.
-    #[arg(long)]
-    pub designs: Option<usize>,
-    /// Size of the failure population.
-    #[arg(long)]
-    pub failures: Option<usize>,
-    /// Tempering rate α (turns tempering on).
-    #[arg(long, value_name = "ALPHA", conflicts_with = "no_temper")]
-    pub temper: Option<f64>,
-    /// Turn tempering off (τ = 1 in every round).
-    #[arg(long)]
-    pub no_temper: bool,
-    /// Quench the last R rounds (gradient steps only; R1).
-    #[arg(long, value_name = "R")]
-    pub quench: Option<usize>,
-    /// Quench both populations in those rounds, not only the designs.
-    #[arg(long)]
-    pub quench_both: bool,
-    /// Step size ε of the design chains.
-    #[arg(long)]
-    pub step_design: Option<f64>,
-    /// Step size ε of the failure chains.
-    #[arg(long)]
-    pub step_exogenous: Option<f64>,
-    /// Gradient clipping constant c (‖g‖ ≤ c·√dim); `inf` for none.
-    #[arg(long)]
-    pub clip: Option<String>,
+    /// RADIUM hyper-parameters.
+    #[command(flatten)]
+    pub radium: RadiumFlags,
     /// Start the design chains from the rows of this CSV (e.g. a designs.csv).
     #[arg(long, value_name = "FILE")]
     pub init_design: Option<PathBuf>,
@@ -84,48 +55,10 @@ pub struct RunArgs {
 
 /// Applies the explicit flags of `run` on top of `--config`/`--set`.
 pub fn apply_flags(h: &mut Hyper, a: &RunArgs) -> Result<()> {
-    let mut set = |k: &str, v: String| -> Result<()> {
-        h.set(k, &v)?;
-        Ok(())
-    };
     if let Some(v) = &a.algo {
-        set("algo", v.clone())?;
+        h.set("algo", v)?;
     }
-    if let Some(v) = a.rounds {
-        set("rounds", v.to_string())?;
-    }
-    if let Some(v) = a.steps {
-        set("steps", v.to_string())?;
-    }
-    if let Some(v) = a.designs {
-        set("designs", v.to_string())?;
-    }
-    if let Some(v) = a.failures {
-        set("failures", v.to_string())?;
-    }
-    if let Some(v) = a.temper {
-        set("temper", "true".into())?;
-        set("alpha", v.to_string())?;
-    }
-    if a.no_temper {
-        set("temper", "false".into())?;
-    }
-    if let Some(v) = a.quench {
-        set("quench", v.to_string())?;
-    }
-    if a.quench_both {
-        set("quench_both", "true".into())?;
-    }
-    if let Some(v) = a.step_design {
-        set("step_design", v.to_string())?;
-    }
-    if let Some(v) = a.step_exogenous {
-        set("step_exogenous", v.to_string())?;
-    }
-    if let Some(v) = &a.clip {
-        set("clip", v.clone())?;
-    }
-    h.validate()
+    a.radium.apply(h)
 }
 
 /// Reads initial designs (and the row to centre a prior on) from a CSV.
