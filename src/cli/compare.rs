@@ -626,8 +626,15 @@ fn compare_md(
     let rs = rows(algos, jobs);
     // Normalised by the largest magnitude over methods, so that negative
     // costs (search) keep their sign and every entry lies in [−1, 1].
-    let max_mean = rs.iter().map(|r| r.1[1].0.abs()).fold(f64::NAN, f64::max);
-    let max_p99 = rs.iter().map(|r| r.1[2].0.abs()).fold(f64::NAN, f64::max);
+    // An infinite entry (a non-converged power flow in more than 1% of a
+    // test set) is left out of the maximum, so the other methods keep a scale.
+    let finite_max = |k: usize| {
+        rs.iter()
+            .map(|r| r.1[k].0.abs())
+            .filter(|v| v.is_finite())
+            .fold(f64::NAN, f64::max)
+    };
+    let (max_mean, max_p99) = (finite_max(1), finite_max(2));
     let mut s = String::new();
     let _ = writeln!(s, "## compare: {}\n", a.system);
     let _ = writeln!(
