@@ -30,6 +30,7 @@
 
 pub mod eigen;
 pub mod fast;
+pub mod tridiag;
 
 use super::{Constants, Spec, System};
 use crate::ad::{Real, smooth};

@@ -1,15 +1,16 @@
 //! The fast `f64` path of the formation system: one pass per rollout, forward
-//! tangents per drone, λ₂ followed along the trajectory by warm-started Jacobi,
-//! and the soft maximum over time accumulated online with its gradient.
+//! tangents per drone, λ₂ and v₂ per time step by the tridiagonal solver of
+//! [`super::tridiag`], and the soft maximum over time accumulated online with
+//! its gradient.
 //!
 //! 1. **Tangents by drone.** A drone's trajectory depends only on its own 6
 //!    control coordinates and on the 4 wind parameters (never on the link
 //!    strengths), so for ∂J/∂θ each drone carries a 2 × 6 tangent of position
 //!    and velocity, and for ∂J/∂φ a 2 × 4 one; the link strengths enter only
 //!    the Laplacian and get their derivative there.
-//! 2. **λ₂ and its gradient.** The eigenvectors of step t − 1 rotate the
-//!    Laplacian of step t to nearly diagonal form, and Jacobi finishes it in
-//!    one or two sweeps ([`eigen::jacobi`]). Then
+//! 2. **λ₂ and its gradient.** Only the pair (λ₂, v₂) is computed, by
+//!    deflating λ₁ = 0, tridiagonalising, a Sturm-safeguarded Laguerre
+//!    iteration and inverse iteration ([`Lambda2Solver`]). Then
 //!    ∂λ₂/∂p_i = Σ_j (v_i − v_j)² ∂a_ij/∂p_i and ∂λ₂/∂s_ij = σ(·)(v_i − v_j)²
 //!    (dλ₂ = v₂ᵀ dL v₂).
 //! 3. **Online soft maximum.** softmax_b over t of x_t = 1/(λ₂ + ε) and its
@@ -18,7 +19,8 @@
 //!
 //! Parity with the generic reference, values and gradients, is tested.
 
-use super::{Formation, N_CP, PER_DRONE, WIND_DIM, Wind, eigen};
+use super::tridiag::Lambda2Solver;
+use super::{Formation, N_CP, PER_DRONE, WIND_DIM, Wind};
 use crate::ad::{Dual, smooth};
 use crate::scenario::{Scenario, Spec, System, Wrt};
 
@@ -84,10 +86,9 @@ impl Formation {
                 dv: [[0.0; D]; 2],
             })
             .collect();
-        let mut vecs = eigen::identity::<f64>(n);
+        let mut lambda2 = Lambda2Solver::new(n);
+        let mut v2 = vec![0.0; n];
         let mut lap = vec![0.0; n * n];
-        let mut rot = vec![0.0; n * n];
-        let mut tmp = vec![0.0; n * n];
         let mut sig = vec![0.0; ne];
         let mut gt = vec![0.0; gdim];
         let mut acc = vec![0.0; gdim];
@@ -136,7 +137,7 @@ impl Formation {
                     d.p[k] += dt * d.v[k];
                 }
             }
-            // 2. Laplacian and λ₂ by warm-started Jacobi.
+            // 2. Laplacian, λ₂ and v₂.
             lap.iter_mut().for_each(|x| *x = 0.0);
             for (e, &(i, j)) in self.pairs.iter().enumerate() {
                 let dx = drones[i].p[0] - drones[j].p[0];
@@ -148,28 +149,7 @@ impl Formation {
                 lap[i * n + i] += a;
                 lap[j * n + j] += a;
             }
-            // rot = Vᵀ L V
-            for i in 0..n {
-                for j in 0..n {
-                    let mut acc_ = 0.0;
-                    for k in 0..n {
-                        acc_ += lap[i * n + k] * vecs[k * n + j];
-                    }
-                    tmp[i * n + j] = acc_;
-                }
-            }
-            for i in 0..n {
-                for j in 0..n {
-                    let mut acc_ = 0.0;
-                    for k in 0..n {
-                        acc_ += vecs[k * n + i] * tmp[k * n + j];
-                    }
-                    rot[i * n + j] = acc_;
-                }
-            }
-            eigen::jacobi(&mut rot, &mut vecs, n);
-            let k2 = eigen::second_smallest(&rot, n);
-            let lam = rot[k2 * n + k2];
+            let lam = lambda2.follow(&lap, &mut v2);
             let x = 1.0 / (lam + eps);
             let bx = b * x;
             if !bx.is_finite() {
@@ -194,7 +174,7 @@ impl Formation {
                     gt.iter_mut().for_each(|g| *g = 0.0);
                 }
                 for (e, &(i, j)) in self.pairs.iter().enumerate() {
-                    let dv = vecs[i * n + k2] - vecs[j * n + k2];
+                    let dv = v2[i] - v2[j];
                     let dv2 = dv * dv;
                     // ∂a_ij/∂p_i = s σ(1 − σ)·k·(−2)(p_i − p_j)
                     let coef = dxl * dv2 * s[e] * sig[e] * (1.0 - sig[e]) * ka * -2.0;
@@ -316,7 +296,7 @@ mod tests {
             sp.exogenous_prior.sample(&mut seq, &mut ph);
             let reference: f64 = System::cost(&f, &th, &ph);
             let fast = Scenario::cost(&f, &th, &ph);
-            // The fast path follows the same eigenvalue by different rotations;
+            // The fast path and the reference (Jacobi) compute λ₂ differently;
             // both are λ₂ to ~1e-15 relative, amplified by 1/(λ₂+ε)² ≤ 1e4.
             assert!(
                 (reference - fast).abs() <= 1e-9 * (1.0 + reference.abs()),
