@@ -671,6 +671,9 @@ impl Scenario for Dispatch {
     fn nominal_design(&self) -> Option<Vec<f64>> {
         Some(self.case_design())
     }
+    fn as_any(&self) -> Option<&dyn std::any::Any> {
+        Some(self)
+    }
     fn cost_matrix(&self, thetas: &[f64], phis: &[f64], wrt: Wrt) -> Evals {
         let (dt, dp) = (self.spec.design_dim(), self.spec.exogenous_dim());
         let n = thetas.len() / dt;

@@ -210,6 +210,12 @@ pub trait Scenario: Send + Sync {
     fn initial_designs(&self, _seed: u64, _n: usize) -> Option<Vec<f64>> {
         None
     }
+    /// The concrete system, for backends with kernels specialised to it
+    /// (the GPU's power kernels downcast to the dispatch system); `None`, the
+    /// default, for systems that do not offer it.
+    fn as_any(&self) -> Option<&dyn std::any::Any> {
+        None
+    }
 }
 
 /// The default batched evaluation: every pair on its own, in parallel.

@@ -9,7 +9,11 @@
 //!   read-back copies of state, ℓ, gradient and counts, 4P(2d + 1) + 8P;
 //! * cost matrix of n × m pairs with gradients of dimension g: costs 4nm +
 //!   gradients 4nmg + own parameters + counterpart parameters and paths, plus
-//!   read-back copies of costs and gradients.
+//!   read-back copies of costs and gradients;
+//! * power cost matrix ([`power_matrix`]): costs 4nm + gradients 4nmg +
+//!   designs 4n·dθ + samples 4m·dφ + network table 4T + the Newton
+//!   workspace 4cW (c pairs per chunk, W floats per pair), plus read-back
+//!   copies 4nm(1 + g).
 //!
 //! Every single buffer must fit `max_storage_buffer_binding_size` and
 //! `max_buffer_size`; a run that does not is refused with the figures.
@@ -109,6 +113,36 @@ pub fn matrix(
             ("own parameters", 4 * (own * d_own) as u64),
             ("counterpart", 4 * (other * d_other) as u64),
             ("counterpart paths", 8 * (other * r_other * len) as u64),
+        ],
+        staging: 4 * pairs * (1 + g),
+    }
+}
+
+/// The footprint of an n × m power cost matrix with gradients of dimension
+/// `g` (design dimension `d_t`, exogenous `d_p`), run in chunks of `chunk`
+/// pairs that share a workspace of `w` floats per pair, with a network table
+/// of `table` words.
+#[allow(clippy::too_many_arguments)]
+pub fn power_matrix(
+    n: usize,
+    m: usize,
+    g: usize,
+    d_t: usize,
+    d_p: usize,
+    chunk: usize,
+    w: usize,
+    table: usize,
+) -> Footprint {
+    let pairs = (n * m) as u64;
+    let g = g as u64;
+    Footprint {
+        buffers: vec![
+            ("cost", 4 * pairs),
+            ("gradient", 4 * pairs * g),
+            ("designs", 4 * (n * d_t) as u64),
+            ("samples", 4 * (m * d_p) as u64),
+            ("network table", 4 * table as u64),
+            ("Newton workspace", 4 * (chunk * w) as u64),
         ],
         staging: 4 * pairs * (1 + g),
     }

@@ -7,7 +7,8 @@
 //! tangents, and a whole sampler phase (K MALA, RMH or quench steps of every
 //! chain against a fixed counterpart) in one dispatch.
 //!
-//! Kernels exist for the search presets. For other systems the engine either
+//! Kernels exist for the search presets and the power dispatch systems
+//! (module [`power`]). For other systems the engine either
 //! refuses (`--backend gpu`) or hands the work to the CPU engine
 //! (`--backend auto`), saying so once.
 
@@ -16,6 +17,7 @@ pub mod buffers;
 pub mod device;
 pub mod layout;
 pub mod memory;
+pub mod power;
 pub mod search;
 pub mod shaders;
 
@@ -224,6 +226,9 @@ impl Engine for GpuEngine {
         phis: &[f64],
         wrt: Wrt,
     ) -> Result<Evals> {
+        if let Some(d) = power::dispatch_of(sc) {
+            return self.power_matrix(d, thetas, phis, wrt);
+        }
         match search::search_of(sc) {
             Some(s) => self.search_matrix(&s, thetas, phis, wrt),
             None => {
@@ -239,6 +244,9 @@ impl Engine for GpuEngine {
         population: usize,
         counterpart: usize,
     ) -> Result<Option<u64>> {
+        if let Some(d) = power::dispatch_of(sc) {
+            return self.power_memory(d, role, population, counterpart).map(Some);
+        }
         let Some(s) = search::search_of(sc) else {
             return Ok(None);
         };
@@ -255,6 +263,9 @@ impl Engine for GpuEngine {
         Ok(Some(f.total()))
     }
     fn advance(&self, sc: &dyn Scenario, phase: &Phase, chains: &mut Chains) -> Result<Stats> {
+        if power::dispatch_of(sc).is_some() {
+            return self.power_advance(sc, phase, chains);
+        }
         match search::search_of(sc) {
             Some(s) => self.search_advance(&s, sc, phase, chains),
             None => {

@@ -1,0 +1,406 @@
+//! The power dispatch system (`power-14`, `power-57`, `power` on a case file)
+//! on the GPU: costs and gradients of (θ, φ) pairs in `f32`, one invocation
+//! per pair (kernels `shaders/power_*.wgsl`; seed section 5.4.1, appendix
+//! B.1.1; SCENARIOS.md "power").
+//!
+//! Each invocation scales Ybus by its line states σ(2y), solves the AC power
+//! flow by Newton–Raphson in `f32` from a flat start with the CPU's
+//! fixed-pattern sparse LU (same minimum-degree order, no pivoting) in a
+//! per-thread storage-buffer workspace, evaluates J with its penalties and,
+//! when asked, its gradient with respect to θ or φ by one adjoint solve with
+//! the Jacobian at the converged state: the same math as
+//! [`crate::power::flow`] and [`crate::power::dispatch`]. Non-convergence
+//! gives the system's `nonconverged_cost` (+∞ by default) with a zero
+//! gradient, as on the CPU.
+//!
+//! The Newton iterations stop at the `f32` rounding floor of the injections
+//! ([`net::injection_floor`]) instead of the CPU's 1e-8 p.u.; docs/gpu-power.md
+//! states what that floor is and what it does to J.
+//!
+//! Sampler phases run as on the CPU engine ([`crate::sample::run`]) with
+//! every step's cost matrix dispatched to the GPU: one dispatch per step, no
+//! K-step kernel (module [`GpuEngine::power_advance`]).
+
+pub mod net;
+pub mod shaders;
+
+use super::GpuEngine;
+use super::buffers::grid;
+use super::memory::{self, Footprint};
+use crate::backend::Phase;
+use crate::backend::cpu::streams;
+use crate::error::Result;
+use crate::power::dispatch::Dispatch;
+use crate::sample::targets::{Potential, Role};
+use crate::sample::{self, Chains, Stats, StepConfig};
+use crate::scenario::{Evals, Scenario, Wrt};
+use bytemuck::{Pod, Zeroable};
+use net::PowerNet;
+use shaders::PowerJob;
+
+/// Largest workspace buffer a cost matrix allocates; bigger matrices run in
+/// chunks of pairs that reuse it.
+pub const WORKSPACE_BUDGET: u64 = 256 << 20;
+
+/// `PowerParams` of power_pair.wgsl and power_stress.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct PowerParams {
+    /// Designs (rows).
+    pub n: u32,
+    /// Exogenous samples (columns).
+    pub m: u32,
+    /// First pair of this chunk.
+    pub first: u32,
+    /// Pairs in this chunk.
+    pub count: u32,
+    /// Columns of the workspace (threads per chunk).
+    pub stride: u32,
+    /// Invocations per row of the 2-D dispatch grid.
+    pub row_stride: u32,
+    /// 0 costs only, 1 ∂J/∂θ, 2 ∂J/∂φ.
+    pub wrt: u32,
+    /// J* (unused by the kernels; kept for failure indicators).
+    pub threshold: f32,
+}
+
+/// The power dispatch system behind a scenario, if it is one.
+pub fn dispatch_of(sc: &dyn Scenario) -> Option<&Dispatch> {
+    sc.as_any()?.downcast_ref::<Dispatch>()
+}
+
+/// How one pair's power flow ended on the device (for tests and diagnostics).
+#[derive(Clone, Debug)]
+pub struct DeviceFlow {
+    /// 0 converged, 1 iteration limit, 2 singular Jacobian, 3 non-finite.
+    pub status: u32,
+    /// Newton iterations.
+    pub iterations: u32,
+    /// Largest |mismatch| as the `f32` iterations computed it, p.u.
+    pub mismatch: f64,
+    /// Voltage angles, rad.
+    pub va: Vec<f64>,
+    /// Voltage magnitudes, p.u.
+    pub vm: Vec<f64>,
+}
+
+/// Pairs per chunk for a workspace of `w` floats per pair.
+pub fn chunk_pairs(pairs: usize, w: usize, cap: u64) -> usize {
+    let budget = cap.min(WORKSPACE_BUDGET);
+    let most = (budget / (4 * w as u64)).max(1) as usize;
+    pairs.min(most).max(1)
+}
+
+/// The device memory of an n × m power cost matrix with gradients of
+/// dimension g (formula in [`memory::power_matrix`]).
+pub fn footprint(pn: &PowerNet, n: usize, m: usize, g: usize, cap: u64) -> Footprint {
+    let c = &pn.consts;
+    memory::power_matrix(
+        n,
+        m,
+        g,
+        c.dim_t,
+        c.dim_p,
+        chunk_pairs(n * m, c.workspace, cap),
+        c.workspace,
+        pn.table.len(),
+    )
+}
+
+fn to_f32(x: &[f64]) -> Vec<f32> {
+    x.iter().map(|&v| v as f32).collect()
+}
+
+struct Run {
+    cost: wgpu::Buffer,
+    grad: Option<wgpu::Buffer>,
+    ws: wgpu::Buffer,
+    stride: usize,
+}
+
+impl GpuEngine {
+    fn power_cap(&self) -> u64 {
+        let l = &self.gpu.limits;
+        l.max_storage_buffer_binding_size.min(l.max_buffer_size)
+    }
+
+    /// Dispatches every pair of n designs × m samples, in chunks.
+    fn power_run(&self, pn: &PowerNet, thetas: &[f64], phis: &[f64], wrt: Wrt) -> Result<Run> {
+        let c = &pn.consts;
+        let (n, m) = (thetas.len() / c.dim_t, phis.len() / c.dim_p);
+        let pairs = n * m;
+        let (job, code, g) = match wrt {
+            Wrt::None => (PowerJob::Stress, 0, 0),
+            Wrt::Design => (PowerJob::Pair, 1, c.dim_t),
+            Wrt::Exogenous => (PowerJob::Pair, 2, c.dim_p),
+        };
+        let cap = self.power_cap();
+        footprint(pn, n, m, g, cap).check(&self.gpu.limits, "GPU power cost matrix")?;
+        let gpu = &self.gpu;
+        let pipe = self.pipeline_of(c.module(job), job.entry());
+        let chunk = chunk_pairs(pairs, c.workspace, cap);
+        let table = gpu.storage("power network", &pn.table);
+        let th = gpu.storage("designs", &to_f32(thetas));
+        let ph = gpu.storage("samples", &to_f32(phis));
+        let cost = gpu.storage_zeroed("cost", (4 * pairs) as u64);
+        let grad = (g > 0).then(|| gpu.storage_zeroed("gradient", (4 * pairs * g) as u64));
+        let ws = gpu.storage_zeroed("power workspace", (4 * chunk * c.workspace) as u64);
+        let mut held = Vec::new();
+        let mut first = 0;
+        while first < pairs {
+            let count = chunk.min(pairs - first);
+            let (grid_xy, row_stride) =
+                grid(count, super::shaders::WG, gpu.limits.max_compute_workgroups_per_dimension)?;
+            let params = gpu.uniform(
+                "power params",
+                &PowerParams {
+                    n: n as u32,
+                    m: m as u32,
+                    first: first as u32,
+                    count: count as u32,
+                    stride: chunk as u32,
+                    row_stride,
+                    wrt: code,
+                    threshold: 0.0,
+                },
+            );
+            let mut entries = vec![(0, &params), (1, &table), (2, &th), (3, &ph), (4, &cost)];
+            if let Some(gb) = &grad {
+                entries.push((5, gb));
+            }
+            entries.push((6, &ws));
+            let bg = gpu.bind(&pipe, &entries);
+            held.push((params, bg, grid_xy));
+            first += count;
+        }
+        let passes: Vec<_> = held.iter().map(|(_, bg, g)| (pipe.as_ref(), bg, *g)).collect();
+        gpu.dispatch(&passes);
+        Ok(Run {
+            cost,
+            grad,
+            ws,
+            stride: chunk,
+        })
+    }
+
+    /// C[j, i] = J(θ_j, φ_i) with gradients, in `f32`, for a dispatch system.
+    pub fn power_matrix(
+        &self,
+        d: &Dispatch,
+        thetas: &[f64],
+        phis: &[f64],
+        wrt: Wrt,
+    ) -> Result<Evals> {
+        let pn = PowerNet::new(d)?;
+        let c = &pn.consts;
+        let (n, m) = (thetas.len() / c.dim_t, phis.len() / c.dim_p);
+        let dim = match wrt {
+            Wrt::None => 0,
+            Wrt::Design => c.dim_t,
+            Wrt::Exogenous => c.dim_p,
+        };
+        let mut ev = Evals::new(n, m, dim);
+        if n * m == 0 {
+            return Ok(ev);
+        }
+        let run = self.power_run(&pn, thetas, phis, wrt)?;
+        let cs: Vec<f32> = self.gpu.read(&run.cost, n * m)?;
+        if let Some(gb) = &run.grad {
+            let gr: Vec<f32> = self.gpu.read(gb, n * m * dim)?;
+            ev.grad = gr.iter().map(|&v| v as f64).collect();
+        }
+        for (p, &c) in cs.iter().enumerate() {
+            if c.is_finite() {
+                ev.cost[p] = c as f64;
+            } else {
+                ev.cost[p] = d.nonconverged_cost;
+                ev.grad[p * dim..(p + 1) * dim].fill(0.0);
+            }
+        }
+        Ok(ev)
+    }
+
+    /// The device's power flows of every pair (costs-only kernel), read back
+    /// from the workspace: status, iterations, `f32` mismatch and the state.
+    /// All pairs must fit one chunk.
+    pub fn power_flows(
+        &self,
+        d: &Dispatch,
+        thetas: &[f64],
+        phis: &[f64],
+    ) -> Result<Vec<DeviceFlow>> {
+        let pn = PowerNet::new(d)?;
+        let c = &pn.consts;
+        let pairs = (thetas.len() / c.dim_t) * (phis.len() / c.dim_p);
+        if pairs == 0 {
+            return Ok(Vec::new());
+        }
+        let run = self.power_run(&pn, thetas, phis, Wrt::None)?;
+        if run.stride < pairs {
+            return Err(crate::Error::runtime(
+                "GPU: power_flows needs every pair in one chunk",
+            ));
+        }
+        let ws: Vec<f32> = self.gpu.read(&run.ws, run.stride * c.workspace)?;
+        let at = |k: usize, t: usize| ws[k * run.stride + t] as f64;
+        Ok((0..pairs)
+            .map(|t| DeviceFlow {
+                iterations: at(c.w_out, t) as u32,
+                mismatch: at(c.w_out + 1, t),
+                status: at(c.w_out + 2, t) as u32,
+                va: (0..c.nb).map(|b| at(c.w_va + b, t)).collect(),
+                vm: (0..c.nb).map(|b| at(c.w_vm + b, t)).collect(),
+            })
+            .collect())
+    }
+
+    /// Device bytes of one sampler step of a power phase: the cost matrix of
+    /// `population` chains against `counterpart` members with gradients.
+    pub fn power_memory(
+        &self,
+        d: &Dispatch,
+        role: Role,
+        population: usize,
+        counterpart: usize,
+    ) -> Result<u64> {
+        let pn = PowerNet::new(d)?;
+        let (n, m, g) = match role {
+            Role::Exogenous => (counterpart, population, pn.consts.dim_p),
+            _ => (population, counterpart, pn.consts.dim_t),
+        };
+        let f = footprint(&pn, n, m, g, self.power_cap());
+        f.check(&self.gpu.limits, "GPU power sampler step")?;
+        Ok(f.total())
+    }
+
+    /// One sampler phase of a power system: the CPU's sampler
+    /// ([`sample::refresh`], [`sample::run`], same Philox draws and accept
+    /// rule) with every step's cost matrix on the GPU, one dispatch per
+    /// step. A K-step kernel would hold, per chain, one power-flow workspace
+    /// per counterpart member; a step's Newton solves dominate the dispatch
+    /// and read-back overhead, so per-step dispatches cost little.
+    pub fn power_advance(
+        &self,
+        sc: &dyn Scenario,
+        phase: &Phase,
+        chains: &mut Chains,
+    ) -> Result<Stats> {
+        let target = Potential {
+            scenario: sc,
+            engine: self,
+            role: phase.role,
+            counterpart: phase.counterpart,
+            tau: phase.tau,
+            potential: phase.potential,
+            threshold: phase.threshold,
+        };
+        sample::refresh(&target, chains, phase.kernel, phase.clip)?;
+        let (propose, accept) = streams(phase.role);
+        let cfg = StepConfig {
+            kernel: phase.kernel,
+            steps: phase.steps,
+            step_size: phase.step_size,
+            clip: phase.clip,
+            seed: phase.seed,
+            step_offset: phase.step_offset,
+            propose,
+            accept,
+            chain_offset: 0,
+        };
+        sample::run(&target, chains, &cfg)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::power::dispatch::PRESETS;
+
+    fn validate(src: &str) -> naga::Module {
+        let module = naga::front::wgsl::parse_str(src)
+            .unwrap_or_else(|e| panic!("WGSL parse error:\n{}", e.emit_to_string(src)));
+        naga::valid::Validator::new(
+            naga::valid::ValidationFlags::all(),
+            naga::valid::Capabilities::default(),
+        )
+        .validate(&module)
+        .unwrap_or_else(|e| panic!("WGSL validation error:\n{}", e.emit_to_string(src)));
+        module
+    }
+
+    fn layout(src: &str, name: &str) -> (u32, Vec<(String, u32)>) {
+        let module = naga::front::wgsl::parse_str(src).expect("parse");
+        for (_, ty) in module.types.iter() {
+            if ty.name.as_deref() == Some(name) {
+                if let naga::TypeInner::Struct { members, span } = &ty.inner {
+                    let m = members
+                        .iter()
+                        .map(|m| (m.name.clone().unwrap_or_default(), m.offset))
+                        .collect();
+                    return (*span, m);
+                }
+            }
+        }
+        panic!("no struct {name}");
+    }
+
+    #[test]
+    fn power_shaders_pass_naga_validation_and_match_the_host_layout() {
+        use std::mem::{offset_of, size_of};
+        for p in &PRESETS[..2] {
+            let d = Dispatch::preset(p, Dispatch::constants()).unwrap();
+            let pn = PowerNet::new(&d).unwrap();
+            for job in [PowerJob::Pair, PowerJob::Stress] {
+                let src = pn.consts.module(job);
+                let m = validate(&src);
+                assert!(
+                    m.entry_points.iter().any(|e| e.name == job.entry()),
+                    "{} {job:?}",
+                    p.name
+                );
+                let (span, members) = layout(&src, "PowerParams");
+                assert_eq!(span as usize, size_of::<PowerParams>());
+                for (f, off) in [
+                    ("n", offset_of!(PowerParams, n)),
+                    ("m", offset_of!(PowerParams, m)),
+                    ("first", offset_of!(PowerParams, first)),
+                    ("count", offset_of!(PowerParams, count)),
+                    ("stride", offset_of!(PowerParams, stride)),
+                    ("row_stride", offset_of!(PowerParams, row_stride)),
+                    ("wrt", offset_of!(PowerParams, wrt)),
+                    ("threshold", offset_of!(PowerParams, threshold)),
+                ] {
+                    let got = members.iter().find(|(n, _)| n == f).expect(f).1;
+                    assert_eq!(got as usize, off, "PowerParams.{f}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn workspace_and_chunks_follow_the_formula() {
+        let d = Dispatch::preset(&PRESETS[0], Dispatch::constants()).unwrap();
+        let pn = PowerNet::new(&d).unwrap();
+        let n = &d.net;
+        let (nb, ny) = (n.nb, n.y_col.len());
+        // 2NY (Ybus) + 15NB (state, phasors, currents, powers, set-points,
+        // adjoint weights) + 2NVAR + NNZ (Newton vector, LU scratch, LU) + 4.
+        assert_eq!(
+            pn.consts.workspace,
+            2 * ny + 15 * nb + 2 * n.nvar + n.jac.nnz() + 4
+        );
+        let w = pn.consts.workspace;
+        // 10⁴ pairs fit one chunk under the 256 MiB budget; a 1 MiB cap
+        // splits them into chunks of ⌊2²⁰ / 4W⌋.
+        assert_eq!(chunk_pairs(10_000, w, u64::MAX), 10_000);
+        assert_eq!(chunk_pairs(10_000, w, 1 << 20), (1 << 20) / (4 * w));
+        let f = footprint(&pn, 1, 10_000, 0, 1 << 20);
+        let c = (1 << 20) / (4 * w);
+        assert_eq!(
+            f.total(),
+            (4 * 10_000 + 4 * pn.consts.dim_t + 4 * 10_000 * pn.consts.dim_p + 4 * pn.table.len()
+                + 4 * c * w
+                + 4 * 10_000) as u64
+        );
+    }
+}
