@@ -10,7 +10,8 @@ use failmode::backend::gpu::power::DeviceFlow;
 use failmode::backend::gpu::power::net::PowerNet;
 use failmode::power::complex::C64;
 use failmode::power::dispatch::{Dispatch, PRESETS};
-use failmode::power::flow::{Setpoints, Workspace};
+use failmode::power::flow::{FlowOptions, Setpoints, Workspace};
+use failmode::power::sparse::DenseLu;
 use failmode::rng::{Philox, Stream};
 use failmode::scenario::{Scenario, Wrt};
 use std::sync::OnceLock;
@@ -101,70 +102,313 @@ fn f64_mismatch(sys: &Dispatch, theta: &[f64], phi: &[f64], f: &DeviceFlow) -> f
     m
 }
 
-#[test]
-fn explore_case14() {
-    let Some(g) = gpu() else { return };
-    let sys = system("power-14");
-    let (n, m) = (4, 64);
-    let th = draws(&sys, true, n, 11);
-    let ph = draws(&sys, false, m, 12);
-    let pn = PowerNet::new(&sys).unwrap();
-    eprintln!(
-        "accept {:e}, workspace {} floats, nvar {}, nnz {}",
-        pn.consts.accept,
-        pn.consts.workspace,
-        sys.net.nvar,
-        sys.net.jac.nnz()
-    );
-    let t = std::time::Instant::now();
-    let flows = g.power_flows(&sys, &th, &ph).unwrap();
-    eprintln!("flows {:?}", t.elapsed());
-    let cpu = sys.cost_matrix(&th, &ph, Wrt::None);
-    let gpu_c = g.power_matrix(&sys, &th, &ph, Wrt::None).unwrap();
-    let (dt, dp) = (31, 20);
-    let mut worst = 0.0f64;
-    for p in 0..n * m {
-        let (j, i) = (p / m, p % m);
-        let f = &flows[p];
-        let r = if f.status == 0 {
-            f64_mismatch(&sys, &th[j * dt..(j + 1) * dt], &ph[i * dp..(i + 1) * dp], f)
-        } else {
-            f64::NAN
-        };
-        worst = worst.max(if r.is_nan() { 0.0 } else { r });
-        if p < 20 || cpu.cost[p].is_finite() != gpu_c.cost[p].is_finite() {
-            eprintln!(
-                "p {p}: status {} it {} m32 {:e} m64 {:e} | cpu {} gpu {} diff {:e}",
-                f.status,
-                f.iterations,
-                f.mismatch,
-                r,
-                cpu.cost[p],
-                gpu_c.cost[p],
-                gpu_c.cost[p] - cpu.cost[p]
-            );
+/// f32 unit roundoff.
+const U: f64 = 1.0 / 16_777_216.0;
+
+/// The mismatch vector F(x) in `f64` at state (va, vm), in the unknowns' order.
+fn mismatch_vector(sys: &Dispatch, y: &[C64], sp: &Setpoints, va: &[f64], vm: &[f64]) -> Vec<f64> {
+    let n = &sys.net;
+    let v: Vec<C64> = (0..n.nb).map(|b| C64::polar(vm[b], va[b])).collect();
+    let mut f = vec![0.0; n.nvar];
+    for i in 0..n.nb {
+        let mut acc = C64::ZERO;
+        for p in n.y_ptr[i]..n.y_ptr[i + 1] {
+            acc += y[p] * v[n.y_col[p]];
+        }
+        let s = v[i] * acc.conj();
+        if n.var_va[i] != usize::MAX {
+            f[n.var_va[i]] = s.re - sp.p[i];
+        }
+        if n.var_vm[i] != usize::MAX {
+            f[n.var_vm[i]] = s.im - sp.q[i];
         }
     }
-    eprintln!("worst f64 mismatch {worst:e}");
-    for wrt in [Wrt::Design, Wrt::Exogenous] {
-        let c = sys.cost_matrix(&th, &ph, wrt);
-        let gg = g.power_matrix(&sys, &th, &ph, wrt).unwrap();
-        let d = c.dim;
-        let mut worst = 0.0f64;
-        for p in 0..n * m {
-            if !c.cost[p].is_finite() {
+    f
+}
+
+fn ybus(sys: &Dispatch, phi: &[f64]) -> Vec<C64> {
+    let mut y = vec![C64::ZERO; sys.net.y0.len()];
+    sys.net.ybus(&scales(phi), &mut y);
+    y
+}
+
+/// What the CPU says about one converged pair, in `f64`: the first-order
+/// sensitivity of J to a residual mismatch (‖λ‖₁, with J^T λ = ∂J/∂x), to
+/// an error in the generator injections the cost reads (‖a‖₁), and the
+/// condition number κ∞ of the Newton Jacobian at the solution.
+struct Sensitivity {
+    lambda1: f64,
+    a1: f64,
+    kappa: f64,
+}
+
+fn sensitivity(sys: &Dispatch, theta: &[f64], phi: &[f64]) -> Sensitivity {
+    let n = &sys.net;
+    let sp = setpoints(sys, theta);
+    let mut ws = Workspace::new(n);
+    let opt = FlowOptions {
+        tol: 1e-10,
+        accept: 1e-8,
+        max_it: 20,
+    };
+    assert!(ws.solve(n, &scales(phi), &sp, &opt).ok());
+    let ev = sys.evaluate(theta, phi);
+    let l = sys.penalty;
+    let slope = |x: f64, lo: f64, hi: f64| {
+        if x > hi {
+            1.0
+        } else if x < lo {
+            -1.0
+        } else {
+            0.0
+        }
+    };
+    let (mut a_p, mut a_q) = (vec![0.0; n.nb], vec![0.0; n.nb]);
+    for (g, gd) in n.gens.iter().enumerate() {
+        if g == sys.ref_gen {
+            a_p[gd.bus] = 2.0 * gd.cost[0] * ev.pg[g]
+                + gd.cost[1] / n.base_mva
+                + l * slope(ev.pg[g], gd.pmin, gd.pmax);
+        }
+        a_q[gd.bus] += l * slope(ev.qg[g], gd.qmin, gd.qmax);
+    }
+    let a_vm: Vec<f64> = (0..n.nb)
+        .map(|b| l * slope(ws.vm[b], n.vmin[b], n.vmax[b]))
+        .collect();
+    let adj = ws.adjoint(n, &a_p, &a_q, &a_vm).unwrap();
+    let lambda1: f64 = adj.lambda_p.iter().chain(&adj.lambda_q).map(|x| x.abs()).sum();
+    let a1: f64 = a_p.iter().chain(&a_q).map(|x| x.abs()).sum();
+    // Dense Jacobian by central differences of F (h = 1e-6: truncation
+    // O(h²) ≈ 1e-12 relative, ample for a condition number).
+    let y = ybus(sys, phi);
+    let nv = n.nvar;
+    let mut jac = vec![0.0; nv * nv];
+    let h = 1e-6;
+    for b in 0..n.nb {
+        for (var, is_va) in [(n.var_va[b], true), (n.var_vm[b], false)] {
+            if var == usize::MAX {
                 continue;
             }
-            let a = &c.grad[p * d..(p + 1) * d];
-            let b = &gg.grad[p * d..(p + 1) * d];
-            let s = a.iter().fold(0.0f64, |x, y| x.max(y.abs()));
-            let e = a.iter().zip(b).fold(0.0f64, |x, (u, v)| x.max((u - v).abs()));
-            worst = worst.max(e / s.max(1e-12));
-            if p < 6 {
-                eprintln!("{wrt:?} p {p}: scale {s:e} err {e:e}");
+            let (mut va, mut vm) = (ws.va.clone(), ws.vm.clone());
+            let x = if is_va { &mut va[b] } else { &mut vm[b] };
+            *x += h;
+            let fp = mismatch_vector(sys, &y, &sp, &va, &vm);
+            let x = if is_va { &mut va[b] } else { &mut vm[b] };
+            *x -= 2.0 * h;
+            let fm = mismatch_vector(sys, &y, &sp, &va, &vm);
+            for r in 0..nv {
+                jac[r * nv + var] = (fp[r] - fm[r]) / (2.0 * h);
             }
         }
-        eprintln!("{wrt:?} worst rel {worst:e}");
     }
-    let _ = Workspace::new(&sys.net);
+    let norm = (0..nv)
+        .map(|r| jac[r * nv..(r + 1) * nv].iter().map(|x| x.abs()).sum::<f64>())
+        .fold(0.0, f64::max);
+    let lu = DenseLu::new(nv, jac).unwrap();
+    let mut inv = vec![0.0; nv * nv];
+    for c in 0..nv {
+        let mut e = vec![0.0; nv];
+        e[c] = 1.0;
+        lu.solve(&mut e);
+        for r in 0..nv {
+            inv[r * nv + c] = e[r];
+        }
+    }
+    let inv_norm = (0..nv)
+        .map(|r| inv[r * nv..(r + 1) * nv].iter().map(|x| x.abs()).sum::<f64>())
+        .fold(0.0, f64::max);
+    Sensitivity {
+        lambda1,
+        a1,
+        kappa: norm * inv_norm,
+    }
+}
+
+/// Whether a quantity the penalties act on lies within `margin` (state
+/// quantities: P_g, Q_g, |V|) or `margin_theta` (loads, which both sides
+/// read from θ up to its f32 rounding) of one of its limits: a kink of J,
+/// where the slopes flip, so an error of that size can change the gradient
+/// by L.
+fn near_kink(sys: &Dispatch, theta: &[f64], phi: &[f64], margin: f64, margin_theta: f64) -> bool {
+    let n = &sys.net;
+    let ev = sys.evaluate(theta, phi);
+    let near = |x: f64, lo: f64, hi: f64| (x - lo).abs() < margin || (x - hi).abs() < margin;
+    let gens = n.gens.iter().enumerate().any(|(g, gd)| {
+        near(ev.pg[g], gd.pmin, gd.pmax) || near(ev.qg[g], gd.qmin, gd.qmax)
+    });
+    // |V| at PV and reference buses is a set-point from θ.
+    let buses = (0..n.nb).any(|b| {
+        let m = if n.var_vm[b] == usize::MAX { margin_theta } else { margin };
+        (ev.vm[b] - n.vmin[b]).abs() < m || (ev.vm[b] - n.vmax[b]).abs() < m
+    });
+    let (np, ng, nld) = (sys.pg_free.len(), n.gens.len(), sys.loads.len());
+    let loads = (0..nld).any(|i| {
+        let (p, q) = (theta[np + ng + i], theta[np + ng + nld + i]);
+        let near_t = |x: f64, (lo, hi): (f64, f64)| {
+            (x - lo).abs() < margin_theta || (x - hi).abs() < margin_theta
+        };
+        near_t(p, sys.pl_bounds[i]) || near_t(q, sys.ql_bounds[i])
+    });
+    gens || buses || loads
+}
+
+/// Designs near the case's own dispatch: the nominal design plus
+/// N(0, sd²) noise per coordinate (p.u.).
+fn near_nominal(sys: &Dispatch, n: usize, seed: u64, sd: f64) -> Vec<f64> {
+    let nom = sys.case_design();
+    let mut out = Vec::new();
+    for c in 0..n {
+        let mut z = vec![0.0; nom.len()];
+        Philox::at(seed, c, 0, Stream::Other).normals(&mut z);
+        out.extend(nom.iter().zip(&z).map(|(x, e)| x + sd * e));
+    }
+    out
+}
+
+/// Compares GPU and CPU on every pair of `th` × `ph`: convergence, the f64
+/// mismatch of the device's state, costs and both gradients, with the
+/// tolerances derived in the comments.
+fn check_pairs(g: &GpuEngine, sys: &Dispatch, th: &[f64], ph: &[f64]) -> Worst {
+    let sp = sys.spec();
+    let (dt, dp) = (sp.design_dim(), sp.exogenous_dim());
+    let (n, m) = (th.len() / dt, ph.len() / dp);
+    let pn = PowerNet::new(sys).unwrap();
+    let accept = pn.consts.accept;
+    let nvar = sys.net.nvar as f64;
+    let flows = g.power_flows(sys, th, ph).unwrap();
+    let cpu = sys.cost_matrix(th, ph, Wrt::None);
+    let gpu_c = g.power_matrix(sys, th, ph, Wrt::None).unwrap();
+    let cpu_t = sys.cost_matrix(th, ph, Wrt::Design);
+    let gpu_t = g.power_matrix(sys, th, ph, Wrt::Design).unwrap();
+    let cpu_p = sys.cost_matrix(th, ph, Wrt::Exogenous);
+    let gpu_p = g.power_matrix(sys, th, ph, Wrt::Exogenous).unwrap();
+    let mut w = Worst::default();
+    let mut kinks = 0;
+    let mut converged = 0;
+    for p in 0..n * m {
+        let (j, i) = (p / m, p % m);
+        let (theta, phi) = (&th[j * dt..(j + 1) * dt], &ph[i * dp..(i + 1) * dp]);
+        // Same convergence verdict on both (both +inf or both finite).
+        assert_eq!(
+            cpu.cost[p].is_finite(),
+            gpu_c.cost[p].is_finite(),
+            "pair {p}: CPU {} GPU {} (device status {}, {} iterations)",
+            cpu.cost[p],
+            gpu_c.cost[p],
+            flows[p].status,
+            flows[p].iterations
+        );
+        if !cpu.cost[p].is_finite() {
+            assert!(gpu_t.grad_at(j, i).iter().all(|&x| x == 0.0));
+            continue;
+        }
+        converged += 1;
+        // The device's state solves the flow to within its rounding floor:
+        // the f32-computed mismatch is at most ACCEPT, and computing it
+        // errs by at most ACCEPT (net.rs), so ‖F(x̃)‖∞ ≤ 2·ACCEPT in f64.
+        let r = f64_mismatch(sys, theta, phi, &flows[p]);
+        assert!(r <= 2.0 * accept, "pair {p}: f64 mismatch {r:e} > 2·{accept:e}");
+        w.mismatch = w.mismatch.max(r);
+        // Cost: x̃ solves the flow exactly for injections perturbed by r,
+        // so to first order J moves by ≤ ‖λ‖₁·r (λ = dJ/dS_spec, the CPU's
+        // adjoint); the generator injections the cost reads err by ≤ ACCEPT
+        // each (weights ‖a‖₁); summing J's ≈ 2·NB + 4 NG terms in f32 errs
+        // by ≤ 64u·|J|. Factor 2 for second-order terms.
+        let s = sensitivity(sys, theta, phi);
+        let tol_j = 2.0 * (s.lambda1 * r + s.a1 * accept) + 64.0 * U * cpu.cost[p].abs();
+        let dj = (gpu_c.cost[p] - cpu.cost[p]).abs();
+        assert!(
+            dj <= tol_j,
+            "pair {p}: J cpu {} gpu {} (|ΔJ| {dj:e} > {tol_j:e})",
+            cpu.cost[p],
+            gpu_c.cost[p]
+        );
+        // The pair kernel solves the same flow as the stress kernel.
+        assert!((gpu_t.cost[p] - gpu_c.cost[p]).abs() <= 64.0 * U * gpu_c.cost[p].abs());
+        w.dj = w.dj.max(dj);
+        w.rel = w.rel.max(dj / cpu.cost[p].abs());
+        w.of_tol = w.of_tol.max(dj / tol_j);
+        w.cost_range = [w.cost_range[0].min(cpu.cost[p]), w.cost_range[1].max(cpu.cost[p])];
+        // Gradients, relative to their largest component: the f32 adjoint
+        // solve has forward error ≤ κ∞·γ_NVAR (γ_k ≈ k·u) and the state
+        // error δx ≤ ‖J⁻¹‖·r moves the Jacobian by a relative κ·r/|S|-sized
+        // amount (|S| ≥ 1e-2 p.u. somewhere); 8κ·(NVAR·u + 100·r) bounds
+        // both. Pairs within 1e-4 of a penalty kink in the state (or 1e-6,
+        // about 10 f32 ulps, in θ) are left out: there a slope can flip by L
+        // between the two evaluations.
+        if near_kink(sys, theta, phi, 1e-4, 1e-6) {
+            kinks += 1;
+            continue;
+        }
+        for (c, gg) in [(&cpu_t, &gpu_t), (&cpu_p, &gpu_p)] {
+            let (a, b) = (c.grad_at(j, i), gg.grad_at(j, i));
+            let scale = a.iter().fold(0.0f64, |x, y| x.max(y.abs()));
+            let tol = 8.0 * s.kappa * (nvar * U + 100.0 * r) * scale;
+            let e = a.iter().zip(b).fold(0.0f64, |x, (u, v)| x.max((u - v).abs()));
+            w.grad_rel = w.grad_rel.max(e / scale.max(f64::MIN_POSITIVE));
+            w.kappa = w.kappa.max(s.kappa);
+            for k in 0..a.len() {
+                assert!(
+                    (a[k] - b[k]).abs() <= tol,
+                    "pair {p} component {k}: cpu {} gpu {} (tol {tol:e}, κ {:.0})",
+                    a[k],
+                    b[k],
+                    s.kappa
+                );
+            }
+        }
+    }
+    // Kinks are rare: at most a quarter of the converged pairs is exempt (a
+    // design at a limit exempts all its pairs).
+    assert!(kinks * 4 <= converged, "{kinks} of {converged} pairs near a kink");
+    w.kinks = kinks;
+    w.pairs = converged;
+    w
+}
+
+/// The largest disagreements of [`check_pairs`].
+#[derive(Debug)]
+struct Worst {
+    pairs: usize,
+    kinks: usize,
+    mismatch: f64,
+    dj: f64,
+    rel: f64,
+    of_tol: f64,
+    grad_rel: f64,
+    kappa: f64,
+    cost_range: [f64; 2],
+}
+
+impl Default for Worst {
+    fn default() -> Self {
+        Worst {
+            pairs: 0,
+            kinks: 0,
+            mismatch: 0.0,
+            dj: 0.0,
+            rel: 0.0,
+            of_tol: 0.0,
+            grad_rel: 0.0,
+            kappa: 0.0,
+            cost_range: [f64::INFINITY, f64::NEG_INFINITY],
+        }
+    }
+}
+
+#[test]
+fn case14_costs_and_gradients_match_the_cpu() {
+    let Some(g) = gpu() else { return };
+    let sys = system("power-14");
+    let ph = draws(&sys, false, 16, 12);
+    // Designs drawn from the prior (far from feasible: J ~ 10³) and near the
+    // case's own dispatch (J of a few units, the region RADIUM explores).
+    for (label, th) in [
+        ("prior designs", draws(&sys, true, 6, 11)),
+        ("near-nominal designs (sd 0.01)", near_nominal(&sys, 6, 13, 0.01)),
+        ("near-nominal designs (sd 0.001)", near_nominal(&sys, 6, 14, 0.001)),
+    ] {
+        let w = check_pairs(g, &sys, &th, &ph);
+        eprintln!("case14, {label}: {w:?}");
+    }
 }
