@@ -15,6 +15,7 @@
 
 use super::common::Common;
 use crate::algo::metrics::{PERCENTILE_NAMES, summarize, wilson};
+use crate::backend::{self, Engine};
 use crate::error::{Error, Result};
 use crate::power::folder::Lenient;
 use crate::report::OutDir;
@@ -77,16 +78,18 @@ pub fn prior_sample(sc: &dyn Scenario, seed: u64, i: usize, out: &mut [f64]) {
     sc.spec().exogenous_prior.sample(&mut rng, out);
 }
 
-/// Costs of one design over samples `0..n` of the prior, in chunks; calls
+/// Costs of one design over samples `0..n` of the prior, in chunks, on
+/// `engine` (the GPU's stress kernels where it has them); calls
 /// `progress(done)` after each chunk.
 pub fn stress_costs(
     sc: &dyn Scenario,
+    engine: &dyn Engine,
     theta: &[f64],
     seed: u64,
     n: usize,
     chunk: usize,
     mut progress: impl FnMut(usize),
-) -> Vec<f64> {
+) -> Result<Vec<f64>> {
     let dp = sc.spec().exogenous_dim();
     let mut costs = Vec::with_capacity(n);
     let mut phis = vec![0.0; chunk * dp.max(1)];
@@ -99,7 +102,7 @@ pub fn stress_costs(
                 .enumerate()
                 .for_each(|(k, out)| prior_sample(sc, seed, start + k, out));
         }
-        let ev = sc.cost_matrix(theta, buf, Wrt::None);
+        let ev = engine.cost_matrix(sc, theta, buf, Wrt::None)?;
         if dp == 0 {
             costs.extend(std::iter::repeat_n(ev.cost[0], m));
         } else {
@@ -108,7 +111,7 @@ pub fn stress_costs(
         start += m;
         progress(start);
     }
-    costs
+    Ok(costs)
 }
 
 /// Indices of the `k` largest costs, largest first (non-finite first of all;
@@ -159,14 +162,23 @@ pub fn run(args: &StressArgs) -> Result<()> {
         None
     };
     let t0 = std::time::Instant::now();
-    let (costs, threads) = args.common.with_pool(|| {
-        let c = stress_costs(sc, &theta, seed, args.samples, args.chunk, |d| {
-            if let Some(b) = &bar {
-                b.set_position(d as u64);
-            }
-        });
-        (c, rayon::current_num_threads())
-    })?;
+    let engine = backend::select(&args.common.backend)?;
+    let (costs, threads) = args.common.with_pool(|| -> Result<(Vec<f64>, usize)> {
+        let c = stress_costs(
+            sc,
+            engine.as_ref(),
+            &theta,
+            seed,
+            args.samples,
+            args.chunk,
+            |d| {
+                if let Some(b) = &bar {
+                    b.set_position(d as u64);
+                }
+            },
+        )?;
+        Ok((c, rayon::current_num_threads()))
+    })??;
     let seconds = t0.elapsed().as_secs_f64();
     if let Some(b) = &bar {
         b.finish_and_clear();
@@ -229,6 +241,7 @@ pub fn run(args: &StressArgs) -> Result<()> {
         "seconds": seconds,
         "samples_per_second": costs.len() as f64 / seconds.max(1e-12),
         "threads": threads,
+        "backend": engine.info(),
     });
     let text = serde_json::to_string_pretty(&summary).expect("serialises") + "\n";
     out.write("stress.json", &text)?;
@@ -246,8 +259,14 @@ pub fn run(args: &StressArgs) -> Result<()> {
         ),
     )?;
     out.write("histogram.svg", svg)?;
+    let info = engine.info();
+    let on = if info.kind == "gpu" {
+        format!("GPU {}, {}", info.device, info.driver)
+    } else {
+        format!("{threads} threads")
+    };
     println!(
-        "{}: {} samples in {:.2} s ({:.0}/s, {threads} threads)",
+        "{}: {} samples in {:.2} s ({:.0}/s, {on})",
         spec.name,
         costs.len(),
         seconds,
