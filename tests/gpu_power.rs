@@ -4,6 +4,7 @@
 //! it fails.
 #![cfg(feature = "gpu")]
 
+use failmode::backend::Engine;
 use failmode::backend::gpu::GpuEngine;
 use failmode::backend::gpu::device::Want;
 use failmode::backend::gpu::power::DeviceFlow;
@@ -176,7 +177,12 @@ fn sensitivity(sys: &Dispatch, theta: &[f64], phi: &[f64]) -> Sensitivity {
         .map(|b| l * slope(ws.vm[b], n.vmin[b], n.vmax[b]))
         .collect();
     let adj = ws.adjoint(n, &a_p, &a_q, &a_vm).unwrap();
-    let lambda1: f64 = adj.lambda_p.iter().chain(&adj.lambda_q).map(|x| x.abs()).sum();
+    let lambda1: f64 = adj
+        .lambda_p
+        .iter()
+        .chain(&adj.lambda_q)
+        .map(|x| x.abs())
+        .sum();
     let a1: f64 = a_p.iter().chain(&a_q).map(|x| x.abs()).sum();
     // Dense Jacobian by central differences of F (h = 1e-6: truncation
     // O(h²) ≈ 1e-12 relative, ample for a condition number).
@@ -202,7 +208,12 @@ fn sensitivity(sys: &Dispatch, theta: &[f64], phi: &[f64]) -> Sensitivity {
         }
     }
     let norm = (0..nv)
-        .map(|r| jac[r * nv..(r + 1) * nv].iter().map(|x| x.abs()).sum::<f64>())
+        .map(|r| {
+            jac[r * nv..(r + 1) * nv]
+                .iter()
+                .map(|x| x.abs())
+                .sum::<f64>()
+        })
         .fold(0.0, f64::max);
     let lu = DenseLu::new(nv, jac).unwrap();
     let mut inv = vec![0.0; nv * nv];
@@ -215,7 +226,12 @@ fn sensitivity(sys: &Dispatch, theta: &[f64], phi: &[f64]) -> Sensitivity {
         }
     }
     let inv_norm = (0..nv)
-        .map(|r| inv[r * nv..(r + 1) * nv].iter().map(|x| x.abs()).sum::<f64>())
+        .map(|r| {
+            inv[r * nv..(r + 1) * nv]
+                .iter()
+                .map(|x| x.abs())
+                .sum::<f64>()
+        })
         .fold(0.0, f64::max);
     Sensitivity {
         lambda1,
@@ -233,12 +249,18 @@ fn near_kink(sys: &Dispatch, theta: &[f64], phi: &[f64], margin: f64, margin_the
     let n = &sys.net;
     let ev = sys.evaluate(theta, phi);
     let near = |x: f64, lo: f64, hi: f64| (x - lo).abs() < margin || (x - hi).abs() < margin;
-    let gens = n.gens.iter().enumerate().any(|(g, gd)| {
-        near(ev.pg[g], gd.pmin, gd.pmax) || near(ev.qg[g], gd.qmin, gd.qmax)
-    });
+    let gens = n
+        .gens
+        .iter()
+        .enumerate()
+        .any(|(g, gd)| near(ev.pg[g], gd.pmin, gd.pmax) || near(ev.qg[g], gd.qmin, gd.qmax));
     // |V| at PV and reference buses is a set-point from θ.
     let buses = (0..n.nb).any(|b| {
-        let m = if n.var_vm[b] == usize::MAX { margin_theta } else { margin };
+        let m = if n.var_vm[b] == usize::MAX {
+            margin_theta
+        } else {
+            margin
+        };
         (ev.vm[b] - n.vmin[b]).abs() < m || (ev.vm[b] - n.vmax[b]).abs() < m
     });
     let (np, ng, nld) = (sys.pg_free.len(), n.gens.len(), sys.loads.len());
@@ -307,7 +329,10 @@ fn check_pairs(g: &GpuEngine, sys: &Dispatch, th: &[f64], ph: &[f64]) -> Worst {
         // the f32-computed mismatch is at most ACCEPT, and computing it
         // errs by at most ACCEPT (net.rs), so ‖F(x̃)‖∞ ≤ 2·ACCEPT in f64.
         let r = f64_mismatch(sys, theta, phi, &flows[p]);
-        assert!(r <= 2.0 * accept, "pair {p}: f64 mismatch {r:e} > 2·{accept:e}");
+        assert!(
+            r <= 2.0 * accept,
+            "pair {p}: f64 mismatch {r:e} > 2·{accept:e}"
+        );
         w.mismatch = w.mismatch.max(r);
         // Cost: x̃ solves the flow exactly for injections perturbed by r,
         // so to first order J moves by ≤ ‖λ‖₁·r (λ = dJ/dS_spec, the CPU's
@@ -328,7 +353,10 @@ fn check_pairs(g: &GpuEngine, sys: &Dispatch, th: &[f64], ph: &[f64]) -> Worst {
         w.dj = w.dj.max(dj);
         w.rel = w.rel.max(dj / cpu.cost[p].abs());
         w.of_tol = w.of_tol.max(dj / tol_j);
-        w.cost_range = [w.cost_range[0].min(cpu.cost[p]), w.cost_range[1].max(cpu.cost[p])];
+        w.cost_range = [
+            w.cost_range[0].min(cpu.cost[p]),
+            w.cost_range[1].max(cpu.cost[p]),
+        ];
         // Gradients, relative to their largest component: the f32 adjoint
         // solve has forward error ≤ κ∞·γ_NVAR (γ_k ≈ k·u) and the state
         // error δx ≤ ‖J⁻¹‖·r moves the Jacobian by a relative κ·r/|S|-sized
@@ -344,7 +372,10 @@ fn check_pairs(g: &GpuEngine, sys: &Dispatch, th: &[f64], ph: &[f64]) -> Worst {
             let (a, b) = (c.grad_at(j, i), gg.grad_at(j, i));
             let scale = a.iter().fold(0.0f64, |x, y| x.max(y.abs()));
             let tol = 8.0 * s.kappa * (nvar * U + 100.0 * r) * scale;
-            let e = a.iter().zip(b).fold(0.0f64, |x, (u, v)| x.max((u - v).abs()));
+            let e = a
+                .iter()
+                .zip(b)
+                .fold(0.0f64, |x, (u, v)| x.max((u - v).abs()));
             w.grad_rel = w.grad_rel.max(e / scale.max(f64::MIN_POSITIVE));
             w.kappa = w.kappa.max(s.kappa);
             for k in 0..a.len() {
@@ -360,7 +391,10 @@ fn check_pairs(g: &GpuEngine, sys: &Dispatch, th: &[f64], ph: &[f64]) -> Worst {
     }
     // Kinks are rare: at most a quarter of the converged pairs is exempt (a
     // design at a limit exempts all its pairs).
-    assert!(kinks * 4 <= converged, "{kinks} of {converged} pairs near a kink");
+    assert!(
+        kinks * 4 <= converged,
+        "{kinks} of {converged} pairs near a kink"
+    );
     w.kinks = kinks;
     w.pairs = converged;
     w
@@ -405,10 +439,119 @@ fn case14_costs_and_gradients_match_the_cpu() {
     // case's own dispatch (J of a few units, the region RADIUM explores).
     for (label, th) in [
         ("prior designs", draws(&sys, true, 6, 11)),
-        ("near-nominal designs (sd 0.01)", near_nominal(&sys, 6, 13, 0.01)),
-        ("near-nominal designs (sd 0.001)", near_nominal(&sys, 6, 14, 0.001)),
+        (
+            "near-nominal designs (sd 0.01)",
+            near_nominal(&sys, 6, 13, 0.01),
+        ),
+        (
+            "near-nominal designs (sd 0.001)",
+            near_nominal(&sys, 6, 14, 0.001),
+        ),
     ] {
         let w = check_pairs(g, &sys, &th, &ph);
         eprintln!("case14, {label}: {w:?}");
     }
+}
+
+#[test]
+fn nonconvergence_gives_the_nonconverged_cost_and_a_zero_gradient() {
+    let Some(g) = gpu() else { return };
+    let mut sys = system("power-14");
+    let th = near_nominal(&sys, 2, 21, 0.0);
+    // Every line at σ(−16) ≈ 1e-7 of its admittance: the loads cannot be
+    // served and Newton fails on both backends; one healthy sample beside.
+    let dp = sys.spec().exogenous_dim();
+    let mut ph = vec![-8.0; dp];
+    ph.extend(vec![2.0; dp]);
+    for cost in [f64::INFINITY, 1000.0] {
+        sys.nonconverged_cost = cost;
+        let cpu = sys.cost_matrix(&th, &ph, Wrt::Exogenous);
+        for wrt in [Wrt::None, Wrt::Design, Wrt::Exogenous] {
+            let ev = g.power_matrix(&sys, &th, &ph, wrt).unwrap();
+            for j in 0..2 {
+                assert_eq!(cpu.at(j, 0), cost);
+                assert_eq!(ev.at(j, 0), cost, "{wrt:?}");
+                assert!(ev.grad_at(j, 0).iter().all(|&x| x == 0.0));
+                // The healthy pair beside a failing one in the same SIMD
+                // group keeps its own cost (lavapipe once mixed them up).
+                let c = sys.cost(&th[j * 31..(j + 1) * 31], &ph[dp..]);
+                assert!((ev.at(j, 1) - c).abs() <= 1e-2, "{} vs {c}", ev.at(j, 1));
+            }
+        }
+    }
+    let flows = g.power_flows(&sys, &th, &ph).unwrap();
+    assert_ne!(flows[0].status, 0, "the cut-off network's flow converged");
+    assert_eq!(flows[1].status, 0);
+}
+
+/// case57 is refused by name: on lavapipe, pairs sharing a SIMD group with
+/// a non-converging pair got wrong costs (docs/gpu-power.md). `check_pairs`
+/// on case57 is what to run once that is resolved.
+#[test]
+fn case57_is_refused_by_name() {
+    let Some(_) = gpu() else { return };
+    let e = GpuEngine::require().unwrap();
+    let sys = system("power-57");
+    let th = near_nominal(&sys, 1, 33, 0.01);
+    let ph = draws(&sys, false, 2, 32);
+    let err = e
+        .cost_matrix(&sys, &th, &ph, Wrt::None)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("case57") && err.contains("--backend cpu"),
+        "{err}"
+    );
+    let _ = check_pairs;
+}
+
+fn bin() -> std::process::Command {
+    std::process::Command::new(env!("CARGO_BIN_EXE_failmode"))
+}
+
+#[test]
+fn stress_on_the_gpu_counts_the_same_failures_as_the_cpu() {
+    let Some(_) = gpu() else { return };
+    let d = std::env::temp_dir().join(format!("failmode-gpu-power-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    let sys = system("power-14");
+    let design = d.join("design.csv");
+    let v: Vec<String> = sys.case_design().iter().map(|x| format!("{x:?}")).collect();
+    std::fs::write(
+        &design,
+        format!("{}\n{}\n", sys.spec().design_names.join(","), v.join(",")),
+    )
+    .unwrap();
+    let mut out = Vec::new();
+    for backend in ["cpu", "gpu"] {
+        let dir = d.join(backend);
+        let o = bin()
+            .args(["stress", "power-14", "--design", design.to_str().unwrap()])
+            .args(["--samples", "3000", "--chunk", "1000", "--overwrite"])
+            .args(["--set", "threshold=150", "--backend", backend])
+            .args(["--out", dir.to_str().unwrap()])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let j: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("stress.json")).unwrap())
+                .unwrap();
+        assert_eq!(j["backend"]["kind"], backend);
+        out.push(j);
+    }
+    // Same non-converged samples; J* = 150 sits in the bulk of this design's
+    // costs, so a sample within the f32 cost error (≤ 1e-2 here, see
+    // case14_costs_and_gradients_match_the_cpu) of J* could flip: allow 3 of
+    // 3000. Percentiles agree to that error.
+    assert_eq!(out[0]["nonfinite"], out[1]["nonfinite"]);
+    let f = |k: usize| out[k]["failures"].as_u64().unwrap() as i64;
+    assert!((f(0) - f(1)).abs() <= 3, "{} vs {}", f(0), f(1));
+    for (k, v) in out[0]["percentiles"].as_object().unwrap() {
+        let (a, b) = (v.as_f64(), out[1]["percentiles"][k].as_f64());
+        match (a, b) {
+            (Some(a), Some(b)) => assert!((a - b).abs() <= 1e-2, "{k}: {a} vs {b}"),
+            _ => assert_eq!(v, &out[1]["percentiles"][k], "{k}"),
+        }
+    }
+    let _ = std::fs::remove_dir_all(&d);
 }

@@ -69,6 +69,15 @@ pub fn dispatch_of(sc: &dyn Scenario) -> Option<&Dispatch> {
     sc.as_any()?.downcast_ref::<Dispatch>()
 }
 
+/// Whether the power kernels were verified against the CPU on this network:
+/// case14 only. On case57, lavapipe returned wrong costs for the pairs that
+/// shared a SIMD group with a pair whose Newton iterations did not converge
+/// (their states were right; the cause was not found in the time
+/// available, see docs/gpu-power.md), so other networks are refused.
+pub fn verified(d: &Dispatch) -> bool {
+    d.net.name == "case14"
+}
+
 /// How one pair's power flow ended on the device (for tests and diagnostics).
 #[derive(Clone, Debug)]
 pub struct DeviceFlow {
@@ -119,6 +128,26 @@ struct Run {
 }
 
 impl GpuEngine {
+    /// Refuses (`--backend gpu`) or hands to the CPU (`--backend auto`, said
+    /// once) a power system whose network the kernels are not verified on.
+    pub fn power_unverified(&self, d: &Dispatch) -> Result<()> {
+        let name = d.spec_name();
+        if !self.fallback {
+            return Err(crate::Error::runtime(format!(
+                "--backend gpu: the GPU power kernels are verified on case14 (power-14) only, \
+                 not on {} ({name}); use --backend cpu or auto",
+                d.net.name
+            )));
+        }
+        if !self.warned.swap(true, std::sync::atomic::Ordering::Relaxed) {
+            eprintln!(
+                "backend auto: GPU power kernels not verified on {}; computing on the CPU",
+                d.net.name
+            );
+        }
+        Ok(())
+    }
+
     fn power_cap(&self) -> u64 {
         let l = &self.gpu.limits;
         l.max_storage_buffer_binding_size.min(l.max_buffer_size)
@@ -149,8 +178,11 @@ impl GpuEngine {
         let mut first = 0;
         while first < pairs {
             let count = chunk.min(pairs - first);
-            let (grid_xy, row_stride) =
-                grid(count, super::shaders::WG, gpu.limits.max_compute_workgroups_per_dimension)?;
+            let (grid_xy, row_stride) = grid(
+                count,
+                super::shaders::WG,
+                gpu.limits.max_compute_workgroups_per_dimension,
+            )?;
             let params = gpu.uniform(
                 "power params",
                 &PowerParams {
@@ -173,7 +205,10 @@ impl GpuEngine {
             held.push((params, bg, grid_xy));
             first += count;
         }
-        let passes: Vec<_> = held.iter().map(|(_, bg, g)| (pipe.as_ref(), bg, *g)).collect();
+        let passes: Vec<_> = held
+            .iter()
+            .map(|(_, bg, g)| (pipe.as_ref(), bg, *g))
+            .collect();
         gpu.dispatch(&passes);
         Ok(Run {
             cost,
@@ -398,7 +433,10 @@ mod tests {
         let c = (1 << 20) / (4 * w);
         assert_eq!(
             f.total(),
-            (4 * 10_000 + 4 * pn.consts.dim_t + 4 * 10_000 * pn.consts.dim_p + 4 * pn.table.len()
+            (4 * 10_000
+                + 4 * pn.consts.dim_t
+                + 4 * 10_000 * pn.consts.dim_p
+                + 4 * pn.table.len()
                 + 4 * c * w
                 + 4 * 10_000) as u64
         );

@@ -145,7 +145,11 @@ impl PowerNet {
         }
         mark("O_GEN", &t);
         for (g, gd) in n.gens.iter().enumerate() {
-            let q = d.pg_free.iter().position(|&h| h == g).map_or(NONE, |q| q as u32);
+            let q = d
+                .pg_free
+                .iter()
+                .position(|&h| h == g)
+                .map_or(NONE, |q| q as u32);
             t.extend([
                 gd.bus as u32,
                 f(gd.pmin),
@@ -160,7 +164,11 @@ impl PowerNet {
         mark("O_BUS", &t);
         for b in 0..n.nb {
             let pq = n.kind[b] == crate::power::case::BusType::Pq;
-            let load = d.loads.iter().position(|&x| x == b).map_or(NONE, |l| l as u32);
+            let load = d
+                .loads
+                .iter()
+                .position(|&x| x == b)
+                .map_or(NONE, |l| l as u32);
             t.extend([pq as u32, f(n.vmin[b]), f(n.vmax[b]), load]);
         }
         mark("O_LOAD", &t);
