@@ -3,6 +3,8 @@
 //! adapter each test prints a loud SKIP, unless FAILMODE_REQUIRE_GPU=1, when
 //! it fails.
 #![cfg(feature = "gpu")]
+// Pair loops index several parallel arrays (costs, flows, gradients).
+#![allow(clippy::needless_range_loop)]
 
 use failmode::backend::Engine;
 use failmode::backend::gpu::GpuEngine;
