@@ -15,13 +15,7 @@ fn excess(x: f32, lo: f32, hi: f32) -> f32 {
 }
 
 fn excess_slope(x: f32, lo: f32, hi: f32) -> f32 {
-    if (x > hi) {
-        return 1.0;
-    }
-    if (x < lo) {
-        return -1.0;
-    }
-    return 0.0;
+    return select(0.0, 1.0, x > hi) - select(0.0, 1.0, x < lo);
 }
 
 fn theta_at(j: u32, k: u32) -> f32 {
@@ -52,10 +46,9 @@ fn setpoints(j: u32) {
 // P_l and Q_l of design j at bus b (0 where b has no load).
 fn load_at(j: u32, b: u32) -> vec2<f32> {
     let l = nu(O_BUS + 4u * b + 3u);
-    if (l == NONE) {
-        return vec2<f32>(0.0, 0.0);
-    }
-    return vec2<f32>(theta_at(j, NP + NG + l), theta_at(j, NP + NG + NLD + l));
+    let k = select(l, 0u, l == NONE);
+    let v = vec2<f32>(theta_at(j, NP + NG + k), theta_at(j, NP + NG + NLD + k));
+    return select(v, vec2<f32>(0.0, 0.0), l == NONE);
 }
 
 // J of design j at the solved state; fills d_pg, d_qg and, in W_AV, dJ/d|V|.
@@ -95,17 +88,9 @@ fn dispatch_cost(j: u32) -> f32 {
     return cost;
 }
 
-// The power flow of pair (design j, sample i) and its cost; +inf when the
-// flow fails or the cost is not finite.
-fn pair_flow_cost(j: u32, i: u32) -> f32 {
-    scale_ybus(i);
-    setpoints(j);
-    if (solve_flow() != ST_CONVERGED) {
-        return pw_inf();
-    }
+// The cost of pair (design j, sample i) once its power flow ended (after
+// flow_end); +inf when the flow failed or the cost is not finite.
+fn pair_cost(j: u32, status: u32) -> f32 {
     let c = dispatch_cost(j);
-    if (!pw_finite(c)) {
-        return pw_inf();
-    }
-    return c;
+    return select(pw_inf(), c, status == ST_CONVERGED && pw_finite(c));
 }

@@ -9,8 +9,16 @@
 // m <= ACCEPT (the rounding floor of S in f32, derived on the host) and
 // either m <= TOL or the last step reduced m by less than 4x (the iterations
 // reached the f32 floor); after MAX_IT iterations converged iff m <= ACCEPT.
-// Every loop runs to a bound written by the host (table entries or
-// constants), so every loop terminates.
+//
+// One Newton iteration per dispatch: flow_begin (flat start), then MAX_IT
+// dispatches of flow_step, then flow_end, with the iteration state (m, the
+// previous m, done, the non-finite flag, status, iterations) kept in the
+// workspace's W_OUT slots between dispatches. Lavapipe (llvmpipe) stops
+// every loop of a shader invocation once all its loops together have run
+// 65535 iterations (gallivm's LP_MAX_TGSI_LOOP_ITERATIONS, one counter for
+// the whole invocation); ten Newton iterations of case57 in one dispatch
+// exceeded that and silently cut the loops after them short. Every loop
+// runs to a bound written by the host (table entries or constants).
 
 const ST_CONVERGED: u32 = 0u;
 const ST_MAX_IT: u32 = 1u;
@@ -104,9 +112,6 @@ fn fill_jacobian() {
     }
     for (var p = 0u; p < NY; p++) {
         let o = O_JPOS + 4u * p;
-        if (nu(o) == NONE && nu(o + 1u) == NONE && nu(o + 2u) == NONE && nu(o + 3u) == NONE) {
-            continue;
-        }
         let d = ds(p);
         let vals = array<f32, 4>(d.th.x, d.vm.x, d.th.y, d.vm.y);
         for (var k = 0u; k < 4u; k++) {
@@ -119,8 +124,11 @@ fn fill_jacobian() {
 }
 
 // Up-looking sparse LU of W_J in place (unit L below, U on and above the
-// diagonal), W_W as the dense row scratch; false on a vanishing pivot.
+// diagonal), W_W as the dense row scratch; false on a vanishing pivot (the
+// rows after it are still computed, so that no invocation leaves the loop
+// early: see solve_flow).
 fn factor() -> bool {
+    var ok = true;
     for (var c = 0u; c < NVAR; c++) {
         wset(W_W + c, 0.0);
     }
@@ -138,11 +146,9 @@ fn factor() -> bool {
             let k = nu(O_LCOL + p);
             let lik = w(W_W + k) / w(W_J + nu(O_LDIAG + k));
             wset(W_W + k, lik);
-            if (lik != 0.0) {
-                for (var q = nu(O_LDIAG + k) + 1u; q < nu(O_LPTR + k + 1u); q++) {
-                    let c = nu(O_LCOL + q);
-                    wset(W_W + c, w(W_W + c) - lik * w(W_J + q));
-                }
+            for (var q = nu(O_LDIAG + k) + 1u; q < nu(O_LPTR + k + 1u); q++) {
+                let c = nu(O_LCOL + q);
+                wset(W_W + c, w(W_W + c) - lik * w(W_J + q));
             }
         }
         for (var p = a; p < b; p++) {
@@ -151,11 +157,9 @@ fn factor() -> bool {
             wset(W_W + c, 0.0);
         }
         let piv = w(W_J + d);
-        if (!pw_finite(piv) || !(abs(piv) > PIV_TOL * scale)) {
-            return false;
-        }
+        ok = ok && pw_finite(piv) && abs(piv) > PIV_TOL * scale;
     }
-    return true;
+    return ok;
 }
 
 // (LU) x = W_F in place.
@@ -197,11 +201,21 @@ fn lu_solve_transpose() {
     }
 }
 
-// Newton-Raphson from a flat start with the set-points in W_SP, W_SQ, W_VM
-// (|V| of PV and reference buses) and Ybus in W_Y. Leaves the state in
-// W_VA, W_VM, the injections in W_S, and (iterations, mismatch, status) in
-// W_OUT; returns the status.
-fn solve_flow() -> u32 {
+// W_OUT slots: 0 iterations, 1 mismatch m, 2 status, 3 previous m, 4 done,
+// 5 non-finite flag.
+fn flow_load() -> bool {
+    flow_bad = w(W_OUT + 5u) != 0.0;
+    return w(W_OUT + 4u) != 0.0;
+}
+
+fn flow_store(done: bool) {
+    wset(W_OUT + 4u, select(0.0, 1.0, done));
+    wset(W_OUT + 5u, select(0.0, 1.0, flow_bad));
+}
+
+// Flat start with the set-points in W_SP, W_SQ, W_VM (|V| of PV and
+// reference buses) and Ybus in W_Y.
+fn flow_begin() {
     for (var b = 0u; b < NB; b++) {
         wset(W_VA + b, VA_REF);
         if (nu(O_BUS + 4u * b) != 0u) {
@@ -210,46 +224,63 @@ fn solve_flow() -> u32 {
     }
     flow_bad = false;
     injections();
-    var m = mismatch();
-    var m_prev = pw_inf();
-    var it = 0u;
-    var status = ST_NONFINITE;
-    loop {
-        if (flow_bad) {
-            status = ST_NONFINITE;
-            break;
-        }
-        if (m <= ACCEPT && (m <= TOL || 4.0 * m > m_prev)) {
-            status = ST_CONVERGED;
-            break;
-        }
-        if (it >= MAX_IT) {
-            status = select(ST_MAX_IT, ST_CONVERGED, m <= ACCEPT);
-            break;
-        }
-        fill_jacobian();
-        if (!factor()) {
-            status = ST_SINGULAR;
-            break;
-        }
-        lu_solve();
-        for (var b = 0u; b < NB; b++) {
-            let va = nu(O_VARVA + b);
-            if (va != NONE) {
-                wset(W_VA + b, w(W_VA + b) - w(W_F + va));
-            }
-            let vm = nu(O_VARVM + b);
-            if (vm != NONE) {
-                wset(W_VM + b, w(W_VM + b) - w(W_F + vm));
-            }
-        }
-        it += 1u;
-        injections();
-        m_prev = m;
-        m = mismatch();
+    wset(W_OUT, 0.0);
+    wset(W_OUT + 1u, mismatch());
+    wset(W_OUT + 2u, f32(ST_NONFINITE));
+    wset(W_OUT + 3u, pw_inf());
+    flow_store(false);
+}
+
+// The stopping verdict before iteration `it`: sets status and done when the
+// iterations end here.
+fn flow_verdict(it: u32) -> bool {
+    var done = flow_load();
+    let m = w(W_OUT + 1u);
+    let conv = m <= ACCEPT && (m <= TOL || 4.0 * m > w(W_OUT + 3u));
+    var verdict = select(ST_MAX_IT, ST_CONVERGED, m <= ACCEPT);
+    verdict = select(verdict, ST_CONVERGED, conv);
+    verdict = select(verdict, ST_NONFINITE, flow_bad);
+    let finish = !done && (flow_bad || conv || it == MAX_IT);
+    if (finish) {
+        wset(W_OUT + 2u, f32(verdict));
     }
-    wset(W_OUT, f32(it));
-    wset(W_OUT + 1u, m);
-    wset(W_OUT + 2u, f32(status));
-    return status;
+    done = done || finish;
+    flow_store(done);
+    return done;
+}
+
+// Newton iteration `it` (0-based) unless the iterations ended.
+fn flow_step(it: u32) {
+    if (flow_verdict(it)) {
+        return;
+    }
+    fill_jacobian();
+    if (!factor()) {
+        wset(W_OUT + 2u, f32(ST_SINGULAR));
+        flow_store(true);
+        return;
+    }
+    lu_solve();
+    for (var b = 0u; b < NB; b++) {
+        let va = nu(O_VARVA + b);
+        if (va != NONE) {
+            wset(W_VA + b, w(W_VA + b) - w(W_F + va));
+        }
+        let vm = nu(O_VARVM + b);
+        if (vm != NONE) {
+            wset(W_VM + b, w(W_VM + b) - w(W_F + vm));
+        }
+    }
+    injections();
+    wset(W_OUT, f32(it + 1u));
+    wset(W_OUT + 3u, w(W_OUT + 1u));
+    wset(W_OUT + 1u, mismatch());
+    flow_store(false);
+}
+
+// The final verdict after MAX_IT iterations; the state is in W_VA, W_VM and
+// the injections in W_S. Returns the status.
+fn flow_end() -> u32 {
+    flow_verdict(MAX_IT);
+    return u32(w(W_OUT + 2u));
 }

@@ -68,11 +68,8 @@ fn pw_inf() -> f32 {
 }
 
 fn pw_sigmoid(x: f32) -> f32 {
-    if (x >= 0.0) {
-        return 1.0 / (1.0 + exp(-x));
-    }
-    let e = exp(x);
-    return e / (1.0 + e);
+    let e = exp(-abs(x));
+    return select(e / (1.0 + e), 1.0 / (1.0 + e), x >= 0.0);
 }
 
 // (cos x, sin x) to about 1 ulp for |x| < 1e5: Cody-Waite reduction by pi/2
@@ -80,23 +77,19 @@ fn pw_sigmoid(x: f32) -> f32 {
 // WGSL only promises 2^-11 absolute for the built-ins, too coarse for a
 // Newton mismatch of 1e-6 p.u.
 fn pw_cossin(x: f32) -> vec2<f32> {
-    if (!(abs(x) < 1.0e5)) {
-        return vec2<f32>(cos(x), sin(x));
-    }
-    let k = round(x * 0.63661975);
-    let r = ((x - k * 1.5703125) - k * 4.8375129699707031e-4) - k * 7.5497899548918821e-8;
+    // Branch-free, like every helper called inside a loop: an early return
+    // inside a loop (after inlining) is what lavapipe mis-executed (see
+    // power_flow.wgsl). Out-of-range arguments are replaced by 0 before the
+    // reduction and their result selected afterwards.
+    let small = pw_finite(x) && abs(x) < 1.0e5;
+    let xs = select(0.0, x, small);
+    let k = round(xs * 0.63661975);
+    let r = ((xs - k * 1.5703125) - k * 4.8375129699707031e-4) - k * 7.5497899548918821e-8;
     let r2 = r * r;
     let s = r + r * r2 * (-0.16666667 + r2 * (8.3333338e-3 + r2 * (-1.9841270e-4 + r2 * 2.7557319e-6)));
     let c = 1.0 + r2 * (-0.5 + r2 * (4.1666668e-2 + r2 * (-1.3888889e-3 + r2 * (2.4801587e-5 - r2 * 2.7557319e-7))));
     let q = u32(i32(k) & 3);
-    if (q == 0u) {
-        return vec2<f32>(c, s);
-    }
-    if (q == 1u) {
-        return vec2<f32>(-s, c);
-    }
-    if (q == 2u) {
-        return vec2<f32>(-c, -s);
-    }
-    return vec2<f32>(s, -c);
+    let low = select(vec2<f32>(-s, c), vec2<f32>(c, s), q == 0u);
+    let high = select(vec2<f32>(s, -c), vec2<f32>(-c, -s), q == 2u);
+    return select(vec2<f32>(cos(x), sin(x)), select(high, low, q < 2u), small);
 }

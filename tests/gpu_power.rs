@@ -6,7 +6,6 @@
 // Pair loops index several parallel arrays (costs, flows, gradients).
 #![allow(clippy::needless_range_loop)]
 
-use failmode::backend::Engine;
 use failmode::backend::gpu::GpuEngine;
 use failmode::backend::gpu::device::Want;
 use failmode::backend::gpu::power::DeviceFlow;
@@ -486,25 +485,23 @@ fn nonconvergence_gives_the_nonconverged_cost_and_a_zero_gradient() {
     assert_eq!(flows[1].status, 0);
 }
 
-/// case57 is refused by name: on lavapipe, pairs sharing a SIMD group with
-/// a non-converging pair got wrong costs (docs/gpu-power.md). `check_pairs`
-/// on case57 is what to run once that is resolved.
 #[test]
-fn case57_is_refused_by_name() {
-    let Some(_) = gpu() else { return };
-    let e = GpuEngine::require().unwrap();
+fn case57_costs_and_gradients_match_the_cpu() {
+    let Some(g) = gpu() else { return };
     let sys = system("power-57");
-    let th = near_nominal(&sys, 1, 33, 0.01);
-    let ph = draws(&sys, false, 2, 32);
-    let err = e
-        .cost_matrix(&sys, &th, &ph, Wrt::None)
-        .unwrap_err()
-        .to_string();
-    assert!(
-        err.contains("case57") && err.contains("--backend cpu"),
-        "{err}"
-    );
-    let _ = check_pairs;
+    // The samples include one whose flow does not converge (sample 7 with
+    // prior design 0), next to converging ones in the same SIMD group.
+    let ph = draws(&sys, false, 8, 32);
+    for (label, th) in [
+        ("prior designs", draws(&sys, true, 2, 31)),
+        (
+            "near-nominal designs (sd 0.01)",
+            near_nominal(&sys, 3, 33, 0.01),
+        ),
+    ] {
+        let w = check_pairs(g, &sys, &th, &ph);
+        eprintln!("case57, {label}: {w:?}");
+    }
 }
 
 fn bin() -> std::process::Command {

@@ -227,11 +227,7 @@ impl Engine for GpuEngine {
         wrt: Wrt,
     ) -> Result<Evals> {
         if let Some(d) = power::dispatch_of(sc) {
-            if power::verified(d) {
-                return self.power_matrix(d, thetas, phis, wrt);
-            }
-            self.power_unverified(d)?;
-            return Cpu.cost_matrix(sc, thetas, phis, wrt);
+            return self.power_matrix(d, thetas, phis, wrt);
         }
         match search::search_of(sc) {
             Some(s) => self.search_matrix(&s, thetas, phis, wrt),
@@ -248,7 +244,7 @@ impl Engine for GpuEngine {
         population: usize,
         counterpart: usize,
     ) -> Result<Option<u64>> {
-        if let Some(d) = power::dispatch_of(sc).filter(|d| power::verified(d)) {
+        if let Some(d) = power::dispatch_of(sc) {
             return self
                 .power_memory(d, role, population, counterpart)
                 .map(Some);
@@ -269,11 +265,7 @@ impl Engine for GpuEngine {
         Ok(Some(f.total()))
     }
     fn advance(&self, sc: &dyn Scenario, phase: &Phase, chains: &mut Chains) -> Result<Stats> {
-        if let Some(d) = power::dispatch_of(sc) {
-            if !power::verified(d) {
-                self.power_unverified(d)?;
-                return Cpu.advance(sc, phase, chains);
-            }
+        if power::dispatch_of(sc).is_some() {
             return self.power_advance(sc, phase, chains);
         }
         match search::search_of(sc) {

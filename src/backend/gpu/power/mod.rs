@@ -36,7 +36,8 @@ use crate::sample::{self, Chains, Stats, StepConfig};
 use crate::scenario::{Evals, Scenario, Wrt};
 use bytemuck::{Pod, Zeroable};
 use net::PowerNet;
-use shaders::PowerJob;
+use shaders::{ENTRIES, PowerJob};
+use std::sync::Arc;
 
 /// Largest workspace buffer a cost matrix allocates; bigger matrices run in
 /// chunks of pairs that reuse it.
@@ -60,22 +61,13 @@ pub struct PowerParams {
     pub row_stride: u32,
     /// 0 costs only, 1 ∂J/∂θ, 2 ∂J/∂φ.
     pub wrt: u32,
-    /// J* (unused by the kernels; kept for failure indicators).
-    pub threshold: f32,
+    /// Newton iteration of a `power_step` dispatch.
+    pub step: u32,
 }
 
 /// The power dispatch system behind a scenario, if it is one.
 pub fn dispatch_of(sc: &dyn Scenario) -> Option<&Dispatch> {
     sc.as_any()?.downcast_ref::<Dispatch>()
-}
-
-/// Whether the power kernels were verified against the CPU on this network:
-/// case14 only. On case57, lavapipe returned wrong costs for the pairs that
-/// shared a SIMD group with a pair whose Newton iterations did not converge
-/// (their states were right; the cause was not found in the time
-/// available, see docs/gpu-power.md), so other networks are refused.
-pub fn verified(d: &Dispatch) -> bool {
-    d.net.name == "case14"
 }
 
 /// How one pair's power flow ended on the device (for tests and diagnostics).
@@ -91,6 +83,10 @@ pub struct DeviceFlow {
     pub va: Vec<f64>,
     /// Voltage magnitudes, p.u.
     pub vm: Vec<f64>,
+    /// Injections S = P + jQ per bus as the kernel left them, p.u.
+    pub s: Vec<[f64; 2]>,
+    /// The pair's whole workspace column (slots in [`net::PowerConsts`]).
+    pub workspace: Vec<f32>,
 }
 
 /// Pairs per chunk for a workspace of `w` floats per pair.
@@ -128,22 +124,17 @@ struct Run {
 }
 
 impl GpuEngine {
-    /// Refuses (`--backend gpu`) or hands to the CPU (`--backend auto`, said
-    /// once) a power system whose network the kernels are not verified on.
-    pub fn power_unverified(&self, d: &Dispatch) -> Result<()> {
-        let name = d.spec_name();
-        if !self.fallback {
+    /// Refuses a network whose kernels would exceed a software adapter's
+    /// loop budget ([`net::LAVAPIPE_LOOP_LIMIT`]), naming the figures.
+    fn power_loop_check(&self, pn: &PowerNet, name: &str) -> Result<()> {
+        let need = pn.consts.loop_iterations;
+        if self.gpu.is_software() && need > net::LAVAPIPE_LOOP_LIMIT {
             return Err(crate::Error::runtime(format!(
-                "--backend gpu: the GPU power kernels are verified on case14 (power-14) only, \
-                 not on {} ({name}); use --backend cpu or auto",
-                d.net.name
+                "GPU power kernels: {name} needs about {need} loop iterations per dispatch, over \
+                 the {} a software Vulkan driver (llvmpipe) runs before it silently cuts loops \
+                 short; use a hardware GPU or --backend cpu",
+                net::LAVAPIPE_LOOP_LIMIT
             )));
-        }
-        if !self.warned.swap(true, std::sync::atomic::Ordering::Relaxed) {
-            eprintln!(
-                "backend auto: GPU power kernels not verified on {}; computing on the CPU",
-                d.net.name
-            );
         }
         Ok(())
     }
@@ -153,7 +144,92 @@ impl GpuEngine {
         l.max_storage_buffer_binding_size.min(l.max_buffer_size)
     }
 
-    /// Dispatches every pair of n designs × m samples, in chunks.
+    /// The pipelines of a job's entry points, with one explicit layout of
+    /// every binding (the entry points use different subsets), compiled once.
+    fn power_pipelines(&self, src: &str, grad: bool) -> Vec<Arc<wgpu::ComputePipeline>> {
+        let mut cache = self.pipelines.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(p) = cache.get(&(src.to_string(), ENTRIES[0])) {
+            let p = p.clone();
+            return std::iter::once(p)
+                .chain(
+                    ENTRIES[1..]
+                        .iter()
+                        .map(|e| cache[&(src.to_string(), *e)].clone()),
+                )
+                .collect();
+        }
+        let dev = &self.gpu.device;
+        let storage = |binding: u32, read_only: bool| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Storage { read_only },
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        };
+        let mut entries = vec![
+            wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::COMPUTE,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Uniform,
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
+                },
+                count: None,
+            },
+            storage(1, true),
+            storage(2, true),
+            storage(3, true),
+            storage(4, false),
+        ];
+        if grad {
+            entries.push(storage(5, false));
+        }
+        entries.push(storage(6, false));
+        let bgl = dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("power"),
+            entries: &entries,
+        });
+        let layout = dev.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("power"),
+            bind_group_layouts: &[Some(&bgl)],
+            immediate_size: 0,
+        });
+        let desc = wgpu::ShaderModuleDescriptor {
+            label: Some("power"),
+            source: wgpu::ShaderSource::Wgsl(src.into()),
+        };
+        // As in GpuEngine::pipeline_of: bounds checks on, wgpu's loop
+        // bounding off. SAFETY: every loop of the power kernels runs to a
+        // bound from the host's network table or a constant, so it
+        // terminates; no ray queries or mesh shaders are used.
+        let mut checks = wgpu::ShaderRuntimeChecks::checked();
+        checks.force_loop_bounding = false;
+        let module = unsafe { dev.create_shader_module_trusted(desc, checks) };
+        ENTRIES
+            .iter()
+            .map(|e| {
+                let p = Arc::new(
+                    dev.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                        label: Some(e),
+                        layout: Some(&layout),
+                        module: &module,
+                        entry_point: Some(e),
+                        compilation_options: Default::default(),
+                        cache: None,
+                    }),
+                );
+                cache.insert((src.to_string(), *e), p.clone());
+                p
+            })
+            .collect()
+    }
+
+    /// Dispatches every pair of n designs × m samples, in chunks: per chunk
+    /// `power_begin`, MAX_IT × `power_step`, `power_end`, all in one submit.
     fn power_run(&self, pn: &PowerNet, thetas: &[f64], phis: &[f64], wrt: Wrt) -> Result<Run> {
         let c = &pn.consts;
         let (n, m) = (thetas.len() / c.dim_t, phis.len() / c.dim_p);
@@ -166,7 +242,7 @@ impl GpuEngine {
         let cap = self.power_cap();
         footprint(pn, n, m, g, cap).check(&self.gpu.limits, "GPU power cost matrix")?;
         let gpu = &self.gpu;
-        let pipe = self.pipeline_of(c.module(job), job.entry());
+        let pipes = self.power_pipelines(&c.module(job), g > 0);
         let chunk = chunk_pairs(pairs, c.workspace, cap);
         let table = gpu.storage("power network", &pn.table);
         let th = gpu.storage("designs", &to_f32(thetas));
@@ -174,6 +250,7 @@ impl GpuEngine {
         let cost = gpu.storage_zeroed("cost", (4 * pairs) as u64);
         let grad = (g > 0).then(|| gpu.storage_zeroed("gradient", (4 * pairs * g) as u64));
         let ws = gpu.storage_zeroed("power workspace", (4 * chunk * c.workspace) as u64);
+        let max_it = c.max_it;
         let mut held = Vec::new();
         let mut first = 0;
         while first < pairs {
@@ -183,31 +260,36 @@ impl GpuEngine {
                 super::shaders::WG,
                 gpu.limits.max_compute_workgroups_per_dimension,
             )?;
-            let params = gpu.uniform(
-                "power params",
-                &PowerParams {
-                    n: n as u32,
-                    m: m as u32,
-                    first: first as u32,
-                    count: count as u32,
-                    stride: chunk as u32,
-                    row_stride,
-                    wrt: code,
-                    threshold: 0.0,
-                },
-            );
-            let mut entries = vec![(0, &params), (1, &table), (2, &th), (3, &ph), (4, &cost)];
-            if let Some(gb) = &grad {
-                entries.push((5, gb));
+            let stages = std::iter::once((0, 0))
+                .chain((0..max_it).map(|it| (1, it)))
+                .chain(std::iter::once((2, 0)));
+            for (k, step) in stages {
+                let params = gpu.uniform(
+                    "power params",
+                    &PowerParams {
+                        n: n as u32,
+                        m: m as u32,
+                        first: first as u32,
+                        count: count as u32,
+                        stride: chunk as u32,
+                        row_stride,
+                        wrt: code,
+                        step: step as u32,
+                    },
+                );
+                let mut entries = vec![(0, &params), (1, &table), (2, &th), (3, &ph), (4, &cost)];
+                if let Some(gb) = &grad {
+                    entries.push((5, gb));
+                }
+                entries.push((6, &ws));
+                let bg = gpu.bind(&pipes[k], &entries);
+                held.push((k, params, bg, grid_xy));
             }
-            entries.push((6, &ws));
-            let bg = gpu.bind(&pipe, &entries);
-            held.push((params, bg, grid_xy));
             first += count;
         }
         let passes: Vec<_> = held
             .iter()
-            .map(|(_, bg, g)| (pipe.as_ref(), bg, *g))
+            .map(|(k, _, bg, g)| (pipes[*k].as_ref(), bg, *g))
             .collect();
         gpu.dispatch(&passes);
         Ok(Run {
@@ -227,6 +309,7 @@ impl GpuEngine {
         wrt: Wrt,
     ) -> Result<Evals> {
         let pn = PowerNet::new(d)?;
+        self.power_loop_check(&pn, d.spec_name())?;
         let c = &pn.consts;
         let (n, m) = (thetas.len() / c.dim_t, phis.len() / c.dim_p);
         let dim = match wrt {
@@ -265,6 +348,7 @@ impl GpuEngine {
         phis: &[f64],
     ) -> Result<Vec<DeviceFlow>> {
         let pn = PowerNet::new(d)?;
+        self.power_loop_check(&pn, d.spec_name())?;
         let c = &pn.consts;
         let pairs = (thetas.len() / c.dim_t) * (phis.len() / c.dim_p);
         if pairs == 0 {
@@ -285,6 +369,10 @@ impl GpuEngine {
                 status: at(c.w_out + 2, t) as u32,
                 va: (0..c.nb).map(|b| at(c.w_va + b, t)).collect(),
                 vm: (0..c.nb).map(|b| at(c.w_vm + b, t)).collect(),
+                s: (0..c.nb)
+                    .map(|b| [at(c.w_s + 2 * b, t), at(c.w_s + 2 * b + 1, t)])
+                    .collect(),
+                workspace: (0..c.workspace).map(|k| ws[k * run.stride + t]).collect(),
             })
             .collect())
     }
@@ -388,11 +476,13 @@ mod tests {
             for job in [PowerJob::Pair, PowerJob::Stress] {
                 let src = pn.consts.module(job);
                 let m = validate(&src);
-                assert!(
-                    m.entry_points.iter().any(|e| e.name == job.entry()),
-                    "{} {job:?}",
-                    p.name
-                );
+                for entry in ENTRIES {
+                    assert!(
+                        m.entry_points.iter().any(|e| e.name == entry),
+                        "{} {job:?}: no entry point {entry}",
+                        p.name
+                    );
+                }
                 let (span, members) = layout(&src, "PowerParams");
                 assert_eq!(span as usize, size_of::<PowerParams>());
                 for (f, off) in [
@@ -403,7 +493,7 @@ mod tests {
                     ("stride", offset_of!(PowerParams, stride)),
                     ("row_stride", offset_of!(PowerParams, row_stride)),
                     ("wrt", offset_of!(PowerParams, wrt)),
-                    ("threshold", offset_of!(PowerParams, threshold)),
+                    ("step", offset_of!(PowerParams, step)),
                 ] {
                     let got = members.iter().find(|(n, _)| n == f).expect(f).1;
                     assert_eq!(got as usize, off, "PowerParams.{f}");
@@ -419,10 +509,11 @@ mod tests {
         let n = &d.net;
         let (nb, ny) = (n.nb, n.y_col.len());
         // 2NY (Ybus) + 15NB (state, phasors, currents, powers, set-points,
-        // adjoint weights) + 2NVAR + NNZ (Newton vector, LU scratch, LU) + 4.
+        // adjoint weights) + 2NVAR + NNZ (Newton vector, LU scratch, LU) + 8
+        // (iteration state).
         assert_eq!(
             pn.consts.workspace,
-            2 * ny + 15 * nb + 2 * n.nvar + n.jac.nnz() + 4
+            2 * ny + 15 * nb + 2 * n.nvar + n.jac.nnz() + 8
         );
         let w = pn.consts.workspace;
         // 10⁴ pairs fit one chunk under the 256 MiB budget; a 1 MiB cap

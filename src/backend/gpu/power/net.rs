@@ -36,6 +36,31 @@ pub const U32: f64 = 1.0 / 16_777_216.0;
 /// the CPU's 1e-13 is for `f64`.
 pub const PIV_TOL: f64 = 1.0 / 16_384.0;
 
+/// Loop iterations llvmpipe (lavapipe) runs per shader invocation, all loops
+/// together, before it stops every loop after one more pass (gallivm's
+/// `LP_MAX_TGSI_LOOP_ITERATIONS`); the kernels split the Newton iterations
+/// over dispatches to stay below it (shaders/power_flow.wgsl).
+pub const LAVAPIPE_LOOP_LIMIT: usize = 65_535;
+
+/// Loop iterations of the largest power dispatch (one Newton iteration, or
+/// the cost with its adjoint gradient): zeroing, Jacobian fill, the sparse
+/// LU's row scatter, elimination and gather, two triangular solves,
+/// injections, mismatch and the per-bus, per-line and per-load passes.
+pub fn loop_iterations(n: &Network, loads: usize) -> usize {
+    let j = &n.jac;
+    let mut factor = 0;
+    for i in 0..j.n {
+        factor += 1 + 2 * (j.ptr[i + 1] - j.ptr[i]);
+        for p in j.ptr[i]..j.diag[i] {
+            let k = j.cols[p];
+            factor += 1 + (j.ptr[k + 1] - j.diag[k] - 1);
+        }
+    }
+    let (nb, ny, nvar, nnz) = (n.nb, n.y_col.len(), j.n, j.nnz());
+    let solves = 2 * (2 * nvar + nnz);
+    nvar + nnz + 5 * ny + factor + solves + 3 * ny + 12 * nb + 5 * n.nl() + n.gens.len() + loads
+}
+
 /// Sizes, table offsets and tolerances a power module is specialised to.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PowerConsts {
@@ -59,6 +84,12 @@ pub struct PowerConsts {
     pub w_vm: usize,
     /// Workspace slot of (iterations, mismatch, status).
     pub w_out: usize,
+    /// Workspace slot of the injections S (2·NB floats).
+    pub w_s: usize,
+    /// Most Newton iterations.
+    pub max_it: usize,
+    /// Loop iterations of the largest dispatch ([`loop_iterations`]).
+    pub loop_iterations: usize,
 }
 
 /// A packed network: its constants and its table.
@@ -199,13 +230,13 @@ impl PowerNet {
             ("W_AP", nb),
             ("W_AQ", nb),
             ("W_AV", nb),
-            ("W_OUT", 4),
+            ("W_OUT", 8),
         ] {
             slots.push((name, at as u32));
             at += len;
         }
         let slot = |name: &str| slots.iter().find(|s| s.0 == name).expect("slot").1 as usize;
-        let (w_va, w_vm, w_out) = (slot("W_VA"), slot("W_VM"), slot("W_OUT"));
+        let (w_va, w_vm, w_out, w_s) = (slot("W_VA"), slot("W_VM"), slot("W_OUT"), slot("W_S"));
         let ref_gen = d.ref_gen;
         let accept = injection_floor(n).into_iter().fold(0.0, f64::max);
         let dim_t = np + ng + 2 * nld;
@@ -250,6 +281,9 @@ impl PowerNet {
                 w_va,
                 w_vm,
                 w_out,
+                w_s,
+                max_it: d.flow.max_it,
+                loop_iterations: loop_iterations(n, nld),
             },
             table: t,
         })

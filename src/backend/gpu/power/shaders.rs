@@ -2,7 +2,8 @@
 //! network's sizes, table offsets and tolerances ([`super::net`]), the shared
 //! pieces (`power_net`, `power_flow`, `power_cost`, `power_adjoint`) and one
 //! job (`power_pair`: costs with gradients; `power_stress`: costs only),
-//! concatenated by the host as the search modules are (`gpu::shaders`).
+//! concatenated by the host as the search modules are (`gpu::shaders`). Each
+//! job has the three entry points of [`ENTRIES`].
 
 use super::net::PowerConsts;
 
@@ -22,21 +23,16 @@ pub const POWER_STRESS: &str = include_str!("../../../../shaders/power_stress.wg
 /// A power kernel job.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum PowerJob {
-    /// Costs and gradients (entry `power_pair`).
+    /// Costs and gradients (`power_pair.wgsl`).
     Pair,
-    /// Costs only (entry `power_stress`).
+    /// Costs only (`power_stress.wgsl`).
     Stress,
 }
 
-impl PowerJob {
-    /// The entry point's name.
-    pub fn entry(self) -> &'static str {
-        match self {
-            PowerJob::Pair => "power_pair",
-            PowerJob::Stress => "power_stress",
-        }
-    }
-}
+/// The entry points of every power job, dispatched in this order (the
+/// middle one MAX_IT times): flat start, one Newton iteration, cost (and
+/// gradient).
+pub const ENTRIES: [&str; 3] = ["power_begin", "power_step", "power_end"];
 
 impl PowerConsts {
     /// The complete module of a job.
