@@ -554,3 +554,58 @@ fn stress_on_the_gpu_counts_the_same_failures_as_the_cpu() {
     }
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn sampler_phase_on_the_gpu_follows_the_cpu_chains() {
+    use failmode::backend::cpu::Cpu;
+    use failmode::backend::{Engine, Phase};
+    use failmode::sample::targets::Role;
+    use failmode::sample::{Chains, Kernel};
+    let Some(g) = gpu() else { return };
+    let sys = system("power-14");
+    let th = near_nominal(&sys, 2, 41, 0.01);
+    let dp = sys.spec().exogenous_dim();
+    let x0 = draws(&sys, false, 6, 42);
+    let h = &sys.spec().defaults;
+    // J* at the median cost of these pairs (J ≈ 10²), so that the
+    // likelihood's gradient is not saturated at J* = 4.
+    let mut c = sys.cost_matrix(&th, &x0, Wrt::None).cost;
+    c.sort_by(f64::total_cmp);
+    let threshold = c[c.len() / 2];
+    let phase = Phase {
+        role: Role::Exogenous,
+        kernel: Kernel::Mala,
+        steps: 3,
+        step_size: h.step_exogenous,
+        clip: h.clip,
+        tau: 1.0,
+        potential: h.potential,
+        threshold,
+        counterpart: &th,
+        seed: 5,
+        step_offset: 0,
+    };
+    let mut a = Chains::new(x0.clone(), dp);
+    let mut b = Chains::new(x0, dp);
+    let sa = Cpu.advance(&sys, &phase, &mut a).unwrap();
+    let sb = g.advance(&sys, &phase, &mut b).unwrap();
+    // Same Philox draws and accept rule; the log-densities differ by the f32
+    // cost error (≤ 1e-2 here, case14 test above) times τ·L, which does not
+    // flip an accept decision at these seeds.
+    assert_eq!(sa.accepted, sb.accepted);
+    assert_eq!(sa.nonfinite, sb.nonfinite);
+    // States differ only through the drift ε·∇ℓ: |Δx| ≤ ε·|Δ∇ℓ| per step,
+    // with |Δ∇ℓ| ≤ 1e-3 of the clip norm c·√d (the gradients agree to
+    // ≤ 5·10⁻⁵ of their largest component, case14 test above):
+    // 3 steps·ε·1e-3·c·√d.
+    let tol = 3.0 * h.step_exogenous * 1e-3 * h.clip * (dp as f64).sqrt();
+    let dx =
+        a.x.iter()
+            .zip(&b.x)
+            .fold(0.0f64, |m, (u, v)| m.max((u - v).abs()));
+    assert!(dx <= tol, "states differ by {dx:e} > {tol:e}");
+    eprintln!(
+        "sampler phase: {} of {} accepted on both, largest |Δx| {dx:.2e}",
+        sa.accepted, sa.proposals
+    );
+}
