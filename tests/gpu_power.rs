@@ -335,6 +335,8 @@ fn check_pairs(g: &GpuEngine, sys: &Dispatch, th: &[f64], ph: &[f64]) -> Worst {
             "pair {p}: f64 mismatch {r:e} > 2·{accept:e}"
         );
         w.mismatch = w.mismatch.max(r);
+        w.iterations[0] = w.iterations[0].min(flows[p].iterations);
+        w.iterations[1] = w.iterations[1].max(flows[p].iterations);
         // Cost: x̃ solves the flow exactly for injections perturbed by r,
         // so to first order J moves by ≤ ‖λ‖₁·r (λ = dJ/dS_spec, the CPU's
         // adjoint); the generator injections the cost reads err by ≤ ACCEPT
@@ -398,6 +400,9 @@ fn check_pairs(g: &GpuEngine, sys: &Dispatch, th: &[f64], ph: &[f64]) -> Worst {
     );
     w.kinks = kinks;
     w.pairs = converged;
+    w.accept = accept;
+    w.workspace = pn.consts.workspace;
+    w.loop_iterations = pn.consts.loop_iterations;
     w
 }
 
@@ -406,6 +411,10 @@ fn check_pairs(g: &GpuEngine, sys: &Dispatch, th: &[f64], ph: &[f64]) -> Worst {
 struct Worst {
     pairs: usize,
     kinks: usize,
+    accept: f64,
+    workspace: usize,
+    loop_iterations: usize,
+    iterations: [u32; 2],
     mismatch: f64,
     dj: f64,
     rel: f64,
@@ -420,6 +429,10 @@ impl Default for Worst {
         Worst {
             pairs: 0,
             kinks: 0,
+            accept: 0.0,
+            workspace: 0,
+            loop_iterations: 0,
+            iterations: [u32::MAX, 0],
             mismatch: 0.0,
             dj: 0.0,
             rel: 0.0,
