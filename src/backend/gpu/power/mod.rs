@@ -532,4 +532,33 @@ mod tests {
                 + 4 * 10_000) as u64
         );
     }
+
+    #[test]
+    fn a_cost_matrix_over_the_limits_is_refused_with_the_figure() {
+        let d = Dispatch::preset(&PRESETS[1], Dispatch::constants()).unwrap();
+        let pn = PowerNet::new(&d).unwrap();
+        // 2,000 designs × 2,000 samples with ∂J/∂φ (80 lines): the gradient
+        // buffer alone is 4·4·10⁶·80 bytes = 1,220.7 MiB.
+        let f = footprint(&pn, 2000, 2000, pn.consts.dim_p, 1 << 30);
+        let limits = wgpu::Limits {
+            max_storage_buffer_binding_size: 1 << 30,
+            max_buffer_size: 1 << 30,
+            ..Default::default()
+        };
+        let e = f
+            .check(&limits, "GPU power cost matrix")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("gradient buffer alone is 1220.7 MiB"), "{e}");
+        // The workspace is chunked under the cap, so it never is the refusal.
+        let ws = f
+            .buffers
+            .iter()
+            .find(|b| b.0 == "Newton workspace")
+            .unwrap()
+            .1;
+        assert!(ws <= WORKSPACE_BUDGET);
+        // case57's largest dispatch stays under llvmpipe's loop limit.
+        assert!(pn.consts.loop_iterations < net::LAVAPIPE_LOOP_LIMIT);
+    }
 }
