@@ -622,3 +622,23 @@ fn sampler_phase_on_the_gpu_follows_the_cpu_chains() {
         sa.accepted, sa.proposals
     );
 }
+
+/// The `power` system on the other built-in cases (prior designs; the
+/// nominal designs of these cases sit at their limits, where the gradient
+/// check would exempt most pairs as kinks).
+#[test]
+fn other_built_in_cases_match_the_cpu() {
+    let Some(g) = gpu() else { return };
+    for case in ["case30", "case118"] {
+        let p = PRESETS.iter().find(|p| p.name == "power").unwrap();
+        let c = failmode::power::case::Case::load(case).unwrap();
+        let Ok(sys) = Dispatch::new(p, &c, Dispatch::constants()) else {
+            eprintln!("{case}: not a dispatch system (several generators on a bus)");
+            continue;
+        };
+        let th = draws(&sys, true, 2, 51);
+        let ph = draws(&sys, false, 4, 52);
+        let w = check_pairs(g, &sys, &th, &ph);
+        eprintln!("{case}: {w:?}");
+    }
+}
