@@ -124,11 +124,8 @@ fn fill_jacobian() {
 }
 
 // Up-looking sparse LU of W_J in place (unit L below, U on and above the
-// diagonal), W_W as the dense row scratch; false on a vanishing pivot (the
-// rows after it are still computed, so that no invocation leaves the loop
-// early: see solve_flow).
+// diagonal), W_W as the dense row scratch; false on a vanishing pivot.
 fn factor() -> bool {
-    var ok = true;
     for (var c = 0u; c < NVAR; c++) {
         wset(W_W + c, 0.0);
     }
@@ -157,9 +154,11 @@ fn factor() -> bool {
             wset(W_W + c, 0.0);
         }
         let piv = w(W_J + d);
-        ok = ok && pw_finite(piv) && abs(piv) > PIV_TOL * scale;
+        if (!pw_finite(piv) || !(abs(piv) > PIV_TOL * scale)) {
+            return false;
+        }
     }
-    return ok;
+    return true;
 }
 
 // (LU) x = W_F in place.

@@ -77,10 +77,11 @@ fn pw_sigmoid(x: f32) -> f32 {
 // WGSL only promises 2^-11 absolute for the built-ins, too coarse for a
 // Newton mismatch of 1e-6 p.u.
 fn pw_cossin(x: f32) -> vec2<f32> {
-    // Branch-free, like every helper called inside a loop: an early return
-    // inside a loop (after inlining) is what lavapipe mis-executed (see
-    // power_flow.wgsl). Out-of-range arguments are replaced by 0 before the
-    // reduction and their result selected afterwards.
+    // Branch-free. A non-finite x must never reach the integer conversion
+    // (undefined in SPIR-V), and the test for it is on the bits, since
+    // drivers may rewrite !(a < b) as a >= b, which NaN fails: out-of-range
+    // arguments are replaced by 0 before the reduction and their result
+    // (the built-ins, or NaN) selected afterwards.
     let small = pw_finite(x) && abs(x) < 1.0e5;
     let xs = select(0.0, x, small);
     let k = round(xs * 0.63661975);

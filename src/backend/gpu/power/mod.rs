@@ -36,7 +36,7 @@ use crate::sample::{self, Chains, Stats, StepConfig};
 use crate::scenario::{Evals, Scenario, Wrt};
 use bytemuck::{Pod, Zeroable};
 use net::PowerNet;
-use shaders::{ENTRIES, PowerJob};
+use shaders::{PowerJob, STAGES};
 use std::sync::Arc;
 
 /// Largest workspace buffer a cost matrix allocates; bigger matrices run in
@@ -144,51 +144,37 @@ impl GpuEngine {
         l.max_storage_buffer_binding_size.min(l.max_buffer_size)
     }
 
-    /// The pipelines of a job's entry points, with one explicit layout of
-    /// every binding (the entry points use different subsets), compiled once.
-    fn power_pipelines(&self, src: &str, grad: bool) -> Vec<Arc<wgpu::ComputePipeline>> {
+    /// The pipelines of a network's module, for [`STAGES`] followed by the
+    /// job's own last stage, with one explicit layout of every binding (the
+    /// entry points use different subsets), each compiled once.
+    fn power_pipelines(&self, src: &str, job: PowerJob) -> Vec<Arc<wgpu::ComputePipeline>> {
+        let names = [STAGES[0], STAGES[1], job.entry()];
         let mut cache = self.pipelines.lock().unwrap_or_else(|e| e.into_inner());
-        if let Some(p) = cache.get(&(src.to_string(), ENTRIES[0])) {
-            let p = p.clone();
-            return std::iter::once(p)
-                .chain(
-                    ENTRIES[1..]
-                        .iter()
-                        .map(|e| cache[&(src.to_string(), *e)].clone()),
-                )
-                .collect();
+        let key = |e: &'static str| (src.to_string(), e);
+        if names.iter().all(|e| cache.contains_key(&key(e))) {
+            return names.iter().map(|e| cache[&key(e)].clone()).collect();
         }
         let dev = &self.gpu.device;
-        let storage = |binding: u32, read_only: bool| wgpu::BindGroupLayoutEntry {
+        let buffer = |binding: u32, ty: wgpu::BufferBindingType| wgpu::BindGroupLayoutEntry {
             binding,
             visibility: wgpu::ShaderStages::COMPUTE,
             ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Storage { read_only },
+                ty,
                 has_dynamic_offset: false,
                 min_binding_size: None,
             },
             count: None,
         };
-        let mut entries = vec![
-            wgpu::BindGroupLayoutEntry {
-                binding: 0,
-                visibility: wgpu::ShaderStages::COMPUTE,
-                ty: wgpu::BindingType::Buffer {
-                    ty: wgpu::BufferBindingType::Uniform,
-                    has_dynamic_offset: false,
-                    min_binding_size: None,
-                },
-                count: None,
-            },
-            storage(1, true),
-            storage(2, true),
-            storage(3, true),
-            storage(4, false),
+        let storage = |read_only| wgpu::BufferBindingType::Storage { read_only };
+        let entries = [
+            buffer(0, wgpu::BufferBindingType::Uniform),
+            buffer(1, storage(true)),
+            buffer(2, storage(true)),
+            buffer(3, storage(true)),
+            buffer(4, storage(false)),
+            buffer(5, storage(false)),
+            buffer(6, storage(false)),
         ];
-        if grad {
-            entries.push(storage(5, false));
-        }
-        entries.push(storage(6, false));
         let bgl = dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("power"),
             entries: &entries,
@@ -209,9 +195,12 @@ impl GpuEngine {
         let mut checks = wgpu::ShaderRuntimeChecks::checked();
         checks.force_loop_bounding = false;
         let module = unsafe { dev.create_shader_module_trusted(desc, checks) };
-        ENTRIES
+        names
             .iter()
             .map(|e| {
+                if let Some(p) = cache.get(&key(e)) {
+                    return p.clone();
+                }
                 let p = Arc::new(
                     dev.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                         label: Some(e),
@@ -222,14 +211,15 @@ impl GpuEngine {
                         cache: None,
                     }),
                 );
-                cache.insert((src.to_string(), *e), p.clone());
+                cache.insert(key(e), p.clone());
                 p
             })
             .collect()
     }
 
     /// Dispatches every pair of n designs × m samples, in chunks: per chunk
-    /// `power_begin`, MAX_IT × `power_step`, `power_end`, all in one submit.
+    /// `power_begin`, MAX_IT × `power_step`, then the job's last stage, all
+    /// in one submit.
     fn power_run(&self, pn: &PowerNet, thetas: &[f64], phis: &[f64], wrt: Wrt) -> Result<Run> {
         let c = &pn.consts;
         let (n, m) = (thetas.len() / c.dim_t, phis.len() / c.dim_p);
@@ -242,13 +232,14 @@ impl GpuEngine {
         let cap = self.power_cap();
         footprint(pn, n, m, g, cap).check(&self.gpu.limits, "GPU power cost matrix")?;
         let gpu = &self.gpu;
-        let pipes = self.power_pipelines(&c.module(job), g > 0);
+        let pipes = self.power_pipelines(&c.module(), job);
         let chunk = chunk_pairs(pairs, c.workspace, cap);
         let table = gpu.storage("power network", &pn.table);
         let th = gpu.storage("designs", &to_f32(thetas));
         let ph = gpu.storage("samples", &to_f32(phis));
         let cost = gpu.storage_zeroed("cost", (4 * pairs) as u64);
-        let grad = (g > 0).then(|| gpu.storage_zeroed("gradient", (4 * pairs * g) as u64));
+        // The costs-only job binds a 16-byte stand-in for the gradient.
+        let grad = gpu.storage_zeroed("gradient", (4 * pairs * g) as u64);
         let ws = gpu.storage_zeroed("power workspace", (4 * chunk * c.workspace) as u64);
         let max_it = c.max_it;
         let mut held = Vec::new();
@@ -277,11 +268,15 @@ impl GpuEngine {
                         step: step as u32,
                     },
                 );
-                let mut entries = vec![(0, &params), (1, &table), (2, &th), (3, &ph), (4, &cost)];
-                if let Some(gb) = &grad {
-                    entries.push((5, gb));
-                }
-                entries.push((6, &ws));
+                let entries = [
+                    (0, &params),
+                    (1, &table),
+                    (2, &th),
+                    (3, &ph),
+                    (4, &cost),
+                    (5, &grad),
+                    (6, &ws),
+                ];
                 let bg = gpu.bind(&pipes[k], &entries);
                 held.push((k, params, bg, grid_xy));
             }
@@ -294,7 +289,7 @@ impl GpuEngine {
         gpu.dispatch(&passes);
         Ok(Run {
             cost,
-            grad,
+            grad: (g > 0).then_some(grad),
             ws,
             stride: chunk,
         })
@@ -474,9 +469,9 @@ mod tests {
             let d = Dispatch::preset(p, Dispatch::constants()).unwrap();
             let pn = PowerNet::new(&d).unwrap();
             for job in [PowerJob::Pair, PowerJob::Stress] {
-                let src = pn.consts.module(job);
+                let src = pn.consts.module();
                 let m = validate(&src);
-                for entry in ENTRIES {
+                for entry in [STAGES[0], STAGES[1], job.entry()] {
                     assert!(
                         m.entry_points.iter().any(|e| e.name == entry),
                         "{} {job:?}: no entry point {entry}",

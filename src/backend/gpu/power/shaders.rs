@@ -1,9 +1,11 @@
 //! WGSL sources of the power kernels and their composition: a prelude of the
 //! network's sizes, table offsets and tolerances ([`super::net`]), the shared
-//! pieces (`power_net`, `power_flow`, `power_cost`, `power_adjoint`) and one
+//! pieces (`power_net`, `power_flow`, `power_cost`, `power_adjoint`,
+//! `power_newton`) and one
 //! job (`power_pair`: costs with gradients; `power_stress`: costs only),
-//! concatenated by the host as the search modules are (`gpu::shaders`). Each
-//! job has the three entry points of [`ENTRIES`].
+//! concatenated by the host as the search modules are (`gpu::shaders`). Both
+//! jobs share one module, so that the stages they have in common
+//! (`power_newton`: [`STAGES`]) are compiled once per network.
 
 use super::net::PowerConsts;
 
@@ -15,34 +17,49 @@ pub const POWER_FLOW: &str = include_str!("../../../../shaders/power_flow.wgsl")
 pub const POWER_COST: &str = include_str!("../../../../shaders/power_cost.wgsl");
 /// Gradients by one adjoint solve (shared piece).
 pub const POWER_ADJOINT: &str = include_str!("../../../../shaders/power_adjoint.wgsl");
+/// The dispatch parameters and the first two stages of every job (shared piece).
+pub const POWER_NEWTON: &str = include_str!("../../../../shaders/power_newton.wgsl");
 /// Job: costs and gradients of (θ, φ) pairs.
 pub const POWER_PAIR: &str = include_str!("../../../../shaders/power_pair.wgsl");
 /// Job: costs only (stress tests).
 pub const POWER_STRESS: &str = include_str!("../../../../shaders/power_stress.wgsl");
 
-/// A power kernel job.
+/// A power kernel job: the entry point of its last stage.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum PowerJob {
-    /// Costs and gradients (`power_pair.wgsl`).
+    /// Costs and gradients (`power_pair.wgsl`, entry `power_grad`).
     Pair,
-    /// Costs only (`power_stress.wgsl`).
+    /// Costs only (`power_stress.wgsl`, entry `power_cost`).
     Stress,
 }
 
-/// The entry points of every power job, dispatched in this order (the
-/// middle one MAX_IT times): flat start, one Newton iteration, cost (and
-/// gradient).
-pub const ENTRIES: [&str; 3] = ["power_begin", "power_step", "power_end"];
+impl PowerJob {
+    /// The entry point of the job's last stage.
+    pub fn entry(self) -> &'static str {
+        match self {
+            PowerJob::Pair => "power_grad",
+            PowerJob::Stress => "power_cost",
+        }
+    }
+}
+
+/// The first two stages of every job, dispatched before its own entry point
+/// (the second MAX_IT times): flat start, one Newton iteration.
+pub const STAGES: [&str; 2] = ["power_begin", "power_step"];
 
 impl PowerConsts {
-    /// The complete module of a job.
-    pub fn module(&self, job: PowerJob) -> String {
+    /// The module of both jobs (they share their first two stages).
+    pub fn module(&self) -> String {
         let mut s = self.prelude();
-        let pieces: &[&str] = match job {
-            PowerJob::Pair => &[POWER_NET, POWER_FLOW, POWER_COST, POWER_ADJOINT, POWER_PAIR],
-            PowerJob::Stress => &[POWER_NET, POWER_FLOW, POWER_COST, POWER_STRESS],
-        };
-        for p in pieces {
+        for p in [
+            POWER_NET,
+            POWER_FLOW,
+            POWER_COST,
+            POWER_ADJOINT,
+            POWER_NEWTON,
+            POWER_PAIR,
+            POWER_STRESS,
+        ] {
             s.push('\n');
             s.push_str(p);
         }
