@@ -556,4 +556,25 @@ mod tests {
         // case57's largest dispatch stays under llvmpipe's loop limit.
         assert!(pn.consts.loop_iterations < net::LAVAPIPE_LOOP_LIMIT);
     }
+
+    #[test]
+    fn every_power_shader_file_is_in_the_validated_module() {
+        let d = Dispatch::preset(&PRESETS[0], Dispatch::constants()).unwrap();
+        let module = PowerNet::new(&d).unwrap().consts.module();
+        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/shaders");
+        let mut n = 0;
+        for e in std::fs::read_dir(dir).unwrap() {
+            let path = e.unwrap().path();
+            let name = path.file_name().unwrap().to_string_lossy().to_string();
+            if name.starts_with("power_") && name.ends_with(".wgsl") {
+                let text = std::fs::read_to_string(&path).unwrap();
+                assert!(
+                    module.contains(&text),
+                    "{name} is not part of the power module"
+                );
+                n += 1;
+            }
+        }
+        assert_eq!(n, 7);
+    }
 }
