@@ -318,9 +318,16 @@ pub fn run(a: &CompareArgs) -> Result<()> {
         )?,
     )?;
     let stress = if a.stress_samples > 0 {
-        let st = a
-            .common
-            .with_pool(|| stress_rows(sc, &algos, &jobs, a.stress_samples, base.threshold))?;
+        let st = a.common.with_pool(|| {
+            stress_rows(
+                sc,
+                engine.as_ref(),
+                &algos,
+                &jobs,
+                a.stress_samples,
+                base.threshold,
+            )
+        })??;
         out.write("overconfidence.csv", overconfidence_csv(&st))?;
         out.write(
             "overconfidence.svg",
@@ -396,11 +403,12 @@ struct StressRun {
 /// a seed), one run at a time so that only one run's costs are held.
 fn stress_rows(
     sc: &dyn Scenario,
+    engine: &dyn Engine,
     algos: &[Algo],
     jobs: &[Job],
     n: usize,
     threshold: f64,
-) -> Stress {
+) -> Result<Stress> {
     let dt = sc.spec().design_dim();
     let mut runs = Vec::new();
     let mut columns = Vec::new();
@@ -410,7 +418,7 @@ fn stress_rows(
         for j in jobs.iter().filter(|j| j.algo == al) {
             let k = j.result.chosen;
             let theta = &j.result.designs.x[k * dt..(k + 1) * dt];
-            let costs = super::stress::stress_costs(sc, theta, j.seed, n, 16_384, |_| {});
+            let costs = super::stress::stress_costs(sc, engine, theta, j.seed, n, 16_384, |_| {})?;
             let fails = costs
                 .iter()
                 .filter(|&&c| c > threshold || c.is_nan())
@@ -433,7 +441,7 @@ fn stress_rows(
             predicted,
         });
     }
-    Stress { runs, columns }
+    Ok(Stress { runs, columns })
 }
 
 fn overconfidence_csv(st: &Stress) -> String {
