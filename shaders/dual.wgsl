@@ -4,6 +4,17 @@
 // Shared piece: the host defines `const NT: u32` in its prelude and
 // concatenates this file before the kernels that differentiate.
 
+// Whether x is neither infinite nor NaN (by its exponent bits: WGSL
+// implementations may assume float values are finite, so no x != x tests).
+fn is_finite(x: f32) -> bool {
+    return (bitcast<u32>(x) & 0x7f800000u) != 0x7f800000u;
+}
+
+// A quiet NaN: the cost of a rollout that left the finite numbers.
+fn nan_f32() -> f32 {
+    return bitcast<f32>(0x7fc00000u);
+}
+
 struct Dual {
     v: f32,
     d: array<f32, NT>,

@@ -3,14 +3,22 @@
 // Algorithm 5.2.1), with no read-back between steps. Semantics and Philox
 // draws as src/sample/mod.rs; log-density as src/sample/targets.rs:
 //
-//   designs (OWN_SEEK):     l(x) = log p0(x) - tau L mean_q elu(J(x, q) - J*)
-//   exogenous (!OWN_SEEK):  l(x) = log p0(x) - tau L mean_q elu(J* - J(q, x))
+//   designs (OWN_DESIGN):     l(x) = log p0(x) - tau L mean_q elu(J(x, q) - J*)
+//   exogenous (!OWN_DESIGN):  l(x) = log p0(x) - tau L mean_q elu(J* - J(q, x))
 //
 // Invocation c is chain c: it refreshes l and the clipped gradient at its
 // state (the counterpart changed), then for each step s proposes with
 // xi = Philox(seed, chain_offset + c, s, propose) normals, evaluates, and
 // accepts with u = Philox(seed, chain_offset + c, s, accept) word 0.
-// Pieces: prelude, philox.wgsl, dual.wgsl, search.wgsl, search_pair.wgsl.
+//
+// The system enters only through its pair piece, which provides the private
+// arrays `ctrl` (the chain's state, DIM_OWN values) and `gpair` (gradient
+// accumulator), `pair_value(q)` (J of the state against counterpart member q)
+// and `pair_grad(q, scale)` (adds scale * dJ/d(state) into gpair, after
+// pair_value(q)). The prelude defines DIM_OWN and OWN_DESIGN (whether the
+// chains are designs). Pieces: prelude, philox.wgsl, dual.wgsl, then either
+// search.wgsl + search_pair.wgsl or eigen.wgsl + formation.wgsl +
+// formation_pair.wgsl.
 
 struct SamplerParams {
     n_chains: u32,
@@ -83,7 +91,7 @@ fn eval_target(want: bool) -> f32 {
         }
         var term: f32;
         var slope: f32;
-        if (OWN_SEEK) {
+        if (OWN_DESIGN) {
             term = elu(c - params.threshold);
             slope = elu_prime(c - params.threshold);
         } else {

@@ -1,7 +1,8 @@
 // Search (hide-and-seek) dynamics, shared piece (src/scenario/search.rs).
 //
 // The host's prelude defines the preset: N_SEEK, N_HIDE, STEPS, LEN = STEPS+1,
-// DT, GAIN, VMAX, RANGE, SHARP, WIDTH, HEIGHT. Needs dual.wgsl (tanh_pos).
+// DT, GAIN, VMAX, RANGE, SHARP, WIDTH, HEIGHT. Needs dual.wgsl (tanh_pos,
+// is_finite, nan_f32).
 
 const PER_ROBOT: u32 = 10u;
 
@@ -40,12 +41,4 @@ fn robot_step(p: vec2<f32>, goal: vec2<f32>) -> vec2<f32> {
     let n = sqrt(dot(v, v) + 1e-6);
     let scale = VMAX * tanh_pos(n / VMAX) / n;
     return p + DT * v * scale;
-}
-
-fn is_finite(x: f32) -> bool {
-    return (bitcast<u32>(x) & 0x7f800000u) != 0x7f800000u;
-}
-
-fn nan_f32() -> f32 {
-    return bitcast<f32>(0x7fc00000u);
 }

@@ -430,3 +430,77 @@ fn sampler_phases_of_the_larger_presets_follow_the_cpu() {
         }
     }
 }
+
+/// Largest |GPU − CPU| of costs (relative to |J|) and of gradients
+/// (relative to the gradient's largest component), for reporting.
+fn formation_errors(g: &GpuEngine, name: &str, n: usize, m: usize, seed: u64) {
+    let ov: Vec<(String, f64)> = std::env::var("FOV")
+        .map(|v| {
+            v.split(',')
+                .map(|kv| {
+                    let (k, x) = kv.split_once('=').unwrap();
+                    (k.to_string(), x.parse().unwrap())
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    let sc = registry::build(name, &ov).unwrap();
+    let sc = sc.as_ref();
+    let f = failmode::backend::gpu::formation::formation_of(sc).unwrap();
+    let mut th = f.straight_line_designs(seed, n);
+    let prior_th = draws(sc, true, n, seed);
+    // Half the designs from the chain initialisation (connected swarms), half
+    // from the prior (scattered paths).
+    let d = sc.spec().design_dim();
+    for j in (1..n).step_by(2) {
+        th[j * d..(j + 1) * d].copy_from_slice(&prior_th[j * d..(j + 1) * d]);
+    }
+    let ph = draws(sc, false, m, seed + 1);
+    let (pos, lam) = f.trace(&th[..d], &ph[..sc.spec().exogenous_dim()]);
+    eprintln!(
+        "cpu final {:?} {:?}; min lam {}",
+        pos[pos.len() - 1][0],
+        pos[pos.len() - 1][4],
+        lam.iter().cloned().fold(9.0, f64::min)
+    );
+    for wrt in [Wrt::None, Wrt::Design, Wrt::Exogenous] {
+        let t0 = std::time::Instant::now();
+        let cpu = Cpu.cost_matrix(sc, &th, &ph, wrt).unwrap();
+        let t1 = t0.elapsed().as_secs_f64();
+        let gpu = g.cost_matrix(sc, &th, &ph, wrt).unwrap();
+        let (mut ec, mut eg) = (0.0f64, 0.0f64);
+        for p in 0..n * m {
+            ec = ec.max((gpu.cost[p] - cpu.cost[p]).abs() / cpu.cost[p].abs());
+            if cpu.dim > 0 {
+                let gc = &cpu.grad[p * cpu.dim..(p + 1) * cpu.dim];
+                let gg = &gpu.grad[p * cpu.dim..(p + 1) * cpu.dim];
+                let scale = gc.iter().fold(0.0f64, |x, y| x.max(y.abs()));
+                for k in 0..cpu.dim {
+                    eg = eg.max((gg[k] - gc[k]).abs() / scale);
+                }
+            }
+        }
+        eprintln!(
+            "{name} {wrt:?}: cost rel {ec:.2e}, grad rel {eg:.2e}; cpu {t1:.2} s, gpu {:.2} s; J {:?}",
+            t0.elapsed().as_secs_f64() - t1,
+            &cpu.cost[..4.min(cpu.cost.len())]
+        );
+        eprintln!("   gpu J {:?}", &gpu.cost[..4.min(gpu.cost.len())]);
+        if cpu.dim > 0 {
+            eprintln!(
+                "   cpu g {:?}\n   gpu g {:?}",
+                &cpu.grad[..cpu.dim],
+                &gpu.grad[..cpu.dim]
+            );
+        }
+    }
+}
+
+#[test]
+fn formation_errors_report() {
+    let Some(g) = gpu() else { return };
+    formation_errors(g, "formation-5", 4, 8, 51);
+    if std::env::var("F10").is_ok() {
+        formation_errors(g, "formation-10", 2, 4, 52);
+    }
+}

@@ -105,6 +105,15 @@ impl Gpu {
         )
     }
 
+    /// Whether the driver bounds the loop iterations of one shader
+    /// invocation: llvmpipe (lavapipe) shares one counter among all loops
+    /// of an invocation and silently stops them after 65535 iterations
+    /// (Mesa's `LP_MAX_TGSI_LOOP_ITERATIONS`). Kernels with long nested
+    /// loops then run in windows (formation_chunk.wgsl).
+    pub fn loop_limited(&self) -> bool {
+        self.info.name.to_lowercase().contains("llvmpipe")
+    }
+
     /// Whether the adapter is a software one.
     pub fn is_software(&self) -> bool {
         !is_hardware(self.info.device_type)

@@ -44,6 +44,29 @@ pub struct StressParams {
     pub threshold: f32,
 }
 
+/// `WindowParams` of formation_rollout.wgsl and formation_stress.wgsl: a
+/// batch of pairs advanced over the time steps [t0, t1).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct WindowParams {
+    /// Designs (rows).
+    pub n: u32,
+    /// Exogenous samples (columns).
+    pub m: u32,
+    /// Invocations per row of the 2-D dispatch grid.
+    pub row_stride: u32,
+    /// 1 to write gradients (rollout).
+    pub want_grad: u32,
+    /// J* (stress).
+    pub threshold: f32,
+    /// First time step of the window.
+    pub t0: u32,
+    /// One past the last time step of the window.
+    pub t1: u32,
+    /// Iterations of the final probe loop (formation_chunk.wgsl).
+    pub probe: u32,
+}
+
 /// `SamplerParams` of sampler.wgsl.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
@@ -202,6 +225,37 @@ mod tests {
                 ("offset", offset_of!(CountParams, offset)),
             ],
         );
+        use crate::backend::gpu::shaders::FormationConsts;
+        use crate::scenario::Wrt;
+        use crate::scenario::formation::{Formation, PRESETS as FORMATIONS};
+        let f = Formation::new(&FORMATIONS[0], Formation::constants()).unwrap();
+        for (wrt, job) in [
+            (Wrt::Design, Job::Rollout),
+            (Wrt::Exogenous, Job::Rollout),
+            (Wrt::None, Job::Stress),
+        ] {
+            check(
+                &FormationConsts::of(&f, wrt).module(job).unwrap(),
+                "WindowParams",
+                size_of::<WindowParams>(),
+                &[
+                    ("n", offset_of!(WindowParams, n)),
+                    ("m", offset_of!(WindowParams, m)),
+                    ("row_stride", offset_of!(WindowParams, row_stride)),
+                    ("want_grad", offset_of!(WindowParams, want_grad)),
+                    ("threshold", offset_of!(WindowParams, threshold)),
+                    ("t0", offset_of!(WindowParams, t0)),
+                    ("t1", offset_of!(WindowParams, t1)),
+                    ("probe", offset_of!(WindowParams, probe)),
+                ],
+            );
+        }
+        // The sampler module of formation declares the same SamplerParams.
+        let fs = FormationConsts::of(&f, Wrt::Exogenous)
+            .module(Job::Sampler)
+            .unwrap();
+        let (span, _) = wgsl_layout(&fs, "SamplerParams");
+        assert_eq!(span as usize, size_of::<SamplerParams>());
         let pc = shaders::philox_check_module();
         check(
             &pc,

@@ -11,6 +11,12 @@
 //!   gradients 4nmg + own parameters + counterpart parameters and paths, plus
 //!   read-back copies of costs and gradients.
 //!
+//! Formation (no counterpart paths: each pair is rolled out from raw
+//! parameters): the sampler phase is the above with R' = 0, 4P(2d + 1) + 8P +
+//! 16d + 4nd′ bytes on the device plus the same read-back; the cost matrix of
+//! n designs (dimension d_θ) by m samples (d_φ) is 4nm(1 + g) + 4(n d_θ +
+//! m d_φ) plus read-back 4nm(1 + g).
+//!
 //! Every single buffer must fit `max_storage_buffer_binding_size` and
 //! `max_buffer_size`; a run that does not is refused with the figures.
 
@@ -114,6 +120,44 @@ pub fn matrix(
     }
 }
 
+/// The footprint of one formation sampler phase: P chains of dimension d
+/// against n counterpart members of dimension d′, no paths.
+pub fn formation_sampler(p: usize, d: usize, n: usize, d_other: usize) -> Footprint {
+    let mut f = sampler(p, d, n, d_other, 0, 0);
+    f.buffers.retain(|b| b.0 != "counterpart paths");
+    f
+}
+
+/// The footprint of a formation n × m cost matrix with gradients of
+/// dimension `g` (designs of dimension `d_theta`, samples of `d_phi`), with
+/// `state` floats of rollout state per pair kept between windows (0 when
+/// the rollout runs in one dispatch).
+pub fn formation_matrix(
+    n: usize,
+    m: usize,
+    g: usize,
+    d_theta: usize,
+    d_phi: usize,
+    state: usize,
+) -> Footprint {
+    let pairs = (n * m) as u64;
+    let g = g as u64;
+    let mut buffers = vec![
+        ("cost", 4 * pairs),
+        ("gradient", 4 * pairs * g.max(1)),
+        ("designs", 4 * (n * d_theta) as u64),
+        ("exogenous", 4 * (m * d_phi) as u64),
+    ];
+    if state > 0 {
+        buffers.push(("rollout state in", 4 * pairs * state as u64));
+        buffers.push(("rollout state out", 4 * pairs * state as u64));
+    }
+    Footprint {
+        buffers,
+        staging: 4 * pairs * (1 + g),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -133,5 +177,39 @@ mod tests {
         let e = f.check(&small, "predict").unwrap_err().to_string();
         assert!(e.contains("12.5 MiB") && e.contains("1.0 MiB"), "{e}");
         assert!(f.check(&wgpu::Limits::default(), "predict").is_ok());
+    }
+
+    #[test]
+    fn formation_formula_counts_every_buffer() {
+        // formation-5 prediction: 65536 failure chains (d = 14) against 5
+        // designs (d' = 30): 4·65536·(2·14 + 1) + 8·65536 + 16·14 + 4·5·30
+        // on the device, plus the read-back 4·65536·29 + 8·65536.
+        let f = formation_sampler(65536, 14, 5, 30);
+        let device = 4 * 65536 * 29 + 8 * 65536 + 16 * 14 + 4 * 5 * 30;
+        assert_eq!(f.total(), device + 4 * 65536 * 29 + 8 * 65536);
+        assert!(f.buffers.iter().all(|b| b.0 != "counterpart paths"));
+        // A stress test of 10⁶ samples: costs, failure flags (the gradient
+        // buffer of a value-only run), design, samples, and the cost read-back.
+        let m = formation_matrix(1, 1_000_000, 0, 30, 14, 0);
+        assert_eq!(
+            m.total(),
+            4_000_000 + 4_000_000 + 120 + 56_000_000 + 4_000_000
+        );
+        // In windows (llvmpipe), two state buffers of SW floats per pair:
+        // formation-5 values only, SW = 4·5 + 4·5·1 + 25 + 3 + 1 = 69.
+        let w = formation_matrix(1, 1000, 0, 30, 14, 69);
+        assert_eq!(
+            w.total() - formation_matrix(1, 1000, 0, 30, 14, 0).total(),
+            2 * 4 * 1000 * 69
+        );
+        let small = wgpu::Limits {
+            max_storage_buffer_binding_size: 1 << 20,
+            ..Default::default()
+        };
+        let e = m.check(&small, "stress").unwrap_err().to_string();
+        assert!(
+            e.contains("64.8 MiB") && e.contains("cost buffer alone is 3.8 MiB"),
+            "{e}"
+        );
     }
 }

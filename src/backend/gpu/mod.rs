@@ -7,15 +7,18 @@
 //! tangents, and a whole sampler phase (K MALA, RMH or quench steps of every
 //! chain against a fixed counterpart) in one dispatch.
 //!
-//! Kernels exist for the search presets. For other systems the engine either
+//! Kernels exist for the search and formation presets. For other systems the
+//! engine either
 //! refuses (`--backend gpu`) or hands the work to the CPU engine
 //! (`--backend auto`), saying so once.
 
 pub mod bench;
 pub mod buffers;
 pub mod device;
+pub mod formation;
 pub mod layout;
 pub mod memory;
+pub mod phase;
 pub mod search;
 pub mod shaders;
 
@@ -41,6 +44,9 @@ pub struct GpuEngine {
     /// Hand systems without kernels to the CPU instead of refusing them.
     fallback: bool,
     warned: AtomicBool,
+    /// Steps per dispatch that kept each windowed kernel within the
+    /// driver's loop bound (formation_chunk.wgsl), by kernel.
+    windows: Mutex<HashMap<String, usize>>,
 }
 
 impl GpuEngine {
@@ -64,11 +70,16 @@ impl GpuEngine {
             pipelines: Mutex::new(HashMap::new()),
             fallback,
             warned: AtomicBool::new(false),
+            windows: Mutex::new(HashMap::new()),
         }
     }
 
     /// The compute pipeline of a module's entry point, compiled once.
-    fn pipeline_of(&self, src: String, entry: &'static str) -> Arc<wgpu::ComputePipeline> {
+    pub(crate) fn pipeline_of(
+        &self,
+        src: String,
+        entry: &'static str,
+    ) -> Arc<wgpu::ComputePipeline> {
         let mut cache = self.pipelines.lock().unwrap_or_else(|e| e.into_inner());
         let key = (src, entry);
         if let Some(p) = cache.get(&key) {
@@ -104,6 +115,18 @@ impl GpuEngine {
 
     fn pipeline(&self, c: &SearchConsts, job: Job) -> Arc<wgpu::ComputePipeline> {
         self.pipeline_of(c.module(job), job.entry())
+    }
+
+    /// The window (steps per dispatch) that last worked for a kernel.
+    pub(crate) fn window_of(&self, key: &str) -> Option<usize> {
+        let w = self.windows.lock().unwrap_or_else(|e| e.into_inner());
+        w.get(key).copied()
+    }
+
+    /// Remembers the window that worked for a kernel.
+    pub(crate) fn remember_window(&self, key: &str, steps: usize) {
+        let mut w = self.windows.lock().unwrap_or_else(|e| e.into_inner());
+        w.insert(key.to_string(), steps);
     }
 
     /// Σ buffer[offset .. offset + n] of `u32` values by the reduction kernel.
@@ -193,7 +216,7 @@ impl GpuEngine {
         if !self.fallback {
             return Err(Error::runtime(format!(
                 "--backend gpu: no GPU kernels for {name} yet (the GPU backend covers the search \
-                 presets); use --backend cpu or auto"
+                 and formation presets); use --backend cpu or auto"
             )));
         }
         if !self.warned.swap(true, Ordering::Relaxed) {
@@ -224,6 +247,9 @@ impl Engine for GpuEngine {
         phis: &[f64],
         wrt: Wrt,
     ) -> Result<Evals> {
+        if let Some(f) = formation::formation_of(sc) {
+            return self.formation_matrix(&f, thetas, phis, wrt);
+        }
         match search::search_of(sc) {
             Some(s) => self.search_matrix(&s, thetas, phis, wrt),
             None => {
@@ -239,6 +265,11 @@ impl Engine for GpuEngine {
         population: usize,
         counterpart: usize,
     ) -> Result<Option<u64>> {
+        if let Some(f) = formation::formation_of(sc) {
+            return self
+                .formation_memory(&f, role, population, counterpart)
+                .map(Some);
+        }
         let Some(s) = search::search_of(sc) else {
             return Ok(None);
         };
@@ -255,6 +286,9 @@ impl Engine for GpuEngine {
         Ok(Some(f.total()))
     }
     fn advance(&self, sc: &dyn Scenario, phase: &Phase, chains: &mut Chains) -> Result<Stats> {
+        if let Some(f) = formation::formation_of(sc) {
+            return self.formation_advance(&f, sc, phase, chains);
+        }
         match search::search_of(sc) {
             Some(s) => self.search_advance(&s, sc, phase, chains),
             None => {

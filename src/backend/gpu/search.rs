@@ -3,15 +3,14 @@
 
 use super::GpuEngine;
 use super::buffers::grid;
-use super::layout::{CountParams, PairParams, SamplerParams, StressParams};
+use super::layout::{CountParams, PairParams, StressParams};
 use super::memory;
 use super::shaders::{Job, SearchConsts, WG};
 use crate::backend::Phase;
-use crate::backend::cpu::streams;
 use crate::error::{Error, Result};
 use crate::prior::Prior;
 use crate::sample::targets::Role;
-use crate::sample::{Chains, Kernel, Stats};
+use crate::sample::{Chains, Stats};
 use crate::scenario::search::{PER_ROBOT, PRESETS, Search};
 use crate::scenario::{Evals, Scenario, Wrt};
 
@@ -55,7 +54,8 @@ pub fn prior_terms(prior: &Prior) -> Option<Vec<[f32; 4]>> {
     walk(prior, &mut out).then_some(out)
 }
 
-fn to_f32(x: &[f64]) -> Vec<f32> {
+/// The `f32` copy of host values for upload.
+pub fn to_f32(x: &[f64]) -> Vec<f32> {
     x.iter().map(|&v| v as f32).collect()
 }
 
@@ -216,9 +216,8 @@ impl GpuEngine {
         }
         let p = chains.n;
         let n_other = phase.counterpart.len() / d_other;
-        let mut stats = Stats::default();
         if p == 0 {
-            return Ok(stats);
+            return Ok(Stats::default());
         }
         let spec = sc.spec();
         let prior = if own_seek {
@@ -230,75 +229,9 @@ impl GpuEngine {
             prior_terms(prior).ok_or_else(|| Error::runtime("GPU: this prior has no GPU form"))?;
         memory::sampler(p, d, n_other, d_other, c.n_other(), c.path_len())
             .check(&self.gpu.limits, "GPU sampler phase")?;
-        let gpu = &self.gpu;
         let paths = self.paths(&c, &to_f32(phase.counterpart), n_other)?;
         let pipe = self.pipeline(&c, Job::Sampler);
-        let (propose, accept) = streams(phase.role);
-        let params = SamplerParams {
-            n_chains: p as u32,
-            n_other: n_other as u32,
-            steps: phase.steps as u32,
-            step_offset: phase.step_offset as u32,
-            kernel: match phase.kernel {
-                Kernel::Mala => 0,
-                Kernel::Rmh => 1,
-                Kernel::Quench => 2,
-                Kernel::Reinforce => {
-                    return Err(Error::input(
-                        "GPU: the REINFORCE kernel (l2c) runs on the CPU backend only",
-                    ));
-                }
-            },
-            seed_lo: phase.seed as u32,
-            seed_hi: (phase.seed >> 32) as u32,
-            stream_propose: propose as u32,
-            stream_accept: accept as u32,
-            chain_offset: 0,
-            _pad: [0; 2],
-            eps: phase.step_size as f32,
-            clip: if phase.clip.is_finite() {
-                phase.clip as f32
-            } else {
-                -1.0
-            },
-            weight: (phase.tau * phase.potential) as f32,
-            threshold: phase.threshold as f32,
-        };
-        let ub = gpu.uniform("sampler params", &params);
-        let pb = gpu.storage("prior", &terms);
-        let state = gpu.storage("state", &to_f32(&chains.x));
-        let logp = gpu.storage_zeroed("log-density", (4 * p) as u64);
-        let grad = gpu.storage_zeroed("gradient", (4 * p * d) as u64);
-        let counts = gpu.storage_zeroed("counts", (8 * p) as u64);
-        let bg = gpu.bind(
-            &pipe,
-            &[
-                (0, &ub),
-                (1, &paths),
-                (2, &pb),
-                (3, &state),
-                (4, &logp),
-                (5, &grad),
-                (6, &counts),
-            ],
-        );
-        let (g, _) = grid(p, WG, gpu.limits.max_compute_workgroups_per_dimension)?;
-        if g[1] != 1 {
-            return Err(Error::runtime(format!(
-                "GPU: {p} chains exceed one row of workgroups"
-            )));
-        }
-        gpu.dispatch(&[(&pipe, &bg, g)]);
-        let x: Vec<f32> = gpu.read(&state, p * d)?;
-        let lp: Vec<f32> = gpu.read(&logp, p)?;
-        let gr: Vec<f32> = gpu.read(&grad, p * d)?;
-        chains.x = x.iter().map(|&v| v as f64).collect();
-        chains.logp = lp.iter().map(|&v| v as f64).collect();
-        chains.grad = gr.iter().map(|&v| v as f64).collect();
-        stats.proposals = (p * phase.steps) as u64;
-        stats.accepted = self.sum_u32(&counts, 0, p)?;
-        stats.nonfinite = self.sum_u32(&counts, p, p)?;
-        Ok(stats)
+        self.run_sampler(&pipe, &paths, &terms, phase, n_other, chains)
     }
 }
 

@@ -1,0 +1,283 @@
+//! The formation system on the GPU (seed section 5.3.1, B.1.3; SCENARIOS.md
+//! "formation"): pair costs with gradients by per-drone forward tangents,
+//! stress tests, and sampler phases, kernels in `shaders/` (formation.wgsl,
+//! eigen.wgsl, formation_pair.wgsl, formation_rollout.wgsl,
+//! formation_stress.wgsl; the sampler job is shared with search).
+//!
+//! Unlike search, where a counterpart robot's path is the same against every
+//! own member and is computed once per batch, every drone's trajectory here
+//! depends on both θ (its reference) and φ (the wind), so each invocation
+//! rolls one (θ, φ) pair out from raw parameters.
+
+use super::GpuEngine;
+use super::buffers::grid;
+use super::layout::WindowParams;
+use super::memory;
+use super::search::{prior_terms, to_f32};
+use super::shaders::{FormationConsts, Job, WG};
+use crate::backend::Phase;
+use crate::backend::cpu::streams;
+use crate::error::{Error, Result};
+use crate::sample::targets::{Potential, Role};
+use crate::sample::{self, Chains, Stats, StepConfig};
+use crate::scenario::formation::{Formation, PRESETS};
+use crate::scenario::{Evals, Scenario, System, Wrt};
+
+/// Iterations of the probe loop that detects a cut-short invocation
+/// (formation_chunk.wgsl).
+pub const PROBE: u32 = 2;
+
+/// The formation system behind a scenario, rebuilt from its name and
+/// constants; `None` when the scenario is not a formation preset.
+pub fn formation_of(sc: &dyn Scenario) -> Option<Formation> {
+    let spec = sc.spec();
+    let p = PRESETS.iter().find(|p| p.name == spec.name)?;
+    Formation::new(p, spec.constants.clone()).ok()
+}
+
+impl GpuEngine {
+    fn formation_pipeline(
+        &self,
+        c: &FormationConsts,
+        job: Job,
+    ) -> Result<std::sync::Arc<wgpu::ComputePipeline>> {
+        let src = c
+            .module(job)
+            .ok_or_else(|| Error::runtime(format!("GPU: formation has no {job:?} kernel")))?;
+        Ok(self.pipeline_of(src, job.entry()))
+    }
+
+    /// C[j, i] = J(θ_j, φ_i) with gradients, in `f32`, for a formation
+    /// preset: the rollout kernel with tangents, or the stress kernel for
+    /// costs only. The time loop runs in windows of steps, one dispatch
+    /// each, where the driver bounds loop iterations ([`Gpu::loop_limited`]:
+    /// formation_chunk.wgsl); elsewhere in one dispatch.
+    ///
+    /// [`Gpu::loop_limited`]: super::device::Gpu::loop_limited
+    pub fn formation_matrix(
+        &self,
+        f: &Formation,
+        thetas: &[f64],
+        phis: &[f64],
+        wrt: Wrt,
+    ) -> Result<Evals> {
+        let c = FormationConsts::of(f, wrt);
+        let (dt, dp) = (c.dim_theta(), c.dim_phi());
+        let (n, m) = (thetas.len() / dt, phis.len() / dp);
+        let dim = c.dim_grad();
+        let mut ev = Evals::new(n, m, dim);
+        if n * m == 0 {
+            return Ok(ev);
+        }
+        let windowed = self.gpu.loop_limited();
+        let state = if windowed { c.state_floats() } else { 0 };
+        memory::formation_matrix(n, m, dim, dt, dp, state)
+            .check(&self.gpu.limits, "GPU cost matrix")?;
+        let gpu = &self.gpu;
+        let th = gpu.storage("designs", &to_f32(thetas));
+        let ph = gpu.storage("exogenous", &to_f32(phis));
+        let cost = gpu.storage_zeroed("cost", (4 * n * m) as u64);
+        let (g, stride) = grid(n * m, WG, gpu.limits.max_compute_workgroups_per_dimension)?;
+        let job = if wrt == Wrt::None {
+            Job::Stress
+        } else {
+            Job::Rollout
+        };
+        let pipe = self.formation_pipeline(&c, job)?;
+        // Binding 4: gradients (rollout) or failure indicators (stress).
+        let out = gpu.storage_zeroed("outputs", (4 * n * m * dim.max(1)) as u64);
+        let base = WindowParams {
+            n: n as u32,
+            m: m as u32,
+            row_stride: stride,
+            want_grad: u32::from(wrt != Wrt::None),
+            threshold: System::spec(f).defaults.threshold as f32,
+            t0: 0,
+            t1: c.steps as u32,
+            probe: PROBE,
+        };
+        let key = format!("{}:{}:{:?}", c.drones, c.steps, wrt);
+        let mut window = if windowed {
+            self.window_of(&key).unwrap_or(c.steps)
+        } else {
+            c.steps
+        };
+        let state_bytes = (4 * n * m * state) as u64;
+        let (no_in, no_out) = (
+            gpu.storage_zeroed("no state in", 16),
+            gpu.storage_zeroed("no state out", 16),
+        );
+        let mut state_in: Option<wgpu::Buffer> = None;
+        let mut t0 = 0;
+        while t0 < c.steps {
+            let t1 = (t0 + window).min(c.steps);
+            let params = gpu.uniform(
+                "window params",
+                &WindowParams {
+                    t0: t0 as u32,
+                    t1: t1 as u32,
+                    ..base
+                },
+            );
+            let state_out =
+                (t1 < c.steps).then(|| gpu.storage_zeroed("rollout state", state_bytes));
+            let flag = gpu.storage_zeroed("truncated", 16);
+            let bg = gpu.bind(
+                &pipe,
+                &[
+                    (0, &params),
+                    (1, &th),
+                    (2, &ph),
+                    (3, &cost),
+                    (4, &out),
+                    (5, state_in.as_ref().unwrap_or(&no_in)),
+                    (6, state_out.as_ref().unwrap_or(&no_out)),
+                    (7, &flag),
+                ],
+            );
+            gpu.dispatch(&[(&pipe, &bg, g)]);
+            let truncated = gpu.read::<u32>(&flag, 1)?[0] != 0;
+            if truncated {
+                if !windowed || window == 1 {
+                    return Err(Error::runtime(format!(
+                        "GPU: the driver cut the formation kernel's loops short at a window of \
+                         {window} step(s) ({}); use --backend cpu",
+                        self.gpu.info.name
+                    )));
+                }
+                window = window.div_ceil(2);
+                continue;
+            }
+            state_in = state_out;
+            t0 = t1;
+        }
+        if windowed {
+            self.remember_window(&key, window);
+        }
+        if wrt != Wrt::None {
+            let gr: Vec<f32> = gpu.read(&out, n * m * dim)?;
+            ev.grad = gr.iter().map(|&v| v as f64).collect();
+        }
+        let cs: Vec<f32> = gpu.read(&cost, n * m)?;
+        ev.cost = cs.iter().map(|&v| v as f64).collect();
+        Ok(ev)
+    }
+
+    /// One sampler phase of a formation preset. On drivers without a loop
+    /// bound: every chain advanced `phase.steps` steps in one dispatch
+    /// (sampler.wgsl with formation_pair.wgsl, [`Self::formation_advance_fused`]).
+    /// On llvmpipe a phase of 600-step rollouts cannot fit one invocation's
+    /// 65535 loop iterations (K steps × n counterparts × 600 time steps alone
+    /// exceed it at K = 50, n = 5), so the host runs the sampler (the CPU's
+    /// code, same Philox draws and acceptance) and every step's population
+    /// costs and gradients, P × n pairs, are one windowed GPU batch
+    /// ([`Self::formation_matrix`]).
+    pub fn formation_advance(
+        &self,
+        f: &Formation,
+        sc: &dyn Scenario,
+        phase: &Phase,
+        chains: &mut Chains,
+    ) -> Result<Stats> {
+        if !self.gpu.loop_limited() {
+            return self.formation_advance_fused(f, phase, chains);
+        }
+        let target = Potential {
+            scenario: sc,
+            engine: self,
+            role: phase.role,
+            counterpart: phase.counterpart,
+            tau: phase.tau,
+            potential: phase.potential,
+            threshold: phase.threshold,
+        };
+        sample::refresh(&target, chains, phase.kernel, phase.clip)?;
+        let (propose, accept) = streams(phase.role);
+        let cfg = StepConfig {
+            kernel: phase.kernel,
+            steps: phase.steps,
+            step_size: phase.step_size,
+            clip: phase.clip,
+            seed: phase.seed,
+            step_offset: phase.step_offset,
+            propose,
+            accept,
+            chain_offset: 0,
+        };
+        sample::run(&target, chains, &cfg)
+    }
+
+    /// One sampler phase in one dispatch (sampler.wgsl with
+    /// formation_pair.wgsl): K steps of every chain, no read-back between
+    /// steps. Fails with an error where the driver cut the kernel's loops
+    /// short (llvmpipe, unless the rollouts are short).
+    pub fn formation_advance_fused(
+        &self,
+        f: &Formation,
+        phase: &Phase,
+        chains: &mut Chains,
+    ) -> Result<Stats> {
+        let wrt = match phase.role {
+            Role::Design => Wrt::Design,
+            Role::Exogenous => Wrt::Exogenous,
+            Role::Plain => {
+                return Err(Error::runtime(
+                    "GPU: formation has exogenous parameters; a plain target is not defined",
+                ));
+            }
+        };
+        let c = FormationConsts::of(f, wrt);
+        let d = c.dim_grad();
+        let d_other = if wrt == Wrt::Design {
+            c.dim_phi()
+        } else {
+            c.dim_theta()
+        };
+        if chains.dim != d {
+            return Err(Error::runtime(format!(
+                "GPU: chains of dimension {} for a {d}-dimensional target",
+                chains.dim
+            )));
+        }
+        let p = chains.n;
+        let n_other = phase.counterpart.len() / d_other;
+        if p == 0 {
+            return Ok(Stats::default());
+        }
+        let spec = System::spec(f);
+        let prior = if wrt == Wrt::Design {
+            &spec.design_prior
+        } else {
+            &spec.exogenous_prior
+        };
+        let terms =
+            prior_terms(prior).ok_or_else(|| Error::runtime("GPU: this prior has no GPU form"))?;
+        memory::formation_sampler(p, d, n_other, d_other)
+            .check(&self.gpu.limits, "GPU sampler phase")?;
+        let other = self.gpu.storage("counterpart", &to_f32(phase.counterpart));
+        let pipe = self.formation_pipeline(&c, Job::Sampler)?;
+        self.run_sampler(&pipe, &other, &terms, phase, n_other, chains)
+    }
+
+    /// Device bytes of a formation sampler phase, checked against the limits.
+    pub fn formation_memory(
+        &self,
+        f: &Formation,
+        role: Role,
+        population: usize,
+        counterpart: usize,
+    ) -> Result<u64> {
+        let (dt, dp) = (
+            System::spec(f).design_dim(),
+            System::spec(f).exogenous_dim(),
+        );
+        let (d, d_other) = if role == Role::Exogenous {
+            (dp, dt)
+        } else {
+            (dt, dp)
+        };
+        let fp = memory::formation_sampler(population, d, counterpart, d_other);
+        fp.check(&self.gpu.limits, "GPU sampler phase")?;
+        Ok(fp.total())
+    }
+}

@@ -1,0 +1,112 @@
+//! One sampler phase on the device, shared by every system with GPU kernels:
+//! the uniform parameters of sampler.wgsl from a [`Phase`], the buffers of a
+//! population, one dispatch of K steps and the read-back (thesis Algorithm
+//! 5.2.1, lines 4–5; semantics of [`crate::sample`]).
+//!
+//! The system enters through the compiled pipeline (its pair piece) and the
+//! counterpart buffer at binding 1 (search: the counterpart's paths;
+//! formation: the counterpart's raw parameters).
+
+use super::GpuEngine;
+use super::buffers::grid;
+use super::layout::SamplerParams;
+use super::shaders::WG;
+use crate::backend::Phase;
+use crate::backend::cpu::streams;
+use crate::error::{Error, Result};
+use crate::sample::{Chains, Kernel, Stats};
+
+/// The uniform parameters of sampler.wgsl for `chains` chains against
+/// `n_other` counterpart members.
+pub fn sampler_params(phase: &Phase, chains: usize, n_other: usize) -> Result<SamplerParams> {
+    let (propose, accept) = streams(phase.role);
+    Ok(SamplerParams {
+        n_chains: chains as u32,
+        n_other: n_other as u32,
+        steps: phase.steps as u32,
+        step_offset: phase.step_offset as u32,
+        kernel: match phase.kernel {
+            Kernel::Mala => 0,
+            Kernel::Rmh => 1,
+            Kernel::Quench => 2,
+            Kernel::Reinforce => {
+                return Err(Error::input(
+                    "GPU: the REINFORCE kernel (l2c) runs on the CPU backend only",
+                ));
+            }
+        },
+        seed_lo: phase.seed as u32,
+        seed_hi: (phase.seed >> 32) as u32,
+        stream_propose: propose as u32,
+        stream_accept: accept as u32,
+        chain_offset: 0,
+        _pad: [0; 2],
+        eps: phase.step_size as f32,
+        clip: if phase.clip.is_finite() {
+            phase.clip as f32
+        } else {
+            -1.0
+        },
+        weight: (phase.tau * phase.potential) as f32,
+        threshold: phase.threshold as f32,
+    })
+}
+
+impl GpuEngine {
+    /// Runs `pipe` (a sampler module) over every chain: binding 1 is
+    /// `counterpart`, binding 2 the per-coordinate prior terms; state, ℓ and
+    /// the clipped gradient are written back into `chains`.
+    pub fn run_sampler(
+        &self,
+        pipe: &wgpu::ComputePipeline,
+        counterpart: &wgpu::Buffer,
+        terms: &[[f32; 4]],
+        phase: &Phase,
+        n_other: usize,
+        chains: &mut Chains,
+    ) -> Result<Stats> {
+        let (p, d) = (chains.n, chains.dim);
+        let mut stats = Stats::default();
+        if p == 0 {
+            return Ok(stats);
+        }
+        let gpu = &self.gpu;
+        let params = sampler_params(phase, p, n_other)?;
+        let ub = gpu.uniform("sampler params", &params);
+        let pb = gpu.storage("prior", terms);
+        let x32: Vec<f32> = chains.x.iter().map(|&v| v as f32).collect();
+        let state = gpu.storage("state", &x32);
+        let logp = gpu.storage_zeroed("log-density", (4 * p) as u64);
+        let grad = gpu.storage_zeroed("gradient", (4 * p * d) as u64);
+        let counts = gpu.storage_zeroed("counts", (8 * p) as u64);
+        let bg = gpu.bind(
+            pipe,
+            &[
+                (0, &ub),
+                (1, counterpart),
+                (2, &pb),
+                (3, &state),
+                (4, &logp),
+                (5, &grad),
+                (6, &counts),
+            ],
+        );
+        let (g, _) = grid(p, WG, gpu.limits.max_compute_workgroups_per_dimension)?;
+        if g[1] != 1 {
+            return Err(Error::runtime(format!(
+                "GPU: {p} chains exceed one row of workgroups"
+            )));
+        }
+        gpu.dispatch(&[(pipe, &bg, g)]);
+        let x: Vec<f32> = gpu.read(&state, p * d)?;
+        let lp: Vec<f32> = gpu.read(&logp, p)?;
+        let gr: Vec<f32> = gpu.read(&grad, p * d)?;
+        chains.x = x.iter().map(|&v| v as f64).collect();
+        chains.logp = lp.iter().map(|&v| v as f64).collect();
+        chains.grad = gr.iter().map(|&v| v as f64).collect();
+        stats.proposals = (p * phase.steps) as u64;
+        stats.accepted = self.sum_u32(&counts, 0, p)?;
+        stats.nonfinite = self.sum_u32(&counts, p, p)?;
+        Ok(stats)
+    }
+}
