@@ -17,6 +17,11 @@
 //
 // The host's prelude defines NDR (n >= 2). Private arrays: eg_l (input L',
 // row-major), eg_a, eg_v (columns are eigenvectors), eg_t (scratch).
+//
+// The loops run to `params.loop_n` (= NDR; the job's uniform provides it)
+// rather than to the constant NDR, so that compilers keep them as loops:
+// llvmpipe unrolled the constant-count version into a kernel that took
+// 5-20 s to compile.
 
 const NN: u32 = NDR * NDR;
 // Unit roundoff of f32, 2^-24.
@@ -28,14 +33,19 @@ const EG_TOL: f32 = (4.0 * f32(NDR) * EG_U) * (4.0 * f32(NDR) * EG_U);
 // Sweeps at most (a warm start needs one or two, a cold start < 10).
 const EG_MAX_SWEEPS: u32 = 12u;
 
+// The loop bound n from the job's uniform (see above).
+fn eg_n() -> u32 {
+    return params.loop_n;
+}
+
 var<private> eg_l: array<f32, NN>;
 var<private> eg_a: array<f32, NN>;
 var<private> eg_v: array<f32, NN>;
 var<private> eg_t: array<f32, NN>;
 
 fn eg_identity() {
-    for (var i = 0u; i < NDR; i++) {
-        for (var j = 0u; j < NDR; j++) {
+    for (var i = 0u; i < eg_n(); i++) {
+        for (var j = 0u; j < eg_n(); j++) {
             eg_v[i * NDR + j] = select(0.0, 1.0, i == j);
         }
     }
@@ -47,23 +57,23 @@ fn eg_identity() {
 // (the lanes that returned stayed masked off after the call).
 fn eg_orthonormalise() {
     var bad = false;
-    for (var c = 0u; c < NDR; c++) {
+    for (var c = 0u; c < eg_n(); c++) {
         for (var p = 0u; p < c; p++) {
             var d = 0.0;
-            for (var r = 0u; r < NDR; r++) {
+            for (var r = 0u; r < eg_n(); r++) {
                 d += eg_v[r * NDR + p] * eg_v[r * NDR + c];
             }
-            for (var r = 0u; r < NDR; r++) {
+            for (var r = 0u; r < eg_n(); r++) {
                 eg_v[r * NDR + c] -= d * eg_v[r * NDR + p];
             }
         }
         var s = 0.0;
-        for (var r = 0u; r < NDR; r++) {
+        for (var r = 0u; r < eg_n(); r++) {
             s += eg_v[r * NDR + c] * eg_v[r * NDR + c];
         }
         bad = bad || !(s > 0.25);
         let inv = select(1.0, inverseSqrt(s), s > 0.25);
-        for (var r = 0u; r < NDR; r++) {
+        for (var r = 0u; r < eg_n(); r++) {
             eg_v[r * NDR + c] *= inv;
         }
     }
@@ -74,19 +84,19 @@ fn eg_orthonormalise() {
 
 // eg_a = V^T eg_l V, symmetrised.
 fn eg_rotate_in() {
-    for (var i = 0u; i < NDR; i++) {
-        for (var j = 0u; j < NDR; j++) {
+    for (var i = 0u; i < eg_n(); i++) {
+        for (var j = 0u; j < eg_n(); j++) {
             var s = 0.0;
-            for (var k = 0u; k < NDR; k++) {
+            for (var k = 0u; k < eg_n(); k++) {
                 s += eg_l[i * NDR + k] * eg_v[k * NDR + j];
             }
             eg_t[i * NDR + j] = s;
         }
     }
-    for (var i = 0u; i < NDR; i++) {
-        for (var j = i; j < NDR; j++) {
+    for (var i = 0u; i < eg_n(); i++) {
+        for (var j = i; j < eg_n(); j++) {
             var s = 0.0;
-            for (var k = 0u; k < NDR; k++) {
+            for (var k = 0u; k < eg_n(); k++) {
                 s += eg_v[k * NDR + i] * eg_t[k * NDR + j];
             }
             eg_a[i * NDR + j] = s;
@@ -103,7 +113,7 @@ fn eg_apply(p: u32, q: u32, c: f32, s: f32, t: f32) {
     eg_a[q * NDR + q] += t * apq;
     eg_a[p * NDR + q] = 0.0;
     eg_a[q * NDR + p] = 0.0;
-    for (var r = 0u; r < NDR; r++) {
+    for (var r = 0u; r < eg_n(); r++) {
         if (r != p && r != q) {
             let arp = eg_a[r * NDR + p];
             let arq = eg_a[r * NDR + q];
@@ -115,7 +125,7 @@ fn eg_apply(p: u32, q: u32, c: f32, s: f32, t: f32) {
             eg_a[q * NDR + r] = nq;
         }
     }
-    for (var r = 0u; r < NDR; r++) {
+    for (var r = 0u; r < eg_n(); r++) {
         let vrp = eg_v[r * NDR + p];
         let vrq = eg_v[r * NDR + q];
         eg_v[r * NDR + p] = vrp - s * (vrq + tau * vrp);
@@ -129,7 +139,7 @@ fn eg_apply(p: u32, q: u32, c: f32, s: f32, t: f32) {
 // eg_orthonormalise.
 fn eg_jacobi() -> u32 {
     var scale = 0.0;
-    for (var k = 0u; k < NN; k++) {
+    for (var k = 0u; k < eg_n() * eg_n(); k++) {
         scale += eg_a[k] * eg_a[k];
     }
     var done = !(scale > 0.0) || !is_finite(scale);
@@ -139,16 +149,16 @@ fn eg_jacobi() -> u32 {
     var sweeps = 0u;
     for (var sweep = 0u; sweep < EG_MAX_SWEEPS; sweep++) {
         var off = 0.0;
-        for (var p = 0u; p < NDR; p++) {
-            for (var q = p + 1u; q < NDR; q++) {
+        for (var p = 0u; p < eg_n(); p++) {
+            for (var q = p + 1u; q < eg_n(); q++) {
                 off += eg_a[p * NDR + q] * eg_a[p * NDR + q];
             }
         }
         done = done || off <= tol;
         if (!done) {
             sweeps += 1u;
-            for (var p = 0u; p < NDR; p++) {
-                for (var q = p + 1u; q < NDR; q++) {
+            for (var p = 0u; p < eg_n(); p++) {
+                for (var q = p + 1u; q < eg_n(); q++) {
                     let apq = eg_a[p * NDR + q];
                     if (abs(apq) > skip) {
                         // cot 2phi = (a_qq - a_pp) / (2 a_pq); the smaller
@@ -173,7 +183,7 @@ fn eg_jacobi() -> u32 {
 // Index of the smallest diagonal entry of the diagonalised eg_a.
 fn eg_smallest() -> u32 {
     var k = 0u;
-    for (var i = 1u; i < NDR; i++) {
+    for (var i = 1u; i < eg_n(); i++) {
         if (eg_a[i * NDR + i] < eg_a[k * NDR + k]) {
             k = i;
         }

@@ -21,6 +21,9 @@
 // KA, SHARP, EPS_C, COM_W, CONN_W, LINK_G, WIND_F, WIDTH, HEIGHT, RADIUS,
 // GOAL_X, GOAL_Y, WRT, NL (lanes, >= 1), DIM_TH = 6 NDR, DIM_PH = 4 + NE,
 // DIM_G (the gradient's length, >= 1). Needs dual.wgsl and eigen.wgsl.
+// Loops over drones run to eg_n() (the job's uniform, = NDR) and over
+// tangent lanes to fm_nl() (= NL) so that compilers keep them as loops
+// (compile time on llvmpipe, eigen.wgsl).
 //
 // Interface: fill fm_th and fm_ph, call fm_rollout(); J is returned (NaN
 // when the rollout left the finite numbers) and, for WRT != 0, dJ/d(theta)
@@ -48,6 +51,11 @@ var<private> fm_dv: array<vec2<f32>, NDR * NL>;
 var<private> fm_s: array<f32, NE>;
 var<private> fm_sig: array<f32, NE>;
 var<private> fm_gpos: array<vec2<f32>, NDR>;
+
+// The lane loop bound from the job's uniform (`params.loop_l` = NL).
+fn fm_nl() -> u32 {
+    return params.loop_l;
+}
 
 // Start of drone i: x = -W/2 + R, y spread over [-H/2 + R, H/2 - R].
 fn fm_start(i: u32) -> vec2<f32> {
@@ -92,10 +100,10 @@ fn fm_setup() {
 
 // The state at t = 0.
 fn fm_init() {
-    for (var i = 0u; i < NDR; i++) {
+    for (var i = 0u; i < eg_n(); i++) {
         fm_p[i] = fm_start(i);
         fm_v[i] = vec2<f32>(0.0, 0.0);
-        for (var l = 0u; l < NL; l++) {
+        for (var l = 0u; l < fm_nl(); l++) {
             fm_dp[i * NL + l] = vec2<f32>(0.0, 0.0);
             fm_dv[i * NL + l] = vec2<f32>(0.0, 0.0);
         }
@@ -122,7 +130,7 @@ fn fm_step(step: u32) {
     let s = f32(step) / f32(STEPS);
     let u1 = 1.0 - s;
     let bw = vec3<f32>(u1 * u1, 2.0 * u1 * s, s * s);
-    for (var i = 0u; i < NDR; i++) {
+    for (var i = 0u; i < eg_n(); i++) {
         let b = i * PER_DRONE;
         let r = bw.x * vec2<f32>(fm_th[b], fm_th[b + 1u])
             + bw.y * vec2<f32>(fm_th[b + 2u], fm_th[b + 3u])
@@ -133,7 +141,7 @@ fn fm_step(step: u32) {
         let g = exp(-0.5 * dot(e, e));
         let f = amp * g;
         if (WRT != 0u) {
-            for (var l = 0u; l < NL; l++) {
+            for (var l = 0u; l < fm_nl(); l++) {
                 let idx = i * NL + l;
                 let dpl = fm_dp[idx];
                 let dvl = fm_dv[idx];
@@ -168,8 +176,8 @@ fn fm_step(step: u32) {
         eg_l[k] = 0.0;
     }
     var e = 0u;
-    for (var i = 0u; i < NDR; i++) {
-        for (var j = i + 1u; j < NDR; j++) {
+    for (var i = 0u; i < eg_n(); i++) {
+        for (var j = i + 1u; j < eg_n(); j++) {
             let d = fm_p[i] - fm_p[j];
             let sg = sigmoid(KA * (R2 - dot(d, d)));
             fm_sig[e] = sg;
@@ -182,7 +190,7 @@ fn fm_step(step: u32) {
         }
     }
     var deg = 0.0;
-    for (var i = 0u; i < NDR; i++) {
+    for (var i = 0u; i < eg_n(); i++) {
         deg = max(deg, eg_l[i * NDR + i]);
     }
     let shift = (2.0 * deg + 1.0) / f32(NDR);
@@ -196,10 +204,10 @@ fn fm_step(step: u32) {
     var lam = 0.0;
     var vv = 0.0;
     e = 0u;
-    for (var i = 0u; i < NDR; i++) {
+    for (var i = 0u; i < eg_n(); i++) {
         let vi = eg_v[i * NDR + k2];
         vv += vi * vi;
-        for (var j = i + 1u; j < NDR; j++) {
+        for (var j = i + 1u; j < eg_n(); j++) {
             let dv = vi - eg_v[j * NDR + k2];
             lam += fm_s[e] * fm_sig[e] * dv * dv;
             e++;
@@ -231,12 +239,12 @@ fn fm_step(step: u32) {
     if (WRT != 0u && bx - mx > PRUNE) {
         // d x / d lambda_2, with v_2 normalised.
         let dxl = -x * x / vv;
-        for (var i = 0u; i < NDR; i++) {
+        for (var i = 0u; i < eg_n(); i++) {
             fm_gpos[i] = vec2<f32>(0.0, 0.0);
         }
         e = 0u;
-        for (var i = 0u; i < NDR; i++) {
-            for (var j = i + 1u; j < NDR; j++) {
+        for (var i = 0u; i < eg_n(); i++) {
+            for (var j = i + 1u; j < eg_n(); j++) {
                 let dv = eg_v[i * NDR + k2] - eg_v[j * NDR + k2];
                 let dv2 = dv * dv;
                 let sg = fm_sig[e];
@@ -253,15 +261,15 @@ fn fm_step(step: u32) {
             }
         }
         if (WRT == 1u) {
-            for (var i = 0u; i < NDR; i++) {
-                for (var l = 0u; l < NL; l++) {
+            for (var i = 0u; i < eg_n(); i++) {
+                for (var l = 0u; l < fm_nl(); l++) {
                     fm_g[i * PER_DRONE + l] += wt * dot(fm_gpos[i], fm_dp[i * NL + l]);
                 }
             }
         } else {
-            for (var l = 0u; l < NL; l++) {
+            for (var l = 0u; l < fm_nl(); l++) {
                 var t = 0.0;
-                for (var i = 0u; i < NDR; i++) {
+                for (var i = 0u; i < eg_n(); i++) {
                     t += dot(fm_gpos[i], fm_dp[i * NL + l]);
                 }
                 fm_g[l] += wt * t;
@@ -277,7 +285,7 @@ fn fm_finish() -> f32 {
     let mx = fm_mx;
     let z = fm_z;
     var com = vec2<f32>(0.0, 0.0);
-    for (var i = 0u; i < NDR; i++) {
+    for (var i = 0u; i < eg_n(); i++) {
         com += fm_p[i];
     }
     com = com / f32(NDR);
@@ -296,8 +304,8 @@ fn fm_finish() -> f32 {
         if (dist > 0.0) {
             u = COM_W * err / (dist * f32(NDR));
         }
-        for (var i = 0u; i < NDR; i++) {
-            for (var l = 0u; l < NL; l++) {
+        for (var i = 0u; i < eg_n(); i++) {
+            for (var l = 0u; l < fm_nl(); l++) {
                 let gl = dot(u, fm_dp[i * NL + l]);
                 if (WRT == 1u) {
                     fm_g[i * PER_DRONE + l] += gl;

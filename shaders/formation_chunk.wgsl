@@ -26,12 +26,12 @@
 
 fn fm_load(base: u32) {
     var o = base;
-    for (var i = 0u; i < NDR; i++) {
+    for (var i = 0u; i < eg_n(); i++) {
         fm_p[i] = vec2<f32>(state_in[o], state_in[o + 1u]);
         fm_v[i] = vec2<f32>(state_in[o + 2u], state_in[o + 3u]);
         o += 4u;
     }
-    for (var k = 0u; k < NDR * NL; k++) {
+    for (var k = 0u; k < eg_n() * fm_nl(); k++) {
         fm_dp[k] = vec2<f32>(state_in[o], state_in[o + 1u]);
         fm_dv[k] = vec2<f32>(state_in[o + 2u], state_in[o + 3u]);
         o += 4u;
@@ -51,14 +51,14 @@ fn fm_load(base: u32) {
 
 fn fm_save(base: u32) {
     var o = base;
-    for (var i = 0u; i < NDR; i++) {
+    for (var i = 0u; i < eg_n(); i++) {
         state_out[o] = fm_p[i].x;
         state_out[o + 1u] = fm_p[i].y;
         state_out[o + 2u] = fm_v[i].x;
         state_out[o + 3u] = fm_v[i].y;
         o += 4u;
     }
-    for (var k = 0u; k < NDR * NL; k++) {
+    for (var k = 0u; k < eg_n() * fm_nl(); k++) {
         state_out[o] = fm_dp[k].x;
         state_out[o + 1u] = fm_dp[k].y;
         state_out[o + 2u] = fm_dv[k].x;

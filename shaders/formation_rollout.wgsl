@@ -19,6 +19,10 @@ struct WindowParams {
     t0: u32,
     t1: u32,
     probe: u32,
+    loop_n: u32,
+    loop_l: u32,
+    _pad1: u32,
+    _pad2: u32,
 }
 
 @group(0) @binding(0) var<uniform> params: WindowParams;

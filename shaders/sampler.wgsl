@@ -31,8 +31,10 @@ struct SamplerParams {
     stream_propose: u32,
     stream_accept: u32,
     chain_offset: u32,
-    _pad0: u32,
-    _pad1: u32,
+    // Loop bounds of systems whose kernels read them (formation: drones
+    // and tangent lanes; eigen.wgsl, formation.wgsl), 0 otherwise.
+    loop_n: u32,
+    loop_l: u32,
     eps: f32,
     clip: f32,
     weight: f32,

@@ -95,6 +95,9 @@ impl GpuEngine {
             t0: 0,
             t1: c.steps as u32,
             probe: PROBE,
+            loop_n: c.drones as u32,
+            loop_l: c.lanes() as u32,
+            _pad: [0; 2],
         };
         let key = format!("{}:{}:{:?}", c.drones, c.steps, wrt);
         let mut window = if windowed {
@@ -256,7 +259,15 @@ impl GpuEngine {
             .check(&self.gpu.limits, "GPU sampler phase")?;
         let other = self.gpu.storage("counterpart", &to_f32(phase.counterpart));
         let pipe = self.formation_pipeline(&c, Job::Sampler)?;
-        self.run_sampler(&pipe, &other, &terms, phase, n_other, chains)
+        self.run_sampler(
+            &pipe,
+            &other,
+            &terms,
+            phase,
+            n_other,
+            [c.drones as u32, c.lanes() as u32],
+            chains,
+        )
     }
 
     /// Device bytes of a formation sampler phase, checked against the limits.

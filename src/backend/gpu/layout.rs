@@ -65,6 +65,12 @@ pub struct WindowParams {
     pub t1: u32,
     /// Iterations of the final probe loop (formation_chunk.wgsl).
     pub probe: u32,
+    /// Loop bound of eigen.wgsl (the drones n).
+    pub loop_n: u32,
+    /// Loop bound of the tangent lanes (formation.wgsl).
+    pub loop_l: u32,
+    /// Padding.
+    pub _pad: [u32; 2],
 }
 
 /// `SamplerParams` of sampler.wgsl.
@@ -91,8 +97,11 @@ pub struct SamplerParams {
     pub stream_accept: u32,
     /// Offset added to chain indices.
     pub chain_offset: u32,
-    /// Padding.
-    pub _pad: [u32; 2],
+    /// Loop bound read by a system's kernels (formation: the drones for
+    /// eigen.wgsl), 0 where unused.
+    pub loop_n: u32,
+    /// Second loop bound (formation: the tangent lanes), 0 where unused.
+    pub loop_l: u32,
     /// Step size ε.
     pub eps: f32,
     /// Clipping constant (negative: none).
@@ -182,6 +191,8 @@ mod tests {
                 ("stream_propose", offset_of!(SamplerParams, stream_propose)),
                 ("stream_accept", offset_of!(SamplerParams, stream_accept)),
                 ("chain_offset", offset_of!(SamplerParams, chain_offset)),
+                ("loop_n", offset_of!(SamplerParams, loop_n)),
+                ("loop_l", offset_of!(SamplerParams, loop_l)),
                 ("eps", offset_of!(SamplerParams, eps)),
                 ("clip", offset_of!(SamplerParams, clip)),
                 ("weight", offset_of!(SamplerParams, weight)),
@@ -247,6 +258,8 @@ mod tests {
                     ("t0", offset_of!(WindowParams, t0)),
                     ("t1", offset_of!(WindowParams, t1)),
                     ("probe", offset_of!(WindowParams, probe)),
+                    ("loop_n", offset_of!(WindowParams, loop_n)),
+                    ("loop_l", offset_of!(WindowParams, loop_l)),
                 ],
             );
         }

@@ -40,7 +40,8 @@ pub fn sampler_params(phase: &Phase, chains: usize, n_other: usize) -> Result<Sa
         stream_propose: propose as u32,
         stream_accept: accept as u32,
         chain_offset: 0,
-        _pad: [0; 2],
+        loop_n: 0,
+        loop_l: 0,
         eps: phase.step_size as f32,
         clip: if phase.clip.is_finite() {
             phase.clip as f32
@@ -54,8 +55,9 @@ pub fn sampler_params(phase: &Phase, chains: usize, n_other: usize) -> Result<Sa
 
 impl GpuEngine {
     /// Runs `pipe` (a sampler module) over every chain: binding 1 is
-    /// `counterpart`, binding 2 the per-coordinate prior terms; state, ℓ and
-    /// the clipped gradient are written back into `chains`.
+    /// `counterpart`, binding 2 the per-coordinate prior terms, `loops` the
+    /// system's loop bounds (formation: drones, lanes; 0 for search); state, ℓ and the
+    /// clipped gradient are written back into `chains`.
     pub fn run_sampler(
         &self,
         pipe: &wgpu::ComputePipeline,
@@ -63,6 +65,7 @@ impl GpuEngine {
         terms: &[[f32; 4]],
         phase: &Phase,
         n_other: usize,
+        loops: [u32; 2],
         chains: &mut Chains,
     ) -> Result<Stats> {
         let (p, d) = (chains.n, chains.dim);
@@ -71,7 +74,11 @@ impl GpuEngine {
             return Ok(stats);
         }
         let gpu = &self.gpu;
-        let params = sampler_params(phase, p, n_other)?;
+        let params = SamplerParams {
+            loop_n: loops[0],
+            loop_l: loops[1],
+            ..sampler_params(phase, p, n_other)?
+        };
         let ub = gpu.uniform("sampler params", &params);
         let pb = gpu.storage("prior", terms);
         let x32: Vec<f32> = chains.x.iter().map(|&v| v as f32).collect();

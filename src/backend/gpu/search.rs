@@ -231,7 +231,7 @@ impl GpuEngine {
             .check(&self.gpu.limits, "GPU sampler phase")?;
         let paths = self.paths(&c, &to_f32(phase.counterpart), n_other)?;
         let pipe = self.pipeline(&c, Job::Sampler);
-        self.run_sampler(&pipe, &paths, &terms, phase, n_other, chains)
+        self.run_sampler(&pipe, &paths, &terms, phase, n_other, [0, 0], chains)
     }
 }
 
