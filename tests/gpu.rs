@@ -430,3 +430,228 @@ fn sampler_phases_of_the_larger_presets_follow_the_cpu() {
         }
     }
 }
+
+/// Tolerances of the f32 formation rollout against f64, (atol_J, rtol_J).
+///
+/// Derivation (u = 2⁻²⁴): every step rounds each position, of size at most
+/// S/2 with S = W + H, by about u·S/2 in each of the ~8 operations of its
+/// update; the PD loop forgets an error at the rate of its slowest pole
+/// s₁ = (−k_d + √(k_d² − 4 m k_p))/(2m) (−2.2 s⁻¹), i.e. over
+/// τ = 1/(1 − e^{s₁ dt}) ≈ 9.6 steps, so of the 600 steps only the last τ
+/// matter, and independent roundings add as a random walk:
+/// δp = 8·u·(S/2)·√τ ≈ 2.4·10⁻⁶ m. The COM term then errs by COM_W·δp
+/// (atol_J ≈ 1.2·10⁻⁴). λ₂ = Σ a_e (v_i − v_j)² / |v|² is a sum of positive
+/// terms, so its relative error is that of the adjacencies a_e = s σ(k(R² −
+/// d²)), whose logarithmic slope in a distance is 2k·d·(1 − σ) ≤ 2k·R where
+/// σ is not negligible; with both ends moved by δp: rtol_J = 4·k·R·δp
+/// (≈ 9.6·10⁻⁵), and 1/(λ₂ + ε) errs relatively by at most as much.
+fn formation_tolerances(sc: &dyn Scenario) -> (f64, f64) {
+    let u = 2f64.powi(-24);
+    let c = &sc.spec().constants;
+    let (m, kp, kd, dt) = (c.get("mass"), c.get("kp"), c.get("kd"), c.get("dt"));
+    let disc = kd * kd - 4.0 * m * kp;
+    let slow = if disc > 0.0 {
+        (-kd + disc.sqrt()) / (2.0 * m)
+    } else {
+        -kd / (2.0 * m)
+    };
+    let tau = 1.0 / (1.0 - (slow * dt).exp());
+    let dp = 8.0 * u * 0.5 * (c.get("width") + c.get("height")) * tau.sqrt();
+    let atol = c.get("com_weight") * dp;
+    let rtol = 4.0 * c.get("adjacency_sharpness") * c.get("comm_radius") * dp;
+    (atol, rtol)
+}
+
+/// GPU against CPU formation costs and gradients on fresh random (θ, φ):
+/// half the designs from the design-chain initialisation (connected swarms),
+/// half from the prior (scattered paths, mostly disconnected), samples from
+/// the exogenous prior.
+fn check_formation(g: &GpuEngine, name: &str, wrt: Wrt, n: usize, m: usize, seed: u64) {
+    let sc = registry::build(name, &[]).unwrap();
+    let sc = sc.as_ref();
+    let d = sc.spec().design_dim();
+    let mut th = sc.initial_designs(seed, n).unwrap();
+    let prior = draws(sc, true, n, seed);
+    for j in (1..n).step_by(2) {
+        th[j * d..(j + 1) * d].copy_from_slice(&prior[j * d..(j + 1) * d]);
+    }
+    let ph = draws(sc, false, m, seed + 1);
+    let (atol, rtol) = formation_tolerances(sc);
+    let cw = sc.spec().constants.get("connectivity_weight");
+    let b = sc.spec().constants.get("sharpness");
+    let t0 = std::time::Instant::now();
+    let cpu = Cpu.cost_matrix(sc, &th, &ph, wrt).unwrap();
+    let gpu = g.cost_matrix(sc, &th, &ph, wrt).unwrap();
+    assert_eq!((gpu.n, gpu.m, gpu.dim), (cpu.n, cpu.m, cpu.dim));
+    let (mut worst_j, mut worst_g) = (0.0f64, 0.0f64);
+    for p in 0..n * m {
+        let (a, c) = (gpu.cost[p], cpu.cost[p]);
+        worst_j = worst_j.max((a - c).abs() / c.abs());
+        assert!(
+            (a - c).abs() <= rtol * c.abs() + atol,
+            "{name} {wrt:?} pair {p}: J {a} vs {c}"
+        );
+        if cpu.dim == 0 {
+            continue;
+        }
+        // Gradients: the soft max over time weighs step t by exp(b x_t);
+        // an error δx = x·rtol_J moves a weight by b·x·rtol_J relative, with
+        // x ≤ J / CONN_W. Relative to the largest component. Where the swarm
+        // is nearly disconnected (J ≫ CONN_W/ε·…), x → 1/ε and λ₂ is nearly
+        // repeated (several components): the derivative is then only a
+        // generalised gradient, and this bound lets it go.
+        let rtol_g = rtol * (1.0 + b * c / cw);
+        let gc = &cpu.grad[p * cpu.dim..(p + 1) * cpu.dim];
+        let gg = &gpu.grad[p * cpu.dim..(p + 1) * cpu.dim];
+        let scale = gc.iter().fold(0.0f64, |x, y| x.max(y.abs()));
+        for k in 0..cpu.dim {
+            worst_g = worst_g.max((gg[k] - gc[k]).abs() / scale);
+            assert!(
+                (gg[k] - gc[k]).abs() <= rtol_g * scale + 1e-6,
+                "{name} {wrt:?} pair {p} (J {c}) component {k}: {} vs {} (scale {scale})",
+                gg[k],
+                gc[k]
+            );
+        }
+    }
+    eprintln!(
+        "{name} {wrt:?}: {} pairs, worst |ΔJ|/J {worst_j:.2e} (rtol {rtol:.1e}, atol {atol:.1e}), \
+         worst |Δg|/max|g| {worst_g:.2e}; {:.1} s",
+        n * m,
+        t0.elapsed().as_secs_f64()
+    );
+}
+
+#[test]
+fn formation_5_costs_match_the_cpu() {
+    let Some(g) = gpu() else { return };
+    check_formation(g, "formation-5", Wrt::None, 4, 8, 61);
+}
+
+#[test]
+fn formation_5_design_gradients_match_the_cpu() {
+    let Some(g) = gpu() else { return };
+    check_formation(g, "formation-5", Wrt::Design, 4, 4, 62);
+}
+
+#[test]
+fn formation_5_exogenous_gradients_match_the_cpu() {
+    let Some(g) = gpu() else { return };
+    check_formation(g, "formation-5", Wrt::Exogenous, 4, 4, 63);
+}
+
+#[test]
+fn formation_10_gradients_match_the_cpu() {
+    let Some(g) = gpu() else { return };
+    check_formation(g, "formation-10", Wrt::Exogenous, 2, 3, 64);
+}
+
+#[test]
+fn formation_sampler_phases_follow_the_cpu() {
+    // On llvmpipe the formation sampler runs on the host around GPU cost
+    // batches (its fused kernel would exceed the driver's loop bound), with
+    // the CPU's Philox draws: chains agree with the CPU's until an f32
+    // rounding flips an accept decision; 5 of 6 within 1e-3 is required.
+    let Some(g) = gpu() else { return };
+    let sc = registry::build("formation-5", &[]).unwrap();
+    let sc = sc.as_ref();
+    for role in [Role::Exogenous, Role::Design] {
+        let design = role == Role::Design;
+        let own = if design {
+            sc.initial_designs(71, 6).unwrap()
+        } else {
+            draws(sc, false, 6, 71)
+        };
+        let other = if design {
+            draws(sc, false, 2, 72)
+        } else {
+            sc.initial_designs(72, 2).unwrap()
+        };
+        let d = own.len() / 6;
+        let mut ph = phase(role, Kernel::Mala, &other, 2, 73);
+        ph.threshold = 10.0;
+        ph.step_size = 1e-4;
+        let mut a = Chains::new(own.clone(), d);
+        let mut b = Chains::new(own, d);
+        let t0 = std::time::Instant::now();
+        let sa = Cpu.advance(sc, &ph, &mut a).unwrap();
+        let sb = g.advance(sc, &ph, &mut b).unwrap();
+        let close = (0..6)
+            .filter(|&c| {
+                a.state(c)
+                    .iter()
+                    .zip(b.state(c))
+                    .all(|(x, y)| (x - y).abs() <= 1e-3)
+            })
+            .count();
+        eprintln!(
+            "formation-5 {role:?}: {close}/6 chains follow the CPU; accepted {} (CPU {}); {:.1} s",
+            sb.accepted,
+            sa.accepted,
+            t0.elapsed().as_secs_f64()
+        );
+        assert!(close >= 5, "formation-5 {role:?}: {close}/6");
+    }
+}
+
+fn check_fused_formation(role: Role) {
+    // The one-dispatch sampler kernel (sampler.wgsl + formation_pair.wgsl),
+    // which hardware GPUs use, checked on llvmpipe with rollouts short
+    // enough (duration 0.25 s: 5 steps) for its 65535-iteration loop bound:
+    // K = 2 steps of 8 chains against one counterpart.
+    let Some(g) = gpu() else { return };
+    let sc = registry::build("formation-5", &[("duration".to_string(), 0.25)]).unwrap();
+    let sc = sc.as_ref();
+    let f = failmode::backend::gpu::formation::formation_of(sc).unwrap();
+    {
+        let design = role == Role::Design;
+        let own = if design {
+            sc.initial_designs(81, 8).unwrap()
+        } else {
+            draws(sc, false, 8, 81)
+        };
+        let other = if design {
+            draws(sc, false, 1, 82)
+        } else {
+            sc.initial_designs(82, 1).unwrap()
+        };
+        let d = own.len() / 8;
+        let mut ph = phase(role, Kernel::Mala, &other, 2, 83);
+        ph.threshold = 10.0;
+        let mut a = Chains::new(own.clone(), d);
+        let mut b = Chains::new(own, d);
+        let sa = Cpu.advance(sc, &ph, &mut a).unwrap();
+        let sb = g.formation_advance_fused(&f, &ph, &mut b).unwrap();
+        let close = (0..8)
+            .filter(|&c| {
+                a.state(c)
+                    .iter()
+                    .zip(b.state(c))
+                    .all(|(x, y)| (x - y).abs() <= 1e-3)
+            })
+            .count();
+        eprintln!(
+            "fused formation-5 {role:?}: {close}/8 chains follow the CPU; accepted {} (CPU {})",
+            sb.accepted, sa.accepted
+        );
+        assert!(close >= 7, "fused formation-5 {role:?}: {close}/8");
+        for c in 0..8 {
+            assert!(
+                (a.logp[c] - b.logp[c]).abs() <= 1e-3 * (1.0 + a.logp[c].abs()),
+                "{role:?} chain {c}: ℓ {} vs {}",
+                a.logp[c],
+                b.logp[c]
+            );
+        }
+    }
+}
+
+#[test]
+fn formation_fused_sampler_kernel_follows_the_cpu_exogenous() {
+    check_fused_formation(Role::Exogenous);
+}
+
+#[test]
+fn formation_fused_sampler_kernel_follows_the_cpu_design() {
+    check_fused_formation(Role::Design);
+}
