@@ -39,6 +39,11 @@ struct SamplerParams {
     clip: f32,
     weight: f32,
     threshold: f32,
+    // Iterations of the final probe loop (below).
+    probe: u32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
 }
 
 const KERNEL_MALA: u32 = 0u;
@@ -55,6 +60,9 @@ const F32_MAX: f32 = 3.4028235e38;
 @group(0) @binding(5) var<storage, read_write> grad: array<f32>;
 // counts[c]: accepted proposals of chain c; counts[n_chains + c]: non-finite ones.
 @group(0) @binding(6) var<storage, read_write> counts: array<u32>;
+// truncated[0] = 1 when a driver's loop bound cut this dispatch short (see
+// the end of `advance`).
+@group(0) @binding(7) var<storage, read_write> truncated: array<u32>;
 
 fn log_prior(want: bool) -> f32 {
     var lp = 0.0;
@@ -242,4 +250,16 @@ fn advance(@builtin(global_invocation_id) gid: vec3<u32>) {
     logp[c] = lcur;
     counts[c] = accepted;
     counts[params.n_chains + c] = nonfinite;
+    // Probe: llvmpipe stops every loop of an invocation after 65535
+    // iterations in all, silently (each loop then runs its body once). A
+    // loop of `probe` iterations (a uniform, so it is not unrolled) that
+    // counts fewer says this invocation was cut short; the host then
+    // discards the phase.
+    var count = 0u;
+    for (var k = 0u; k < params.probe; k++) {
+        count += 1u;
+    }
+    if (count != params.probe) {
+        truncated[0] = 1u;
+    }
 }

@@ -381,40 +381,26 @@ fn radium_on_each_backend_ends_with_indistinguishable_test_metrics() {
 
 #[test]
 fn sampler_phases_of_the_larger_presets_follow_the_cpu() {
-    // As above, fewer chains: 6v10, both roles, MALA. search-12v20 sampler
-    // phases are refused (their gradients disagreed on lavapipe).
+    // As above, fewer chains: 6v10 and 12v20, both roles, MALA. On
+    // llvmpipe a search-12v20 hider phase (200 coordinates) exceeds the
+    // driver's 65535-iteration loop bound in one dispatch; the kernel's probe
+    // reports it and the engine runs the host sampler around GPU batches.
     let Some(g) = gpu() else { return };
-    let big = registry::build("search-12v20", &[]).unwrap();
-    let own = draws(big.as_ref(), false, 2, 1);
-    let other = draws(big.as_ref(), true, 1, 2);
-    let mut ch = Chains::new(own, 200);
-    let err = g
-        .advance(
-            big.as_ref(),
-            &phase(Role::Exogenous, Kernel::Mala, &other, 1, 3),
-            &mut ch,
-        )
-        .unwrap_err()
-        .to_string();
-    assert!(
-        err.contains("search-12v20") && err.contains("--backend cpu"),
-        "{err}"
-    );
-    for name in ["search-6v10"] {
+    for (name, chains) in [("search-6v10", 6), ("search-12v20", 3)] {
         let sc = registry::build(name, &[]).unwrap();
         let sc = sc.as_ref();
         for role in [Role::Exogenous, Role::Design] {
             let design = role == Role::Design;
-            let own = draws(sc, design, 6, 41);
+            let own = draws(sc, design, chains, 41);
             let other = draws(sc, !design, 2, 42);
-            let d = own.len() / 6;
+            let d = own.len() / chains;
             let ph = phase(role, Kernel::Mala, &other, 2, 43);
             let mut a = Chains::new(own.clone(), d);
             let mut b = Chains::new(own, d);
             let t0 = std::time::Instant::now();
             Cpu.advance(sc, &ph, &mut a).unwrap();
             g.advance(sc, &ph, &mut b).unwrap();
-            let close = (0..6)
+            let close = (0..chains)
                 .filter(|&c| {
                     a.state(c)
                         .iter()
@@ -423,10 +409,10 @@ fn sampler_phases_of_the_larger_presets_follow_the_cpu() {
                 })
                 .count();
             eprintln!(
-                "{name} {role:?}: {close}/6 chains follow the CPU ({:.1} s)",
+                "{name} {role:?}: {close}/{chains} chains follow the CPU ({:.1} s)",
                 t0.elapsed().as_secs_f64()
             );
-            assert!(close >= 5, "{name} {role:?}: {close}/6");
+            assert!(close + 1 >= chains, "{name} {role:?}: {close}/{chains}");
         }
     }
 }
@@ -621,7 +607,10 @@ fn check_fused_formation(role: Role) {
         let mut a = Chains::new(own.clone(), d);
         let mut b = Chains::new(own, d);
         let sa = Cpu.advance(sc, &ph, &mut a).unwrap();
-        let sb = g.formation_advance_fused(&f, &ph, &mut b).unwrap();
+        let sb = g
+            .formation_advance_fused(&f, &ph, &mut b)
+            .unwrap()
+            .expect("5-step rollouts fit llvmpipe's loop bound");
         let close = (0..8)
             .filter(|&c| {
                 a.state(c)

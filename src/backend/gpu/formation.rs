@@ -16,10 +16,9 @@ use super::memory;
 use super::search::{prior_terms, to_f32};
 use super::shaders::{FormationConsts, Job, WG};
 use crate::backend::Phase;
-use crate::backend::cpu::streams;
 use crate::error::{Error, Result};
-use crate::sample::targets::{Potential, Role};
-use crate::sample::{self, Chains, Stats, StepConfig};
+use crate::sample::targets::Role;
+use crate::sample::{Chains, Stats};
 use crate::scenario::formation::{Formation, PRESETS};
 use crate::scenario::{Evals, Scenario, System, Wrt};
 
@@ -174,7 +173,8 @@ impl GpuEngine {
     /// exceed it at K = 50, n = 5), so the host runs the sampler (the CPU's
     /// code, same Philox draws and acceptance) and every step's population
     /// costs and gradients, P × n pairs, are one windowed GPU batch
-    /// ([`Self::formation_matrix`]).
+    /// ([`Self::formation_matrix`], [`Self::host_advance`]); likewise where
+    /// the fused kernel reports it was cut short.
     pub fn formation_advance(
         &self,
         f: &Formation,
@@ -183,43 +183,23 @@ impl GpuEngine {
         chains: &mut Chains,
     ) -> Result<Stats> {
         if !self.gpu.loop_limited() {
-            return self.formation_advance_fused(f, phase, chains);
+            if let Some(stats) = self.formation_advance_fused(f, phase, chains)? {
+                return Ok(stats);
+            }
         }
-        let target = Potential {
-            scenario: sc,
-            engine: self,
-            role: phase.role,
-            counterpart: phase.counterpart,
-            tau: phase.tau,
-            potential: phase.potential,
-            threshold: phase.threshold,
-        };
-        sample::refresh(&target, chains, phase.kernel, phase.clip)?;
-        let (propose, accept) = streams(phase.role);
-        let cfg = StepConfig {
-            kernel: phase.kernel,
-            steps: phase.steps,
-            step_size: phase.step_size,
-            clip: phase.clip,
-            seed: phase.seed,
-            step_offset: phase.step_offset,
-            propose,
-            accept,
-            chain_offset: 0,
-        };
-        sample::run(&target, chains, &cfg)
+        self.host_advance(sc, phase, chains)
     }
 
     /// One sampler phase in one dispatch (sampler.wgsl with
     /// formation_pair.wgsl): K steps of every chain, no read-back between
-    /// steps. Fails with an error where the driver cut the kernel's loops
-    /// short (llvmpipe, unless the rollouts are short).
+    /// steps. `Ok(None)`, chains untouched, where the driver cut the
+    /// kernel's loops short (llvmpipe, unless the rollouts are short).
     pub fn formation_advance_fused(
         &self,
         f: &Formation,
         phase: &Phase,
         chains: &mut Chains,
-    ) -> Result<Stats> {
+    ) -> Result<Option<Stats>> {
         let wrt = match phase.role {
             Role::Design => Wrt::Design,
             Role::Exogenous => Wrt::Exogenous,
@@ -245,7 +225,7 @@ impl GpuEngine {
         let p = chains.n;
         let n_other = phase.counterpart.len() / d_other;
         if p == 0 {
-            return Ok(Stats::default());
+            return Ok(Some(Stats::default()));
         }
         let spec = System::spec(f);
         let prior = if wrt == Wrt::Design {
@@ -270,7 +250,10 @@ impl GpuEngine {
         )
     }
 
-    /// Device bytes of a formation sampler phase, checked against the limits.
+    /// Device bytes of a formation sampler phase, checked against the
+    /// limits: the fused kernel's buffers, or on llvmpipe those of the
+    /// per-step cost batch (P × n pairs with gradients and their windowed
+    /// rollout state), whichever path [`Self::formation_advance`] takes.
     pub fn formation_memory(
         &self,
         f: &Formation,
@@ -282,12 +265,19 @@ impl GpuEngine {
             System::spec(f).design_dim(),
             System::spec(f).exogenous_dim(),
         );
-        let (d, d_other) = if role == Role::Exogenous {
-            (dp, dt)
+        let fp = if self.gpu.loop_limited() {
+            let (wrt, n, m) = if role == Role::Exogenous {
+                (Wrt::Exogenous, counterpart, population)
+            } else {
+                (Wrt::Design, population, counterpart)
+            };
+            let c = FormationConsts::of(f, wrt);
+            memory::formation_matrix(n, m, c.dim_grad(), dt, dp, c.state_floats())
+        } else if role == Role::Exogenous {
+            memory::formation_sampler(population, dp, counterpart, dt)
         } else {
-            (dt, dp)
+            memory::formation_sampler(population, dt, counterpart, dp)
         };
-        let fp = memory::formation_sampler(population, d, counterpart, d_other);
         fp.check(&self.gpu.limits, "GPU sampler phase")?;
         Ok(fp.total())
     }

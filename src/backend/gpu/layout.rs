@@ -110,6 +110,11 @@ pub struct SamplerParams {
     pub weight: f32,
     /// J*.
     pub threshold: f32,
+    /// Iterations of the final probe loop (a cut-short dispatch counts
+    /// fewer).
+    pub probe: u32,
+    /// Padding.
+    pub _pad_end: [u32; 3],
 }
 
 /// `PhiloxCase` of philox_check.wgsl.
@@ -197,6 +202,7 @@ mod tests {
                 ("clip", offset_of!(SamplerParams, clip)),
                 ("weight", offset_of!(SamplerParams, weight)),
                 ("threshold", offset_of!(SamplerParams, threshold)),
+                ("probe", offset_of!(SamplerParams, probe)),
             ],
         );
         check(

@@ -4,7 +4,8 @@
 //! With P own members of dimension d, n counterpart members of dimension d'
 //! whose R' robots have paths of LEN samples, all values `f32` (4 bytes):
 //!
-//! * sampler phase: state 4Pd, ℓ 4P, gradient 4Pd, counts 8P, prior 16d,
+//! * sampler phase: state 4Pd, ℓ 4P, gradient 4Pd, counts 8P, a 4-byte
+//!   truncation flag, prior 16d,
 //!   counterpart parameters 4nd', counterpart paths 8nR'·LEN, plus the
 //!   read-back copies of state, ℓ, gradient and counts, 4P(2d + 1) + 8P;
 //! * cost matrix of n × m pairs with gradients of dimension g: costs 4nm +
@@ -13,7 +14,7 @@
 //!
 //! Formation (no counterpart paths: each pair is rolled out from raw
 //! parameters): the sampler phase is the above with R' = 0, 4P(2d + 1) + 8P +
-//! 16d + 4nd′ bytes on the device plus the same read-back; the cost matrix of
+//! 4 + 16d + 4nd′ bytes on the device plus the same read-back; the cost matrix of
 //! n designs (dimension d_θ) by m samples (d_φ) is 4nm(1 + g) + 4(n d_θ +
 //! m d_φ) plus read-back 4nm(1 + g).
 //!
@@ -84,6 +85,7 @@ pub fn sampler(
             ("log-density", 4 * p),
             ("gradient", 4 * p * d),
             ("counts", 8 * p),
+            ("truncation flag", 4),
             ("prior", 16 * d),
             ("counterpart", 4 * n * d_other),
             ("counterpart paths", 8 * n * r_other * len),
@@ -168,7 +170,7 @@ mod tests {
         // designs (3 seekers, 101 samples): 4·65536·(2·50 + 1) + 8·65536 +
         // 16·50 + 4·10·30 + 8·10·3·101 bytes, plus staging.
         let f = sampler(65536, 50, 10, 30, 3, 101);
-        let device = 4 * 65536 * 101 + 8 * 65536 + 800 + 1200 + 24240;
+        let device = 4 * 65536 * 101 + 8 * 65536 + 4 + 800 + 1200 + 24240;
         assert_eq!(f.total(), device + 4 * 65536 * 101 + 8 * 65536);
         let small = wgpu::Limits {
             max_storage_buffer_binding_size: 1 << 20,
@@ -185,7 +187,7 @@ mod tests {
         // designs (d' = 30): 4·65536·(2·14 + 1) + 8·65536 + 16·14 + 4·5·30
         // on the device, plus the read-back 4·65536·29 + 8·65536.
         let f = formation_sampler(65536, 14, 5, 30);
-        let device = 4 * 65536 * 29 + 8 * 65536 + 16 * 14 + 4 * 5 * 30;
+        let device = 4 * 65536 * 29 + 8 * 65536 + 4 + 16 * 14 + 4 * 5 * 30;
         assert_eq!(f.total(), device + 4 * 65536 * 29 + 8 * 65536);
         assert!(f.buffers.iter().all(|b| b.0 != "counterpart paths"));
         // A stress test of 10⁶ samples: costs, failure flags (the gradient

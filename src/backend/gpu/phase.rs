@@ -3,6 +3,10 @@
 //! population, one dispatch of K steps and the read-back (thesis Algorithm
 //! 5.2.1, lines 4–5; semantics of [`crate::sample`]).
 //!
+//! Where a phase does not fit one dispatch (the kernel's probe reports that
+//! the driver cut its loops short), [`GpuEngine::host_advance`] runs the
+//! sampler on the host around batched GPU costs instead.
+//!
 //! The system enters through the compiled pipeline (its pair piece) and the
 //! counterpart buffer at binding 1 (search: the counterpart's paths;
 //! formation: the counterpart's raw parameters).
@@ -14,7 +18,9 @@ use super::shaders::WG;
 use crate::backend::Phase;
 use crate::backend::cpu::streams;
 use crate::error::{Error, Result};
-use crate::sample::{Chains, Kernel, Stats};
+use crate::sample::targets::Potential;
+use crate::sample::{self, Chains, Kernel, Stats, StepConfig};
+use crate::scenario::Scenario;
 
 /// The uniform parameters of sampler.wgsl for `chains` chains against
 /// `n_other` counterpart members.
@@ -50,11 +56,15 @@ pub fn sampler_params(phase: &Phase, chains: usize, n_other: usize) -> Result<Sa
         },
         weight: (phase.tau * phase.potential) as f32,
         threshold: phase.threshold as f32,
+        probe: super::formation::PROBE,
+        _pad_end: [0; 3],
     })
 }
 
 impl GpuEngine {
-    /// Runs `pipe` (a sampler module) over every chain: binding 1 is
+    /// Runs `pipe` (a sampler module) over every chain, or `Ok(None)`,
+    /// leaving `chains` untouched, when the driver cut the dispatch short
+    /// (the kernel's probe; llvmpipe's loop bound). Binding 1 is
     /// `counterpart`, binding 2 the per-coordinate prior terms, `loops` the
     /// system's loop bounds (formation: drones, lanes; 0 for search); state, ℓ and the
     /// clipped gradient are written back into `chains`.
@@ -67,11 +77,11 @@ impl GpuEngine {
         n_other: usize,
         loops: [u32; 2],
         chains: &mut Chains,
-    ) -> Result<Stats> {
+    ) -> Result<Option<Stats>> {
         let (p, d) = (chains.n, chains.dim);
         let mut stats = Stats::default();
         if p == 0 {
-            return Ok(stats);
+            return Ok(Some(stats));
         }
         let gpu = &self.gpu;
         let params = SamplerParams {
@@ -86,6 +96,7 @@ impl GpuEngine {
         let logp = gpu.storage_zeroed("log-density", (4 * p) as u64);
         let grad = gpu.storage_zeroed("gradient", (4 * p * d) as u64);
         let counts = gpu.storage_zeroed("counts", (8 * p) as u64);
+        let truncated = gpu.storage_zeroed("truncated", 16);
         let bg = gpu.bind(
             pipe,
             &[
@@ -96,6 +107,7 @@ impl GpuEngine {
                 (4, &logp),
                 (5, &grad),
                 (6, &counts),
+                (7, &truncated),
             ],
         );
         let (g, _) = grid(p, WG, gpu.limits.max_compute_workgroups_per_dimension)?;
@@ -105,6 +117,9 @@ impl GpuEngine {
             )));
         }
         gpu.dispatch(&[(pipe, &bg, g)]);
+        if gpu.read::<u32>(&truncated, 1)?[0] != 0 {
+            return Ok(None);
+        }
         let x: Vec<f32> = gpu.read(&state, p * d)?;
         let lp: Vec<f32> = gpu.read(&logp, p)?;
         let gr: Vec<f32> = gpu.read(&grad, p * d)?;
@@ -114,6 +129,42 @@ impl GpuEngine {
         stats.proposals = (p * phase.steps) as u64;
         stats.accepted = self.sum_u32(&counts, 0, p)?;
         stats.nonfinite = self.sum_u32(&counts, p, p)?;
-        Ok(stats)
+        Ok(Some(stats))
+    }
+
+    /// A sampler phase with the sampler on the host (the CPU's code: same
+    /// Philox draws, proposals and acceptance) and every step's population
+    /// costs and gradients computed as one batch by this engine's
+    /// `cost_matrix`. Used where a phase does not fit one dispatch: on
+    /// llvmpipe, whose loop bound cuts long kernels short.
+    pub fn host_advance(
+        &self,
+        sc: &dyn Scenario,
+        phase: &Phase,
+        chains: &mut Chains,
+    ) -> Result<Stats> {
+        let target = Potential {
+            scenario: sc,
+            engine: self,
+            role: phase.role,
+            counterpart: phase.counterpart,
+            tau: phase.tau,
+            potential: phase.potential,
+            threshold: phase.threshold,
+        };
+        sample::refresh(&target, chains, phase.kernel, phase.clip)?;
+        let (propose, accept) = streams(phase.role);
+        let cfg = StepConfig {
+            kernel: phase.kernel,
+            steps: phase.steps,
+            step_size: phase.step_size,
+            clip: phase.clip,
+            seed: phase.seed,
+            step_offset: phase.step_offset,
+            propose,
+            accept,
+            chain_offset: 0,
+        };
+        sample::run(&target, chains, &cfg)
     }
 }

@@ -14,10 +14,6 @@ use crate::sample::{Chains, Stats};
 use crate::scenario::search::{PER_ROBOT, PRESETS, Search};
 use crate::scenario::{Evals, Scenario, Wrt};
 
-/// The largest chain dimension whose sampler kernel was verified against
-/// the CPU (search-6v10 hiders); search-12v20 (120 and 200) is refused.
-pub const MAX_SAMPLER_DIM: usize = 100;
-
 /// The search system behind a scenario, rebuilt from its name and constants;
 /// `None` when the scenario is not a search preset.
 pub fn search_of(sc: &dyn Scenario) -> Option<Search> {
@@ -179,7 +175,9 @@ impl GpuEngine {
     }
 
     /// One sampler phase of a search preset: every chain advanced
-    /// `phase.steps` steps in one dispatch.
+    /// `phase.steps` steps in one dispatch, or, where the driver cuts that
+    /// dispatch short (llvmpipe's loop bound), by the host sampler around
+    /// GPU cost batches.
     pub fn search_advance(
         &self,
         s: &Search,
@@ -205,15 +203,6 @@ impl GpuEngine {
                 chains.dim
             )));
         }
-        if d > MAX_SAMPLER_DIM {
-            return Err(Error::runtime(format!(
-                "GPU: sampler phases of {}-dimensional chains ({}) are not supported: on lavapipe \
-                 the kernel's gradients disagreed with the CPU beyond {MAX_SAMPLER_DIM} \
-                 dimensions (see docs/gpu.md); use --backend cpu",
-                d,
-                sc.spec().name
-            )));
-        }
         let p = chains.n;
         let n_other = phase.counterpart.len() / d_other;
         if p == 0 {
@@ -231,7 +220,12 @@ impl GpuEngine {
             .check(&self.gpu.limits, "GPU sampler phase")?;
         let paths = self.paths(&c, &to_f32(phase.counterpart), n_other)?;
         let pipe = self.pipeline(&c, Job::Sampler);
-        self.run_sampler(&pipe, &paths, &terms, phase, n_other, [0, 0], chains)
+        match self.run_sampler(&pipe, &paths, &terms, phase, n_other, [0, 0], chains)? {
+            Some(stats) => Ok(stats),
+            // Cut short by the driver's loop bound (llvmpipe: search-12v20's
+            // 200-dimensional hider chains; docs/gpu.md).
+            None => self.host_advance(sc, phase, chains),
+        }
     }
 }
 
