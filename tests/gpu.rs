@@ -425,12 +425,12 @@ fn sampler_phases_of_the_larger_presets_follow_the_cpu() {
 /// s₁ = (−k_d + √(k_d² − 4 m k_p))/(2m) (−2.2 s⁻¹), i.e. over
 /// τ = 1/(1 − e^{s₁ dt}) ≈ 9.6 steps, so of the 600 steps only the last τ
 /// matter, and independent roundings add as a random walk:
-/// δp = 8·u·(S/2)·√τ ≈ 2.4·10⁻⁶ m. The COM term then errs by COM_W·δp
-/// (atol_J ≈ 1.2·10⁻⁴). λ₂ = Σ a_e (v_i − v_j)² / |v|² is a sum of positive
+/// δp = 8·u·(S/2)·√τ ≈ 4.6·10⁻⁶ m. The COM term then errs by COM_W·δp
+/// (atol_J ≈ 2.3·10⁻⁴). λ₂ = Σ a_e (v_i − v_j)² / |v|² is a sum of positive
 /// terms, so its relative error is that of the adjacencies a_e = s σ(k(R² −
 /// d²)), whose logarithmic slope in a distance is 2k·d·(1 − σ) ≤ 2k·R where
 /// σ is not negligible; with both ends moved by δp: rtol_J = 4·k·R·δp
-/// (≈ 9.6·10⁻⁵), and 1/(λ₂ + ε) errs relatively by at most as much.
+/// (≈ 1.8·10⁻⁴), and 1/(λ₂ + ε) errs relatively by at most as much.
 fn formation_tolerances(sc: &dyn Scenario) -> (f64, f64) {
     let u = 2f64.powi(-24);
     let c = &sc.spec().constants;
@@ -483,7 +483,7 @@ fn check_formation(g: &GpuEngine, name: &str, wrt: Wrt, n: usize, m: usize, seed
         // Gradients: the soft max over time weighs step t by exp(b x_t);
         // an error δx = x·rtol_J moves a weight by b·x·rtol_J relative, with
         // x ≤ J / CONN_W. Relative to the largest component. Where the swarm
-        // is nearly disconnected (J ≫ CONN_W/ε·…), x → 1/ε and λ₂ is nearly
+        // is nearly disconnected (J of several hundred), x → 1/ε and λ₂ is nearly
         // repeated (several components): the derivative is then only a
         // generalised gradient, and this bound lets it go.
         let rtol_g = rtol * (1.0 + b * c / cw);

@@ -13,6 +13,7 @@ use super::GpuEngine;
 use super::buffers::grid;
 use super::layout::WindowParams;
 use super::memory;
+use super::phase::SamplerJob;
 use super::search::{prior_terms, to_f32};
 use super::shaders::{FormationConsts, Job, WG};
 use crate::backend::Phase;
@@ -239,15 +240,14 @@ impl GpuEngine {
             .check(&self.gpu.limits, "GPU sampler phase")?;
         let other = self.gpu.storage("counterpart", &to_f32(phase.counterpart));
         let pipe = self.formation_pipeline(&c, Job::Sampler)?;
-        self.run_sampler(
-            &pipe,
-            &other,
-            &terms,
-            phase,
+        let job = SamplerJob {
+            pipe: &pipe,
+            counterpart: &other,
             n_other,
-            [c.drones as u32, c.lanes() as u32],
-            chains,
-        )
+            terms: &terms,
+            loops: [c.drones as u32, c.lanes() as u32],
+        };
+        self.run_sampler(&job, phase, chains)
     }
 
     /// Device bytes of a formation sampler phase, checked against the

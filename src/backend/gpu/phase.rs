@@ -61,23 +61,35 @@ pub fn sampler_params(phase: &Phase, chains: usize, n_other: usize) -> Result<Sa
     })
 }
 
+/// What a system contributes to a fused sampler dispatch.
+pub struct SamplerJob<'a> {
+    /// The compiled sampler module (sampler.wgsl with the system's pair
+    /// piece).
+    pub pipe: &'a wgpu::ComputePipeline,
+    /// Binding 1: the counterpart (search: its paths; formation: its raw
+    /// parameters).
+    pub counterpart: &'a wgpu::Buffer,
+    /// Counterpart members.
+    pub n_other: usize,
+    /// Per-coordinate prior terms (binding 2).
+    pub terms: &'a [[f32; 4]],
+    /// The system's loop bounds `loop_n`, `loop_l` (formation: drones,
+    /// lanes; 0 for search).
+    pub loops: [u32; 2],
+}
+
 impl GpuEngine {
-    /// Runs `pipe` (a sampler module) over every chain, or `Ok(None)`,
-    /// leaving `chains` untouched, when the driver cut the dispatch short
-    /// (the kernel's probe; llvmpipe's loop bound). Binding 1 is
-    /// `counterpart`, binding 2 the per-coordinate prior terms, `loops` the
-    /// system's loop bounds (formation: drones, lanes; 0 for search); state, ℓ and the
-    /// clipped gradient are written back into `chains`.
+    /// Runs a sampler job over every chain, or `Ok(None)`, leaving `chains`
+    /// untouched, when the driver cut the dispatch short (the kernel's
+    /// probe; llvmpipe's loop bound). State, ℓ and the clipped gradient are
+    /// written back into `chains`.
     pub fn run_sampler(
         &self,
-        pipe: &wgpu::ComputePipeline,
-        counterpart: &wgpu::Buffer,
-        terms: &[[f32; 4]],
+        job: &SamplerJob,
         phase: &Phase,
-        n_other: usize,
-        loops: [u32; 2],
         chains: &mut Chains,
     ) -> Result<Option<Stats>> {
+        let (pipe, terms, n_other, loops) = (job.pipe, job.terms, job.n_other, job.loops);
         let (p, d) = (chains.n, chains.dim);
         let mut stats = Stats::default();
         if p == 0 {
@@ -101,7 +113,7 @@ impl GpuEngine {
             pipe,
             &[
                 (0, &ub),
-                (1, counterpart),
+                (1, job.counterpart),
                 (2, &pb),
                 (3, &state),
                 (4, &logp),

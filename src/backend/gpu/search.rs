@@ -5,6 +5,7 @@ use super::GpuEngine;
 use super::buffers::grid;
 use super::layout::{CountParams, PairParams, StressParams};
 use super::memory;
+use super::phase::SamplerJob;
 use super::shaders::{Job, SearchConsts, WG};
 use crate::backend::Phase;
 use crate::error::{Error, Result};
@@ -220,7 +221,14 @@ impl GpuEngine {
             .check(&self.gpu.limits, "GPU sampler phase")?;
         let paths = self.paths(&c, &to_f32(phase.counterpart), n_other)?;
         let pipe = self.pipeline(&c, Job::Sampler);
-        match self.run_sampler(&pipe, &paths, &terms, phase, n_other, [0, 0], chains)? {
+        let job = SamplerJob {
+            pipe: &pipe,
+            counterpart: &paths,
+            n_other,
+            terms: &terms,
+            loops: [0, 0],
+        };
+        match self.run_sampler(&job, phase, chains)? {
             Some(stats) => Ok(stats),
             // Cut short by the driver's loop bound (llvmpipe: search-12v20's
             // 200-dimensional hider chains; docs/gpu.md).
