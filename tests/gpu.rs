@@ -379,17 +379,16 @@ fn radium_on_each_backend_ends_with_indistinguishable_test_metrics() {
     assert!(z.abs() < 3.29, "z = {z}");
 }
 
-#[test]
-fn sampler_phases_of_the_larger_presets_follow_the_cpu() {
+fn check_larger_preset(name: &str, chains: usize, roles: &[Role]) {
     // As above, fewer chains: 6v10 and 12v20, both roles, MALA. On
     // llvmpipe a search-12v20 hider phase (200 coordinates) exceeds the
     // driver's 65535-iteration loop bound in one dispatch; the kernel's probe
     // reports it and the engine runs the host sampler around GPU batches.
     let Some(g) = gpu() else { return };
-    for (name, chains) in [("search-6v10", 6), ("search-12v20", 3)] {
+    {
         let sc = registry::build(name, &[]).unwrap();
         let sc = sc.as_ref();
-        for role in [Role::Exogenous, Role::Design] {
+        for &role in roles {
             let design = role == Role::Design;
             let own = draws(sc, design, chains, 41);
             let other = draws(sc, !design, 2, 42);
@@ -532,8 +531,7 @@ fn formation_10_gradients_match_the_cpu() {
     check_formation(g, "formation-10", Wrt::Exogenous, 2, 3, 64);
 }
 
-#[test]
-fn formation_sampler_phases_follow_the_cpu() {
+fn check_formation_phase(role: Role) {
     // On llvmpipe the formation sampler runs on the host around GPU cost
     // batches (its fused kernel would exceed the driver's loop bound), with
     // the CPU's Philox draws: chains agree with the CPU's until an f32
@@ -541,7 +539,7 @@ fn formation_sampler_phases_follow_the_cpu() {
     let Some(g) = gpu() else { return };
     let sc = registry::build("formation-5", &[]).unwrap();
     let sc = sc.as_ref();
-    for role in [Role::Exogenous, Role::Design] {
+    {
         let design = role == Role::Design;
         let own = if design {
             sc.initial_designs(71, 6).unwrap()
@@ -643,4 +641,30 @@ fn formation_fused_sampler_kernel_follows_the_cpu_exogenous() {
 #[test]
 fn formation_fused_sampler_kernel_follows_the_cpu_design() {
     check_fused_formation(Role::Design);
+}
+
+#[test]
+fn formation_sampler_phases_follow_the_cpu_exogenous() {
+    check_formation_phase(Role::Exogenous);
+}
+
+#[test]
+fn formation_sampler_phases_follow_the_cpu_design() {
+    check_formation_phase(Role::Design);
+}
+
+#[test]
+fn sampler_phases_of_search_6v10_follow_the_cpu() {
+    check_larger_preset("search-6v10", 6, &[Role::Exogenous, Role::Design]);
+}
+
+#[test]
+fn sampler_phases_of_search_12v20_hiders_follow_the_cpu() {
+    // The fused kernel is cut short on llvmpipe here: the host sampler runs.
+    check_larger_preset("search-12v20", 3, &[Role::Exogenous]);
+}
+
+#[test]
+fn sampler_phases_of_search_12v20_seekers_follow_the_cpu() {
+    check_larger_preset("search-12v20", 3, &[Role::Design]);
 }
