@@ -582,50 +582,59 @@ fn check_fused_formation(role: Role) {
     // The one-dispatch sampler kernel (sampler.wgsl + formation_pair.wgsl),
     // which hardware GPUs use, checked on llvmpipe with rollouts short
     // enough (duration 0.25 s: 5 steps) for its 65535-iteration loop bound:
-    // K = 2 steps of 8 chains against one counterpart.
+    // K = 2 steps of 8 chains against one counterpart, for each kernel (one
+    // module: the kernel is a uniform). Same draws as the CPU: 7 of 8 chains
+    // must end within 1e-3 (an f32 rounding may flip one accept decision),
+    // and ℓ must agree to 1e-3 relative where the states agree.
     let Some(g) = gpu() else { return };
     let sc = registry::build("formation-5", &[("duration".to_string(), 0.25)]).unwrap();
     let sc = sc.as_ref();
     let f = failmode::backend::gpu::formation::formation_of(sc).unwrap();
-    {
-        let design = role == Role::Design;
-        let own = if design {
-            sc.initial_designs(81, 8).unwrap()
-        } else {
-            draws(sc, false, 8, 81)
-        };
-        let other = if design {
-            draws(sc, false, 1, 82)
-        } else {
-            sc.initial_designs(82, 1).unwrap()
-        };
-        let d = own.len() / 8;
-        let mut ph = phase(role, Kernel::Mala, &other, 2, 83);
+    let design = role == Role::Design;
+    let own = if design {
+        sc.initial_designs(81, 8).unwrap()
+    } else {
+        draws(sc, false, 8, 81)
+    };
+    let other = if design {
+        draws(sc, false, 1, 82)
+    } else {
+        sc.initial_designs(82, 1).unwrap()
+    };
+    let d = own.len() / 8;
+    for kernel in [Kernel::Mala, Kernel::Rmh, Kernel::Quench] {
+        let mut ph = phase(role, kernel, &other, 2, 83);
         ph.threshold = 10.0;
+        if kernel == Kernel::Quench {
+            ph.step_size = 1e-4;
+        }
         let mut a = Chains::new(own.clone(), d);
-        let mut b = Chains::new(own, d);
+        let mut b = Chains::new(own.clone(), d);
         let sa = Cpu.advance(sc, &ph, &mut a).unwrap();
         let sb = g
             .formation_advance_fused(&f, &ph, &mut b)
             .unwrap()
             .expect("5-step rollouts fit llvmpipe's loop bound");
-        let close = (0..8)
-            .filter(|&c| {
-                a.state(c)
-                    .iter()
-                    .zip(b.state(c))
-                    .all(|(x, y)| (x - y).abs() <= 1e-3)
-            })
-            .count();
+        let same = |c: usize| {
+            a.state(c)
+                .iter()
+                .zip(b.state(c))
+                .all(|(x, y)| (x - y).abs() <= 1e-3)
+        };
+        let close = (0..8).filter(|&c| same(c)).count();
         eprintln!(
-            "fused formation-5 {role:?}: {close}/8 chains follow the CPU; accepted {} (CPU {})",
+            "fused formation-5 {role:?} {kernel:?}: {close}/8 chains follow the CPU; accepted {} \
+             (CPU {})",
             sb.accepted, sa.accepted
         );
-        assert!(close >= 7, "fused formation-5 {role:?}: {close}/8");
-        for c in 0..8 {
+        assert!(
+            close >= 7,
+            "fused formation-5 {role:?} {kernel:?}: {close}/8"
+        );
+        for c in (0..8).filter(|&c| same(c)) {
             assert!(
                 (a.logp[c] - b.logp[c]).abs() <= 1e-3 * (1.0 + a.logp[c].abs()),
-                "{role:?} chain {c}: ℓ {} vs {}",
+                "{role:?} {kernel:?} chain {c}: ℓ {} vs {}",
                 a.logp[c],
                 b.logp[c]
             );
