@@ -1,6 +1,8 @@
 // Formation control (seed 5.3.1, B.1.3; SCENARIOS.md "formation"), shared
 // piece: one rollout J(theta, phi) with its gradient by forward tangents, in
-// f32, after the CPU fast path src/scenario/formation/fast.rs.
+// f32, structured like the CPU fast path src/scenario/formation/fast.rs
+// (tangents by drone, online soft max), with lambda_2 by the warm-started
+// Jacobi of src/scenario/formation/eigen.rs (eigen.wgsl).
 //
 //   J = COM_W |COM_T - goal| + CONN_W softmax_{b = SHARP, t} 1/(lambda_2(q_t) + EPS_C)
 //
