@@ -269,6 +269,30 @@ mod tests {
                 ],
             );
         }
+        // The rollout state kept between windows: SW of formation.wgsl (as
+        // naga evaluates it) against the host's buffer size, every preset
+        // and derivative.
+        for p in FORMATIONS {
+            let f = Formation::new(p, Formation::constants()).unwrap();
+            for (wrt, job) in [
+                (Wrt::None, Job::Stress),
+                (Wrt::Design, Job::Rollout),
+                (Wrt::Exogenous, Job::Rollout),
+            ] {
+                let c = FormationConsts::of(&f, wrt);
+                let m = naga::front::wgsl::parse_str(&c.module(job).unwrap()).unwrap();
+                let sw = m
+                    .constants
+                    .iter()
+                    .find(|(_, k)| k.name.as_deref() == Some("SW"))
+                    .map(|(_, k)| &m.global_expressions[k.init])
+                    .expect("const SW");
+                let naga::Expression::Literal(naga::Literal::U32(sw)) = sw else {
+                    panic!("SW is not a u32 literal: {sw:?}");
+                };
+                assert_eq!(*sw as usize, c.state_floats(), "{} {wrt:?}", p.name);
+            }
+        }
         // The sampler module of formation declares the same SamplerParams.
         let fs = FormationConsts::of(&f, Wrt::Exogenous)
             .module(Job::Sampler)
