@@ -3,14 +3,22 @@
 // Algorithm 5.2.1), with no read-back between steps. Semantics and Philox
 // draws as src/sample/mod.rs; log-density as src/sample/targets.rs:
 //
-//   designs (OWN_SEEK):     l(x) = log p0(x) - tau L mean_q elu(J(x, q) - J*)
-//   exogenous (!OWN_SEEK):  l(x) = log p0(x) - tau L mean_q elu(J* - J(q, x))
+//   designs (OWN_DESIGN):     l(x) = log p0(x) - tau L mean_q elu(J(x, q) - J*)
+//   exogenous (!OWN_DESIGN):  l(x) = log p0(x) - tau L mean_q elu(J* - J(q, x))
 //
 // Invocation c is chain c: it refreshes l and the clipped gradient at its
 // state (the counterpart changed), then for each step s proposes with
 // xi = Philox(seed, chain_offset + c, s, propose) normals, evaluates, and
 // accepts with u = Philox(seed, chain_offset + c, s, accept) word 0.
-// Pieces: prelude, philox.wgsl, dual.wgsl, search.wgsl, search_pair.wgsl.
+//
+// The system enters only through its pair piece, which provides the private
+// arrays `ctrl` (the chain's state, DIM_OWN values) and `gpair` (gradient
+// accumulator), `pair_value(q)` (J of the state against counterpart member q)
+// and `pair_grad(q, scale)` (adds scale * dJ/d(state) into gpair, after
+// pair_value(q)). The prelude defines DIM_OWN and OWN_DESIGN (whether the
+// chains are designs). Pieces: prelude, philox.wgsl, dual.wgsl, then either
+// search.wgsl + search_pair.wgsl or eigen.wgsl + formation.wgsl +
+// formation_pair.wgsl.
 
 struct SamplerParams {
     n_chains: u32,
@@ -23,12 +31,19 @@ struct SamplerParams {
     stream_propose: u32,
     stream_accept: u32,
     chain_offset: u32,
-    _pad0: u32,
-    _pad1: u32,
+    // Loop bounds of systems whose kernels read them (formation: drones
+    // and tangent lanes; eigen.wgsl, formation.wgsl), 0 otherwise.
+    loop_n: u32,
+    loop_l: u32,
     eps: f32,
     clip: f32,
     weight: f32,
     threshold: f32,
+    // Iterations of the final probe loop (below).
+    probe: u32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
 }
 
 const KERNEL_MALA: u32 = 0u;
@@ -45,6 +60,9 @@ const F32_MAX: f32 = 3.4028235e38;
 @group(0) @binding(5) var<storage, read_write> grad: array<f32>;
 // counts[c]: accepted proposals of chain c; counts[n_chains + c]: non-finite ones.
 @group(0) @binding(6) var<storage, read_write> counts: array<u32>;
+// truncated[0] = 1 when a driver's loop bound cut this dispatch short (see
+// the end of `advance`).
+@group(0) @binding(7) var<storage, read_write> truncated: array<u32>;
 
 fn log_prior(want: bool) -> f32 {
     var lp = 0.0;
@@ -83,7 +101,7 @@ fn eval_target(want: bool) -> f32 {
         }
         var term: f32;
         var slope: f32;
-        if (OWN_SEEK) {
+        if (OWN_DESIGN) {
             term = elu(c - params.threshold);
             slope = elu_prime(c - params.threshold);
         } else {
@@ -232,4 +250,16 @@ fn advance(@builtin(global_invocation_id) gid: vec3<u32>) {
     logp[c] = lcur;
     counts[c] = accepted;
     counts[params.n_chains + c] = nonfinite;
+    // Probe: llvmpipe stops every loop of an invocation after 65535
+    // iterations in all, silently (each loop then runs its body once). A
+    // loop of `probe` iterations (a uniform, so it is not unrolled) that
+    // counts fewer says this invocation was cut short; the host then
+    // discards the phase.
+    var count = 0u;
+    for (var k = 0u; k < params.probe; k++) {
+        count += 1u;
+    }
+    if (count != params.probe) {
+        truncated[0] = 1u;
+    }
 }

@@ -44,6 +44,35 @@ pub struct StressParams {
     pub threshold: f32,
 }
 
+/// `WindowParams` of formation_rollout.wgsl and formation_stress.wgsl: a
+/// batch of pairs advanced over the time steps [t0, t1).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct WindowParams {
+    /// Designs (rows).
+    pub n: u32,
+    /// Exogenous samples (columns).
+    pub m: u32,
+    /// Invocations per row of the 2-D dispatch grid.
+    pub row_stride: u32,
+    /// 1 to write gradients (rollout).
+    pub want_grad: u32,
+    /// J* (stress).
+    pub threshold: f32,
+    /// First time step of the window.
+    pub t0: u32,
+    /// One past the last time step of the window.
+    pub t1: u32,
+    /// Iterations of the final probe loop (formation_chunk.wgsl).
+    pub probe: u32,
+    /// Loop bound of eigen.wgsl (the drones n).
+    pub loop_n: u32,
+    /// Loop bound of the tangent lanes (formation.wgsl).
+    pub loop_l: u32,
+    /// Padding.
+    pub _pad: [u32; 2],
+}
+
 /// `SamplerParams` of sampler.wgsl.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
@@ -68,8 +97,11 @@ pub struct SamplerParams {
     pub stream_accept: u32,
     /// Offset added to chain indices.
     pub chain_offset: u32,
-    /// Padding.
-    pub _pad: [u32; 2],
+    /// Loop bound read by a system's kernels (formation: the drones for
+    /// eigen.wgsl), 0 where unused.
+    pub loop_n: u32,
+    /// Second loop bound (formation: the tangent lanes), 0 where unused.
+    pub loop_l: u32,
     /// Step size ε.
     pub eps: f32,
     /// Clipping constant (negative: none).
@@ -78,6 +110,11 @@ pub struct SamplerParams {
     pub weight: f32,
     /// J*.
     pub threshold: f32,
+    /// Iterations of the final probe loop (a cut-short dispatch counts
+    /// fewer).
+    pub probe: u32,
+    /// Padding.
+    pub _pad_end: [u32; 3],
 }
 
 /// `PhiloxCase` of philox_check.wgsl.
@@ -159,10 +196,13 @@ mod tests {
                 ("stream_propose", offset_of!(SamplerParams, stream_propose)),
                 ("stream_accept", offset_of!(SamplerParams, stream_accept)),
                 ("chain_offset", offset_of!(SamplerParams, chain_offset)),
+                ("loop_n", offset_of!(SamplerParams, loop_n)),
+                ("loop_l", offset_of!(SamplerParams, loop_l)),
                 ("eps", offset_of!(SamplerParams, eps)),
                 ("clip", offset_of!(SamplerParams, clip)),
                 ("weight", offset_of!(SamplerParams, weight)),
                 ("threshold", offset_of!(SamplerParams, threshold)),
+                ("probe", offset_of!(SamplerParams, probe)),
             ],
         );
         check(
@@ -202,6 +242,63 @@ mod tests {
                 ("offset", offset_of!(CountParams, offset)),
             ],
         );
+        use crate::backend::gpu::shaders::FormationConsts;
+        use crate::scenario::Wrt;
+        use crate::scenario::formation::{Formation, PRESETS as FORMATIONS};
+        let f = Formation::new(&FORMATIONS[0], Formation::constants()).unwrap();
+        for (wrt, job) in [
+            (Wrt::Design, Job::Rollout),
+            (Wrt::Exogenous, Job::Rollout),
+            (Wrt::None, Job::Stress),
+        ] {
+            check(
+                &FormationConsts::of(&f, wrt).module(job).unwrap(),
+                "WindowParams",
+                size_of::<WindowParams>(),
+                &[
+                    ("n", offset_of!(WindowParams, n)),
+                    ("m", offset_of!(WindowParams, m)),
+                    ("row_stride", offset_of!(WindowParams, row_stride)),
+                    ("want_grad", offset_of!(WindowParams, want_grad)),
+                    ("threshold", offset_of!(WindowParams, threshold)),
+                    ("t0", offset_of!(WindowParams, t0)),
+                    ("t1", offset_of!(WindowParams, t1)),
+                    ("probe", offset_of!(WindowParams, probe)),
+                    ("loop_n", offset_of!(WindowParams, loop_n)),
+                    ("loop_l", offset_of!(WindowParams, loop_l)),
+                ],
+            );
+        }
+        // The rollout state kept between windows: SW of formation.wgsl (as
+        // naga evaluates it) against the host's buffer size, every preset
+        // and derivative.
+        for p in FORMATIONS {
+            let f = Formation::new(p, Formation::constants()).unwrap();
+            for (wrt, job) in [
+                (Wrt::None, Job::Stress),
+                (Wrt::Design, Job::Rollout),
+                (Wrt::Exogenous, Job::Rollout),
+            ] {
+                let c = FormationConsts::of(&f, wrt);
+                let m = naga::front::wgsl::parse_str(&c.module(job).unwrap()).unwrap();
+                let sw = m
+                    .constants
+                    .iter()
+                    .find(|(_, k)| k.name.as_deref() == Some("SW"))
+                    .map(|(_, k)| &m.global_expressions[k.init])
+                    .expect("const SW");
+                let naga::Expression::Literal(naga::Literal::U32(sw)) = sw else {
+                    panic!("SW is not a u32 literal: {sw:?}");
+                };
+                assert_eq!(*sw as usize, c.state_floats(), "{} {wrt:?}", p.name);
+            }
+        }
+        // The sampler module of formation declares the same SamplerParams.
+        let fs = FormationConsts::of(&f, Wrt::Exogenous)
+            .module(Job::Sampler)
+            .unwrap();
+        let (span, _) = wgsl_layout(&fs, "SamplerParams");
+        assert_eq!(span as usize, size_of::<SamplerParams>());
         let pc = shaders::philox_check_module();
         check(
             &pc,
