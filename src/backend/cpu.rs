@@ -31,30 +31,44 @@ impl Engine for Cpu {
         Ok(sc.cost_matrix(thetas, phis, wrt))
     }
     fn advance(&self, sc: &dyn Scenario, phase: &Phase, chains: &mut Chains) -> Result<Stats> {
-        let target = Potential {
-            scenario: sc,
-            engine: self,
-            role: phase.role,
-            counterpart: phase.counterpart,
-            tau: phase.tau,
-            potential: phase.potential,
-            threshold: phase.threshold,
-        };
-        sample::refresh(&target, chains, phase.kernel, phase.clip)?;
-        let (propose, accept) = streams(phase.role);
-        let cfg = StepConfig {
-            kernel: phase.kernel,
-            steps: phase.steps,
-            step_size: phase.step_size,
-            clip: phase.clip,
-            seed: phase.seed,
-            step_offset: phase.step_offset,
-            propose,
-            accept,
-            chain_offset: 0,
-        };
-        sample::run(&target, chains, &cfg)
+        host_phase(self, sc, phase, chains)
     }
+}
+
+/// A sampler phase run by the CPU's sampler code ([`sample::refresh`], then
+/// [`sample::run`]: the reference Philox draws, proposals and acceptance),
+/// with every step's population costs and gradients from `engine`'s
+/// `cost_matrix`. The CPU engine's phase, and the GPU engine's wherever a
+/// phase does not fit one dispatch.
+pub fn host_phase(
+    engine: &dyn Engine,
+    sc: &dyn Scenario,
+    phase: &Phase,
+    chains: &mut Chains,
+) -> Result<Stats> {
+    let target = Potential {
+        scenario: sc,
+        engine,
+        role: phase.role,
+        counterpart: phase.counterpart,
+        tau: phase.tau,
+        potential: phase.potential,
+        threshold: phase.threshold,
+    };
+    sample::refresh(&target, chains, phase.kernel, phase.clip)?;
+    let (propose, accept) = streams(phase.role);
+    let cfg = StepConfig {
+        kernel: phase.kernel,
+        steps: phase.steps,
+        step_size: phase.step_size,
+        clip: phase.clip,
+        seed: phase.seed,
+        step_offset: phase.step_offset,
+        propose,
+        accept,
+        chain_offset: 0,
+    };
+    sample::run(&target, chains, &cfg)
 }
 
 /// The Philox streams of a role: (proposal noise, accept uniforms).

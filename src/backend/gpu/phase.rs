@@ -18,8 +18,7 @@ use super::shaders::WG;
 use crate::backend::Phase;
 use crate::backend::cpu::streams;
 use crate::error::{Error, Result};
-use crate::sample::targets::Potential;
-use crate::sample::{self, Chains, Kernel, Stats, StepConfig};
+use crate::sample::{Chains, Kernel, Stats};
 use crate::scenario::Scenario;
 
 /// The uniform parameters of sampler.wgsl for `chains` chains against
@@ -155,28 +154,6 @@ impl GpuEngine {
         phase: &Phase,
         chains: &mut Chains,
     ) -> Result<Stats> {
-        let target = Potential {
-            scenario: sc,
-            engine: self,
-            role: phase.role,
-            counterpart: phase.counterpart,
-            tau: phase.tau,
-            potential: phase.potential,
-            threshold: phase.threshold,
-        };
-        sample::refresh(&target, chains, phase.kernel, phase.clip)?;
-        let (propose, accept) = streams(phase.role);
-        let cfg = StepConfig {
-            kernel: phase.kernel,
-            steps: phase.steps,
-            step_size: phase.step_size,
-            clip: phase.clip,
-            seed: phase.seed,
-            step_offset: phase.step_offset,
-            propose,
-            accept,
-            chain_offset: 0,
-        };
-        sample::run(&target, chains, &cfg)
+        crate::backend::cpu::host_phase(self, sc, phase, chains)
     }
 }

@@ -28,11 +28,10 @@ use super::GpuEngine;
 use super::buffers::grid;
 use super::memory::{self, Footprint};
 use crate::backend::Phase;
-use crate::backend::cpu::streams;
 use crate::error::Result;
 use crate::power::dispatch::Dispatch;
-use crate::sample::targets::{Potential, Role};
-use crate::sample::{self, Chains, Stats, StepConfig};
+use crate::sample::targets::Role;
+use crate::sample::{Chains, Stats};
 use crate::scenario::{Evals, Scenario, Wrt};
 use bytemuck::{Pod, Zeroable};
 use net::PowerNet;
@@ -392,7 +391,7 @@ impl GpuEngine {
     }
 
     /// One sampler phase of a power system: the CPU's sampler
-    /// ([`sample::refresh`], [`sample::run`], same Philox draws and accept
+    /// ([`crate::backend::cpu::host_phase`], same Philox draws and accept
     /// rule) with every step's cost matrix on the GPU, one dispatch per
     /// step. A K-step kernel would hold, per chain, one power-flow workspace
     /// per counterpart member; a step's Newton solves dominate the dispatch
@@ -403,29 +402,7 @@ impl GpuEngine {
         phase: &Phase,
         chains: &mut Chains,
     ) -> Result<Stats> {
-        let target = Potential {
-            scenario: sc,
-            engine: self,
-            role: phase.role,
-            counterpart: phase.counterpart,
-            tau: phase.tau,
-            potential: phase.potential,
-            threshold: phase.threshold,
-        };
-        sample::refresh(&target, chains, phase.kernel, phase.clip)?;
-        let (propose, accept) = streams(phase.role);
-        let cfg = StepConfig {
-            kernel: phase.kernel,
-            steps: phase.steps,
-            step_size: phase.step_size,
-            clip: phase.clip,
-            seed: phase.seed,
-            step_offset: phase.step_offset,
-            propose,
-            accept,
-            chain_offset: 0,
-        };
-        sample::run(&target, chains, &cfg)
+        crate::backend::cpu::host_phase(self, sc, phase, chains)
     }
 }
 
