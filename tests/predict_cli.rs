@@ -150,3 +150,64 @@ fn predict_names_a_design_file_without_a_chosen_row() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A run's designs.csv carries `logp = -inf` for a chain stuck at zero
+/// density: `predict` takes it as it is, like `stress`, while a non-finite
+/// design parameter is refused with its line and column.
+#[test]
+fn predict_accepts_a_nonfinite_logp_but_not_a_nonfinite_parameter() {
+    let dir = std::env::temp_dir().join(format!("failmode-predict-logp-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let designs = designs_csv(&dir);
+    let text = std::fs::read_to_string(&designs).unwrap();
+    let with_logp = text
+        .replacen("index,chosen,", "index,chosen,logp,", 1)
+        .replace("\n0,0,", "\n0,0,-inf,")
+        .replace("\n1,1,", "\n1,1,-3.5,");
+    std::fs::write(&designs, &with_logp).unwrap();
+    let run = |out: &str| {
+        failmode()
+            .args([
+                "predict",
+                "search-3v5",
+                "--backend",
+                "cpu",
+                "--failures",
+                "4",
+                "--rounds",
+                "1",
+                "--steps",
+                "2",
+                "--design",
+            ])
+            .arg(&designs)
+            .arg("--out")
+            .arg(dir.join(out))
+            .output()
+            .unwrap()
+    };
+    let ok = run("ok");
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    assert!(dir.join("ok").join("failures.csv").exists());
+
+    // The second design's first parameter made infinite: refused, named.
+    let mut lines: Vec<String> = with_logp.lines().map(String::from).collect();
+    let mut fields: Vec<String> = lines[2].split(',').map(String::from).collect();
+    fields[3] = "inf".into();
+    lines[2] = fields.join(",");
+    std::fs::write(&designs, lines.join("\n") + "\n").unwrap();
+    let bad = run("bad");
+    assert_eq!(bad.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        err.contains("designs.csv:3") && err.contains("column 4") && err.contains("not a finite"),
+        "{err}"
+    );
+    assert!(!dir.join("bad").join("failures.csv").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -57,40 +57,18 @@ pub struct PredictArgs {
     pub common: crate::cli::common::Common,
 }
 
-/// The designs to predict against: the `chosen` row, or every row.
+/// The designs to predict against: the `chosen` row, or every row (a run's
+/// `designs.csv` as it is, `logp = -inf` included).
 pub fn read_designs(path: &Path, sc: &dyn Scenario, all: bool) -> Result<(Vec<f64>, usize)> {
     let names = &sc.spec().design_names;
-    let (values, rows) = csv::read_vectors(path, names)?;
-    if rows == 0 {
-        return Err(Error::input(format!("{}: no designs", path.display())));
-    }
+    let (values, rows, t) = csv::read_params(path, names)?;
     if all {
         return Ok((values, rows));
     }
-    let t = csv::read(path)?;
     let d = names.len();
-    let chosen: Vec<usize> = match t.col("chosen") {
-        Some(c) => (0..rows).filter(|&r| t.rows[r][c] != 0.0).collect(),
-        None if rows == 1 => vec![0],
-        None => {
-            return Err(Error::input(format!(
-                "{}: {rows} designs and no `chosen` column; mark one or pass --all-designs",
-                path.display()
-            )));
-        }
-    };
-    match chosen.as_slice() {
-        [r] => Ok((values[r * d..(r + 1) * d].to_vec(), 1)),
-        [] => Err(Error::input(format!(
-            "{}: no row has chosen = 1; mark one or pass --all-designs",
-            path.display()
-        ))),
-        _ => Err(Error::input(format!(
-            "{}: {} rows have chosen = 1; expected one (or pass --all-designs)",
-            path.display(),
-            chosen.len()
-        ))),
-    }
+    let r = csv::chosen_row(&t, path, None)
+        .map_err(|e| Error::input(format!("{e} (or pass --all-designs)")))?;
+    Ok((values[r * d..(r + 1) * d].to_vec(), 1))
 }
 
 /// Runs the command.

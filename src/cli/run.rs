@@ -64,8 +64,7 @@ pub fn apply_flags(h: &mut Hyper, a: &RunArgs) -> Result<()> {
 /// Reads initial designs (and the row to centre a prior on) from a CSV.
 pub fn read_init(sc: &dyn Scenario, path: &std::path::Path) -> Result<(Vec<f64>, Vec<f64>)> {
     let names = &sc.spec().design_names;
-    let (rows, count) = crate::report::csv::read_vectors(path, names)?;
-    let table = crate::report::csv::read(path)?;
+    let (rows, count, table) = crate::report::csv::read_params(path, names)?;
     let chosen = table
         .col("chosen")
         .and_then(|c| table.rows.iter().position(|r| r[c] == 1.0))

@@ -17,9 +17,8 @@ use super::common::Common;
 use crate::algo::metrics::{PERCENTILE_NAMES, summarize, wilson};
 use crate::backend::{self, Engine};
 use crate::error::{Error, Result};
-use crate::power::folder::Lenient;
 use crate::report::OutDir;
-use crate::report::csv::fmt_num;
+use crate::report::csv::{self, fmt_num};
 use crate::rng::{Philox, Stream};
 use crate::scenario::{Scenario, Wrt};
 use rayon::prelude::*;
@@ -66,10 +65,11 @@ pub fn read_design(
     path: &Path,
     row: Option<usize>,
 ) -> Result<(Vec<f64>, usize)> {
-    let t = Lenient::read(path)?;
-    let k = t.chosen(row)?;
-    let rows = t.vectors(&sc.spec().design_names)?;
-    Ok((rows[k].clone(), k))
+    let names = &sc.spec().design_names;
+    let (values, _, t) = csv::read_params(path, names)?;
+    let k = csv::chosen_row(&t, path, row)?;
+    let d = names.len();
+    Ok((values[k * d..(k + 1) * d].to_vec(), k))
 }
 
 /// Sample `i` of the exogenous prior for `seed`.

@@ -83,6 +83,7 @@ impl RunFolder {
         let one = Table {
             columns: t.columns.clone(),
             rows: t.rows.get(row).cloned().into_iter().collect(),
+            lines: t.lines.get(row).copied().into_iter().collect(),
         };
         one.select(names).ok_or_else(|| {
             Error::input(format!(

@@ -3,8 +3,9 @@
 //! Reading is strict: every error names the file, the line and the column at
 //! fault (a non-number, a NaN, a wrong number of columns). A header row is
 //! recognised when its first field is not a number; its names must then match
-//! the expected ones. Extra leading columns named in `meta` (e.g. `chosen`,
-//! `index`) are allowed and returned separately.
+//! the expected ones. Parameter vectors ([`read_vectors`]) must be finite;
+//! other columns of a file failmode wrote (`logp = -inf` for a chain at zero
+//! density, `cost = inf` for a power flow that did not converge) may not be.
 
 use crate::error::{Error, Result};
 use std::path::Path;
@@ -16,6 +17,8 @@ pub struct Table {
     pub columns: Vec<String>,
     /// Rows of numbers.
     pub rows: Vec<Vec<f64>>,
+    /// The file's line number (from 1) of each row.
+    pub lines: Vec<usize>,
 }
 
 impl Table {
@@ -98,6 +101,7 @@ fn parse_with(text: &str, origin: &str, allow_nonfinite: bool) -> Result<Table> 
             row.push(x);
         }
         t.rows.push(row);
+        t.lines.push(ln + 1);
     }
     if t.rows.is_empty() {
         return Err(Error::input(format!("{origin}: no data rows")));
@@ -111,39 +115,97 @@ pub fn read(path: &Path) -> Result<Table> {
     parse(&text, &path.display().to_string())
 }
 
-/// Reads parameter vectors of dimension `dim` named `names` from a CSV file:
-/// with a header, the named columns are taken (other columns, such as
-/// `chosen`, are ignored); without one, each row must have exactly `dim`
-/// numbers. Returns row-major values and the row count.
-pub fn read_vectors(path: &Path, names: &[String]) -> Result<(Vec<f64>, usize)> {
-    let t = read(path)?;
+/// Reads parameter vectors named `names` from a CSV file: with a header, the
+/// named columns are taken (other columns, such as a run's `chosen` or `logp`,
+/// are ignored and may be non-finite); without one, each row must have exactly
+/// `names.len()` numbers. Every parameter must be finite. Returns row-major
+/// values, the row count and the whole table (for its other columns).
+pub fn read_params(path: &Path, names: &[String]) -> Result<(Vec<f64>, usize, Table)> {
+    let t = read_results(path)?;
     let origin = path.display();
     let has_header = t.columns.first().is_none_or(|c| c != "c0");
-    if has_header {
-        match t.select(names) {
-            Some(v) => Ok((v, t.rows.len())),
-            None => {
-                let missing: Vec<&String> = names
-                    .iter()
-                    .filter(|n| t.col(n).is_none())
-                    .take(3)
-                    .collect();
-                Err(Error::input(format!(
-                    "{origin}:1: header lacks column(s) {:?} (expected {} parameter columns starting with '{}')",
-                    missing,
-                    names.len(),
-                    names.first().map(String::as_str).unwrap_or("")
-                )))
-            }
+    let idx: Vec<usize> = if has_header {
+        let idx: Vec<Option<usize>> = names.iter().map(|n| t.col(n)).collect();
+        if idx.iter().any(Option::is_none) {
+            let missing: Vec<&String> = names
+                .iter()
+                .filter(|n| t.col(n).is_none())
+                .take(3)
+                .collect();
+            return Err(Error::input(format!(
+                "{origin}:1: header lacks column(s) {:?} (expected {} parameter columns starting with '{}')",
+                missing,
+                names.len(),
+                names.first().map(String::as_str).unwrap_or("")
+            )));
         }
+        idx.into_iter().flatten().collect()
     } else if t.columns.len() != names.len() {
-        Err(Error::input(format!(
+        return Err(Error::input(format!(
             "{origin}: rows have {} columns, expected {} (the system's dimension)",
             t.columns.len(),
             names.len()
-        )))
+        )));
     } else {
-        Ok((t.rows.iter().flatten().copied().collect(), t.rows.len()))
+        (0..names.len()).collect()
+    };
+    let mut values = Vec::with_capacity(t.rows.len() * idx.len());
+    for (r, row) in t.rows.iter().enumerate() {
+        for &c in &idx {
+            if !row[c].is_finite() {
+                return Err(Error::input(format!(
+                    "{origin}:{}: column {} ('{}'): {} is not a finite number",
+                    t.lines[r],
+                    c + 1,
+                    t.columns[c],
+                    fmt_num(row[c])
+                )));
+            }
+            values.push(row[c]);
+        }
+    }
+    let n = t.rows.len();
+    Ok((values, n, t))
+}
+
+/// [`read_params`] without the table: row-major values and the row count.
+pub fn read_vectors(path: &Path, names: &[String]) -> Result<(Vec<f64>, usize)> {
+    read_params(path, names).map(|(v, n, _)| (v, n))
+}
+
+/// The row of a designs file to use as the design: `row` if given, else the
+/// one row with `chosen = 1`, else the only row.
+pub fn chosen_row(t: &Table, origin: &Path, row: Option<usize>) -> Result<usize> {
+    let o = origin.display();
+    let n = t.rows.len();
+    if let Some(r) = row {
+        return if r < n {
+            Ok(r)
+        } else {
+            Err(Error::input(format!("--row {r}: {o} has {n} design rows")))
+        };
+    }
+    match t.col("chosen") {
+        Some(c) => {
+            let marked: Vec<usize> = (0..n).filter(|&r| t.rows[r][c] == 1.0).collect();
+            match marked.as_slice() {
+                [r] => Ok(*r),
+                [] => Err(Error::input(format!("{o}: no row has chosen = 1"))),
+                _ => Err(Error::input(format!(
+                    "{o}: {} rows have chosen = 1 (lines {}); expected one",
+                    marked.len(),
+                    marked
+                        .iter()
+                        .map(|&r| t.lines[r].to_string())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ))),
+            }
+        }
+        None if n == 1 => Ok(0),
+        None => Err(Error::input(format!(
+            "{o}: {n} designs and no 'chosen' column; mark one with chosen = 1"
+        ))),
     }
 }
 
