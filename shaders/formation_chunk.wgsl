@@ -20,6 +20,45 @@
 // retries the window with fewer steps.
 // Pieces: prelude, dual.wgsl, eigen.wgsl, formation.wgsl.
 
+// The pair batch of a windowed job: its uniform and bindings 0-3 (binding 4
+// is the job's own output), and the loading of pair p's parameters.
+struct WindowParams {
+    n: u32,
+    m: u32,
+    row_stride: u32,
+    want_grad: u32,
+    threshold: f32,
+    t0: u32,
+    t1: u32,
+    probe: u32,
+    loop_n: u32,
+    loop_l: u32,
+    _pad1: u32,
+    _pad2: u32,
+}
+
+@group(0) @binding(0) var<uniform> params: WindowParams;
+@group(0) @binding(1) var<storage, read> thetas: array<f32>;
+@group(0) @binding(2) var<storage, read> phis: array<f32>;
+@group(0) @binding(3) var<storage, read_write> cost_out: array<f32>;
+// Pair index p = j * m + i of the invocation at gid (p >= n * m past the
+// end of the batch).
+fn fm_pair_index(gid: vec3<u32>) -> u32 {
+    return gid.y * params.row_stride + gid.x;
+}
+
+// Loads design j = p / m and exogenous sample i = p % m into fm_th, fm_ph.
+fn fm_load_pair(p: u32) {
+    let j = p / params.m;
+    let i = p % params.m;
+    for (var k = 0u; k < DIM_TH; k++) {
+        fm_th[k] = thetas[j * DIM_TH + k];
+    }
+    for (var k = 0u; k < DIM_PH; k++) {
+        fm_ph[k] = phis[i * DIM_PH + k];
+    }
+}
+
 @group(0) @binding(5) var<storage, read> state_in: array<f32>;
 @group(0) @binding(6) var<storage, read_write> state_out: array<f32>;
 @group(0) @binding(7) var<storage, read_write> flag: array<u32>;

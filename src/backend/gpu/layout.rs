@@ -44,7 +44,7 @@ pub struct StressParams {
     pub threshold: f32,
 }
 
-/// `WindowParams` of formation_rollout.wgsl and formation_stress.wgsl: a
+/// `WindowParams` of the windowed formation jobs (formation_chunk.wgsl): a
 /// batch of pairs advanced over the time steps [t0, t1).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
