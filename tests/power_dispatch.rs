@@ -240,3 +240,113 @@ fn metrics_of_the_case_design_show_the_reference_generators_reactive_violation()
         "{m:?}"
     );
 }
+
+/// A power flow that does not converge (J = +∞) makes a state a rejection in
+/// both roles (DESIGN.md, SCENARIOS.md): the repair density of a design and
+/// the failure density of line states are −∞ there, although the failure
+/// potential elu(J* − ∞) = −1 alone would be finite. A failure chain
+/// proposed there stays where it was, and the rejection is counted.
+#[test]
+fn a_nonconverged_flow_is_a_rejection_for_failures_and_designs() {
+    use failmode::backend::cpu::Cpu;
+    use failmode::sample::targets::{Potential, Role};
+    use failmode::sample::{self, Chains, Kernel, Target};
+    let sys = system("power-14");
+    let th = sys.case_design();
+    let dp = sys.spec().exogenous_dim();
+    let healthy = vec![3.0; dp];
+    let dead = vec![-10.0; dp];
+    assert_eq!(sys.cost(&th, &dead), f64::INFINITY);
+    let engine = Cpu;
+    fn potential<'a>(
+        sys: &'a Dispatch,
+        engine: &'a Cpu,
+        role: Role,
+        counterpart: &'a [f64],
+    ) -> Potential<'a> {
+        Potential {
+            scenario: sys,
+            engine,
+            role,
+            counterpart,
+            tau: 1.0,
+            potential: 1.0,
+            threshold: 4.0,
+        }
+    }
+    // Failure role: line states against the case design.
+    let fail = potential(&sys, &engine, Role::Exogenous, &th);
+    let xs: Vec<f64> = healthy.iter().chain(&dead).copied().collect();
+    let mut lp = vec![0.0; 2];
+    fail.eval(&xs, &mut lp, None).unwrap();
+    assert!(lp[0].is_finite(), "{lp:?}");
+    assert_eq!(lp[1], f64::NEG_INFINITY);
+    // Design role: the case design against the dead network.
+    let repair = potential(&sys, &engine, Role::Design, &dead);
+    let mut lp = vec![0.0; 1];
+    repair.eval(&th, &mut lp, None).unwrap();
+    assert_eq!(lp[0], f64::NEG_INFINITY);
+    // A random-walk failure chain one step from the dead network: every
+    // proposal there diverges, so none is accepted and each is counted.
+    let mut ch = Chains::new(dead.iter().map(|y| y + 1e-3).collect(), dp);
+    sample::refresh(&fail, &mut ch, Kernel::Rmh, f64::INFINITY).unwrap();
+    let before = ch.x.clone();
+    let cfg = sample::StepConfig {
+        kernel: Kernel::Rmh,
+        steps: 5,
+        step_size: 1e-6,
+        clip: f64::INFINITY,
+        step_offset: 0,
+        propose: failmode::rng::Stream::ProposeExogenous,
+        accept: failmode::rng::Stream::AcceptExogenous,
+        chain_offset: 0,
+        seed: 3,
+    };
+    let st = sample::run(&fail, &mut ch, &cfg).unwrap();
+    assert_eq!(st.accepted, 0);
+    assert_eq!(st.nonfinite, 5);
+    assert_eq!(ch.x, before);
+}
+
+/// Design chains start uniform on the bounds (the reference's dispatch
+/// sampler), every coordinate inside its box, the same for the same seed;
+/// draws of the smooth-uniform density would mostly start outside the narrow
+/// curtailment boxes of small loads.
+#[test]
+fn design_chains_start_inside_the_bounds() {
+    let sys = system("power-14");
+    let bounds = sys.spec().design_prior.bounds();
+    let d = bounds.len();
+    let x = sys.initial_designs(5, 200).unwrap();
+    assert_eq!(x.len(), 200 * d);
+    for row in x.chunks(d) {
+        for (v, &(a, b)) in row.iter().zip(&bounds) {
+            assert!(*v >= a && *v <= b, "{v} outside [{a}, {b}]");
+        }
+    }
+    // Spread over each box, not piled at one end.
+    for (k, &(a, b)) in bounds.iter().enumerate() {
+        let mean = x.chunks(d).map(|r| (r[k] - a) / (b - a)).sum::<f64>() / 200.0;
+        assert!((mean - 0.5).abs() < 0.1, "coordinate {k}: mean {mean}");
+    }
+    assert_eq!(sys.initial_designs(5, 200).unwrap(), x);
+    assert_ne!(sys.initial_designs(6, 200).unwrap(), x);
+    // The smooth-uniform density itself puts most of a small load's mass
+    // outside: bus 6's real load (box 0.0784..0.112 p.u.) as an example.
+    let mut seq = Philox::new(1, 0, 0, 0).sequence();
+    let mut th = vec![0.0; d];
+    let k6 = sys
+        .spec()
+        .design_names
+        .iter()
+        .position(|n| n == "pl_bus6")
+        .unwrap();
+    let (a, b) = bounds[k6];
+    let outside = (0..2000)
+        .filter(|_| {
+            sys.spec().design_prior.sample(&mut seq, &mut th);
+            th[k6] < a || th[k6] > b
+        })
+        .count();
+    assert!(outside > 1000, "{outside} of 2000 outside");
+}

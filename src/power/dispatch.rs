@@ -674,6 +674,24 @@ impl Scenario for Dispatch {
     fn as_any(&self) -> Option<&dyn std::any::Any> {
         Some(self)
     }
+    /// Design chains start uniform on the bounds, as the reference's
+    /// dispatch sampler does, not at draws of the smooth-uniform density:
+    /// with k = 50 per p.u. that density reaches about 1/k = 0.02 p.u.
+    /// beyond each bound, and the curtailment boxes of small loads are only
+    /// 0.3·D wide (0.034 p.u. for bus 6 of case14), so most of its draws
+    /// would start outside the load limits that the cost penalises.
+    fn initial_designs(&self, seed: u64, n: usize) -> Option<Vec<f64>> {
+        let bounds = self.spec.design_prior.bounds();
+        let d = bounds.len();
+        let mut out = vec![0.0; n * d];
+        for (ch, x) in out.chunks_mut(d).enumerate() {
+            crate::rng::Philox::at(seed, ch, 0, crate::rng::Stream::InitDesign).uniforms(x);
+            for (xi, &(a, b)) in x.iter_mut().zip(&bounds) {
+                *xi = a + (b - a) * *xi;
+            }
+        }
+        Some(out)
+    }
     fn cost_matrix(&self, thetas: &[f64], phis: &[f64], wrt: Wrt) -> Evals {
         let (dt, dp) = (self.spec.design_dim(), self.spec.exogenous_dim());
         let n = thetas.len() / dt;

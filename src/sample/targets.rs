@@ -8,7 +8,9 @@
 //!   ℓ(θ) = log p_θ0(θ) − τ·L·J(θ).
 //!
 //! τ multiplies only the likelihood term, never the prior. A non-finite cost
-//! makes ℓ non-finite, which the samplers reject.
+//! against any counterpart member makes ℓ non-finite (−∞ for an infinite
+//! cost, NaN for NaN), in the failure role too, where elu(J* − ∞) = −1 would
+//! otherwise leave it finite; the samplers reject such a proposal.
 
 use super::Target;
 use crate::ad::smooth::elu;
@@ -96,12 +98,26 @@ impl Target for Potential<'_> {
             if let Some(g) = g_out.as_deref_mut() {
                 g[r * d..(r + 1) * d].copy_from_slice(&gp);
             }
+            let mut bad = None;
             for q in 0..count {
                 let (c, gc) = if by_row {
                     (ev.at(r, q), ev.grad_at(r, q))
                 } else {
                     (ev.at(q, r), ev.grad_at(q, r))
                 };
+                if !c.is_finite() {
+                    // A NaN or infinite cost (a power flow that did not
+                    // converge) makes the state a rejection in either role,
+                    // as in the GPU sampler (DESIGN.md): zero density for ±∞,
+                    // NaN for NaN. The failure potential elu(J* − ∞) = −1
+                    // alone would stay finite and accept such a proposal.
+                    bad = Some(if c.is_nan() {
+                        f64::NAN
+                    } else {
+                        f64::NEG_INFINITY
+                    });
+                    break;
+                }
                 let (term, slope) = match self.role {
                     Role::Design => (elu(c - self.threshold), elu_prime(c - self.threshold)),
                     Role::Exogenous => (elu(self.threshold - c), -elu_prime(self.threshold - c)),
@@ -115,7 +131,10 @@ impl Target for Potential<'_> {
                     }
                 }
             }
-            logp[r] = lp - w * like / count.max(1) as f64;
+            logp[r] = match bad {
+                Some(v) => v,
+                None => lp - w * like / count.max(1) as f64,
+            };
         }
         Ok(())
     }
