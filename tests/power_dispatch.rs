@@ -284,8 +284,11 @@ fn a_nonconverged_flow_is_a_rejection_for_failures_and_designs() {
     // Design role: the case design against the dead network.
     let repair = potential(&sys, &engine, Role::Design, &dead);
     let mut lp = vec![0.0; 1];
-    repair.eval(&th, &mut lp, None).unwrap();
+    let mut g = vec![1.0; th.len()];
+    repair.eval(&th, &mut lp, Some(&mut g)).unwrap();
     assert_eq!(lp[0], f64::NEG_INFINITY);
+    // No slope at zero density.
+    assert!(g.iter().all(|&v| v == 0.0), "{g:?}");
     // A random-walk failure chain one step from the dead network: every
     // proposal there diverges, so none is accepted and each is counted.
     let mut ch = Chains::new(dead.iter().map(|y| y + 1e-3).collect(), dp);

@@ -132,7 +132,13 @@ impl Target for Potential<'_> {
                 }
             }
             logp[r] = match bad {
-                Some(v) => v,
+                Some(v) => {
+                    // No slope at zero density: the partial sums are dropped.
+                    if let Some(g) = g_out.as_deref_mut() {
+                        g[r * d..(r + 1) * d].fill(0.0);
+                    }
+                    v
+                }
                 None => lp - w * like / count.max(1) as f64,
             };
         }
