@@ -144,38 +144,10 @@ pub struct PhiloxOut {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::backend::gpu::naga_check::check_layout as check;
     use crate::backend::gpu::shaders::{self, Job, SearchConsts};
     use crate::scenario::search::{PRESETS, Search};
     use std::mem::{offset_of, size_of};
-
-    /// (size, member offsets by name) of a WGSL struct, as naga lays it out.
-    fn wgsl_layout(src: &str, name: &str) -> (u32, Vec<(String, u32)>) {
-        let module = naga::front::wgsl::parse_str(src).expect("parse");
-        for (_, ty) in module.types.iter() {
-            if ty.name.as_deref() == Some(name) {
-                if let naga::TypeInner::Struct { members, span } = &ty.inner {
-                    let m = members
-                        .iter()
-                        .map(|m| (m.name.clone().unwrap_or_default(), m.offset))
-                        .collect();
-                    return (*span, m);
-                }
-            }
-        }
-        panic!("no struct {name}");
-    }
-
-    fn check(src: &str, name: &str, size: usize, fields: &[(&str, usize)]) {
-        let (span, members) = wgsl_layout(src, name);
-        assert_eq!(span as usize, size, "{name}: WGSL size {span}, host {size}");
-        for (f, off) in fields {
-            let m = members
-                .iter()
-                .find(|(n, _)| n == f)
-                .unwrap_or_else(|| panic!("{name}.{f} missing in WGSL"));
-            assert_eq!(m.1 as usize, *off, "{name}.{f}");
-        }
-    }
 
     #[test]
     fn host_and_shader_struct_layouts_match() {
@@ -297,7 +269,7 @@ mod tests {
         let fs = FormationConsts::of(&f, Wrt::Exogenous)
             .module(Job::Sampler)
             .unwrap();
-        let (span, _) = wgsl_layout(&fs, "SamplerParams");
+        let (span, _) = crate::backend::gpu::naga_check::struct_layout(&fs, "SamplerParams");
         assert_eq!(span as usize, size_of::<SamplerParams>());
         let pc = shaders::philox_check_module();
         check(

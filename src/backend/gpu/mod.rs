@@ -18,6 +18,8 @@ pub mod device;
 pub mod formation;
 pub mod layout;
 pub mod memory;
+#[cfg(test)]
+pub(crate) mod naga_check;
 pub mod phase;
 pub mod power;
 pub mod search;

@@ -358,20 +358,8 @@ pub fn philox_check_module() -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::backend::gpu::naga_check::validate;
     use crate::scenario::search::PRESETS;
-
-    /// Parses and validates a module with naga (no GPU needed).
-    pub(crate) fn validate(src: &str) -> naga::Module {
-        let module = naga::front::wgsl::parse_str(src)
-            .unwrap_or_else(|e| panic!("WGSL parse error:\n{}", e.emit_to_string(src)));
-        naga::valid::Validator::new(
-            naga::valid::ValidationFlags::all(),
-            naga::valid::Capabilities::default(),
-        )
-        .validate(&module)
-        .unwrap_or_else(|e| panic!("WGSL validation error:\n{}", e.emit_to_string(src)));
-        module
-    }
 
     #[test]
     fn every_shader_passes_naga_validation() {

@@ -409,35 +409,8 @@ impl GpuEngine {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::backend::gpu::naga_check::{check_layout, validate};
     use crate::power::dispatch::PRESETS;
-
-    fn validate(src: &str) -> naga::Module {
-        let module = naga::front::wgsl::parse_str(src)
-            .unwrap_or_else(|e| panic!("WGSL parse error:\n{}", e.emit_to_string(src)));
-        naga::valid::Validator::new(
-            naga::valid::ValidationFlags::all(),
-            naga::valid::Capabilities::default(),
-        )
-        .validate(&module)
-        .unwrap_or_else(|e| panic!("WGSL validation error:\n{}", e.emit_to_string(src)));
-        module
-    }
-
-    fn layout(src: &str, name: &str) -> (u32, Vec<(String, u32)>) {
-        let module = naga::front::wgsl::parse_str(src).expect("parse");
-        for (_, ty) in module.types.iter() {
-            if ty.name.as_deref() == Some(name) {
-                if let naga::TypeInner::Struct { members, span } = &ty.inner {
-                    let m = members
-                        .iter()
-                        .map(|m| (m.name.clone().unwrap_or_default(), m.offset))
-                        .collect();
-                    return (*span, m);
-                }
-            }
-        }
-        panic!("no struct {name}");
-    }
 
     #[test]
     fn power_shaders_pass_naga_validation_and_match_the_host_layout() {
@@ -455,21 +428,21 @@ mod tests {
                         p.name
                     );
                 }
-                let (span, members) = layout(&src, "PowerParams");
-                assert_eq!(span as usize, size_of::<PowerParams>());
-                for (f, off) in [
-                    ("n", offset_of!(PowerParams, n)),
-                    ("m", offset_of!(PowerParams, m)),
-                    ("first", offset_of!(PowerParams, first)),
-                    ("count", offset_of!(PowerParams, count)),
-                    ("stride", offset_of!(PowerParams, stride)),
-                    ("row_stride", offset_of!(PowerParams, row_stride)),
-                    ("wrt", offset_of!(PowerParams, wrt)),
-                    ("step", offset_of!(PowerParams, step)),
-                ] {
-                    let got = members.iter().find(|(n, _)| n == f).expect(f).1;
-                    assert_eq!(got as usize, off, "PowerParams.{f}");
-                }
+                check_layout(
+                    &src,
+                    "PowerParams",
+                    size_of::<PowerParams>(),
+                    &[
+                        ("n", offset_of!(PowerParams, n)),
+                        ("m", offset_of!(PowerParams, m)),
+                        ("first", offset_of!(PowerParams, first)),
+                        ("count", offset_of!(PowerParams, count)),
+                        ("stride", offset_of!(PowerParams, stride)),
+                        ("row_stride", offset_of!(PowerParams, row_stride)),
+                        ("wrt", offset_of!(PowerParams, wrt)),
+                        ("step", offset_of!(PowerParams, step)),
+                    ],
+                );
             }
         }
     }
