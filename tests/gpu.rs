@@ -540,17 +540,7 @@ fn check_formation_phase(role: Role) {
     let sc = registry::build("formation-5", &[]).unwrap();
     let sc = sc.as_ref();
     {
-        let design = role == Role::Design;
-        let own = if design {
-            sc.initial_designs(71, 6).unwrap()
-        } else {
-            draws(sc, false, 6, 71)
-        };
-        let other = if design {
-            draws(sc, false, 2, 72)
-        } else {
-            sc.initial_designs(72, 2).unwrap()
-        };
+        let (own, other) = formation_populations(sc, role, 6, 2, 71);
         let d = own.len() / 6;
         let mut ph = phase(role, Kernel::Mala, &other, 2, 73);
         ph.threshold = 10.0;
@@ -578,6 +568,29 @@ fn check_formation_phase(role: Role) {
     }
 }
 
+/// A formation phase's own chains (n) and fixed counterpart (m): designs
+/// from the design-chain initialisation, exogenous parameters from the prior;
+/// the own side from `seed`, the counterpart from `seed + 1`.
+fn formation_populations(
+    sc: &dyn Scenario,
+    role: Role,
+    n: usize,
+    m: usize,
+    seed: u64,
+) -> (Vec<f64>, Vec<f64>) {
+    if role == Role::Design {
+        (
+            sc.initial_designs(seed, n).unwrap(),
+            draws(sc, false, m, seed + 1),
+        )
+    } else {
+        (
+            draws(sc, false, n, seed),
+            sc.initial_designs(seed + 1, m).unwrap(),
+        )
+    }
+}
+
 fn check_fused_formation(role: Role) {
     // The one-dispatch sampler kernel (sampler.wgsl + formation_pair.wgsl),
     // which hardware GPUs use, checked on llvmpipe with rollouts short
@@ -590,17 +603,7 @@ fn check_fused_formation(role: Role) {
     let sc = registry::build("formation-5", &[("duration".to_string(), 0.25)]).unwrap();
     let sc = sc.as_ref();
     let f = failmode::backend::gpu::formation::formation_of(sc).unwrap();
-    let design = role == Role::Design;
-    let own = if design {
-        sc.initial_designs(81, 8).unwrap()
-    } else {
-        draws(sc, false, 8, 81)
-    };
-    let other = if design {
-        draws(sc, false, 1, 82)
-    } else {
-        sc.initial_designs(82, 1).unwrap()
-    };
+    let (own, other) = formation_populations(sc, role, 8, 1, 81);
     let d = own.len() / 8;
     for kernel in [Kernel::Mala, Kernel::Rmh, Kernel::Quench] {
         let mut ph = phase(role, kernel, &other, 2, 83);

@@ -9,6 +9,27 @@ fn failmode() -> Command {
     Command::new(env!("CARGO_BIN_EXE_failmode"))
 }
 
+/// `failmode predict search-3v5 --backend cpu --failures N` with `extra`
+/// flags, against `designs`, into `out`.
+fn predict(failures: &str, extra: &[&str], designs: &Path, out: &Path) -> std::process::Output {
+    failmode()
+        .args([
+            "predict",
+            "search-3v5",
+            "--backend",
+            "cpu",
+            "--failures",
+            failures,
+        ])
+        .args(extra)
+        .arg("--design")
+        .arg(designs)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
 fn draws(sc: &dyn failmode::scenario::Scenario) -> Vec<f64> {
     let p = &sc.spec().design_prior;
     failmode::algo::radium::draw_prior(p, 2, 5, failmode::rng::Stream::Prior).unwrap()
@@ -39,23 +60,12 @@ fn predict_writes_failures_rounds_manifest_and_half_traces() {
     std::fs::create_dir_all(&dir).unwrap();
     let designs = designs_csv(&dir);
     let out = dir.join("out");
-    let st = failmode()
-        .args([
-            "predict",
-            "search-3v5",
-            "--backend",
-            "cpu",
-            "--failures",
-            "32",
-            "--rounds",
-            "2",
-        ])
-        .args(["--steps", "3", "--traces", "--seed", "4", "--design"])
-        .arg(&designs)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
+    let st = predict(
+        "32",
+        &["--rounds", "2", "--steps", "3", "--traces", "--seed", "4"],
+        &designs,
+        &out,
+    );
     assert!(
         st.status.success(),
         "{}",
@@ -98,21 +108,7 @@ fn predict_writes_failures_rounds_manifest_and_half_traces() {
     let c = sc.cost(&th[30..60], &first[2..]);
     assert!((c - first[1]).abs() < 1e-9, "{c} vs {}", first[1]);
     // A second run into the same folder is refused without --overwrite.
-    let again = failmode()
-        .args([
-            "predict",
-            "search-3v5",
-            "--backend",
-            "cpu",
-            "--failures",
-            "4",
-            "--design",
-        ])
-        .arg(&designs)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
+    let again = predict("4", &[], &designs, &out);
     assert_eq!(again.status.code(), Some(2));
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -127,21 +123,7 @@ fn predict_names_a_design_file_without_a_chosen_row() {
         .unwrap()
         .replace("\n1,1,", "\n1,0,");
     std::fs::write(&designs, text).unwrap();
-    let st = failmode()
-        .args([
-            "predict",
-            "search-3v5",
-            "--backend",
-            "cpu",
-            "--failures",
-            "4",
-            "--design",
-        ])
-        .arg(&designs)
-        .arg("--out")
-        .arg(dir.join("out"))
-        .output()
-        .unwrap();
+    let st = predict("4", &[], &designs, &dir.join("out"));
     assert_eq!(st.status.code(), Some(2));
     let err = String::from_utf8_lossy(&st.stderr);
     assert!(
@@ -167,25 +149,12 @@ fn predict_accepts_a_nonfinite_logp_but_not_a_nonfinite_parameter() {
         .replace("\n1,1,", "\n1,1,-3.5,");
     std::fs::write(&designs, &with_logp).unwrap();
     let run = |out: &str| {
-        failmode()
-            .args([
-                "predict",
-                "search-3v5",
-                "--backend",
-                "cpu",
-                "--failures",
-                "4",
-                "--rounds",
-                "1",
-                "--steps",
-                "2",
-                "--design",
-            ])
-            .arg(&designs)
-            .arg("--out")
-            .arg(dir.join(out))
-            .output()
-            .unwrap()
+        predict(
+            "4",
+            &["--rounds", "1", "--steps", "2"],
+            &designs,
+            &dir.join(out),
+        )
     };
     let ok = run("ok");
     assert!(
