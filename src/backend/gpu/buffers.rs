@@ -117,6 +117,15 @@ impl Gpu {
         staging.unmap();
         Ok(out)
     }
+    /// Copies `count` `f32` values from the start of `src` and widens them to
+    /// `f64`, the host's precision.
+    pub fn read_f64(&self, src: &wgpu::Buffer, count: usize) -> Result<Vec<f64>> {
+        Ok(self
+            .read::<f32>(src, count)?
+            .into_iter()
+            .map(f64::from)
+            .collect())
+    }
 }
 
 /// Workgroup grid for `n` invocations of `wg` each: (x, y) with x at most the

@@ -158,11 +158,9 @@ impl GpuEngine {
             self.remember_window(&key, window);
         }
         if wrt != Wrt::None {
-            let gr: Vec<f32> = gpu.read(&out, n * m * dim)?;
-            ev.grad = gr.iter().map(|&v| v as f64).collect();
+            ev.grad = gpu.read_f64(&out, n * m * dim)?;
         }
-        let cs: Vec<f32> = gpu.read(&cost, n * m)?;
-        ev.cost = cs.iter().map(|&v| v as f64).collect();
+        ev.cost = gpu.read_f64(&cost, n * m)?;
         Ok(ev)
     }
 

@@ -131,12 +131,12 @@ impl GpuEngine {
         if gpu.read::<u32>(&truncated, 1)?[0] != 0 {
             return Ok(None);
         }
-        let x: Vec<f32> = gpu.read(&state, p * d)?;
-        let lp: Vec<f32> = gpu.read(&logp, p)?;
-        let gr: Vec<f32> = gpu.read(&grad, p * d)?;
-        chains.x = x.iter().map(|&v| v as f64).collect();
-        chains.logp = lp.iter().map(|&v| v as f64).collect();
-        chains.grad = gr.iter().map(|&v| v as f64).collect();
+        let (x, lp, gr) = (
+            gpu.read_f64(&state, p * d)?,
+            gpu.read_f64(&logp, p)?,
+            gpu.read_f64(&grad, p * d)?,
+        );
+        (chains.x, chains.logp, chains.grad) = (x, lp, gr);
         stats.proposals = (p * phase.steps) as u64;
         stats.accepted = self.sum_u32(&counts, 0, p)?;
         stats.nonfinite = self.sum_u32(&counts, p, p)?;

@@ -167,11 +167,9 @@ impl GpuEngine {
                 ],
             );
             gpu.dispatch(&[(&pipe, &bg, g)]);
-            let gr: Vec<f32> = gpu.read(&grad, n * m * dim)?;
-            ev.grad = gr.iter().map(|&v| v as f64).collect();
+            ev.grad = gpu.read_f64(&grad, n * m * dim)?;
         }
-        let cs: Vec<f32> = gpu.read(&cost, n * m)?;
-        ev.cost = cs.iter().map(|&v| v as f64).collect();
+        ev.cost = gpu.read_f64(&cost, n * m)?;
         Ok(ev)
     }
 

@@ -318,8 +318,7 @@ impl GpuEngine {
         let run = self.power_run(&pn, thetas, phis, wrt)?;
         let cs: Vec<f32> = self.gpu.read(&run.cost, n * m)?;
         if let Some(gb) = &run.grad {
-            let gr: Vec<f32> = self.gpu.read(gb, n * m * dim)?;
-            ev.grad = gr.iter().map(|&v| v as f64).collect();
+            ev.grad = self.gpu.read_f64(gb, n * m * dim)?;
         }
         for (p, &c) in cs.iter().enumerate() {
             if c.is_finite() {
