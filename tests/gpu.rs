@@ -3,33 +3,17 @@
 //! FAILMODE_REQUIRE_GPU=1, when it fails.
 #![cfg(feature = "gpu")]
 
+mod common;
+use common::gpu;
 use failmode::backend::cpu::Cpu;
 use failmode::backend::gpu::GpuEngine;
 use failmode::backend::gpu::bench::population;
-use failmode::backend::gpu::device::Want;
 use failmode::backend::gpu::layout::PhiloxCase;
 use failmode::backend::{Engine, Phase};
 use failmode::rng::{Philox, box_muller, philox4x32_10, uniform_from_u32};
 use failmode::sample::targets::Role;
 use failmode::sample::{Chains, Kernel};
 use failmode::scenario::{Scenario, Wrt, registry};
-use std::sync::OnceLock;
-
-fn gpu() -> Option<&'static GpuEngine> {
-    static ENGINE: OnceLock<Option<GpuEngine>> = OnceLock::new();
-    let e = ENGINE.get_or_init(|| GpuEngine::open(Want::Any, false).expect("opening the GPU"));
-    if e.is_none() {
-        if std::env::var("FAILMODE_REQUIRE_GPU").as_deref() == Ok("1") {
-            panic!(
-                "FAILMODE_REQUIRE_GPU=1 but no GPU adapter was found (install mesa-vulkan-drivers)"
-            );
-        }
-        eprintln!(
-            "\n!!!!!!!! SKIP: no GPU adapter (not even lavapipe); GPU test not run !!!!!!!!\n"
-        );
-    }
-    e.as_ref()
-}
 
 /// Rows of `n` draws from a prior, with the given Philox seed.
 fn draws(sc: &dyn Scenario, design: bool, n: usize, seed: u64) -> Vec<f64> {

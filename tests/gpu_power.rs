@@ -6,8 +6,9 @@
 // Pair loops index several parallel arrays (costs, flows, gradients).
 #![allow(clippy::needless_range_loop)]
 
+mod common;
+use common::gpu;
 use failmode::backend::gpu::GpuEngine;
-use failmode::backend::gpu::device::Want;
 use failmode::backend::gpu::power::DeviceFlow;
 use failmode::backend::gpu::power::net::PowerNet;
 use failmode::power::complex::C64;
@@ -16,23 +17,6 @@ use failmode::power::flow::{FlowOptions, Setpoints, Workspace};
 use failmode::power::sparse::DenseLu;
 use failmode::rng::{Philox, Stream};
 use failmode::scenario::{Scenario, Wrt};
-use std::sync::OnceLock;
-
-fn gpu() -> Option<&'static GpuEngine> {
-    static ENGINE: OnceLock<Option<GpuEngine>> = OnceLock::new();
-    let e = ENGINE.get_or_init(|| GpuEngine::open(Want::Any, false).expect("opening the GPU"));
-    if e.is_none() {
-        if std::env::var("FAILMODE_REQUIRE_GPU").as_deref() == Ok("1") {
-            panic!(
-                "FAILMODE_REQUIRE_GPU=1 but no GPU adapter was found (install mesa-vulkan-drivers)"
-            );
-        }
-        eprintln!(
-            "\n!!!!!!!! SKIP: no GPU adapter (not even lavapipe); GPU test not run !!!!!!!!\n"
-        );
-    }
-    e.as_ref()
-}
 
 fn system(name: &str) -> Dispatch {
     let p = PRESETS.iter().find(|p| p.name == name).unwrap();
