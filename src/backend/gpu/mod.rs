@@ -298,7 +298,9 @@ impl Engine for GpuEngine {
     }
     fn advance(&self, sc: &dyn Scenario, phase: &Phase, chains: &mut Chains) -> Result<Stats> {
         if power::dispatch_of(sc).is_some() {
-            return self.power_advance(sc, phase, chains);
+            // Power always samples on the host around GPU cost matrices
+            // (module power).
+            return self.host_advance(sc, phase, chains);
         }
         if let Some(f) = formation::formation_of(sc) {
             return self.formation_advance(&f, sc, phase, chains);

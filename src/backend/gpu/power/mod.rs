@@ -19,7 +19,10 @@
 //!
 //! Sampler phases run as on the CPU engine ([`crate::sample::run`]) with
 //! every step's cost matrix dispatched to the GPU: one dispatch per step, no
-//! K-step kernel (module [`GpuEngine::power_advance`]).
+//! K-step kernel ([`GpuEngine::host_advance`]). A K-step kernel would hold,
+//! per chain, one power-flow workspace per counterpart member; a step's
+//! Newton solves dominate the dispatch and read-back overhead, so per-step
+//! dispatches cost little.
 
 pub mod net;
 pub mod shaders;
@@ -27,11 +30,9 @@ pub mod shaders;
 use super::GpuEngine;
 use super::buffers::grid;
 use super::memory::{self, Footprint};
-use crate::backend::Phase;
 use crate::error::Result;
 use crate::power::dispatch::Dispatch;
 use crate::sample::targets::Role;
-use crate::sample::{Chains, Stats};
 use crate::scenario::{Evals, Scenario, Wrt};
 use bytemuck::{Pod, Zeroable};
 use net::PowerNet;
@@ -387,21 +388,6 @@ impl GpuEngine {
         let f = footprint(&pn, n, m, g, self.power_cap());
         f.check(&self.gpu.limits, "GPU power sampler step")?;
         Ok(f.total())
-    }
-
-    /// One sampler phase of a power system: the CPU's sampler
-    /// ([`crate::backend::cpu::host_phase`], same Philox draws and accept
-    /// rule) with every step's cost matrix on the GPU, one dispatch per
-    /// step. A K-step kernel would hold, per chain, one power-flow workspace
-    /// per counterpart member; a step's Newton solves dominate the dispatch
-    /// and read-back overhead, so per-step dispatches cost little.
-    pub fn power_advance(
-        &self,
-        sc: &dyn Scenario,
-        phase: &Phase,
-        chains: &mut Chains,
-    ) -> Result<Stats> {
-        crate::backend::cpu::host_phase(self, sc, phase, chains)
     }
 }
 
