@@ -168,13 +168,14 @@ pub fn lambda2<R: Real>(l: &[R], n: usize) -> R {
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::*;
     use crate::ad::{ScalarFn, grad_central_fd, grad_forward, grad_reverse};
     use crate::rng::Philox;
 
-    /// Laplacian of a weighted graph on n nodes from its n(n−1)/2 edge weights.
-    fn laplacian<R: Real>(w: &[R], n: usize) -> Vec<R> {
+    /// Laplacian of a weighted graph on n nodes from its n(n−1)/2 edge weights
+    /// (pairs i < j in row order).
+    pub(in crate::scenario::formation) fn laplacian<R: Real>(w: &[R], n: usize) -> Vec<R> {
         let mut l = vec![R::zero(); n * n];
         let mut e = 0;
         for i in 0..n {

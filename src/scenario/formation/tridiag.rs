@@ -481,25 +481,9 @@ fn laguerre_step(g: f64, h: f64, deg: usize) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::super::eigen::sym_eigen;
+    use super::super::eigen::tests::laplacian;
     use super::*;
     use crate::rng::Philox;
-
-    /// Laplacian of the weighted graph with edge weights w (pairs i < j in
-    /// row order).
-    fn laplacian(w: &[f64], n: usize) -> Vec<f64> {
-        let mut l = vec![0.0; n * n];
-        let mut e = 0;
-        for i in 0..n {
-            for j in i + 1..n {
-                l[i * n + j] = -w[e];
-                l[j * n + i] = -w[e];
-                l[i * n + i] += w[e];
-                l[j * n + j] += w[e];
-                e += 1;
-            }
-        }
-        l
-    }
 
     /// Checks v: unit, ⟂ 1, and ‖L v − λ v‖ ≤ res.
     fn check_eigenpair(l: &[f64], n: usize, lam: f64, v: &[f64], res: f64) {
