@@ -206,6 +206,22 @@ impl Hyper {
         }
         Ok(())
     }
+    /// Clamps a quench R that was not asked for (a system's or the built-in
+    /// default) to the rounds N when it exceeds them, so that a short run
+    /// quenches every round instead of failing; returns the one-line warning
+    /// to show. An `explicit` R (`--quench`, `--set quench=`) is left alone,
+    /// for [`Hyper::validate`] to refuse.
+    pub fn clamp_default_quench(&mut self, explicit: bool) -> Option<String> {
+        if explicit || self.quench <= self.rounds {
+            return None;
+        }
+        let was = self.quench;
+        self.quench = self.rounds;
+        Some(format!(
+            "the default quench R = {was} exceeds the {} rounds: quenching all {} rounds (pass --quench to choose)",
+            self.rounds, self.rounds
+        ))
+    }
     /// τ for round `i` (1-based) of N: 1 − exp(−α i/N), or 1 without tempering.
     pub fn tau(&self, i: usize) -> f64 {
         if self.temper {
@@ -213,6 +229,27 @@ impl Hyper {
         } else {
             1.0
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_default_quench_is_clamped_to_the_rounds_an_explicit_one_is_not() {
+        let mut h = Hyper {
+            rounds: 5,
+            quench: 20,
+            ..Hyper::default()
+        };
+        let w = h.clone().clamp_default_quench(true);
+        assert!(w.is_none());
+        let w = h.clamp_default_quench(false).expect("a warning");
+        assert_eq!(h.quench, 5);
+        assert!(w.contains("20") && w.contains('5'), "{w}");
+        assert!(h.validate().is_ok());
+        assert!(h.clamp_default_quench(false).is_none());
     }
 }
 

@@ -1,7 +1,16 @@
-//! Algorithms built on the samplers: RADIUM (chapter 5), its baselines (section 5.3.1) and its metrics.
+//! Algorithms built on the samplers: the round loop of Algorithm 5.2.1 with
+//! its checkpoints, RADIUM (chapter 5) and its baselines (section 5.3.1) as
+//! schedules of that loop, and their metrics.
 
 pub mod baselines;
+pub mod checkpoint;
 pub mod counterexample;
 pub mod design;
 pub mod metrics;
+pub mod options;
+pub mod outcome;
+pub mod populations;
 pub mod radium;
+pub mod reinforce;
+pub mod run;
+pub mod schedule;

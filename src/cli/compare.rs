@@ -13,8 +13,9 @@
 //! `runs/ALGO-seedS/` (which `failmode plot` draws).
 
 use super::common::Common;
-use super::flags::RadiumFlags;
+use super::flags::{RadiumFlags, ResumeFlags};
 use super::run::interrupt_flag;
+use crate::algo::checkpoint;
 use crate::algo::radium::{self, Control, RadiumResult, RunOptions};
 use crate::backend::{self, Engine};
 use crate::config::{Algo, Hyper};
@@ -71,12 +72,16 @@ pub struct CompareArgs {
     /// (`overconfidence.svg`, seed Fig. 5.11; the seed uses 10⁶); 0 skips it.
     #[arg(long, default_value_t = 0)]
     pub stress_samples: usize,
-    /// Output folder.
-    #[arg(long)]
-    pub out: PathBuf,
+    /// Output folder (with --resume: that folder).
+    #[arg(long, required_unless_present = "resume")]
+    pub out: Option<PathBuf>,
     /// Replace the results of an existing, non-empty output folder.
     #[arg(long)]
     pub overwrite: bool,
+    /// Checkpoints of every run (`runs/ALGO-seedS/checkpoint.json`) and
+    /// resuming: finished runs are kept, interrupted ones continue.
+    #[command(flatten)]
+    pub resume: ResumeFlags,
     /// Flags shared by every computing command (`--seed` is the first seed).
     #[command(flatten)]
     pub common: Common,
@@ -182,6 +187,7 @@ impl Sweep {
 
 /// Runs the command.
 pub fn run(a: &CompareArgs) -> Result<()> {
+    let out_path = a.resume.resume.clone().or_else(|| a.out.clone()).unwrap_or_default();
     if a.system.starts_with("satellite") {
         return super::compare_stl::run(&super::compare_stl::CompareArgs {
             system: a.system.clone(),
@@ -191,7 +197,7 @@ pub fn run(a: &CompareArgs) -> Result<()> {
                 .map(|v| v.join(","))
                 .unwrap_or_else(|| "cg,dr32,dr64".into()),
             seeds: a.seeds.unwrap_or(50),
-            out: a.out.clone(),
+            out: out_path,
             overwrite: a.overwrite,
             design_iters: a.design_iters,
             refine_iters: a.refine_iters,
@@ -223,7 +229,8 @@ pub fn run(a: &CompareArgs) -> Result<()> {
     let base = r.hyper.clone();
     let sc = r.scenario.as_ref();
     let engine = backend::select(&a.common.backend)?;
-    let out = OutDir::prepare(&a.out, a.overwrite)?;
+    let out = OutDir::prepare(&out_path, a.overwrite || a.resume.resume.is_some())?;
+    let run_dir = |algo: Algo, seed: u64| out.file(&format!("runs/{}-seed{seed}", algo.name()));
     let stop = interrupt_flag();
     let seeds: Vec<u64> = (0..n_seeds as u64).map(|k| a.common.seed + k).collect();
     let plan: Vec<(Algo, u64)> = algos
@@ -240,8 +247,16 @@ pub fn run(a: &CompareArgs) -> Result<()> {
             .try_for_each(|&(algo, seed)| -> Result<()> {
                 let mut h = base.clone();
                 h.algo = algo;
+                let (checkpoint, resume) = checkpoint::prepare(
+                    &run_dir(algo, seed),
+                    a.resume.checkpoint_every,
+                    serde_json::json!({ "compare": out_path.display().to_string() }),
+                    a.resume.resume.is_some(),
+                )?;
                 let opts = RunOptions {
                     seed,
+                    checkpoint,
+                    resume,
                     ..RunOptions::default()
                 };
                 let res = radium::run(sc, engine, &h, &opts, &mut |_| {
@@ -274,10 +289,7 @@ pub fn run(a: &CompareArgs) -> Result<()> {
     for j in &jobs {
         let mut h = base.clone();
         h.algo = j.algo;
-        let dir = OutDir::prepare(
-            &out.file(&format!("runs/{}-seed{}", j.algo.name(), j.seed)),
-            true,
-        )?;
+        let dir = OutDir::prepare(&run_dir(j.algo, j.seed), true)?;
         let ctx = RunContext {
             command: "compare",
             spec: sc.spec(),
@@ -286,9 +298,12 @@ pub fn run(a: &CompareArgs) -> Result<()> {
             seed: j.seed,
             engine: info.clone(),
             threads,
-            extra: serde_json::json!({ "compare": a.out.display().to_string() }),
+            extra: serde_json::json!({ "compare": out_path.display().to_string() }),
         };
         write_run(&dir, &ctx, &j.result)?;
+        if j.result.complete {
+            checkpoint::remove(&dir.file(checkpoint::FILE_NAME))?;
+        }
     }
     out.write("compare.csv", compare_csv(&a.system, &base, &jobs))?;
     out.write("convergence.csv", convergence_csv(&jobs))?;

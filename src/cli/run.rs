@@ -1,10 +1,18 @@
-//! `failmode run`: RADIUM (Algorithm 5.2.1) on a system, with progress, a
-//! summary, and a run folder (`rounds.csv`, `designs.csv`, `failures.csv`,
-//! `manifest.json`). Ctrl-C stops after the current round, writes what is done
-//! and marks the manifest incomplete.
+//! `failmode run`: RADIUM (Algorithm 5.2.1) or a baseline on a system, with
+//! progress, a summary, and a run folder (`rounds.csv`, `designs.csv`,
+//! `failures.csv`, `manifest.json`). Ctrl-C stops after the current round,
+//! writes what is done and marks the manifest incomplete.
+//!
+//! While it runs, the folder also holds `checkpoint.json`, rewritten
+//! atomically after every `--checkpoint-every` rounds with the flags of the
+//! command ([`RunRecord`]); it is removed when the run completes. `failmode
+//! run --resume DIR` reads it back and continues the run (after Ctrl-C or a
+//! kill) to the same result files as an uninterrupted run; a flag given with
+//! `--resume` that differs from the recorded one is refused, naming it.
 
 use super::common::Common;
-use super::flags::RadiumFlags;
+use super::flags::{RadiumFlags, ResumeFlags};
+use crate::algo::checkpoint::{self, Checkpoint, CheckpointPlan};
 use crate::algo::metrics::wilson;
 use crate::algo::radium::{self, Control, RadiumResult, RoundMetrics, RunOptions};
 use crate::backend::{self, Engine};
@@ -15,17 +23,18 @@ use crate::report::OutDir;
 use crate::report::radium::{RunContext, write_run};
 use crate::scenario::Scenario;
 use std::io::IsTerminal;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Flags of `failmode run`.
 #[derive(clap::Args, Debug)]
 pub struct RunArgs {
-    /// The system (see `failmode list`).
-    #[arg(default_value = "search-3v5")]
-    pub system: String,
-    /// Algorithm: r1 (RADIUM with MALA) or r0 (RADIUM with RMH).
+    /// The system (see `failmode list`; default search-3v5, or with
+    /// --resume the checkpoint's).
+    pub system: Option<String>,
+    /// Algorithm: r1 (RADIUM with MALA), r0 (RADIUM with RMH), or a
+    /// baseline: gd-r, gd-a, l2c.
     #[arg(long)]
     pub algo: Option<String>,
     /// RADIUM hyper-parameters.
@@ -48,17 +57,175 @@ pub struct RunArgs {
     /// Replace the results of an existing, non-empty output folder.
     #[arg(long)]
     pub overwrite: bool,
+    /// Checkpoints and resuming.
+    #[command(flatten)]
+    pub resume: ResumeFlags,
     /// Flags shared by every computing command.
     #[command(flatten)]
     pub common: Common,
 }
 
-/// Applies the explicit flags of `run` on top of `--config`/`--set`.
-pub fn apply_flags(h: &mut Hyper, a: &RunArgs) -> Result<()> {
+/// The system when none is named.
+pub const DEFAULT_SYSTEM: &str = "search-3v5";
+
+/// The default of `--confirm`.
+const DEFAULT_CONFIRM: usize = 10_000;
+
+/// The flags of a `failmode run` that shape its results, as its checkpoint
+/// records them (everything but the output folder, threads and checkpoint
+/// frequency, which do not change a result).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RunRecord {
+    /// The system.
+    pub system: String,
+    /// `--algo`.
+    pub algo: Option<String>,
+    /// The hyper-parameter flags.
+    pub radium: RadiumFlags,
+    /// `--init-design`.
+    pub init_design: Option<PathBuf>,
+    /// `--centred-prior`.
+    pub centred_prior: Option<f64>,
+    /// `--confirm`.
+    pub confirm: usize,
+    /// `--seed`.
+    pub seed: u64,
+    /// `--config`.
+    pub config: Option<PathBuf>,
+    /// Every `--set`, in order.
+    pub set: Vec<String>,
+    /// `--backend`.
+    pub backend: String,
+    /// `--case`.
+    pub case: Option<PathBuf>,
+}
+
+impl RunRecord {
+    /// The record of a command line.
+    pub fn of(a: &RunArgs) -> RunRecord {
+        RunRecord {
+            system: a.system.clone().unwrap_or_else(|| DEFAULT_SYSTEM.into()),
+            algo: a.algo.clone(),
+            radium: a.radium.clone(),
+            init_design: a.init_design.clone(),
+            centred_prior: a.centred_prior,
+            confirm: a.confirm,
+            seed: a.common.seed,
+            config: a.common.config.clone(),
+            set: a.common.set.clone(),
+            backend: a.common.backend.clone(),
+            case: a.common.case.clone(),
+        }
+    }
+
+    /// The first flag of `a` given with `--resume` (not left at its default)
+    /// that differs from this record: (as given, as recorded).
+    pub fn first_difference(&self, a: &RunArgs) -> Option<(String, String)> {
+        fn path(p: &Option<PathBuf>) -> String {
+            p.as_ref()
+                .map(|p| p.display().to_string())
+                .unwrap_or_else(|| "none".into())
+        }
+        let c = &a.common;
+        if let Some(s) = &a.system
+            && s != &self.system
+        {
+            return Some((format!("system {s}"), format!("system {}", self.system)));
+        }
+        if c.seed != 0 && c.seed != self.seed {
+            return Some((format!("--seed {}", c.seed), format!("--seed {}", self.seed)));
+        }
+        if a.algo.is_some() && a.algo != self.algo {
+            let show = |v: &Option<String>| format!("--algo {}", v.as_deref().unwrap_or("(default)"));
+            return Some((show(&a.algo), show(&self.algo)));
+        }
+        if let Some(d) = a.radium.first_difference(&self.radium) {
+            return Some(d);
+        }
+        if a.init_design.is_some() && a.init_design != self.init_design {
+            return Some((
+                format!("--init-design {}", path(&a.init_design)),
+                format!("--init-design {}", path(&self.init_design)),
+            ));
+        }
+        if a.centred_prior.is_some() && a.centred_prior != self.centred_prior {
+            let show = |v: Option<f64>| match v {
+                Some(x) => format!("--centred-prior {x}"),
+                None => "no --centred-prior".into(),
+            };
+            return Some((show(a.centred_prior), show(self.centred_prior)));
+        }
+        if a.confirm != DEFAULT_CONFIRM && a.confirm != self.confirm {
+            return Some((
+                format!("--confirm {}", a.confirm),
+                format!("--confirm {}", self.confirm),
+            ));
+        }
+        if c.config.is_some() && c.config != self.config {
+            return Some((
+                format!("--config {}", path(&c.config)),
+                format!("--config {}", path(&self.config)),
+            ));
+        }
+        if !c.set.is_empty() && c.set != self.set {
+            let show = |v: &[String]| {
+                if v.is_empty() {
+                    "no --set".to_string()
+                } else {
+                    v.iter().map(|s| format!("--set {s}")).collect::<Vec<_>>().join(" ")
+                }
+            };
+            return Some((show(&c.set), show(&self.set)));
+        }
+        if c.backend != "auto" && c.backend != self.backend {
+            return Some((
+                format!("--backend {}", c.backend),
+                format!("--backend {}", self.backend),
+            ));
+        }
+        if c.case.is_some() && c.case != self.case {
+            return Some((
+                format!("--case {}", path(&c.case)),
+                format!("--case {}", path(&self.case)),
+            ));
+        }
+        None
+    }
+
+    /// The command line this record stands for, with `a`'s threads and
+    /// checkpoint frequency, writing into `out`.
+    fn args(&self, a: &RunArgs, out: &Path) -> RunArgs {
+        let mut common = a.common.clone();
+        common.seed = self.seed;
+        common.config = self.config.clone();
+        common.set = self.set.clone();
+        common.backend = self.backend.clone();
+        common.case = self.case.clone();
+        RunArgs {
+            system: Some(self.system.clone()),
+            algo: self.algo.clone(),
+            radium: self.radium.clone(),
+            init_design: self.init_design.clone(),
+            centred_prior: self.centred_prior,
+            confirm: self.confirm,
+            out: Some(out.to_path_buf()),
+            overwrite: true,
+            resume: ResumeFlags {
+                checkpoint_every: a.resume.checkpoint_every,
+                resume: None,
+            },
+            common,
+        }
+    }
+}
+
+/// Applies the explicit flags of `run` on top of `--config`/`--set`
+/// (`overrides`, which may have chosen the quench).
+pub fn apply_flags(h: &mut Hyper, a: &RunArgs, overrides: &[String]) -> Result<()> {
     if let Some(v) = &a.algo {
         h.set("algo", v)?;
     }
-    a.radium.apply(h)
+    a.radium.apply_with(h, overrides)
 }
 
 /// Reads initial designs (and the row to centre a prior on) from a CSV.
@@ -193,13 +360,54 @@ pub fn print_summary(sys: &str, hyper: &Hyper, seed: u64, res: &RadiumResult, ou
 
 /// Runs the command.
 pub fn run(a: &RunArgs) -> Result<()> {
-    let mut r = a.common.resolve(&a.system)?;
-    apply_flags(&mut r.hyper, a)?;
+    let Some(dir) = &a.resume.resume else {
+        return execute(a, None);
+    };
+    let path = dir.join(checkpoint::FILE_NAME);
+    if !path.is_file() {
+        return Err(Error::input(format!(
+            "--resume {}: no {} there (the run completed, ran with --checkpoint-every 0, \
+             or stopped before its first round)",
+            dir.display(),
+            checkpoint::FILE_NAME
+        )));
+    }
+    let ck = Checkpoint::load(&path)?;
+    let rec: RunRecord = serde_json::from_value(ck.config.clone()).map_err(|e| {
+        Error::input(format!(
+            "{}: not the checkpoint of a `failmode run` ({e})",
+            path.display()
+        ))
+    })?;
+    if let Some(out) = &a.out
+        && out != dir
+    {
+        return Err(Error::input(format!(
+            "--resume {}: --out {} differs; a resumed run writes into its own folder",
+            dir.display(),
+            out.display()
+        )));
+    }
+    if let Some((given, was)) = rec.first_difference(a) {
+        return Err(Error::input(format!(
+            "--resume {}: {given} differs from the checkpoint's {was}; \
+             resume with the same flags, or start a new run",
+            dir.display()
+        )));
+    }
+    execute(&rec.args(a, dir), Some(ck))
+}
+
+/// Runs the command line `a`, continuing from `resume` when given.
+fn execute(a: &RunArgs, resume: Option<Checkpoint>) -> Result<()> {
+    let rec = RunRecord::of(a);
+    let system = rec.system.as_str();
+    let mut r = a.common.resolve(system)?;
+    apply_flags(&mut r.hyper, a, &r.overrides)?;
     let sc = r.scenario.as_ref();
     if sc.spec().exogenous_dim() == 0 {
         return Err(Error::input(format!(
-            "{} has no exogenous parameters: RADIUM needs failures to predict; use `failmode sample`",
-            a.system
+            "{system} has no exogenous parameters: RADIUM needs failures to predict; use `failmode sample`"
         )));
     }
     let mut opts = RunOptions {
@@ -221,19 +429,27 @@ pub fn run(a: &RunArgs) -> Result<()> {
     }
     let out_path = a.out.clone().unwrap_or_else(|| {
         PathBuf::from(format!(
-            "results/{}-{}-seed{}",
-            a.system,
+            "results/{system}-{}-seed{}",
             r.hyper.algo.name(),
             a.common.seed
         ))
     });
     let engine = backend::select(&a.common.backend)?;
     let out = OutDir::prepare(&out_path, a.overwrite)?;
+    let ck_path = out.file(checkpoint::FILE_NAME);
+    if a.resume.checkpoint_every > 0 {
+        opts.checkpoint = Some(CheckpointPlan {
+            path: ck_path.clone(),
+            every: a.resume.checkpoint_every,
+            config: serde_json::to_value(&rec).expect("the run record serialises"),
+        });
+    }
+    opts.resume = resume;
     let stop = interrupt_flag();
     let hyper = r.hyper.clone();
     let (res, threads, info) = a.common.with_pool(|| -> Result<_> {
         let engine: &dyn Engine = engine.as_ref();
-        let progress = Progress::new(hyper.rounds, &a.system);
+        let progress = Progress::new(hyper.rounds, system);
         let res = radium::run(sc, engine, &hyper, &opts, &mut |m| {
             progress.round(m);
             if stop.load(Ordering::SeqCst) {
@@ -260,6 +476,15 @@ pub fn run(a: &RunArgs) -> Result<()> {
         }),
     };
     write_run(&out, &ctx, &res)?;
-    print_summary(&a.system, &hyper, a.common.seed, &res, &out);
+    if res.complete {
+        checkpoint::remove(&ck_path)?;
+    }
+    print_summary(system, &hyper, a.common.seed, &res, &out);
+    if !res.complete && ck_path.is_file() {
+        println!(
+            "  continue it with: failmode run --resume {}",
+            out.path.display()
+        );
+    }
     Ok(())
 }

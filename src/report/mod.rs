@@ -4,6 +4,7 @@
 pub mod behaviour;
 pub mod csv;
 pub mod files;
+pub mod manifest;
 pub mod radium;
 
 pub use files::{OutDir, write_atomic};

@@ -1,18 +1,19 @@
-//! The files of a RADIUM run folder: `rounds.csv` (per-round metrics of
-//! DESIGN.md), `designs.csv` and `failures.csv` (final populations with named
-//! columns, the chosen design marked) and `manifest.json` (configuration, seed,
-//! backend, versions, timings, final metrics). Each is written atomically, and
-//! all but the manifest's timings are a pure function of the seed.
+//! The files of a RADIUM run folder (Algorithm 5.2.1): `rounds.csv` (the
+//! metrics of each round), `designs.csv` and `failures.csv` (final
+//! populations with named columns, the chosen design marked) and
+//! `manifest.json` ([`Manifest`]: configuration, seed, backend, versions,
+//! timings, final metrics). Each is written atomically, and all but the
+//! manifest's timings are a pure function of the seed.
 
 use super::OutDir;
 use super::csv::fmt_num;
+use super::manifest::{self, Dims, Extra, Manifest, Metrics, PredictedFailures, Summary, Timings};
 use crate::algo::metrics::{CostSummary, PERCENTILE_NAMES};
 use crate::algo::radium::{RadiumResult, RoundMetrics};
 use crate::backend::EngineInfo;
 use crate::config::Hyper;
 use crate::error::Result;
 use crate::scenario::Spec;
-use serde_json::json;
 
 fn summary_header(prefix: &str) -> Vec<String> {
     let mut v = vec![format!("{prefix}_failure_rate"), format!("{prefix}_mean")];
@@ -137,46 +138,54 @@ pub fn write_run(out: &OutDir, ctx: &RunContext, res: &RadiumResult) -> Result<(
             }),
         ),
     )?;
-    let constants: serde_json::Map<String, serde_json::Value> = spec
-        .constants
-        .0
-        .iter()
-        .map(|c| (c.name.to_string(), json!(c.value)))
-        .collect();
+    out.write(manifest::FILE_NAME, manifest(ctx, res).to_json())
+}
+
+/// The manifest of a run: its context and its outcome.
+pub fn manifest(ctx: &RunContext, res: &RadiumResult) -> Manifest {
+    let spec = ctx.spec;
     let failing = res
         .failure_costs
         .iter()
         .filter(|&&c| crate::algo::metrics::is_failure(c, ctx.hyper.threshold))
         .count();
-    let manifest = json!({
-        "failmode_version": env!("CARGO_PKG_VERSION"),
-        "command": ctx.command,
-        "system": spec.name,
-        "dims": {"design": spec.design_dim(), "exogenous": spec.exogenous_dim()},
-        "seed": ctx.seed,
-        "hyper": ctx.hyper,
-        "overrides": ctx.overrides,
-        "constants": constants,
-        "backend": ctx.engine,
-        "threads": ctx.threads,
-        "extra": ctx.extra,
-        "complete": res.complete,
-        "rounds_done": res.rounds.len(),
-        "chosen_design": res.chosen,
-        "metrics": {
-            "initial_test": res.initial_test,
-            "final_test": res.final_test,
-            "confirm": res.confirm,
-            "predicted_failures": {"count": res.failure_costs.len(), "failing": failing},
+    Manifest {
+        failmode_version: env!("CARGO_PKG_VERSION").to_string(),
+        command: ctx.command.to_string(),
+        system: spec.name.clone(),
+        dims: Dims {
+            design: spec.design_dim(),
+            exogenous: spec.exogenous_dim(),
         },
-        "warnings": res.warnings,
-        "timings": {
-            "total_seconds": res.seconds,
-            "round_seconds": res.rounds.iter().map(|r| r.seconds).collect::<Vec<_>>(),
+        seed: ctx.seed,
+        hyper: ctx.hyper.clone(),
+        overrides: ctx.overrides.to_vec(),
+        constants: spec
+            .constants
+            .0
+            .iter()
+            .map(|c| (c.name.to_string(), c.value))
+            .collect(),
+        backend: ctx.engine.clone().into(),
+        threads: ctx.threads,
+        extra: serde_json::from_value(ctx.extra.clone())
+            .unwrap_or_else(|_| Extra::Other(ctx.extra.clone())),
+        complete: res.complete,
+        rounds_done: res.rounds.len(),
+        chosen_design: res.chosen,
+        metrics: Metrics {
+            initial_test: (&res.initial_test).into(),
+            final_test: (&res.final_test).into(),
+            confirm: res.confirm.as_ref().map(Summary::from),
+            predicted_failures: PredictedFailures {
+                count: res.failure_costs.len(),
+                failing,
+            },
         },
-    });
-    out.write(
-        "manifest.json",
-        serde_json::to_string_pretty(&manifest).expect("manifest serialises") + "\n",
-    )
+        warnings: res.warnings.clone(),
+        timings: Timings {
+            total_seconds: res.seconds,
+            round_seconds: res.rounds.iter().map(|r| r.seconds).collect(),
+        },
+    }
 }

@@ -12,7 +12,8 @@
 
 use super::*;
 use crate::ad::Real;
-use crate::algo::radium::draw_prior;
+use crate::algo::populations::draw_prior;
+use crate::rng::Stream;
 use crate::backend::cpu::Cpu;
 use crate::prior::Prior;
 use crate::scenario::{Constants, Generic, Spec, System};
@@ -74,7 +75,7 @@ fn go(algo: Algo, rounds: usize, steps: usize, eps: f64) -> (RadiumResult, Vec<f
     };
     let th0 = draw_prior(&sc.spec().design_prior, 4, 5, Stream::InitDesign).unwrap();
     let ph0 = draw_prior(&sc.spec().exogenous_prior, 3, 5, Stream::InitExogenous).unwrap();
-    let res = super::super::radium::run(&sc, &Cpu, &h, &opts, &mut |_| Control::Continue).unwrap();
+    let res = run(&sc, &Cpu, &h, &opts, &mut |_| Control::Continue).unwrap();
     (res, th0, ph0)
 }
 

@@ -1,5 +1,5 @@
 //! REINFORCE (score-function) ascent on a batched log-density: the update of
-//! the L2C baseline ("learning to collide", seed section 5.3.1, ref. [9]).
+//! the L2C baseline ("learning to collide", thesis section 5.3.1, ref. [9]).
 //!
 //! For chain c at global step s, with S Gaussian perturbations
 //! ε_k = σ ξ_k, ξ_k = `Philox(seed, c, s, stream).normals(S·dim)` (row k):
@@ -11,7 +11,7 @@
 //! * ĝ is sanitised and clipped like every gradient ([`crate::sample::clip_gradient`]);
 //! * x ← x + ε ĝ (ε the population's step size); b_c ← (1 − r) b_c + r·mean_k ℓ_k.
 //!
-//! Constants ([`Reinforce::L2C`]): σ = 0.05, S = 8, r = 0.5 (issue 3). Chosen
+//! Constants ([`Reinforce::L2C`]): σ = 0.05, S = 8, r = 0.5. Chosen
 //! here: b_c starts each phase at ℓ(x_c) (the counterpart changed, so the old
 //! baseline is stale; the reference's 0 makes the first step scale with |ℓ|),
 //! and a perturbation whose ℓ_k is not finite is left out of ĝ and of the
@@ -34,7 +34,7 @@ pub struct Reinforce {
 }
 
 impl Reinforce {
-    /// The L2C constants of issue 3: σ = 0.05, S = 8, r = 0.5.
+    /// The L2C constants: σ = 0.05, S = 8, r = 0.5.
     pub const L2C: Reinforce = Reinforce {
         sigma: 0.05,
         samples: 8,

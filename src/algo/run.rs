@@ -1,0 +1,432 @@
+//! The round loop of Algorithm 5.2.1, shared by every method of chapter 5.
+//!
+//! A population of designs θ_1..θ_n and a population of failures φ_1..φ_m
+//! start from their priors ([`super::populations`]); then for rounds
+//! i = 1..N, with τ_i = 1 − e^{−α i/N} (or 1 without tempering) and the
+//! kernels of the method's [`Schedule`]:
+//!
+//! 1. *repair*: every design chain takes K steps on the repair log-density
+//!    (eq. 5.4) against the current failures;
+//! 2. *predict*: every failure chain takes K steps on the failure log-density
+//!    (eq. 5.3) against the updated designs (unless the schedule keeps the
+//!    failures fixed, as GD_r does).
+//!
+//! Step s of a population draws from Philox at the global step (i−1)·K + s,
+//! so a round is a pure function of the seed, the round index and the
+//! populations it starts from: this is what makes a [`Checkpoint`] after any
+//! round enough to continue bit-exactly. After each round the observer sees
+//! the round's metrics (for the round's best design by repair log-density, on
+//! the fixed test set of the seed, section 5.3.1) and may stop the run; the
+//! loop then writes its checkpoint when the plan asks for one.
+//!
+//! The result is the design with the highest repair log-density in the last
+//! round and the failures of one more prediction round against that design
+//! alone (section 5.4.1).
+
+use super::checkpoint::{self, Bits, Checkpoint, PopulationRecord, RoundRecord, SummaryRecord};
+use super::metrics::{CostSummary, summarize};
+use super::options::RunOptions;
+use super::outcome::{Control, RadiumResult, RoundMetrics};
+use super::populations::{argmax, costs_of, draw_prior, initial_populations, mean};
+use super::reinforce::{self, Reinforce, ReinforceSteps};
+use super::schedule::{COLLAPSE_RATE, Schedule};
+use crate::backend::{Engine, Phase};
+use crate::config::Hyper;
+use crate::error::{Error, Result};
+use crate::rng::Stream;
+use crate::sample::targets::{Potential, Role};
+use crate::sample::{Chains, Kernel, Stats};
+use crate::scenario::Scenario;
+use std::time::Instant;
+
+/// Philox stream word of the failure chains' REINFORCE perturbations (the
+/// design chains use [`Stream::Perturb`]).
+pub const PERTURB_EXOGENOUS: u32 = Stream::Other as u32 + 1;
+
+/// Advances one population for one phase with `phase.kernel`: sampler kernels
+/// on the engine, REINFORCE on the engine's batched cost matrix.
+pub fn advance(
+    engine: &dyn Engine,
+    sc: &dyn Scenario,
+    phase: &Phase,
+    chains: &mut Chains,
+) -> Result<Stats> {
+    if phase.kernel != Kernel::Reinforce {
+        return engine.advance(sc, phase, chains);
+    }
+    let target = Potential {
+        scenario: sc,
+        engine,
+        role: phase.role,
+        counterpart: phase.counterpart,
+        tau: phase.tau,
+        potential: phase.potential,
+        threshold: phase.threshold,
+    };
+    let stream = match phase.role {
+        Role::Exogenous => PERTURB_EXOGENOUS,
+        _ => Stream::Perturb as u32,
+    };
+    reinforce::advance(
+        &target,
+        chains,
+        &Reinforce::L2C,
+        &ReinforceSteps {
+            steps: phase.steps,
+            step_size: phase.step_size,
+            clip: phase.clip,
+            seed: phase.seed,
+            step_offset: phase.step_offset,
+            stream,
+        },
+    )
+}
+
+/// The phase of one population in a round, with the run's hyper-parameters.
+fn make_phase<'a>(
+    hyper: &Hyper,
+    seed: u64,
+    role: Role,
+    kernel: Kernel,
+    tau: f64,
+    counterpart: &'a [f64],
+    offset: usize,
+) -> Phase<'a> {
+    Phase {
+        role,
+        kernel,
+        steps: hyper.steps,
+        step_size: if role == Role::Exogenous {
+            hyper.step_exogenous
+        } else {
+            hyper.step_design
+        },
+        clip: hyper.clip,
+        tau,
+        potential: hyper.potential,
+        threshold: hyper.threshold,
+        counterpart,
+        seed,
+        step_offset: offset,
+    }
+}
+
+/// The metrics of the chosen design θ* after the last round: the costs of
+/// the final failures against it, its test-set summary (a warning if some
+/// test costs were non-finite), and, when `opts.confirm > 0`, its summary on
+/// that many further prior samples.
+#[allow(clippy::too_many_arguments)]
+pub fn final_metrics(
+    engine: &dyn Engine,
+    sc: &dyn Scenario,
+    hyper: &Hyper,
+    opts: &RunOptions,
+    theta_star: &[f64],
+    failures: &[f64],
+    tests: &[f64],
+    warnings: &mut Vec<String>,
+) -> Result<(Vec<f64>, CostSummary, Option<CostSummary>)> {
+    let failure_costs = costs_of(engine, sc, theta_star, failures)?;
+    let final_test = summarize(&costs_of(engine, sc, theta_star, tests)?, hyper.threshold);
+    if final_test.nonfinite > 0 {
+        warnings.push(format!(
+            "{} of {} test samples gave a non-finite cost (counted as failures)",
+            final_test.nonfinite, final_test.count
+        ));
+    }
+    let confirm = if opts.confirm > 0 {
+        let prior = &sc.spec().exogenous_prior;
+        let more = draw_prior(prior, opts.confirm, opts.seed, Stream::Prior)?;
+        Some(summarize(
+            &costs_of(engine, sc, theta_star, &more)?,
+            hyper.threshold,
+        ))
+    } else {
+        None
+    };
+    Ok((failure_costs, final_test, confirm))
+}
+
+/// The first hyper-parameter whose value differs between `now` and `then`:
+/// its name and both values as JSON.
+fn first_difference(now: &Hyper, then: &Hyper) -> Option<(String, String, String)> {
+    let (a, b) = (serde_json::to_value(now).ok()?, serde_json::to_value(then).ok()?);
+    let (a, b) = (a.as_object()?, b.as_object()?);
+    let differs = a
+        .iter()
+        .find(|(k, v)| b.get(k.as_str()) != Some(v))
+        .map(|(k, v)| {
+            let was = b.get(k.as_str()).map(|w| w.to_string()).unwrap_or_default();
+            (k.clone(), v.to_string(), was)
+        });
+    if differs.is_none() && now != then {
+        return Some(("(unnamed)".into(), format!("{now:?}"), format!("{then:?}")));
+    }
+    differs
+}
+
+/// Where a run stands between rounds: what a checkpoint records.
+struct State {
+    designs: Chains,
+    failures: Chains,
+    initial_best: usize,
+    initial_test: CostSummary,
+    rounds: Vec<RoundMetrics>,
+    warnings: Vec<String>,
+}
+
+impl State {
+    /// The initial populations of the seed, before any round.
+    fn start(
+        sc: &dyn Scenario,
+        engine: &dyn Engine,
+        hyper: &Hyper,
+        opts: &RunOptions,
+    ) -> Result<(State, Vec<f64>)> {
+        let spec = sc.spec();
+        let (designs, failures, tests) = initial_populations(sc, hyper, opts)?;
+        // Before any round: the best initial design by prior density.
+        let initial_best = argmax(
+            &(0..designs.n)
+                .map(|j| spec.design_prior.log_density::<f64>(designs.state(j)))
+                .collect::<Vec<_>>(),
+        );
+        let initial_test = summarize(
+            &costs_of(engine, sc, designs.state(initial_best), &tests)?,
+            hyper.threshold,
+        );
+        let state = State {
+            designs,
+            failures,
+            initial_best,
+            initial_test,
+            rounds: Vec::with_capacity(hyper.rounds),
+            warnings: Vec::new(),
+        };
+        Ok((state, tests))
+    }
+
+    /// The state recorded in `c`, checked against this run's configuration.
+    fn resume(c: &Checkpoint, sc: &dyn Scenario, hyper: &Hyper, seed: u64) -> Result<State> {
+        if c.seed != seed {
+            return Err(Error::input(format!(
+                "checkpoint: written for seed {}, this run has seed {seed}",
+                c.seed
+            )));
+        }
+        if let Some((name, now, then)) = first_difference(hyper, &c.hyper) {
+            return Err(Error::input(format!(
+                "checkpoint: hyper-parameter {name} is {now} for this run, {then} in the checkpoint"
+            )));
+        }
+        if c.rounds_done > hyper.rounds {
+            return Err(Error::input(format!(
+                "checkpoint: {} rounds done, more than the run's {}",
+                c.rounds_done, hyper.rounds
+            )));
+        }
+        let spec = sc.spec();
+        let designs = c.designs.chains("design")?;
+        let failures = c.failures.chains("failure")?;
+        if designs.n != hyper.designs
+            || designs.dim != spec.design_dim()
+            || failures.n != hyper.failures
+            || failures.dim != spec.exogenous_dim()
+        {
+            return Err(Error::input(format!(
+                "checkpoint: its populations do not fit {} ({} designs of dimension {}, {} failures of dimension {})",
+                spec.name,
+                hyper.designs,
+                spec.design_dim(),
+                hyper.failures,
+                spec.exogenous_dim()
+            )));
+        }
+        Ok(State {
+            designs,
+            failures,
+            initial_best: c.initial_best,
+            initial_test: c.initial_test.summary(),
+            rounds: c.round_metrics()?,
+            warnings: c.warnings.clone(),
+        })
+    }
+
+    fn checkpoint(&self, hyper: &Hyper, seed: u64, config: &serde_json::Value, seconds: f64) -> Checkpoint {
+        Checkpoint {
+            format: checkpoint::FORMAT,
+            config: config.clone(),
+            seed,
+            hyper: hyper.clone(),
+            rounds_done: self.rounds.len(),
+            step_offset: self.rounds.len() * hyper.steps,
+            designs: PopulationRecord::of(&self.designs),
+            failures: PopulationRecord::of(&self.failures),
+            initial_best: self.initial_best,
+            initial_test: SummaryRecord::of(&self.initial_test),
+            rounds: self.rounds.iter().map(RoundRecord::of).collect(),
+            warnings: self.warnings.clone(),
+            seconds: Bits(seconds),
+        }
+    }
+}
+
+/// Runs the rounds of `schedule` (from the initial populations, or from
+/// `opts.resume`), then the final prediction round and metrics. `observe`
+/// is called after each round and may stop the run. The caller has applied
+/// any replaced design prior to `sc`.
+pub fn run_schedule(
+    sc: &dyn Scenario,
+    engine: &dyn Engine,
+    hyper: &Hyper,
+    opts: &RunOptions,
+    schedule: &Schedule,
+    observe: &mut dyn FnMut(&RoundMetrics) -> Control,
+) -> Result<RadiumResult> {
+    let start = Instant::now();
+    let seed = opts.seed;
+    let (mut st, tests, earlier) = match &opts.resume {
+        Some(c) => (
+            State::resume(c, sc, hyper, seed)?,
+            super::populations::test_set(sc, hyper.test_size, seed)?,
+            c.seconds.0,
+        ),
+        None => {
+            let (st, tests) = State::start(sc, engine, hyper, opts)?;
+            (st, tests, 0.0)
+        }
+    };
+    let elapsed = |t: &Instant| earlier + t.elapsed().as_secs_f64();
+    let mut complete = true;
+    for i in st.rounds.len() + 1..=hyper.rounds {
+        let t0 = Instant::now();
+        let tau = hyper.tau(i);
+        let (design_kernel, exogenous_kernel) = schedule.kernels(i, hyper.rounds);
+        let offset = (i - 1) * hyper.steps;
+        let design_stats = advance(
+            engine,
+            sc,
+            &make_phase(
+                hyper,
+                seed,
+                Role::Design,
+                design_kernel,
+                tau,
+                &st.failures.x,
+                offset,
+            ),
+            &mut st.designs,
+        )?;
+        let best = argmax(&st.designs.logp);
+        let mean_logp_design = mean(&st.designs.logp);
+        let exogenous_stats = match exogenous_kernel {
+            Some(k) => advance(
+                engine,
+                sc,
+                &make_phase(hyper, seed, Role::Exogenous, k, tau, &st.designs.x, offset),
+                &mut st.failures,
+            )?,
+            None => Stats::default(),
+        };
+        let exogenous_kernel = schedule.reported_exogenous(exogenous_kernel, design_kernel);
+        if schedule.warn_collapse {
+            for (who, k, s) in [
+                ("design", design_kernel, design_stats),
+                ("failure", exogenous_kernel, exogenous_stats),
+            ] {
+                if k != Kernel::Quench && s.proposals > 0 && s.rate() < COLLAPSE_RATE {
+                    st.warnings.push(format!(
+                        "round {i}: the acceptance rate of the {who} chains collapsed to {:.4}; \
+                         gradients may be poor or the step size too large (the seed, section 5.5, \
+                         suggests the gradient-free sampler: --algo r0)",
+                        s.rate()
+                    ));
+                }
+            }
+        }
+        let test = summarize(
+            &costs_of(engine, sc, st.designs.state(best), &tests)?,
+            hyper.threshold,
+        );
+        let predicted = summarize(
+            &costs_of(engine, sc, st.designs.state(best), &st.failures.x)?,
+            hyper.threshold,
+        );
+        let m = RoundMetrics {
+            round: i,
+            tau,
+            design_kernel,
+            exogenous_kernel,
+            design_stats,
+            exogenous_stats,
+            mean_logp_design,
+            mean_logp_exogenous: if schedule.exogenous.is_some() {
+                mean(&st.failures.logp)
+            } else {
+                f64::NAN
+            },
+            best_design: best,
+            test,
+            predicted,
+            seconds: t0.elapsed().as_secs_f64(),
+        };
+        let ctl = observe(&m);
+        st.rounds.push(m);
+        let stop = ctl == Control::Stop && i < hyper.rounds;
+        if let Some(plan) = &opts.checkpoint
+            && plan.every > 0
+            && (i % plan.every == 0 || stop)
+        {
+            st.checkpoint(hyper, seed, &plan.config, elapsed(&start))
+                .save(&plan.path)?;
+        }
+        if stop {
+            complete = false;
+            break;
+        }
+    }
+
+    // The chosen design: highest repair log-density in the last round.
+    let chosen = st.rounds.last().map(|r| r.best_design).unwrap_or(st.initial_best);
+    let theta_star = st.designs.state(chosen).to_vec();
+    let last = st.rounds.len();
+    if let Some(k) = schedule.final_kernel() {
+        advance(
+            engine,
+            sc,
+            &make_phase(
+                hyper,
+                seed,
+                Role::Exogenous,
+                k,
+                hyper.tau(last.max(1)),
+                &theta_star,
+                last * hyper.steps,
+            ),
+            &mut st.failures,
+        )?;
+    }
+    let (failure_costs, final_test, confirm) = final_metrics(
+        engine,
+        sc,
+        hyper,
+        opts,
+        &theta_star,
+        &st.failures.x,
+        &tests,
+        &mut st.warnings,
+    )?;
+    Ok(RadiumResult {
+        designs: st.designs,
+        failures: st.failures,
+        chosen,
+        failure_costs,
+        rounds: st.rounds,
+        initial_test: st.initial_test,
+        final_test,
+        confirm,
+        warnings: st.warnings,
+        complete,
+        seconds: elapsed(&start),
+    })
+}
