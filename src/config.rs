@@ -232,27 +232,6 @@ impl Hyper {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn a_default_quench_is_clamped_to_the_rounds_an_explicit_one_is_not() {
-        let mut h = Hyper {
-            rounds: 5,
-            quench: 20,
-            ..Hyper::default()
-        };
-        let w = h.clone().clamp_default_quench(true);
-        assert!(w.is_none());
-        let w = h.clamp_default_quench(false).expect("a warning");
-        assert_eq!(h.quench, 5);
-        assert!(w.contains("20") && w.contains('5'), "{w}");
-        assert!(h.validate().is_ok());
-        assert!(h.clamp_default_quench(false).is_none());
-    }
-}
-
 fn positive(name: &str, x: f64) -> Result<f64> {
     if x > 0.0 {
         Ok(x)
@@ -290,5 +269,26 @@ fn de_inf<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<f64, D:
         Num::S(s) => Err(serde::de::Error::custom(format!(
             "expected a number or \"inf\", found {s:?}"
         ))),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_default_quench_is_clamped_to_the_rounds_an_explicit_one_is_not() {
+        let mut h = Hyper {
+            rounds: 5,
+            quench: 20,
+            ..Hyper::default()
+        };
+        let w = h.clone().clamp_default_quench(true);
+        assert!(w.is_none());
+        let w = h.clamp_default_quench(false).expect("a warning");
+        assert_eq!(h.quench, 5);
+        assert!(w.contains("20") && w.contains('5'), "{w}");
+        assert!(h.validate().is_ok());
+        assert!(h.clamp_default_quench(false).is_none());
     }
 }

@@ -154,8 +154,8 @@ fn every_method_stopped_after_any_round_continues_bit_exactly_from_its_checkpoin
             confirm: 20,
             ..RunOptions::default()
         };
-        let whole = radium::run(sc.as_ref(), &Cpu, &hyper, &base, &mut |_| Control::Continue)
-            .unwrap();
+        let whole =
+            radium::run(sc.as_ref(), &Cpu, &hyper, &base, &mut |_| Control::Continue).unwrap();
         for stop_after in 1..=hyper.rounds {
             let opts = RunOptions {
                 checkpoint: Some(CheckpointPlan {
@@ -207,9 +207,11 @@ fn every_method_stopped_after_any_round_continues_bit_exactly_from_its_checkpoin
             resume: Some(ck.clone()),
             ..base.clone()
         };
-        let e = radium::run(sc.as_ref(), &Cpu, &hyper, &other_seed, &mut |_| Control::Continue)
-            .unwrap_err()
-            .to_string();
+        let e = radium::run(sc.as_ref(), &Cpu, &hyper, &other_seed, &mut |_| {
+            Control::Continue
+        })
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("seed 9"), "{e}");
         let longer = Hyper {
             steps: 4,
@@ -219,10 +221,15 @@ fn every_method_stopped_after_any_round_continues_bit_exactly_from_its_checkpoin
             resume: Some(ck),
             ..base.clone()
         };
-        let e = radium::run(sc.as_ref(), &Cpu, &longer, &again, &mut |_| Control::Continue)
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("steps is 4") && e.contains("3 in the checkpoint"), "{e}");
+        let e = radium::run(sc.as_ref(), &Cpu, &longer, &again, &mut |_| {
+            Control::Continue
+        })
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("steps is 4") && e.contains("3 in the checkpoint"),
+            "{e}"
+        );
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -240,14 +247,29 @@ fn a_default_quench_longer_than_the_run_is_clamped_with_a_warning() {
     let _ = std::fs::remove_dir_all(&out);
     let o = out.to_str().unwrap();
     let short = [
-        "run", "search-3v5", "--rounds", "3", "--steps", "2", "--confirm", "0", "--threads", "2",
+        "run",
+        "search-3v5",
+        "--rounds",
+        "3",
+        "--steps",
+        "2",
+        "--confirm",
+        "0",
+        "--threads",
+        "2",
     ];
     let r = cli(&[&short[..], &["--out", o]].concat());
     let err = String::from_utf8_lossy(&r.stderr);
     assert!(r.status.success(), "{err}");
-    let warnings: Vec<&str> = err.lines().filter(|l| l.contains("default quench")).collect();
+    let warnings: Vec<&str> = err
+        .lines()
+        .filter(|l| l.contains("default quench"))
+        .collect();
     assert_eq!(warnings.len(), 1, "{err}");
-    assert!(warnings[0].starts_with("warning:") && warnings[0].contains("20"), "{err}");
+    assert!(
+        warnings[0].starts_with("warning:") && warnings[0].contains("20"),
+        "{err}"
+    );
     let m = failmode::report::manifest::Manifest::read(&out).unwrap();
     assert_eq!((m.hyper.quench, m.hyper.rounds), (3, 3));
     let _ = std::fs::remove_dir_all(&out);

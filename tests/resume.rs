@@ -115,7 +115,12 @@ fn assert_same_run(a: &Path, b: &Path) {
     for f in ["rounds.csv", "designs.csv", "failures.csv"] {
         let x = std::fs::read(a.join(f)).unwrap();
         let y = std::fs::read(b.join(f)).unwrap();
-        assert!(x == y, "{f} differs between {} and {}", a.display(), b.display());
+        assert!(
+            x == y,
+            "{f} differs between {} and {}",
+            a.display(),
+            b.display()
+        );
     }
     assert_eq!(manifest_sans_timings(a), manifest_sans_timings(b));
     assert!(
@@ -148,12 +153,21 @@ fn a_run_killed_after_a_checkpoint_resumes_to_the_same_files() {
 
     // A changed flag is refused, naming it; the checkpoint stays.
     let o = failmode(
-        &["run", "--resume", killed.to_str().unwrap(), "--rounds", "25"],
+        &[
+            "run",
+            "--resume",
+            killed.to_str().unwrap(),
+            "--rounds",
+            "25",
+        ],
         &[],
     );
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("--rounds 25") && err.contains("--rounds 24"), "{err}");
+    assert!(
+        err.contains("--rounds 25") && err.contains("--rounds 24"),
+        "{err}"
+    );
     let o = failmode(
         &["run", "--resume", killed.to_str().unwrap(), "--seed", "3"],
         &[],
@@ -163,7 +177,16 @@ fn a_run_killed_after_a_checkpoint_resumes_to_the_same_files() {
     assert!(ck.is_file());
 
     // The same flags repeated, or none, resume.
-    let o = failmode(&["run", "--resume", killed.to_str().unwrap(), "--rounds", "24"], &[]);
+    let o = failmode(
+        &[
+            "run",
+            "--resume",
+            killed.to_str().unwrap(),
+            "--rounds",
+            "24",
+        ],
+        &[],
+    );
     ok(&o);
     assert_same_run(&whole, &killed);
     // The run folder's manifest records the run as the uninterrupted one's does.
@@ -195,7 +218,10 @@ fn a_run_stopped_by_ctrl_c_resumes_to_the_same_files() {
     let done = rounds_done(&ck);
     assert_eq!(m["rounds_done"].as_u64(), Some(done as u64));
     assert!(done < 24);
-    ok(&failmode(&["run", "--resume", stopped.to_str().unwrap()], &every));
+    ok(&failmode(
+        &["run", "--resume", stopped.to_str().unwrap()],
+        &every,
+    ));
     assert_same_run(&whole, &stopped);
     let _ = std::fs::remove_dir_all(&tmp);
 }
@@ -247,7 +273,11 @@ fn an_interrupted_compare_resumes_to_the_same_files() {
     let runs = killed.join("runs");
     let list = || -> Vec<PathBuf> {
         std::fs::read_dir(&runs)
-            .map(|d| d.flatten().map(|e| e.path().join("checkpoint.json")).collect())
+            .map(|d| {
+                d.flatten()
+                    .map(|e| e.path().join("checkpoint.json"))
+                    .collect()
+            })
             .unwrap_or_default()
     };
     wait_for_checkpoint(&mut child, &list, 4);
@@ -255,17 +285,20 @@ fn an_interrupted_compare_resumes_to_the_same_files() {
     child.wait().unwrap();
     assert!(!killed.join("compare.csv").exists());
     ok(&failmode(
-        &["compare", "search-3v5", "--resume", killed.to_str().unwrap()],
+        &[
+            "compare",
+            "search-3v5",
+            "--resume",
+            killed.to_str().unwrap(),
+        ],
         &COMPARE[2..],
     ));
     assert_eq!(compare_rows(&whole), compare_rows(&killed));
-    for f in ["convergence.csv"] {
-        assert_eq!(
-            std::fs::read(whole.join(f)).unwrap(),
-            std::fs::read(killed.join(f)).unwrap(),
-            "{f}"
-        );
-    }
+    assert_eq!(
+        std::fs::read(whole.join("convergence.csv")).unwrap(),
+        std::fs::read(killed.join("convergence.csv")).unwrap(),
+        "convergence.csv"
+    );
     for r in ["r1-seed0", "r1-seed1", "gd-a-seed0", "gd-a-seed1"] {
         assert_same_run(&whole.join("runs").join(r), &killed.join("runs").join(r));
     }

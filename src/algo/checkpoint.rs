@@ -438,7 +438,11 @@ mod tests {
             grad: vec![f64::INFINITY, 0.1],
         };
         let back = PopulationRecord::of(&c).chains("design").unwrap();
-        for (a, b) in [(&c.x, &back.x), (&c.logp, &back.logp), (&c.grad, &back.grad)] {
+        for (a, b) in [
+            (&c.x, &back.x),
+            (&c.logp, &back.logp),
+            (&c.grad, &back.grad),
+        ] {
             let ab: Vec<u64> = a.iter().map(|x| x.to_bits()).collect();
             let bb: Vec<u64> = b.iter().map(|x| x.to_bits()).collect();
             assert_eq!(ab, bb);
@@ -481,7 +485,10 @@ mod tests {
         assert_eq!(back.design_kernel, Kernel::Quench);
         assert_eq!(back.exogenous_kernel, Kernel::Reinforce);
         assert_eq!(back.design_stats, m.design_stats);
-        assert_eq!(back.mean_logp_design.to_bits(), m.mean_logp_design.to_bits());
+        assert_eq!(
+            back.mean_logp_design.to_bits(),
+            m.mean_logp_design.to_bits()
+        );
         assert!(back.mean_logp_exogenous.is_nan());
         assert!(back.test.mean.is_nan());
         assert_eq!(back.test.percentiles[0], f64::NEG_INFINITY);

@@ -15,8 +15,8 @@
 //! and runs the method's schedule. The types and helpers a run uses are
 //! re-exported here for the callers that name them through this module.
 
-pub use super::outcome::{Control, RadiumResult, RoundMetrics};
 pub use super::options::RunOptions;
+pub use super::outcome::{Control, RadiumResult, RoundMetrics};
 pub use super::populations::{argmax, costs_of, draw_prior, initial_populations, mean, test_set};
 pub use super::run::final_metrics;
 pub use super::schedule::COLLAPSE_RATE;

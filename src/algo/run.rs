@@ -150,7 +150,10 @@ pub fn final_metrics(
 /// The first hyper-parameter whose value differs between `now` and `then`:
 /// its name and both values as JSON.
 fn first_difference(now: &Hyper, then: &Hyper) -> Option<(String, String, String)> {
-    let (a, b) = (serde_json::to_value(now).ok()?, serde_json::to_value(then).ok()?);
+    let (a, b) = (
+        serde_json::to_value(now).ok()?,
+        serde_json::to_value(then).ok()?,
+    );
     let (a, b) = (a.as_object()?, b.as_object()?);
     let differs = a
         .iter()
@@ -252,7 +255,13 @@ impl State {
         })
     }
 
-    fn checkpoint(&self, hyper: &Hyper, seed: u64, config: &serde_json::Value, seconds: f64) -> Checkpoint {
+    fn checkpoint(
+        &self,
+        hyper: &Hyper,
+        seed: u64,
+        config: &serde_json::Value,
+        seconds: f64,
+    ) -> Checkpoint {
         Checkpoint {
             format: checkpoint::FORMAT,
             config: config.clone(),
@@ -387,7 +396,11 @@ pub fn run_schedule(
     }
 
     // The chosen design: highest repair log-density in the last round.
-    let chosen = st.rounds.last().map(|r| r.best_design).unwrap_or(st.initial_best);
+    let chosen = st
+        .rounds
+        .last()
+        .map(|r| r.best_design)
+        .unwrap_or(st.initial_best);
     let theta_star = st.designs.state(chosen).to_vec();
     let last = st.rounds.len();
     if let Some(k) = schedule.final_kernel() {

@@ -187,7 +187,12 @@ impl Sweep {
 
 /// Runs the command.
 pub fn run(a: &CompareArgs) -> Result<()> {
-    let out_path = a.resume.resume.clone().or_else(|| a.out.clone()).unwrap_or_default();
+    let out_path = a
+        .resume
+        .resume
+        .clone()
+        .or_else(|| a.out.clone())
+        .unwrap_or_default();
     if a.system.starts_with("satellite") {
         return super::compare_stl::run(&super::compare_stl::CompareArgs {
             system: a.system.clone(),

@@ -133,10 +133,14 @@ impl RunRecord {
             return Some((format!("system {s}"), format!("system {}", self.system)));
         }
         if c.seed != 0 && c.seed != self.seed {
-            return Some((format!("--seed {}", c.seed), format!("--seed {}", self.seed)));
+            return Some((
+                format!("--seed {}", c.seed),
+                format!("--seed {}", self.seed),
+            ));
         }
         if a.algo.is_some() && a.algo != self.algo {
-            let show = |v: &Option<String>| format!("--algo {}", v.as_deref().unwrap_or("(default)"));
+            let show =
+                |v: &Option<String>| format!("--algo {}", v.as_deref().unwrap_or("(default)"));
             return Some((show(&a.algo), show(&self.algo)));
         }
         if let Some(d) = a.radium.first_difference(&self.radium) {
@@ -172,7 +176,10 @@ impl RunRecord {
                 if v.is_empty() {
                     "no --set".to_string()
                 } else {
-                    v.iter().map(|s| format!("--set {s}")).collect::<Vec<_>>().join(" ")
+                    v.iter()
+                        .map(|s| format!("--set {s}"))
+                        .collect::<Vec<_>>()
+                        .join(" ")
                 }
             };
             return Some((show(&c.set), show(&self.set)));

@@ -284,7 +284,7 @@ mod tests {
         let text = m.to_json();
         let pos = |k: &str| text.find(&format!("\"{k}\"")).unwrap();
         assert!(pos("backend") < pos("chosen_design") && pos("timings") > pos("system"));
-        assert!(pos("\"a") < pos("\"b"));
+        assert!(pos("a") < pos("b"));
         assert!(text.contains("\"case\": null"), "{text}");
         assert!(text.ends_with("}\n"));
         let back = Manifest::from_json(&text, Path::new("m.json")).unwrap();

@@ -13,9 +13,9 @@
 use super::*;
 use crate::ad::Real;
 use crate::algo::populations::draw_prior;
-use crate::rng::Stream;
 use crate::backend::cpu::Cpu;
 use crate::prior::Prior;
+use crate::rng::Stream;
 use crate::scenario::{Constants, Generic, Spec, System};
 
 struct Toy(Spec);
