@@ -4,6 +4,7 @@
 //! aside) as the same command left alone; a resume with a changed flag is
 //! refused naming it; `compare --resume` continues an interrupted sweep.
 
+use failmode::report::manifest::{Extra, Manifest, Timings};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
@@ -66,11 +67,9 @@ fn ok(o: &Output) {
 
 /// Rounds done according to a checkpoint file (0 when unreadable, e.g. not yet written).
 fn rounds_done(path: &Path) -> usize {
-    std::fs::read_to_string(path)
-        .ok()
-        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-        .and_then(|v| v["rounds_done"].as_u64())
-        .unwrap_or(0) as usize
+    failmode::algo::checkpoint::Checkpoint::load(path)
+        .map(|c| c.rounds_done)
+        .unwrap_or(0)
 }
 
 /// Waits until some checkpoint among `paths` records at least `rounds`
@@ -98,16 +97,23 @@ fn signal(child: &Child, sig: i32) {
     assert_eq!(rc, 0, "kill failed");
 }
 
-/// A manifest without its timings (the one part that is not a function of the seed).
-fn manifest_sans_timings(dir: &Path) -> serde_json::Value {
-    let text = std::fs::read_to_string(dir.join("manifest.json")).unwrap();
-    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
-    v.as_object_mut().unwrap().remove("timings");
-    // A compare's runs record the compare folder, which differs by design.
-    if let Some(e) = v["extra"].as_object_mut() {
-        e.remove("compare");
+/// A run folder's manifest.
+fn manifest(dir: &Path) -> Manifest {
+    Manifest::read(dir).unwrap()
+}
+
+/// A manifest's text without its timings (the one part that is not a
+/// function of the seed) and without a compare's folder name.
+fn manifest_sans_timings(dir: &Path) -> String {
+    let mut m = manifest(dir);
+    m.timings = Timings {
+        total_seconds: 0.0,
+        round_seconds: Vec::new(),
+    };
+    if let Extra::Compare { compare } = &mut m.extra {
+        compare.clear();
     }
-    v
+    m.to_json()
 }
 
 /// Every result file of two run folders agrees, timings aside.
@@ -190,8 +196,7 @@ fn a_run_killed_after_a_checkpoint_resumes_to_the_same_files() {
     ok(&o);
     assert_same_run(&whole, &killed);
     // The run folder's manifest records the run as the uninterrupted one's does.
-    let text = std::fs::read_to_string(killed.join("manifest.json")).unwrap();
-    let m = failmode::report::manifest::Manifest::from_json(&text, &killed).unwrap();
+    let m = manifest(&killed);
     assert!(m.complete);
     assert_eq!((m.rounds_done, m.seed, m.hyper.rounds), (24, 2, 24));
     let _ = std::fs::remove_dir_all(&tmp);
@@ -213,10 +218,10 @@ fn a_run_stopped_by_ctrl_c_resumes_to_the_same_files() {
     let status = child.wait().unwrap();
     assert!(status.success(), "Ctrl-C ends the run cleanly: {status}");
     // The stopped run wrote what it had, marked incomplete, and kept its checkpoint.
-    let m = manifest_sans_timings(&stopped);
-    assert_eq!(m["complete"], false);
+    let m = manifest(&stopped);
+    assert!(!m.complete);
     let done = rounds_done(&ck);
-    assert_eq!(m["rounds_done"].as_u64(), Some(done as u64));
+    assert_eq!(m.rounds_done, done);
     assert!(done < 24);
     ok(&failmode(
         &["run", "--resume", stopped.to_str().unwrap()],

@@ -44,24 +44,11 @@ pub struct RunFolder {
 impl RunFolder {
     /// Reads a run folder written by `failmode run` (or `compare`).
     pub fn read(dir: &Path) -> Result<RunFolder> {
-        let mpath = dir.join("manifest.json");
-        let text = std::fs::read_to_string(&mpath).map_err(|e| Error::io(&mpath, e))?;
-        let m: serde_json::Value = serde_json::from_str(&text)
-            .map_err(|e| Error::input(format!("{}: {e}", mpath.display())))?;
-        let system = m["system"]
-            .as_str()
-            .ok_or_else(|| Error::input(format!("{}: no \"system\" field", mpath.display())))?
-            .to_string();
-        let constants = m["constants"]
-            .as_object()
-            .map(|o| {
-                o.iter()
-                    .filter_map(|(k, v)| v.as_f64().map(|x| (k.clone(), x)))
-                    .collect()
-            })
-            .unwrap_or_default();
-        let threshold = m["hyper"]["threshold"].as_f64().unwrap_or(f64::NAN);
-        let algo = m["hyper"]["algo"].as_str().unwrap_or("?").to_string();
+        let m = crate::report::manifest::ManifestHead::read(dir)?;
+        let system = m.system;
+        let constants = m.constants.into_iter().collect();
+        let threshold = m.hyper.threshold.unwrap_or(f64::NAN);
+        let algo = m.hyper.algo.unwrap_or_else(|| "?".into());
         Ok(RunFolder {
             dir: dir.to_path_buf(),
             system,

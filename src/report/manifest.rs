@@ -223,6 +223,41 @@ impl Manifest {
     }
 }
 
+/// The hyper-parameters a reader of any run folder may look for.
+#[derive(Clone, Debug, Default, PartialEq, Deserialize)]
+pub struct HyperHead {
+    /// Failure threshold J*.
+    #[serde(default)]
+    pub threshold: Option<f64>,
+    /// The method, e.g. `r1`.
+    #[serde(default)]
+    pub algo: Option<String>,
+}
+
+/// The fields every folder with a `manifest.json` shares (a run's, a
+/// compare run's, a stress test's): the part of [`Manifest`] a reader such
+/// as `failmode plot` needs, read without requiring the rest.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+pub struct ManifestHead {
+    /// Registry name of the system.
+    pub system: String,
+    /// The system's constants as run.
+    #[serde(default, deserialize_with = "nan_map")]
+    pub constants: BTreeMap<String, f64>,
+    /// Hyper-parameters, when the command had them.
+    #[serde(default)]
+    pub hyper: HyperHead,
+}
+
+impl ManifestHead {
+    /// Reads the head of `DIR/manifest.json`.
+    pub fn read(dir: &Path) -> Result<ManifestHead> {
+        let path = dir.join(FILE_NAME);
+        let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
+        serde_json::from_str(&text).map_err(|e| Error::input(format!("{}: {e}", path.display())))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -293,6 +328,25 @@ mod tests {
         assert_eq!(back.hyper, m.hyper);
         assert_eq!(back.extra, m.extra);
         assert_eq!(back.to_json(), text);
+    }
+
+    #[test]
+    fn the_head_reads_a_full_manifest_and_a_bare_one() {
+        let dir = std::env::temp_dir().join(format!("failmode-head-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join(FILE_NAME), sample().to_json()).unwrap();
+        let h = ManifestHead::read(&dir).unwrap();
+        assert_eq!(h.system, "toy");
+        assert_eq!(h.constants["b"], 2.0);
+        assert_eq!(h.hyper.algo.as_deref(), Some("r1"));
+        assert_eq!(h.hyper.threshold, Some(0.0));
+        std::fs::write(dir.join(FILE_NAME), "{\"system\": \"power-14\"}").unwrap();
+        let h = ManifestHead::read(&dir).unwrap();
+        assert!(h.constants.is_empty() && h.hyper == HyperHead::default());
+        std::fs::write(dir.join(FILE_NAME), "{}").unwrap();
+        let e = ManifestHead::read(&dir).unwrap_err().to_string();
+        assert!(e.contains("system"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]
