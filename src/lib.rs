@@ -5,9 +5,12 @@
 //! accelerated sampling (RADIUM, Dawson's thesis, chapter 5).
 //!
 //! Layers, from the bottom: [`ad`] (scalars with tangents and tapes),
-//! [`rng`] (counter-based randomness), [`prior`], [`scenario`] (systems and
-//! their costs), [`backend`] (batched evaluation), [`sample`] (MALA, RMH,
-//! quench), [`algo`] (RADIUM), [`report`] (files a person reads).
+//! [`rng`] (counter-based randomness), [`stats`], [`prior`], [`scenario`]
+//! (systems and their costs), [`eval`] (batched cost matrices with
+//! gradients), [`sample`] (MALA, RMH, quench), [`backend`] (engines: evaluation
+//! and fused sampler phases), [`algo`] (RADIUM, certificates), [`report`]
+//! (files a person reads). `tests/layers.rs` checks that no module imports
+//! from a layer above its own.
 
 #![warn(missing_docs)]
 // Numeric kernels index several arrays in lockstep; iterator rewrites hide that.
@@ -19,6 +22,7 @@ pub mod backend;
 pub mod cli;
 pub mod config;
 pub mod error;
+pub mod eval;
 pub mod optim;
 pub mod plot;
 pub mod power;

@@ -9,7 +9,7 @@ use failmode::backend::cpu::Cpu;
 use failmode::backend::gpu::GpuEngine;
 use failmode::backend::gpu::bench::population;
 use failmode::backend::gpu::layout::PhiloxCase;
-use failmode::backend::{Engine, Phase};
+use failmode::backend::{Engine, Evaluate, Phase};
 use failmode::rng::{Philox, box_muller, philox4x32_10, uniform_from_u32};
 use failmode::sample::targets::Role;
 use failmode::sample::{Chains, Kernel};

@@ -4,6 +4,7 @@
 
 use super::{Engine, EngineInfo, Phase};
 use crate::error::Result;
+use crate::eval::Evaluate;
 use crate::rng::Stream;
 use crate::sample::targets::{Potential, Role};
 use crate::sample::{self, Chains, Stats, StepConfig};
@@ -13,14 +14,7 @@ use crate::scenario::{Evals, Scenario, Wrt};
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Cpu;
 
-impl Engine for Cpu {
-    fn info(&self) -> EngineInfo {
-        EngineInfo {
-            kind: "cpu".into(),
-            device: format!("{} threads", rayon::current_num_threads()),
-            driver: format!("f64, {}", std::env::consts::ARCH),
-        }
-    }
+impl Evaluate for Cpu {
     fn cost_matrix(
         &self,
         sc: &dyn Scenario,
@@ -30,6 +24,16 @@ impl Engine for Cpu {
     ) -> Result<Evals> {
         Ok(sc.cost_matrix(thetas, phis, wrt))
     }
+}
+
+impl Engine for Cpu {
+    fn info(&self) -> EngineInfo {
+        EngineInfo {
+            kind: "cpu".into(),
+            device: format!("{} threads", rayon::current_num_threads()),
+            driver: format!("f64, {}", std::env::consts::ARCH),
+        }
+    }
     fn advance(&self, sc: &dyn Scenario, phase: &Phase, chains: &mut Chains) -> Result<Stats> {
         host_phase(self, sc, phase, chains)
     }
@@ -38,10 +42,10 @@ impl Engine for Cpu {
 /// A sampler phase run by the CPU's sampler code ([`sample::refresh`], then
 /// [`sample::run`]: the reference Philox draws, proposals and acceptance),
 /// with every step's population costs and gradients from `engine`'s
-/// `cost_matrix`. The CPU engine's phase, and the GPU engine's wherever a
+/// [`Evaluate::cost_matrix`]. The CPU engine's phase, and the GPU engine's wherever a
 /// phase does not fit one dispatch.
 pub fn host_phase(
-    engine: &dyn Engine,
+    engine: &dyn Evaluate,
     sc: &dyn Scenario,
     phase: &Phase,
     chains: &mut Chains,

@@ -1,9 +1,10 @@
 //! Backends: where batches of rollouts and populations of chains run.
 //!
-//! An [`Engine`] computes the cost matrix C[j, i] = J(θ_j, φ_i) of two
-//! populations, with gradients with respect to θ or φ, and advances a whole
-//! population of chains K steps against a fixed counterpart population (one
-//! phase of a RADIUM round). [`cpu::Cpu`] is the `f64` reference; a GPU engine
+//! An [`Engine`] evaluates costs (the cost matrix C[j, i] = J(θ_j, φ_i) of
+//! two populations with gradients, [`Evaluate`], the layer the samplers are
+//! built on) and advances a whole population of chains K steps against a
+//! fixed counterpart population (one phase of a RADIUM round, Algorithm
+//! 5.2.1), fused on the device where it can. [`cpu::Cpu`] is the `f64` reference; a GPU engine
 //! implements the same trait with WGSL kernels and must reproduce the same
 //! Philox draws and sampler semantics (module [`crate::sample`]).
 
@@ -11,10 +12,12 @@ pub mod cpu;
 #[cfg(feature = "gpu")]
 pub mod gpu;
 
+pub use crate::eval::Evaluate;
+
 use crate::error::Result;
 use crate::sample::targets::Role;
 use crate::sample::{Chains, Kernel, Stats};
-use crate::scenario::{Evals, Scenario, Wrt};
+use crate::scenario::Scenario;
 
 /// One phase of a round: a population advanced K steps against a fixed
 /// counterpart (Algorithm 5.2.1, lines 4 and 5).
@@ -55,18 +58,10 @@ pub struct EngineInfo {
     pub driver: String,
 }
 
-/// A place to compute costs and advance chains.
-pub trait Engine: Send + Sync {
+/// A place to compute costs (its [`Evaluate`]) and advance chains.
+pub trait Engine: Evaluate {
     /// What this engine is, for manifests and progress lines.
     fn info(&self) -> EngineInfo;
-    /// C[j, i] = J(θ_j, φ_i) with gradients (see [`Scenario::cost_matrix`]).
-    fn cost_matrix(
-        &self,
-        sc: &dyn Scenario,
-        thetas: &[f64],
-        phis: &[f64],
-        wrt: Wrt,
-    ) -> Result<Evals>;
     /// Advances every chain `phase.steps` steps; ℓ and ∇ℓ are recomputed at
     /// the start (the counterpart changed) and left valid at the end.
     fn advance(&self, sc: &dyn Scenario, phase: &Phase, chains: &mut Chains) -> Result<Stats>;

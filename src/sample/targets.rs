@@ -14,8 +14,8 @@
 
 use super::Target;
 use crate::ad::smooth::elu;
-use crate::backend::Engine;
 use crate::error::Result;
+use crate::eval::Evaluate;
 use crate::scenario::{Scenario, Wrt};
 
 /// Which population a target's states belong to.
@@ -35,7 +35,7 @@ pub struct Potential<'a> {
     /// The system.
     pub scenario: &'a dyn Scenario,
     /// Where costs are computed.
-    pub engine: &'a dyn Engine,
+    pub engine: &'a dyn Evaluate,
     /// Which population the states are.
     pub role: Role,
     /// The fixed counterpart population, row-major (empty for [`Role::Plain`]).
@@ -89,7 +89,7 @@ impl Target for Potential<'_> {
             let lp = if want {
                 prior.log_density_grad(x, &mut gp)
             } else {
-                prior.log_density::<f64>(x)
+                prior.log_density(x)
             };
             // Costs of this row against every counterpart member.
             let by_row = self.role != Role::Exogenous;

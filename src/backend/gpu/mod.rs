@@ -28,6 +28,7 @@ pub mod shaders;
 use super::cpu::Cpu;
 use super::{Engine, EngineInfo, Phase};
 use crate::error::{Error, Result};
+use crate::eval::Evaluate;
 use crate::sample::targets::Role;
 use crate::sample::{Chains, Stats};
 use crate::scenario::search::PER_ROBOT;
@@ -234,15 +235,7 @@ impl GpuEngine {
     }
 }
 
-impl Engine for GpuEngine {
-    fn info(&self) -> EngineInfo {
-        let (device, driver) = self.gpu.describe();
-        EngineInfo {
-            kind: "gpu".into(),
-            device,
-            driver: format!("{driver}, f32"),
-        }
-    }
+impl Evaluate for GpuEngine {
     fn cost_matrix(
         &self,
         sc: &dyn Scenario,
@@ -262,6 +255,17 @@ impl Engine for GpuEngine {
                 self.unsupported(sc)?;
                 Cpu.cost_matrix(sc, thetas, phis, wrt)
             }
+        }
+    }
+}
+
+impl Engine for GpuEngine {
+    fn info(&self) -> EngineInfo {
+        let (device, driver) = self.gpu.describe();
+        EngineInfo {
+            kind: "gpu".into(),
+            device,
+            driver: format!("{driver}, f32"),
         }
     }
     fn check_memory(
