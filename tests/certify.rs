@@ -3,14 +3,14 @@
 //! `failmode certify` command.
 
 use failmode::ad::Real;
+use failmode::algo::certify::bayes::SamplerConfig;
+use failmode::algo::certify::summary::Bound;
+use failmode::algo::certify::{Plan, Quantity, certify};
 use failmode::backend::cpu::Cpu;
 use failmode::config::Hyper;
-use failmode::prior::Prior;
+use failmode::prior;
 use failmode::scenario::{Constants, Generic, Spec, System};
-use failmode::stats::bayes::SamplerConfig;
-use failmode::stats::certify::{Plan, Quantity, certify};
 use failmode::stats::special::norm_quantile;
-use failmode::stats::summary::Bound;
 use std::process::Command;
 
 /// J(θ, φ) = a·sin(2φ₀) + φ₀·[a = 0] + φ₁ with φ ~ N(0, I₂): with a = 0 the
@@ -28,14 +28,8 @@ fn known(a: f64) -> Generic<Known> {
             summary: "test system".into(),
             design_names: vec!["theta".into()],
             exogenous_names: vec!["phi0".into(), "phi1".into()],
-            design_prior: Prior::Gaussian {
-                mean: vec![0.0],
-                std: vec![1.0],
-            },
-            exogenous_prior: Prior::Gaussian {
-                mean: vec![0.0, 0.0],
-                std: vec![1.0, 1.0],
-            },
+            design_prior: prior::gaussian(vec![0.0], vec![1.0]),
+            exogenous_prior: prior::gaussian(vec![0.0, 0.0], vec![1.0, 1.0]),
             defaults: Hyper::default(),
             constants: Constants::default(),
         },

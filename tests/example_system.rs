@@ -113,7 +113,7 @@ fn calm_air_is_safe_and_priors_are_finite() {
     for k in 0..50 {
         spec.exogenous_prior
             .sample(&mut Philox::new(4, k, 0, 0).sequence(), &mut x);
-        assert!(spec.exogenous_prior.log_density::<f64>(&x).is_finite());
+        assert!(spec.exogenous_prior.log_density(&x).is_finite());
     }
 }
 

@@ -9,9 +9,9 @@
 //! error √(p(1 − p)/R); the tolerance is 4 of them plus an allowance for the
 //! asymptotic (n → ∞) nature of profile intervals at n = 100 (stated below).
 
+use failmode::algo::certify::bayes::{SamplerConfig, sample_posterior};
 use failmode::rng::Philox;
 use failmode::stats::Gev;
-use failmode::stats::bayes::{SamplerConfig, sample_posterior};
 use failmode::stats::mle;
 use rayon::prelude::*;
 

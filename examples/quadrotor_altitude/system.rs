@@ -18,7 +18,7 @@
 
 use failmode::ad::{Real, smooth};
 use failmode::config::Hyper;
-use failmode::prior::{Block, Prior};
+use failmode::prior::{self, Block};
 use failmode::scenario::{Constants, Spec, System};
 
 /// The quadrotor altitude-hold system.
@@ -102,32 +102,26 @@ impl QuadrotorAltitude {
             .collect(),
             // Gains anywhere in a box of plausible values (smooth edges so the
             // log-density has a gradient everywhere).
-            design_prior: Prior::smooth_box(vec![0.5, 0.2, 0.0], vec![12.0, 6.0, 4.0], 20.0),
+            design_prior: prior::smooth_box(vec![0.5, 0.2, 0.0], vec![12.0, 6.0, 4.0], 20.0),
             // Gust amplitudes ~ N(0, (0.8 N)²), peak times uniform over the
             // run, payload offset ~ N(0, (0.1 kg)²): a product of named blocks.
-            exogenous_prior: Prior::Product(
+            exogenous_prior: prior::product(
                 (0..3)
                     .flat_map(|i| {
                         [
                             Block {
                                 name: format!("gust{i}_amp"),
-                                prior: Prior::Gaussian {
-                                    mean: vec![0.0],
-                                    std: vec![0.8],
-                                },
+                                prior: prior::gaussian(vec![0.0], vec![0.8]),
                             },
                             Block {
                                 name: format!("gust{i}_time"),
-                                prior: Prior::smooth_box(vec![0.5], vec![duration - 0.5], 20.0),
+                                prior: prior::smooth_box(vec![0.5], vec![duration - 0.5], 20.0),
                             },
                         ]
                     })
                     .chain(std::iter::once(Block {
                         name: "payload".into(),
-                        prior: Prior::Gaussian {
-                            mean: vec![0.0],
-                            std: vec![0.1],
-                        },
+                        prior: prior::gaussian(vec![0.0], vec![0.1]),
                     }))
                     .collect(),
             ),

@@ -358,7 +358,7 @@ mod tests {
     use super::*;
     use crate::ad::Real;
     use crate::config::Hyper;
-    use crate::prior::Prior;
+    use crate::prior;
     use crate::scenario::{Constants, Generic, Spec, System};
 
     /// J(θ, φ) = (θ − φ)²: the robust design is the centre of the φ box, the
@@ -380,8 +380,8 @@ mod tests {
             summary: String::new(),
             design_names: vec!["t".into()],
             exogenous_names: vec!["p".into()],
-            design_prior: Prior::smooth_box(vec![-5.0], vec![5.0], 20.0),
-            exogenous_prior: Prior::smooth_box(vec![0.0], vec![1.0], 20.0),
+            design_prior: prior::smooth_box(vec![-5.0], vec![5.0], 20.0),
+            exogenous_prior: prior::smooth_box(vec![0.0], vec![1.0], 20.0),
             defaults: Hyper::default(),
             constants: Constants::default(),
         };

@@ -16,7 +16,7 @@
 //! records the history of mean, variance, objective and time.
 
 use crate::optim::{adam, lbfgsb};
-use crate::prior::Prior;
+use crate::prior::{Factor, Prior};
 use crate::rng::{Philox, Stream};
 use crate::scenario::{Scenario, Wrt};
 use std::cell::RefCell;
@@ -98,23 +98,19 @@ pub fn summarise(costs: &[f64], lambda: f64) -> Value {
 
 /// The box [lo, hi] of a design prior: smooth-uniform blocks give their box,
 /// Gaussian and flat blocks are unbounded.
-pub fn design_box(prior: &Prior) -> (Vec<f64>, Vec<f64>) {
-    match prior {
-        Prior::SmoothBox { lo, hi, .. } => (lo.clone(), hi.clone()),
-        Prior::Product(bs) => {
-            let (mut lo, mut hi) = (Vec::new(), Vec::new());
-            for b in bs {
-                let (l, h) = design_box(&b.prior);
-                lo.extend(l);
-                hi.extend(h);
-            }
-            (lo, hi)
-        }
-        other => {
-            let d = other.dim();
-            (vec![f64::NEG_INFINITY; d], vec![f64::INFINITY; d])
-        }
-    }
+pub fn design_box(prior: &dyn Prior) -> (Vec<f64>, Vec<f64>) {
+    let unbounded = (f64::NEG_INFINITY, f64::INFINITY);
+    let sides: Vec<(f64, f64)> = match prior.factors() {
+        Some(fs) => fs
+            .iter()
+            .map(|f| match *f {
+                Factor::SmoothBox { lo, hi, .. } => (lo, hi),
+                _ => unbounded,
+            })
+            .collect(),
+        None => vec![unbounded; prior.dim()],
+    };
+    sides.into_iter().unzip()
 }
 
 /// N exogenous samples from the system's prior, row-major, keyed by `seed`
@@ -379,6 +375,7 @@ mod tests {
     use super::*;
     use crate::ad::Real;
     use crate::config::Hyper;
+    use crate::prior;
     use crate::scenario::{Constants, Generic, Spec, System};
 
     /// J(θ, φ) = (θ₀ − φ₀)² + θ₁²·φ₁² + 0.1 θ₀θ₁: the mean is smooth in θ
@@ -398,11 +395,8 @@ mod tests {
             summary: String::new(),
             design_names: vec!["a".into(), "b".into()],
             exogenous_names: vec!["u".into(), "v".into()],
-            design_prior: Prior::smooth_box(vec![lo; 2], vec![hi; 2], 20.0),
-            exogenous_prior: Prior::Gaussian {
-                mean: vec![1.0, 0.0],
-                std: vec![0.5, 1.0],
-            },
+            design_prior: prior::smooth_box(vec![lo; 2], vec![hi; 2], 20.0),
+            exogenous_prior: prior::gaussian(vec![1.0, 0.0], vec![0.5, 1.0]),
             defaults: Hyper::default(),
             constants: Constants::default(),
         }))
@@ -424,7 +418,9 @@ mod tests {
     fn exact_gradient_matches_finite_differences() {
         for sc in [
             Box::new(toy(-5.0, 5.0)) as Box<dyn Scenario>,
-            crate::scenario::registry::build("agv", &[]).unwrap(),
+            Box::new(
+                crate::scenario::agv::Agv::new(crate::scenario::agv::Agv::constants()).unwrap(),
+            ),
         ] {
             let phis = draw_samples(sc.as_ref(), 16, 3);
             let exact = Objective::new(sc.as_ref(), phis.clone(), 0.1, Gradients::Exact).unwrap();
@@ -548,7 +544,8 @@ mod tests {
 
     #[test]
     fn design_box_reads_smooth_boxes_and_leaves_gaussians_unbounded() {
-        let sc = crate::scenario::registry::build("manipulation", &[]).unwrap();
+        use crate::scenario::manipulation::Manipulation;
+        let sc: Box<dyn Scenario> = Box::new(Manipulation::new(Manipulation::constants()).unwrap());
         let (lo, hi) = design_box(&sc.spec().design_prior);
         assert_eq!(lo.len(), 454);
         assert_eq!((lo[0], hi[0], lo[1], hi[1]), (0.0, 10.0, 0.0, 10.0));

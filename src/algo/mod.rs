@@ -1,6 +1,8 @@
-//! Algorithms built on the samplers: RADIUM (chapter 5), its baselines (section 5.3.1) and its metrics.
+//! Algorithms built on the samplers: RADIUM (chapter 5), its baselines (section 5.3.1) and its metrics,
+//! and the certificates of chapter 3.
 
 pub mod baselines;
+pub mod certify;
 pub mod counterexample;
 pub mod design;
 pub mod metrics;

@@ -22,7 +22,7 @@ use super::metrics::{CostSummary, summarize};
 use crate::backend::{Engine, Phase};
 use crate::config::{Algo, Hyper};
 use crate::error::{Error, Result};
-use crate::prior::Prior;
+use crate::prior::{Prior, SharedPrior};
 use crate::rng::{Philox, Stream};
 use crate::sample::targets::Role;
 use crate::sample::{Chains, Kernel, Stats};
@@ -80,7 +80,7 @@ pub struct RunOptions {
     /// `None`: draws from the design prior.
     pub init_designs: Option<Vec<f64>>,
     /// Replaces the design prior (e.g. a Gaussian centred on θ₀).
-    pub design_prior: Option<Prior>,
+    pub design_prior: Option<SharedPrior>,
     /// Number of further prior samples to confirm the final failure rate on
     /// (0: none).
     pub confirm: usize,
@@ -114,7 +114,7 @@ pub struct RadiumResult {
 }
 
 /// Draws `count` samples of a prior, member k from `Philox(seed, k, 0, stream)`.
-pub fn draw_prior(prior: &Prior, count: usize, seed: u64, stream: Stream) -> Result<Vec<f64>> {
+pub fn draw_prior(prior: &dyn Prior, count: usize, seed: u64, stream: Stream) -> Result<Vec<f64>> {
     let d = prior.dim();
     if d > 0 && !prior.can_sample() {
         return Err(Error::input(
@@ -192,7 +192,7 @@ pub fn run(
     // Before any round: the best initial design by prior density.
     let init_best = argmax(
         &(0..designs.n)
-            .map(|j| spec.design_prior.log_density::<f64>(designs.state(j)))
+            .map(|j| spec.design_prior.log_density(designs.state(j)))
             .collect::<Vec<_>>(),
     );
     let initial_test = summarize(
@@ -446,7 +446,7 @@ pub struct WithDesignPrior<'a> {
 
 impl<'a> WithDesignPrior<'a> {
     /// Wraps `inner` with design prior `prior` (its dimension must match).
-    pub fn new(inner: &'a dyn Scenario, prior: Prior) -> Result<Self> {
+    pub fn new(inner: &'a dyn Scenario, prior: SharedPrior) -> Result<Self> {
         if prior.dim() != inner.spec().design_dim() {
             return Err(Error::input(format!(
                 "design prior has dimension {}, the system {}",

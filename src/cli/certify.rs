@@ -5,13 +5,13 @@
 //! one-sided KS soundness checks printed as Tables 3.1–3.2, the CDF plot, and
 //! DIR/certificate.json saying in words what was shown.
 
+use crate::algo::certify::bayes::SamplerConfig;
+use crate::algo::certify::{self, Plan, Quantity};
 use crate::backend::{self, Engine};
 use crate::cli::common::Common;
 use crate::error::{Error, Result};
 use crate::report::OutDir;
 use crate::report::csv::{fmt_num, format};
-use crate::stats::bayes::SamplerConfig;
-use crate::stats::certify::{self, Plan, Quantity};
 use crate::stats::plot;
 use std::io::IsTerminal;
 use std::path::PathBuf;

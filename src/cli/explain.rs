@@ -4,9 +4,10 @@
 //! by how much (seed section 5.4.1, Fig. 5.12).
 
 use super::powerflow::print_out;
+use crate::algo::metrics::is_failure;
 use crate::error::{Error, Result};
-use crate::power::dispatch::is_failure;
-use crate::power::folder::RunFolder;
+use crate::report::power::RunFolder;
+use crate::scenario::registry;
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
@@ -41,7 +42,7 @@ pub fn run(args: &ExplainArgs) -> Result<()> {
             args.impaired
         )));
     }
-    let f = RunFolder::read(&args.dir)?;
+    let f = RunFolder::read(&args.dir, &registry::build_dispatch)?;
     let sys = &f.system;
     let n = &sys.net;
     let mut out = String::new();

@@ -3,10 +3,10 @@
 //! with profile-likelihood levels, or with `--bayes` by the posterior of
 //! Algorithm 3.3.1 (priors μ ~ N(0, 10²), σ ~ Exp(1), ξ ~ N(0, 10²)).
 
+use crate::algo::certify::bayes::SamplerConfig;
+use crate::algo::certify::summary::{self, GevSummary};
 use crate::error::{Error, Result};
 use crate::report::csv;
-use crate::stats::bayes::SamplerConfig;
-use crate::stats::summary::{self, GevSummary};
 use std::path::PathBuf;
 
 /// Flags of `failmode gev`.

@@ -10,7 +10,7 @@ use crate::algo::radium::{self, Control, RadiumResult, RoundMetrics, RunOptions}
 use crate::backend::{self, Engine};
 use crate::config::Hyper;
 use crate::error::{Error, Result};
-use crate::prior::Prior;
+use crate::prior;
 use crate::report::OutDir;
 use crate::report::radium::{RunContext, write_run};
 use crate::scenario::Scenario;
@@ -215,7 +215,7 @@ pub fn run(a: &RunArgs) -> Result<()> {
                     "--centred-prior {std}: must be positive"
                 )));
             }
-            opts.design_prior = Some(Prior::centred(&centre, std));
+            opts.design_prior = Some(prior::centred(&centre, std));
         }
         opts.init_designs = Some(rows);
     }

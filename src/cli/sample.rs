@@ -50,7 +50,7 @@ pub struct SampleArgs {
 
 /// Initial states: the prior, or N(mean, std²) per coordinate.
 pub fn initial_states(
-    prior: &crate::prior::Prior,
+    prior: &dyn crate::prior::Prior,
     n: usize,
     dim: usize,
     seed: u64,

@@ -13,7 +13,10 @@ pub const IMPAIRED: f64 = 0.9;
 
 /// The pictures of a power run.
 pub fn plot(run: &RunFolder) -> Result<Pictures> {
-    let f = crate::power::folder::RunFolder::read(&run.dir)?;
+    let f = crate::report::power::RunFolder::read(
+        &run.dir,
+        &crate::scenario::registry::build_dispatch,
+    )?;
     let sys = &f.system;
     let mut pics = Vec::new();
     let mut worst: Option<(f64, String)> = None;

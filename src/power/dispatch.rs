@@ -27,11 +27,9 @@ use super::network::Network;
 use crate::ad::smooth;
 use crate::config::Hyper;
 use crate::error::{Error, Result};
-use crate::prior::{Block, Prior};
+use crate::prior::{self, Block};
 use crate::scenario::{Constants, Evals, Scenario, Spec, Wrt};
 use rayon::prelude::*;
-
-pub use crate::algo::metrics::is_failure;
 
 /// Φ⁻¹(0.95): the prior mean of a line state.
 pub const LINE_MEAN: f64 = 1.644_853_626_951_472_2;
@@ -351,16 +349,13 @@ impl Dispatch {
             ),
             design_names: names,
             exogenous_names: exo_names,
-            design_prior: Prior::Product(vec![Block {
+            design_prior: prior::product(vec![Block {
                 name: "dispatch".into(),
-                prior: Prior::smooth_box(lo.clone(), hi.clone(), k),
+                prior: prior::smooth_box(lo.clone(), hi.clone(), k),
             }]),
-            exogenous_prior: Prior::Product(vec![Block {
+            exogenous_prior: prior::product(vec![Block {
                 name: "lines".into(),
-                prior: Prior::Gaussian {
-                    mean: vec![line_mean; nl],
-                    std: vec![line_std; nl],
-                },
+                prior: prior::gaussian(vec![line_mean; nl], vec![line_std; nl]),
             }]),
             defaults,
             constants: c.clone(),

@@ -10,14 +10,14 @@
 //! - [`dispatch`]: the `power-14` / `power-57` systems (design = dispatch,
 //!   exogenous = line states, cost = generation cost + constraint penalties);
 //! - [`layout`]: a deterministic force-directed drawing of a network;
-//! - [`folder`]: a power run folder read back (system, chosen design, failures);
 //! - [`plot`]: the network picture of a failure (Fig. 5.12).
+//!
+//! A power run folder is read back by [`crate::report::power`].
 
 pub mod case;
 pub mod complex;
 pub mod dispatch;
 pub mod flow;
-pub mod folder;
 pub mod layout;
 pub mod network;
 pub mod plot;

@@ -53,7 +53,7 @@
 use super::{Constants, Scenario, Spec, System, Wrt, generic_cost_grad};
 use crate::ad::{Dual, Real, smooth};
 use crate::config::Hyper;
-use crate::prior::{Block, Prior};
+use crate::prior::{self, Block};
 
 /// One step of the simulated trace, in `f64` (for plots and metrics).
 #[derive(Clone, Debug, Default)]
@@ -225,10 +225,10 @@ impl Agv {
             mean.extend([0.0; 3]);
             std.extend(r_diag.iter().map(|v| v.sqrt()));
         }
-        let design_prior = Prior::Product(vec![
+        let design_prior = prior::product(vec![
             Block {
                 name: "beacons".into(),
-                prior: Prior::smooth_box(
+                prior: prior::smooth_box(
                     vec![-3.0, -1.0, -3.0, -1.0],
                     vec![0.0, 1.0, 0.0, 1.0],
                     20.0,
@@ -236,7 +236,7 @@ impl Agv {
             },
             Block {
                 name: "gains".into(),
-                prior: Prior::smooth_box(vec![0.0, 0.0], vec![gain_max, gain_max], 20.0),
+                prior: prior::smooth_box(vec![0.0, 0.0], vec![gain_max, gain_max], 20.0),
             },
         ]);
         Ok(Agv {
@@ -258,7 +258,7 @@ impl Agv {
                 design_names,
                 exogenous_names: exo,
                 design_prior,
-                exogenous_prior: Prior::Gaussian { mean, std },
+                exogenous_prior: prior::gaussian(mean, std),
                 defaults: Hyper {
                     threshold: 5.0,
                     ..Hyper::default()

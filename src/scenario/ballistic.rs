@@ -9,7 +9,7 @@
 use super::{Constants, Spec, System};
 use crate::ad::Real;
 use crate::config::Hyper;
-use crate::prior::Prior;
+use crate::prior;
 use std::f64::consts::FRAC_PI_2;
 
 /// N copies of the ballistic problem.
@@ -61,8 +61,8 @@ impl Ballistic {
                 ),
                 design_names: (0..n).map(|i| format!("angle{i}")).collect(),
                 exogenous_names: vec![],
-                design_prior: Prior::smooth_box(vec![0.0; n], vec![FRAC_PI_2; n], 20.0),
-                exogenous_prior: Prior::Flat { dim: 0 },
+                design_prior: prior::smooth_box(vec![0.0; n], vec![FRAC_PI_2; n], 20.0),
+                exogenous_prior: prior::flat(0),
                 defaults: Hyper {
                     potential: 1.0,
                     ..Hyper::default()

@@ -6,7 +6,7 @@
 use super::{Constants, Spec, System};
 use crate::ad::Real;
 use crate::config::Hyper;
-use crate::prior::Prior;
+use crate::prior;
 
 /// The one-dimensional double-well potential.
 pub struct DoubleWell {
@@ -22,8 +22,8 @@ impl DoubleWell {
                 summary: "U(x) = x^4 - 0.5x^3 - x^2; optimisation as inference (Fig. 5.1)".into(),
                 design_names: vec!["x".into()],
                 exogenous_names: vec![],
-                design_prior: Prior::Flat { dim: 1 },
-                exogenous_prior: Prior::Flat { dim: 0 },
+                design_prior: prior::flat(1),
+                exogenous_prior: prior::flat(0),
                 defaults: Hyper {
                     potential: 1.0,
                     ..Hyper::default()

@@ -35,7 +35,7 @@ pub mod tridiag;
 use super::{Constants, Spec, System};
 use crate::ad::{Real, smooth};
 use crate::config::Hyper;
-use crate::prior::{Block, Prior};
+use crate::prior::{self, Block};
 use crate::rng::{Philox, Stream};
 
 /// Control points per drone path.
@@ -271,11 +271,11 @@ impl Formation {
                 .collect();
         exogenous_names.extend(pairs.iter().map(|(i, j)| format!("link_{i}_{j}")));
         let k = c.get("prior_sharpness");
-        let design_prior = Prior::Product(
+        let design_prior = prior::product(
             (0..n)
                 .map(|i| Block {
                     name: format!("drone{i}"),
-                    prior: Prior::smooth_box(
+                    prior: prior::smooth_box(
                         [-w / 2.0, -h / 2.0].repeat(N_CP),
                         [w / 2.0, h / 2.0].repeat(N_CP),
                         k,
@@ -284,20 +284,14 @@ impl Formation {
                 .collect(),
         );
         let mu = -normal_quantile(q);
-        let exogenous_prior = Prior::Product(vec![
+        let exogenous_prior = prior::product(vec![
             Block {
                 name: "wind".into(),
-                prior: Prior::Gaussian {
-                    mean: vec![0.0; WIND_DIM],
-                    std: vec![1.0; WIND_DIM],
-                },
+                prior: prior::gaussian(vec![0.0; WIND_DIM], vec![1.0; WIND_DIM]),
             },
             Block {
                 name: "links".into(),
-                prior: Prior::Gaussian {
-                    mean: vec![mu; pairs.len()],
-                    std: vec![1.0; pairs.len()],
-                },
+                prior: prior::gaussian(vec![mu; pairs.len()], vec![1.0; pairs.len()]),
             },
         ]);
         let spec = Spec {

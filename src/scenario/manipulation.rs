@@ -66,7 +66,7 @@
 use super::{Constants, Scenario, Spec, System, Wrt, generic_cost_grad};
 use crate::ad::{Dual, Real, Tape, Var};
 use crate::config::Hyper;
-use crate::prior::{Block, Prior};
+use crate::prior::{self, Block};
 
 /// Network input width.
 pub const INPUTS: usize = 9;
@@ -296,10 +296,10 @@ impl Manipulation {
         .map(|s| s.to_string())
         .collect();
         let q = std::f64::consts::FRAC_PI_4;
-        let exogenous_prior = Prior::Product(vec![
+        let exogenous_prior = prior::product(vec![
             Block {
                 name: "uniform".into(),
-                prior: Prior::smooth_box(
+                prior: prior::smooth_box(
                     vec![0.6, 0.4, 0.1, 0.9, 0.0, 0.0, -q],
                     vec![0.8, 0.6, 0.3, 1.1, 0.5, 0.5, q],
                     500.0,
@@ -307,23 +307,17 @@ impl Manipulation {
             },
             Block {
                 name: "robots".into(),
-                prior: Prior::Gaussian {
-                    mean: vec![-0.4, 0.15, 0.0, -0.4, -0.15, 0.0],
-                    std: vec![0.1; 6],
-                },
+                prior: prior::gaussian(vec![-0.4, 0.15, 0.0, -0.4, -0.15, 0.0], vec![0.1; 6]),
             },
         ]);
-        let design_prior = Prior::Product(vec![
+        let design_prior = prior::product(vec![
             Block {
                 name: "gains".into(),
-                prior: Prior::smooth_box(vec![0.0; 2], vec![10.0; 2], 20.0),
+                prior: prior::smooth_box(vec![0.0; 2], vec![10.0; 2], 20.0),
             },
             Block {
                 name: "network".into(),
-                prior: Prior::Gaussian {
-                    mean: vec![0.0; NET_PARAMS],
-                    std: vec![1.0; NET_PARAMS],
-                },
+                prior: prior::gaussian(vec![0.0; NET_PARAMS], vec![1.0; NET_PARAMS]),
             },
         ]);
         Ok(Manipulation {

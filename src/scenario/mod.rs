@@ -23,7 +23,7 @@ pub mod search;
 use crate::ad::{Real, Tape, Var};
 use crate::config::Hyper;
 use crate::error::{Error, Result};
-use crate::prior::Prior;
+use crate::prior::SharedPrior;
 use rayon::prelude::*;
 
 /// Which gradient a batched evaluation computes.
@@ -101,9 +101,9 @@ pub struct Spec {
     /// Names of the exogenous parameters φ, in order (empty for the toys).
     pub exogenous_names: Vec<String>,
     /// Prior p_θ0 over designs.
-    pub design_prior: Prior,
+    pub design_prior: SharedPrior,
     /// Prior p_φ0 over exogenous parameters.
-    pub exogenous_prior: Prior,
+    pub exogenous_prior: SharedPrior,
     /// Default RADIUM hyper-parameters, including the threshold J*.
     pub defaults: Hyper,
     /// The constants the system was built with.

@@ -26,7 +26,7 @@ use crate::ad::Real;
 use crate::ad::{Tape, Var};
 use crate::config::Hyper;
 use crate::error::{Error, Result};
-use crate::prior::Prior;
+use crate::prior;
 use crate::rng::Philox;
 use crate::stl::{self, Formula, Semantics, Smoothing};
 
@@ -255,8 +255,8 @@ impl Satellite {
                 .iter()
                 .map(|s| s.to_string())
                 .collect(),
-            design_prior: Prior::smooth_box(lo.clone(), hi.clone(), 20.0),
-            exogenous_prior: Prior::smooth_box(PHI_LO.to_vec(), PHI_HI.to_vec(), 20.0),
+            design_prior: prior::smooth_box(lo.clone(), hi.clone(), 20.0),
+            exogenous_prior: prior::smooth_box(PHI_LO.to_vec(), PHI_HI.to_vec(), 20.0),
             defaults: Hyper {
                 threshold: 0.0,
                 ..Hyper::default()

@@ -21,7 +21,7 @@ pub mod fast;
 use super::{Constants, Spec, System};
 use crate::ad::{Real, smooth};
 use crate::config::Hyper;
-use crate::prior::{Block, Prior};
+use crate::prior::{self, Block};
 
 /// Control points per robot path.
 pub const N_CP: usize = 5;
@@ -186,7 +186,7 @@ impl Search {
             (0..n)
                 .map(|r| Block {
                     name: format!("{prefix}{r}"),
-                    prior: Prior::smooth_box(
+                    prior: prior::smooth_box(
                         [-w / 2.0, -h / 2.0].repeat(N_CP),
                         [w / 2.0, h / 2.0].repeat(N_CP),
                         k,
@@ -202,8 +202,8 @@ impl Search {
             ),
             design_names: names("seeker", p.n_seek),
             exogenous_names: names("hider", p.n_hide),
-            design_prior: Prior::Product(robot_box("seeker", p.n_seek)),
-            exogenous_prior: Prior::Product(robot_box("hider", p.n_hide)),
+            design_prior: prior::product(robot_box("seeker", p.n_seek)),
+            exogenous_prior: prior::product(robot_box("hider", p.n_hide)),
             defaults: Hyper {
                 rounds: 100,
                 steps: 50,

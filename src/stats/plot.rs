@@ -2,8 +2,8 @@
 //! CDF of the fresh block maxima against the GEV at the posterior medians and
 //! at the lower and upper confidence levels, with the bound when there is one.
 
-use super::certify::Certificate;
-use super::summary::{Bound, fmt_pct};
+use crate::algo::certify::Certificate;
+use crate::algo::certify::summary::{Bound, fmt_pct};
 use crate::error::{Error, Result};
 use plotters::prelude::*;
 
@@ -99,7 +99,7 @@ pub fn cdf_svg(c: &Certificate) -> Result<String> {
                     .map_err(|x| e(&x))?
                     .label(format!(
                         "bound mu - sigma/xi at {hi}% levels = {} (off the plot)",
-                        super::summary::num(b)
+                        crate::algo::certify::summary::num(b)
                     ))
                     .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], WHITE));
             } else {

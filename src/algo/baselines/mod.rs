@@ -170,7 +170,7 @@ pub fn run(
     let (mut designs, mut failures, tests) = initial_populations(sc, hyper, opts)?;
     let init_best = argmax(
         &(0..designs.n)
-            .map(|j| spec.design_prior.log_density::<f64>(designs.state(j)))
+            .map(|j| spec.design_prior.log_density(designs.state(j)))
             .collect::<Vec<_>>(),
     );
     let initial_test = summarize(

@@ -14,7 +14,7 @@ use super::*;
 use crate::ad::Real;
 use crate::algo::radium::draw_prior;
 use crate::backend::cpu::Cpu;
-use crate::prior::Prior;
+use crate::prior;
 use crate::scenario::{Constants, Generic, Spec, System};
 
 struct Toy(Spec);
@@ -30,10 +30,7 @@ impl System for Toy {
 }
 
 fn toy() -> Generic<Toy> {
-    let g = Prior::Gaussian {
-        mean: vec![0.0],
-        std: vec![1.0],
-    };
+    let g = prior::gaussian(vec![0.0], vec![1.0]);
     Generic(Toy(Spec {
         name: "toy".into(),
         summary: String::new(),

@@ -9,7 +9,7 @@ use super::phase::SamplerJob;
 use super::shaders::{Job, SearchConsts, WG};
 use crate::backend::Phase;
 use crate::error::{Error, Result};
-use crate::prior::Prior;
+use crate::prior::{Factor, Prior, PriorGpu};
 use crate::sample::targets::Role;
 use crate::sample::{Chains, Stats};
 use crate::scenario::search::{PER_ROBOT, PRESETS, Search};
@@ -25,30 +25,17 @@ pub fn search_of(sc: &dyn Scenario) -> Option<Search> {
 
 /// Per-coordinate prior terms (kind, a, b, k) for sampler.wgsl, or `None`
 /// for a prior the kernel does not know.
-pub fn prior_terms(prior: &Prior) -> Option<Vec<[f32; 4]>> {
-    let mut out = Vec::new();
-    fn walk(p: &Prior, out: &mut Vec<[f32; 4]>) -> bool {
-        match p {
-            Prior::Flat { dim } => {
-                out.extend(std::iter::repeat_n([2.0, 0.0, 0.0, 0.0], *dim));
-                true
-            }
-            Prior::Gaussian { mean, std } => {
-                for (m, s) in mean.iter().zip(std) {
-                    out.push([1.0, *m as f32, *s as f32, 0.0]);
-                }
-                true
-            }
-            Prior::SmoothBox { lo, hi, k } => {
-                for i in 0..lo.len() {
-                    out.push([0.0, lo[i] as f32, hi[i] as f32, k[i] as f32]);
-                }
-                true
-            }
-            Prior::Product(bs) => bs.iter().all(|b| walk(&b.prior, out)),
-        }
-    }
-    walk(prior, &mut out).then_some(out)
+pub fn prior_terms(prior: &dyn Prior) -> Option<Vec<[f32; 4]>> {
+    let PriorGpu::Factors(fs) = prior.gpu_form()?;
+    Some(
+        fs.iter()
+            .map(|f| match *f {
+                Factor::Flat => [2.0, 0.0, 0.0, 0.0],
+                Factor::Gaussian { mean, std } => [1.0, mean as f32, std as f32, 0.0],
+                Factor::SmoothBox { lo, hi, k } => [0.0, lo as f32, hi as f32, k as f32],
+            })
+            .collect(),
+    )
 }
 
 /// The `f32` copy of host values for upload.

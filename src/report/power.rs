@@ -1,6 +1,6 @@
 //! A power system's run folder read back: the system rebuilt from the
-//! manifest through the registry, the chosen design and the predicted failures
-//! (for `failmode explain` and `failmode plot`).
+//! manifest by the caller's builder (the registry's), the chosen design and
+//! the predicted failures (for `failmode explain` and `failmode plot`).
 //!
 //! Layout (written by `failmode run` and `failmode stress`): `manifest.json`
 //! with `system`, `overrides` (`"name=value"` strings), `seed` and, when the
@@ -8,12 +8,16 @@
 //! header `index,chosen,logp,<design names>`; `failures.csv` with header
 //! `index,cost,<exogenous names>`.
 
-use super::dispatch::Dispatch;
+use super::csv;
 use crate::config::Hyper;
 use crate::error::{Error, Result};
-use crate::report::csv;
-use crate::scenario::{Scenario, registry};
+use crate::power::dispatch::Dispatch;
+use crate::scenario::Scenario;
 use std::path::{Path, PathBuf};
+
+/// Rebuilds a power system from a run's manifest: (system name, MATPOWER case
+/// file if the run used one, constant overrides).
+pub type Rebuild<'a> = &'a dyn Fn(&str, Option<&Path>, &[(String, f64)]) -> Result<Dispatch>;
 
 /// A predicted failure from `failures.csv`.
 #[derive(Clone, Debug)]
@@ -41,8 +45,9 @@ pub struct RunFolder {
 }
 
 impl RunFolder {
-    /// Reads a folder; errors name the file at fault.
-    pub fn read(dir: &Path) -> Result<RunFolder> {
+    /// Reads a folder, rebuilding its system with `rebuild`; errors name the
+    /// file at fault.
+    pub fn read(dir: &Path, rebuild: Rebuild) -> Result<RunFolder> {
         let mpath = dir.join("manifest.json");
         let text = std::fs::read_to_string(&mpath).map_err(|e| Error::io(&mpath, e))?;
         let m: serde_json::Value = serde_json::from_str(&text)
@@ -97,7 +102,7 @@ impl RunFolder {
                 hyper_pairs.push((k.to_string(), v.to_string()));
             }
         }
-        let sys = registry::build_dispatch(system, case.as_deref(), &consts)?;
+        let sys = rebuild(system, case.as_deref(), &consts)?;
         let mut hyper: Hyper = sys.spec().defaults.clone();
         for (k, v) in &hyper_pairs {
             if !hyper.set(k, v)? {

@@ -1,4 +1,6 @@
-//! Certificates of a design (seed Algorithms 3.3.1 and 3.3.2, section 3.4.4).
+//! Certificates of a design (seed Algorithms 3.3.1 and 3.3.2, section 3.4.4),
+//! run on an engine's batched costs; the GEV posterior they fit is sampled by
+//! MCMC ([`bayes`]) and summarised ([`summary`]).
 //!
 //! * **Worst case** (Algorithm 3.3.1): M blocks of N rollouts at the design θ
 //!   with φ drawn from the exogenous prior; the block maxima M_N of the cost
@@ -27,17 +29,20 @@
 //! block per coordinate. Other priors are drawn by [`Prior::sample`] on that
 //! counter's sequence. Results do not depend on the number of threads.
 
-use super::bayes::SamplerConfig;
-use super::empirical::{quantile, wilson};
-use super::gev::Gev;
-use super::ks::{self, KsTest, Side};
-use super::summary::{self, Bound, GevSummary, fmt_pct, num};
+pub mod bayes;
+pub mod summary;
+
 use crate::backend::Engine;
 use crate::error::{Error, Result};
-use crate::prior::Prior;
+use crate::prior::{Factor, Prior};
 use crate::rng::{Philox, Stream};
 use crate::scenario::{Scenario, Wrt};
+use crate::stats::empirical::{quantile, wilson};
+use crate::stats::gev::Gev;
+use crate::stats::ks::{self, KsTest, Side};
+use bayes::SamplerConfig;
 use rayon::prelude::*;
+use summary::{Bound, GevSummary, fmt_pct, num};
 
 /// What is maximised over a block.
 #[derive(Clone, Debug, PartialEq)]
@@ -97,13 +102,18 @@ pub struct Maxima {
 }
 
 /// The nominal value of each coordinate of a prior: Gaussian mean, box centre,
-/// 0 for a flat prior.
-pub fn nominal(prior: &Prior) -> Vec<f64> {
-    match prior {
-        Prior::Flat { dim } => vec![0.0; *dim],
-        Prior::Gaussian { mean, .. } => mean.clone(),
-        Prior::SmoothBox { lo, hi, .. } => lo.iter().zip(hi).map(|(a, b)| 0.5 * (a + b)).collect(),
-        Prior::Product(bs) => bs.iter().flat_map(|b| nominal(&b.prior)).collect(),
+/// 0 for a flat coordinate or a prior without built-in factors.
+pub fn nominal(prior: &dyn Prior) -> Vec<f64> {
+    match prior.factors() {
+        Some(fs) => fs
+            .iter()
+            .map(|f| match *f {
+                Factor::Flat => 0.0,
+                Factor::Gaussian { mean, .. } => mean,
+                Factor::SmoothBox { lo, hi, .. } => 0.5 * (lo + hi),
+            })
+            .collect(),
+        None => vec![0.0; prior.dim()],
     }
 }
 
@@ -112,9 +122,9 @@ pub fn nominal(prior: &Prior) -> Vec<f64> {
 pub fn resolve_vary(sc: &dyn Scenario, names: &[String]) -> Result<Vec<usize>> {
     let spec = sc.spec();
     let mut blocks: Vec<(String, std::ops::Range<usize>)> = Vec::new();
-    if let Prior::Product(bs) = &spec.exogenous_prior {
+    {
         let mut off = 0;
-        for b in bs {
+        for b in spec.exogenous_prior.blocks() {
             let d = b.prior.dim();
             blocks.push((b.name.clone(), off..off + d));
             off += d;
@@ -149,21 +159,17 @@ pub fn resolve_vary(sc: &dyn Scenario, names: &[String]) -> Result<Vec<usize>> {
     Ok(idx)
 }
 
-/// (mean, std) of a prior made only of Gaussian blocks.
-pub fn gaussian_parts(prior: &Prior) -> Option<(Vec<f64>, Vec<f64>)> {
-    match prior {
-        Prior::Gaussian { mean, std } => Some((mean.clone(), std.clone())),
-        Prior::Product(bs) => {
-            let (mut m, mut s) = (Vec::new(), Vec::new());
-            for b in bs {
-                let (bm, bs) = gaussian_parts(&b.prior)?;
-                m.extend(bm);
-                s.extend(bs);
-            }
-            Some((m, s))
-        }
-        _ => None,
-    }
+/// (mean, std) of a prior made only of Gaussian factors.
+pub fn gaussian_parts(prior: &dyn Prior) -> Option<(Vec<f64>, Vec<f64>)> {
+    prior
+        .factors()?
+        .iter()
+        .map(|f| match *f {
+            Factor::Gaussian { mean, std } => Some((mean, std)),
+            _ => None,
+        })
+        .collect::<Option<Vec<(f64, f64)>>>()
+        .map(|ms| ms.into_iter().unzip())
 }
 
 /// Standard normals from one Philox counter, four per block (see the module docs).
@@ -184,7 +190,7 @@ fn stream(set: u32, k: u32) -> u32 {
 
 /// Draws of φ from the exogenous prior on the certificate's counters.
 struct PhiDraws<'a> {
-    prior: &'a Prior,
+    prior: &'a dyn Prior,
     gauss: Option<(Vec<f64>, Vec<f64>)>,
     seed: u64,
     /// Nominal values of the coordinates held fixed (sensitivity), if any.
@@ -672,7 +678,8 @@ pub fn certify(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scenario::registry;
+    use crate::prior;
+    use crate::scenario::search::{PRESETS, Search};
 
     #[test]
     fn four_normals_per_block_are_standard_and_uncorrelated() {
@@ -703,7 +710,9 @@ mod tests {
 
     #[test]
     fn nominal_values_and_varied_coordinates() {
-        let sc = registry::build("search-3v5", &[]).unwrap();
+        let p = &PRESETS[0];
+        assert_eq!(p.name, "search-3v5");
+        let sc: Box<dyn Scenario> = Box::new(Search::new(p, Search::constants(p)).unwrap());
         let nom = nominal(&sc.spec().exogenous_prior);
         assert_eq!(nom.len(), 50);
         assert!(
@@ -714,12 +723,9 @@ mod tests {
         assert_eq!(v, [1].into_iter().chain(10..20).collect::<Vec<_>>());
         assert!(resolve_vary(sc.as_ref(), &["hider9".into()]).is_err());
         assert!(gaussian_parts(&sc.spec().exogenous_prior).is_none());
-        let g = Prior::Product(vec![crate::prior::Block {
+        let g = prior::product(vec![crate::prior::Block {
             name: "a".into(),
-            prior: Prior::Gaussian {
-                mean: vec![1.0, 2.0],
-                std: vec![0.5, 3.0],
-            },
+            prior: prior::gaussian(vec![1.0, 2.0], vec![0.5, 3.0]),
         }]);
         assert_eq!(gaussian_parts(&g), Some((vec![1.0, 2.0], vec![0.5, 3.0])));
         assert_eq!(nominal(&g), vec![1.0, 2.0]);

@@ -5,9 +5,9 @@
 //! (μ*, σ*, ξ*); otherwise the q-quantile of the GEV at those levels.
 
 use super::bayes::{self, Posterior, SamplerConfig};
-use super::gev::Gev;
-use super::mle;
 use crate::error::{Error, Result};
+use crate::stats::gev::Gev;
+use crate::stats::mle;
 
 /// How the fit was made.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
@@ -124,8 +124,9 @@ impl GevSummary {
     /// weak priors means the seed's priors are informative at this data scale.
     pub fn prior_warning(&self) -> Option<String> {
         let p = self.posterior.as_ref()?;
-        let spread =
-            |v: &[f64]| super::empirical::quantile(v, 0.84) - super::empirical::quantile(v, 0.16);
+        let spread = |v: &[f64]| {
+            crate::stats::empirical::quantile(v, 0.84) - crate::stats::empirical::quantile(v, 0.16)
+        };
         let widths = [spread(&p.mu), spread(&p.sigma), spread(&p.xi)];
         let d = [
             self.point.mu - self.mle.mu,

@@ -21,13 +21,13 @@
 // Index loops read like the matrix formulas they implement.
 #![allow(clippy::needless_range_loop)]
 
-use super::gev::{Gev, log_likelihood_generic};
-use super::mle::{self, MleFit};
-use super::optim::{NelderMead, cholesky, hessian, spd_inverse};
 use crate::ad::{Dual, Real};
 use crate::error::{Error, Result};
 use crate::rng::{Philox, Stream};
 use crate::sample::{self, Chains, Kernel, StepConfig, Target};
+use crate::stats::gev::{Gev, log_likelihood_generic};
+use crate::stats::mle::{self, MleFit};
+use crate::stats::optim::{NelderMead, cholesky, hessian, spd_inverse};
 use rayon::prelude::*;
 
 /// Prior standard deviation of μ and ξ (seed: "standard deviations of 10").
@@ -157,7 +157,7 @@ pub struct Posterior {
 impl Posterior {
     /// The marginal posterior quantiles q of (μ, σ, ξ).
     pub fn levels(&self, q: f64) -> [f64; 3] {
-        [&self.mu, &self.sigma, &self.xi].map(|v| super::empirical::quantile(v, q))
+        [&self.mu, &self.sigma, &self.xi].map(|v| crate::stats::empirical::quantile(v, q))
     }
     /// The posterior medians, the point estimates reported.
     pub fn median(&self) -> Gev {
