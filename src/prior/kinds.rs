@@ -2,46 +2,16 @@
 //! [`SmoothBox`] of the thesis's systems,
 //! `log σ(k(x − a)) + log σ(k(b − x))` per coordinate (unnormalised), and the
 //! [`Product`] of named blocks, each with a prior of its own (any
-//! [`Prior`](super::Prior), built-in or not).
+//! [`Prior`], built-in or not).
 //!
 //! Each kind has one log-density generic over [`Real`] (used for `f64`, the
 //! forward-mode lanes and the reverse-mode tape alike), an analytic `f64`
 //! gradient for the samplers' hot path, and an exact sampler driven by the
 //! run's Philox sequence.
 
-use super::{Factor, Lanes, Prior, SharedPrior};
+use super::{Factor, Lanes, Prior, PriorScalar, SharedPrior, log_density};
 use crate::ad::{Real, Var, smooth};
 use crate::rng::PhiloxSeq;
-
-/// The scalar types a `dyn Prior`'s log-density can be evaluated on: `f64`,
-/// forward-mode [`Lanes`] and reverse-mode [`Var`].
-pub trait PriorScalar: Real {
-    /// log p(x) through the trait-object entry for this scalar type.
-    fn log_density_of(prior: &dyn Prior, x: &[Self]) -> Self;
-}
-
-impl PriorScalar for f64 {
-    fn log_density_of(prior: &dyn Prior, x: &[f64]) -> f64 {
-        prior.log_density(x)
-    }
-}
-
-impl PriorScalar for Lanes {
-    fn log_density_of(prior: &dyn Prior, x: &[Lanes]) -> Lanes {
-        prior.log_density_dual(x)
-    }
-}
-
-impl PriorScalar for Var {
-    fn log_density_of(prior: &dyn Prior, x: &[Var]) -> Var {
-        prior.log_density_var(x)
-    }
-}
-
-/// log p(x) of any prior, generic over the scalar types it can be evaluated on.
-pub fn log_density<R: PriorScalar>(prior: &dyn Prior, x: &[R]) -> R {
-    R::log_density_of(prior, x)
-}
 
 /// Implements the three log-density entries of [`Prior`] by the kind's
 /// generic `log_density_generic`.

@@ -19,15 +19,16 @@
 //!
 //! The log-density is offered in `f64` and on the two automatic-
 //! differentiation scalars ([`Dual`] lanes for forward mode, [`Var`] for
-//! reverse mode), since a method generic over [`crate::ad::Real`] cannot be
-//! called through `dyn Prior`; the built-in kinds implement all three with
-//! one generic function.
+//! reverse mode), since a method generic over [`Real`] cannot be called
+//! through `dyn Prior`; [`log_density`] is the generic entry over those
+//! scalars, and the built-in kinds implement all three with one generic
+//! function.
 
 pub mod kinds;
 
 pub use kinds::{Block, Flat, Gaussian, Product, SmoothBox};
 
-use crate::ad::{Dual, FORWARD_CHUNK, Var};
+use crate::ad::{Dual, FORWARD_CHUNK, Real, Var};
 use crate::rng::PhiloxSeq;
 use std::fmt;
 use std::ops::Deref;
@@ -70,6 +71,36 @@ pub trait Prior: Send + Sync + fmt::Debug {
     fn gpu_form(&self) -> Option<PriorGpu> {
         self.factors().map(PriorGpu::Factors)
     }
+}
+
+/// The scalar types a `dyn Prior`'s log-density can be evaluated on: `f64`,
+/// forward-mode [`Lanes`] and reverse-mode [`Var`].
+pub trait PriorScalar: Real {
+    /// log p(x) through the trait-object entry for this scalar type.
+    fn log_density_of(prior: &dyn Prior, x: &[Self]) -> Self;
+}
+
+impl PriorScalar for f64 {
+    fn log_density_of(prior: &dyn Prior, x: &[f64]) -> f64 {
+        prior.log_density(x)
+    }
+}
+
+impl PriorScalar for Lanes {
+    fn log_density_of(prior: &dyn Prior, x: &[Lanes]) -> Lanes {
+        prior.log_density_dual(x)
+    }
+}
+
+impl PriorScalar for Var {
+    fn log_density_of(prior: &dyn Prior, x: &[Var]) -> Var {
+        prior.log_density_var(x)
+    }
+}
+
+/// log p(x) of any prior, generic over the scalar types it can be evaluated on.
+pub fn log_density<R: PriorScalar>(prior: &dyn Prior, x: &[R]) -> R {
+    R::log_density_of(prior, x)
 }
 
 /// One coordinate of a prior that is a product of one-dimensional factors.
