@@ -3,7 +3,7 @@
 //! confirmation sample, and where the run checkpoints or resumes from.
 
 use super::checkpoint::{Checkpoint, CheckpointPlan};
-use crate::prior::Prior;
+use crate::prior::SharedPrior;
 
 /// Inputs of a run beyond the hyper-parameters.
 #[derive(Clone, Debug, Default)]
@@ -14,7 +14,7 @@ pub struct RunOptions {
     /// `None`: draws from the design prior.
     pub init_designs: Option<Vec<f64>>,
     /// Replaces the design prior (e.g. a Gaussian centred on θ₀).
-    pub design_prior: Option<Prior>,
+    pub design_prior: Option<SharedPrior>,
     /// Number of further prior samples to confirm the final failure rate on
     /// (0: none).
     pub confirm: usize,

@@ -18,7 +18,7 @@ use crate::scenario::{Scenario, Wrt};
 use super::options::RunOptions;
 
 /// Draws `count` samples of a prior, member k from `Philox(seed, k, 0, stream)`.
-pub fn draw_prior(prior: &Prior, count: usize, seed: u64, stream: Stream) -> Result<Vec<f64>> {
+pub fn draw_prior(prior: &dyn Prior, count: usize, seed: u64, stream: Stream) -> Result<Vec<f64>> {
     let d = prior.dim();
     if d > 0 && !prior.can_sample() {
         return Err(Error::input(

@@ -26,7 +26,7 @@ use super::schedule::Schedule;
 use crate::backend::Engine;
 use crate::config::Hyper;
 use crate::error::{Error, Result};
-use crate::prior::Prior;
+use crate::prior::SharedPrior;
 use crate::scenario::{Scenario, Wrt};
 
 /// Runs a method of chapter 5 (`hyper.algo`: RADIUM's R1 or R0, or a
@@ -79,7 +79,7 @@ pub struct WithDesignPrior<'a> {
 
 impl<'a> WithDesignPrior<'a> {
     /// Wraps `inner` with design prior `prior` (its dimension must match).
-    pub fn new(inner: &'a dyn Scenario, prior: Prior) -> Result<Self> {
+    pub fn new(inner: &'a dyn Scenario, prior: SharedPrior) -> Result<Self> {
         if prior.dim() != inner.spec().design_dim() {
             return Err(Error::input(format!(
                 "design prior has dimension {}, the system {}",

@@ -191,7 +191,7 @@ impl State {
         // Before any round: the best initial design by prior density.
         let initial_best = argmax(
             &(0..designs.n)
-                .map(|j| spec.design_prior.log_density::<f64>(designs.state(j)))
+                .map(|j| spec.design_prior.log_density(designs.state(j)))
                 .collect::<Vec<_>>(),
         );
         let initial_test = summarize(

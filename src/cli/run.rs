@@ -18,7 +18,7 @@ use crate::algo::radium::{self, Control, RadiumResult, RoundMetrics, RunOptions}
 use crate::backend::{self, Engine};
 use crate::config::Hyper;
 use crate::error::{Error, Result};
-use crate::prior::Prior;
+use crate::prior;
 use crate::report::OutDir;
 use crate::report::radium::{RunContext, write_run};
 use crate::scenario::Scenario;
@@ -430,7 +430,7 @@ fn execute(a: &RunArgs, resume: Option<Checkpoint>) -> Result<()> {
                     "--centred-prior {std}: must be positive"
                 )));
             }
-            opts.design_prior = Some(Prior::centred(&centre, std));
+            opts.design_prior = Some(prior::centred(&centre, std));
         }
         opts.init_designs = Some(rows);
     }
