@@ -12,7 +12,7 @@ use failmode::backend::Engine;
 use failmode::backend::cpu::Cpu;
 use failmode::backend::gpu::GpuEngine;
 use failmode::backend::gpu::bench::{gradient_rollouts_per_s, rollouts_per_s, seconds_per_step};
-use failmode::scenario::registry;
+use failmode::registry;
 
 fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
     std::env::var(name)
@@ -28,10 +28,10 @@ fn main() {
         .unwrap_or_else(|| "search-3v5".into());
     let max_p: usize = env_or("FAILMODE_BENCH_MAX_P", 100_000);
     let secs: f64 = env_or("FAILMODE_BENCH_SECS", 1.0);
-    let sc = registry::build(&system, &[]).expect("system");
-    let sc = sc.as_ref();
+    let built = registry::bind(&system, &[]).expect("system");
+    let sc = built.scenario.as_ref();
     let gpu = match GpuEngine::require() {
-        Ok(g) => g,
+        Ok(g) => g.bind(built.gpu.clone()),
         Err(e) => {
             eprintln!("SKIP: {e}");
             return;

@@ -7,8 +7,9 @@
 //!
 //! cargo run --release --example power_speed -- power-14 [reps] [threads]
 
+use failmode::registry;
 use failmode::rng::{Philox, Stream};
-use failmode::scenario::{Scenario, Wrt, pairs, registry};
+use failmode::scenario::{Scenario, Wrt, pairs};
 use std::time::Instant;
 
 fn cpu_seconds() -> f64 {

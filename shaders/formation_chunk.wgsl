@@ -22,21 +22,9 @@
 
 // The pair batch of a windowed job: its uniform and bindings 0-3 (binding 4
 // is the job's own output), and the loading of pair p's parameters.
-struct WindowParams {
-    n: u32,
-    m: u32,
-    row_stride: u32,
-    want_grad: u32,
-    threshold: f32,
-    t0: u32,
-    t1: u32,
-    probe: u32,
-    loop_n: u32,
-    loop_l: u32,
-    _pad1: u32,
-    _pad2: u32,
-}
 
+// WindowParams (and every other host-shared struct and binding number) is declared
+// by the generated prelude (src/backend/gpu/layout.rs).
 @group(0) @binding(0) var<uniform> params: WindowParams;
 @group(0) @binding(1) var<storage, read> thetas: array<f32>;
 @group(0) @binding(2) var<storage, read> phis: array<f32>;

@@ -11,7 +11,7 @@
 // wind. RMH steps pay for tangents they do not use.
 // Pieces: prelude, dual.wgsl, eigen.wgsl, formation.wgsl.
 
-@group(0) @binding(1) var<storage, read> other: array<f32>;
+@group(0) @binding(SAMPLER_COUNTERPART) var<storage, read> other: array<f32>;
 
 var<private> ctrl: array<f32, DIM_OWN>;
 var<private> gpair: array<f32, DIM_OWN>;

@@ -4,21 +4,16 @@
 // LEN positions to binding 1 at (q * N_OTHER + o) * LEN + t. The counterpart
 // is the side that is not OWN_SEEK. Pieces: prelude, dual.wgsl, search.wgsl.
 
-struct PathsParams {
-    members: u32,
-    _pad0: u32,
-    _pad1: u32,
-    _pad2: u32,
-}
-
-@group(0) @binding(0) var<uniform> params: PathsParams;
+// CountParams (and every other host-shared struct and binding number) is declared
+// by the generated prelude (src/backend/gpu/layout.rs).
+@group(0) @binding(0) var<uniform> params: CountParams;
 @group(0) @binding(1) var<storage, read_write> paths_out: array<vec2<f32>>;
 @group(0) @binding(2) var<storage, read> other_params: array<f32>;
 
 @compute @workgroup_size(WG)
 fn paths(@builtin(global_invocation_id) gid: vec3<u32>) {
     let id = gid.x;
-    if (id >= params.members * N_OTHER) {
+    if (id >= params.n * N_OTHER) {
         return;
     }
     let q = id / N_OTHER;

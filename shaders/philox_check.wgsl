@@ -2,26 +2,9 @@
 // cases, so tests can compare them with src/rng.rs bit for bit.
 // Pieces: prelude, philox.wgsl.
 
-struct PhiloxCase {
-    counter: vec4<u32>,
-    key: vec4<u32>,
-}
-
-struct PhiloxOut {
-    words: vec4<u32>,
-    normals: vec2<f32>,
-    ln_uniform: f32,
-    uniform: f32,
-}
-
-struct ReduceParams {
-    n: u32,
-    _pad0: u32,
-    _pad1: u32,
-    _pad2: u32,
-}
-
-@group(0) @binding(0) var<uniform> params: ReduceParams;
+// CountParams (and every other host-shared struct and binding number) is declared
+// by the generated prelude (src/backend/gpu/layout.rs).
+@group(0) @binding(0) var<uniform> params: CountParams;
 @group(0) @binding(1) var<storage, read> cases: array<PhiloxCase>;
 @group(0) @binding(2) var<storage, read_write> outs: array<PhiloxOut>;
 

@@ -9,17 +9,8 @@
 // Pair p = j * m + i for p in [first, first + count); invocation t of the
 // chunk uses workspace column t (stride = columns of the workspace).
 
-struct PowerParams {
-    n: u32,
-    m: u32,
-    first: u32,
-    count: u32,
-    stride: u32,
-    row_stride: u32,
-    wrt: u32,
-    step: u32,
-}
-
+// PowerParams (and every other host-shared struct and binding number) is declared
+// by the generated prelude (src/backend/gpu/layout.rs).
 @group(0) @binding(0) var<uniform> params: PowerParams;
 @group(0) @binding(4) var<storage, read_write> cost_out: array<f32>;
 

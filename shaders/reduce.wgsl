@@ -6,14 +6,9 @@
 // Deterministic for a given length.
 // Pieces: prelude (RWG).
 
-struct ReduceParams {
-    n: u32,
-    offset: u32,
-    _pad1: u32,
-    _pad2: u32,
-}
-
-@group(0) @binding(0) var<uniform> params: ReduceParams;
+// CountParams (and every other host-shared struct and binding number) is declared
+// by the generated prelude (src/backend/gpu/layout.rs).
+@group(0) @binding(0) var<uniform> params: CountParams;
 @group(0) @binding(1) var<storage, read> in_f32: array<f32>;
 @group(0) @binding(2) var<storage, read_write> out_f32: array<f32>;
 @group(0) @binding(3) var<storage, read> in_u32: array<u32>;

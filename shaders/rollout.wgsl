@@ -6,13 +6,8 @@
 // binding 4 at p * DIM_OWN + k. Pieces: prelude, dual.wgsl, search.wgsl,
 // search_pair.wgsl.
 
-struct PairParams {
-    n: u32,
-    m: u32,
-    row_stride: u32,
-    want_grad: u32,
-}
-
+// PairParams (and every other host-shared struct and binding number) is declared
+// by the generated prelude (src/backend/gpu/layout.rs).
 @group(0) @binding(0) var<uniform> params: PairParams;
 @group(0) @binding(2) var<storage, read> own: array<f32>;
 @group(0) @binding(3) var<storage, read_write> cost_out: array<f32>;

@@ -20,32 +20,6 @@
 // search.wgsl + search_pair.wgsl or eigen.wgsl + formation.wgsl +
 // formation_pair.wgsl.
 
-struct SamplerParams {
-    n_chains: u32,
-    n_other: u32,
-    steps: u32,
-    step_offset: u32,
-    kernel: u32,
-    seed_lo: u32,
-    seed_hi: u32,
-    stream_propose: u32,
-    stream_accept: u32,
-    chain_offset: u32,
-    // Loop bounds of systems whose kernels read them (formation: drones
-    // and tangent lanes; eigen.wgsl, formation.wgsl), 0 otherwise.
-    loop_n: u32,
-    loop_l: u32,
-    eps: f32,
-    clip: f32,
-    weight: f32,
-    threshold: f32,
-    // Iterations of the final probe loop (below).
-    probe: u32,
-    _pad0: u32,
-    _pad1: u32,
-    _pad2: u32,
-}
-
 const KERNEL_MALA: u32 = 0u;
 const KERNEL_RMH: u32 = 1u;
 const KERNEL_QUENCH: u32 = 2u;
@@ -53,16 +27,18 @@ const F32_MAX: f32 = 3.4028235e38;
 
 // Per-coordinate prior terms: (kind, a, b, k); kind 0 smooth box on [a, b]
 // with sharpness k, 1 Gaussian N(a, b^2), 2 flat.
-@group(0) @binding(0) var<uniform> params: SamplerParams;
-@group(0) @binding(2) var<storage, read> prior: array<vec4<f32>>;
-@group(0) @binding(3) var<storage, read_write> state: array<f32>;
-@group(0) @binding(4) var<storage, read_write> logp: array<f32>;
-@group(0) @binding(5) var<storage, read_write> grad: array<f32>;
+// SamplerParams (and every other host-shared struct and binding number) is declared
+// by the generated prelude (src/backend/gpu/layout.rs).
+@group(0) @binding(SAMPLER_PARAMS) var<uniform> params: SamplerParams;
+@group(0) @binding(SAMPLER_PRIOR) var<storage, read> prior: array<vec4<f32>>;
+@group(0) @binding(SAMPLER_STATE) var<storage, read_write> state: array<f32>;
+@group(0) @binding(SAMPLER_LOGP) var<storage, read_write> logp: array<f32>;
+@group(0) @binding(SAMPLER_GRAD) var<storage, read_write> grad: array<f32>;
 // counts[c]: accepted proposals of chain c; counts[n_chains + c]: non-finite ones.
-@group(0) @binding(6) var<storage, read_write> counts: array<u32>;
+@group(0) @binding(SAMPLER_COUNTS) var<storage, read_write> counts: array<u32>;
 // truncated[0] = 1 when a driver's loop bound cut this dispatch short (see
 // the end of `advance`).
-@group(0) @binding(7) var<storage, read_write> truncated: array<u32>;
+@group(0) @binding(SAMPLER_TRUNCATED) var<storage, read_write> truncated: array<u32>;
 
 fn log_prior(want: bool) -> f32 {
     var lp = 0.0;

@@ -13,7 +13,7 @@
 // lanes (Dual), and the distance tangents are weighted by
 // dJ/dd_i * (softmin weight of the term), both known from pair_value.
 
-@group(0) @binding(1) var<storage, read> other_paths: array<vec2<f32>>;
+@group(0) @binding(SAMPLER_COUNTERPART) var<storage, read> other_paths: array<vec2<f32>>;
 
 var<private> ctrl: array<f32, DIM_OWN>;
 var<private> gpair: array<f32, DIM_OWN>;

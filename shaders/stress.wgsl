@@ -7,13 +7,8 @@
 // J > J* (params.threshold) goes to binding 4 as 0/1, for a reduction.
 // Pieces: prelude, dual.wgsl, search.wgsl, search_pair.wgsl.
 
-struct StressParams {
-    n: u32,
-    m: u32,
-    row_stride: u32,
-    threshold: f32,
-}
-
+// StressParams (and every other host-shared struct and binding number) is declared
+// by the generated prelude (src/backend/gpu/layout.rs).
 @group(0) @binding(0) var<uniform> params: StressParams;
 @group(0) @binding(2) var<storage, read> own: array<f32>;
 @group(0) @binding(3) var<storage, read_write> cost_out: array<f32>;

@@ -24,6 +24,7 @@ pub mod plot;
 pub mod power;
 pub mod predict;
 pub mod prior;
+pub mod registry;
 pub mod report;
 pub mod rng;
 pub mod sample;

@@ -10,10 +10,15 @@ use failmode::backend::gpu::GpuEngine;
 use failmode::backend::gpu::bench::population;
 use failmode::backend::gpu::layout::PhiloxCase;
 use failmode::backend::{Engine, Phase};
+use failmode::error::{Error, GpuError};
+use failmode::prior::Prior;
+use failmode::registry;
 use failmode::rng::{Philox, box_muller, philox4x32_10, uniform_from_u32};
 use failmode::sample::targets::Role;
 use failmode::sample::{Chains, Kernel};
-use failmode::scenario::{Scenario, Wrt, registry};
+use failmode::scenario::design_prior::WithDesignPrior;
+use failmode::scenario::formation::{self, Formation};
+use failmode::scenario::{Scenario, Wrt};
 
 /// Rows of `n` draws from a prior, with the given Philox seed.
 fn draws(sc: &dyn Scenario, design: bool, n: usize, seed: u64) -> Vec<f64> {
@@ -101,8 +106,9 @@ fn tolerances(sc: &dyn Scenario) -> (f64, f64, f64) {
 }
 
 fn check_matrix(g: &GpuEngine, name: &str, n: usize, m: usize, seed: u64, grads: bool) {
-    let sc = registry::build(name, &[]).unwrap();
-    let sc = sc.as_ref();
+    let built = registry::bind(name, &[]).unwrap();
+    let g = &g.bind(built.gpu.clone());
+    let sc = built.scenario.as_ref();
     let th = draws(sc, true, n, seed);
     let ph = draws(sc, false, m, seed + 1);
     let (atol, rtol, rtol_g) = tolerances(sc);
@@ -178,8 +184,9 @@ fn sampler_phase_follows_the_cpu_chains() {
     // accept/reject decision whose ln u lies within rounding of log α, which
     // is rare; we require 90% of chains to end within 1e-3 of the CPU state.
     let Some(g) = gpu() else { return };
-    let sc = registry::build("search-3v5", &[]).unwrap();
-    let sc = sc.as_ref();
+    let built = registry::bind("search-3v5", &[]).unwrap();
+    let g = &g.bind(built.gpu.clone());
+    let sc = built.scenario.as_ref();
     for (role, kernel) in [
         (Role::Exogenous, Kernel::Mala),
         (Role::Exogenous, Kernel::Rmh),
@@ -258,18 +265,102 @@ fn population_sums_are_exact_for_counts_and_close_for_values() {
 }
 
 #[test]
-fn gpu_refuses_systems_without_kernels_by_name() {
+fn gpu_refuses_systems_without_kernels_by_kind() {
     let Some(_) = gpu() else { return };
-    let e = GpuEngine::require().unwrap();
-    let sc = registry::build("double-well", &[]).unwrap();
+    let built = registry::bind("double-well", &[]).unwrap();
+    assert!(built.gpu.is_none() && built.caps.gpu.is_none());
+    let e = GpuEngine::require().unwrap().bind(built.gpu);
     let err = e
-        .cost_matrix(sc.as_ref(), &[0.0], &[], Wrt::None)
-        .unwrap_err()
-        .to_string();
+        .cost_matrix(built.scenario.as_ref(), &[0.0], &[], Wrt::None)
+        .unwrap_err();
     assert!(
-        err.contains("double-well") && err.contains("--backend cpu"),
-        "{err}"
+        matches!(&err, Error::Gpu(GpuError::NoKernels { system }) if system == "double-well"),
+        "{err:?}"
     );
+    assert!(err.to_string().contains("--backend cpu"), "{err}");
+}
+
+#[test]
+fn search_keeps_its_fused_kernel_under_a_centred_design_prior() {
+    // A design phase of search-3v5 whose design prior is replaced by one
+    // centred on a design (as `run --centred-prior` does): the engine bound
+    // to the registry's kernels runs it fused on the device, with the
+    // centred prior, and follows the CPU chains under that same prior.
+    let Some(g) = gpu() else { return };
+    let built = registry::bind("search-3v5", &[]).unwrap();
+    let g = g.bind(built.gpu.clone());
+    let inner = built.scenario.as_ref();
+    let own = draws(inner, true, 16, 131);
+    let other = draws(inner, false, 3, 132);
+    let d = own.len() / 16;
+    let centred = WithDesignPrior::new(inner, Prior::centred(&own[..d], 0.05)).unwrap();
+    let ph = phase(Role::Design, Kernel::Mala, &other, 4, 133);
+    let (mut a, mut b, mut c) = (
+        Chains::new(own.clone(), d),
+        Chains::new(own.clone(), d),
+        Chains::new(own, d),
+    );
+    Cpu.advance(&centred, &ph, &mut a).unwrap();
+    g.advance(&centred, &ph, &mut b).unwrap();
+    Cpu.advance(inner, &ph, &mut c).unwrap();
+    let n = g.dispatches();
+    assert_eq!((n.fused_phases, n.cpu_fallbacks), (1, 0), "{n:?}");
+    let follows = |x: &Chains, y: &Chains| {
+        (0..16)
+            .filter(|&k| {
+                x.state(k)
+                    .iter()
+                    .zip(y.state(k))
+                    .all(|(p, q)| (p - q).abs() <= 1e-3)
+            })
+            .count()
+    };
+    let (with, without) = (follows(&a, &b), follows(&c, &b));
+    eprintln!("centred prior: {with}/16 GPU chains follow the CPU's, {without}/16 the uncentred");
+    assert!(
+        with >= 15,
+        "{with}/16 chains follow the CPU under the centred prior"
+    );
+    // The centred prior moved the chains: ℓ differs from the original
+    // prior's wherever the GPU chains follow the centred CPU chains.
+    let moved = (0..16)
+        .filter(|&k| (a.logp[k] - c.logp[k]).abs() > 1e-3)
+        .count();
+    assert!(
+        moved >= 12,
+        "the centred prior changed ℓ of only {moved}/16 chains"
+    );
+}
+
+#[test]
+fn every_declared_gpu_system_is_bound_by_capability_not_name() {
+    // Every entry that declares GPU kernels gets a plug-in of the system's
+    // own dimensions; a wrapped scenario (a replaced design prior) is still
+    // computed by the kernels.
+    let Some(g) = gpu() else { return };
+    for e in registry::entries() {
+        let built = registry::bind(e.name, &[]).unwrap();
+        let spec = built.scenario.spec();
+        match &built.gpu {
+            None => assert!(e.caps.gpu.is_none(), "{}", e.name),
+            Some(k) => assert_eq!(
+                k.dims(),
+                (spec.design_dim(), spec.exogenous_dim()),
+                "{}",
+                e.name
+            ),
+        }
+    }
+    let built = registry::bind("search-3v5", &[]).unwrap();
+    let g = g.bind(built.gpu.clone());
+    let inner = built.scenario.as_ref();
+    let th = draws(inner, true, 2, 141);
+    let ph = draws(inner, false, 3, 142);
+    let centred = WithDesignPrior::new(inner, Prior::centred(&th[..th.len() / 2], 0.1)).unwrap();
+    let a = g.cost_matrix(inner, &th, &ph, Wrt::Design).unwrap();
+    let b = g.cost_matrix(&centred, &th, &ph, Wrt::Design).unwrap();
+    assert_eq!((a.cost, a.grad), (b.cost, b.grad));
+    assert_eq!(g.dispatches().cost_matrices, 2);
 }
 
 /// Two-sample Kolmogorov–Smirnov statistic.
@@ -296,8 +387,9 @@ fn ks(a: &[f64], b: &[f64]) -> f64 {
 fn predict_on_each_backend_ends_with_indistinguishable_failures() {
     use failmode::predict::{Options, predict};
     let Some(g) = gpu() else { return };
-    let sc = registry::build("search-3v5", &[]).unwrap();
-    let sc = sc.as_ref();
+    let built = registry::bind("search-3v5", &[]).unwrap();
+    let g = &g.bind(built.gpu.clone());
+    let sc = built.scenario.as_ref();
     let mut h = sc.spec().defaults.clone();
     h.failures = 64;
     h.rounds = 3;
@@ -328,8 +420,9 @@ fn predict_on_each_backend_ends_with_indistinguishable_failures() {
 fn radium_on_each_backend_ends_with_indistinguishable_test_metrics() {
     use failmode::algo::radium::{self, Control, RunOptions};
     let Some(g) = gpu() else { return };
-    let sc = registry::build("search-3v5", &[]).unwrap();
-    let sc = sc.as_ref();
+    let built = registry::bind("search-3v5", &[]).unwrap();
+    let g = &g.bind(built.gpu.clone());
+    let sc = built.scenario.as_ref();
     let mut h = sc.spec().defaults.clone();
     h.rounds = 4;
     h.steps = 4;
@@ -370,8 +463,9 @@ fn check_larger_preset(name: &str, chains: usize, roles: &[Role]) {
     // reports it and the engine runs the host sampler around GPU batches.
     let Some(g) = gpu() else { return };
     {
-        let sc = registry::build(name, &[]).unwrap();
-        let sc = sc.as_ref();
+        let built = registry::bind(name, &[]).unwrap();
+        let g = &g.bind(built.gpu.clone());
+        let sc = built.scenario.as_ref();
         for &role in roles {
             let design = role == Role::Design;
             let own = draws(sc, design, chains, 41);
@@ -436,8 +530,9 @@ fn formation_tolerances(sc: &dyn Scenario) -> (f64, f64) {
 /// half from the prior (scattered paths, mostly disconnected), samples from
 /// the exogenous prior.
 fn check_formation(g: &GpuEngine, name: &str, wrt: Wrt, n: usize, m: usize, seed: u64) {
-    let sc = registry::build(name, &[]).unwrap();
-    let sc = sc.as_ref();
+    let built = registry::bind(name, &[]).unwrap();
+    let g = &g.bind(built.gpu.clone());
+    let sc = built.scenario.as_ref();
     let d = sc.spec().design_dim();
     let mut th = sc.initial_designs(seed, n).unwrap();
     let prior = draws(sc, true, n, seed);
@@ -521,8 +616,9 @@ fn check_formation_phase(role: Role) {
     // the CPU's Philox draws: chains agree with the CPU's until an f32
     // rounding flips an accept decision; 5 of 6 within 1e-3 is required.
     let Some(g) = gpu() else { return };
-    let sc = registry::build("formation-5", &[]).unwrap();
-    let sc = sc.as_ref();
+    let built = registry::bind("formation-5", &[]).unwrap();
+    let g = &g.bind(built.gpu.clone());
+    let sc = built.scenario.as_ref();
     {
         let (own, other) = formation_populations(sc, role, 6, 2, 71);
         let d = own.len() / 6;
@@ -584,9 +680,12 @@ fn check_fused_formation(role: Role) {
     // must end within 1e-3 (an f32 rounding may flip one accept decision),
     // and ℓ must agree to 1e-3 relative where the states agree.
     let Some(g) = gpu() else { return };
-    let sc = registry::build("formation-5", &[("duration".to_string(), 0.25)]).unwrap();
-    let sc = sc.as_ref();
-    let f = failmode::backend::gpu::formation::formation_of(sc).unwrap();
+    let built = registry::bind("formation-5", &[("duration".to_string(), 0.25)]).unwrap();
+    let g = &g.bind(built.gpu.clone());
+    let sc = built.scenario.as_ref();
+    // The fused kernel itself, which the formation plug-in skips on llvmpipe.
+    let f = Formation::new(&formation::PRESETS[0], sc.spec().constants.clone()).unwrap();
+    assert_eq!(formation::PRESETS[0].name, "formation-5");
     let (own, other) = formation_populations(sc, role, 8, 1, 81);
     let d = own.len() / 8;
     for kernel in [Kernel::Mala, Kernel::Rmh, Kernel::Quench] {
@@ -599,7 +698,7 @@ fn check_fused_formation(role: Role) {
         let mut b = Chains::new(own.clone(), d);
         let sa = Cpu.advance(sc, &ph, &mut a).unwrap();
         let sb = g
-            .formation_advance_fused(&f, &ph, &mut b)
+            .formation_advance_fused(&f, sc, &ph, &mut b)
             .unwrap()
             .expect("5-step rollouts fit llvmpipe's loop bound");
         let same = |c: usize| {

@@ -9,14 +9,15 @@
 mod common;
 use common::gpu;
 use failmode::backend::gpu::GpuEngine;
-use failmode::backend::gpu::power::DeviceFlow;
 use failmode::backend::gpu::power::net::PowerNet;
+use failmode::backend::gpu::power::{DeviceFlow, PowerGpu};
 use failmode::power::complex::C64;
 use failmode::power::dispatch::{Dispatch, PRESETS};
 use failmode::power::flow::{FlowOptions, Setpoints, Workspace};
 use failmode::power::sparse::DenseLu;
 use failmode::rng::{Philox, Stream};
 use failmode::scenario::{Scenario, Wrt};
+use std::sync::Arc;
 
 fn system(name: &str) -> Dispatch {
     let p = PRESETS.iter().find(|p| p.name == name).unwrap();
@@ -584,8 +585,14 @@ fn sampler_phase_on_the_gpu_follows_the_cpu_chains() {
     };
     let mut a = Chains::new(x0.clone(), dp);
     let mut b = Chains::new(x0, dp);
+    let g = g.bind(Some(Arc::new(PowerGpu::new(&sys).unwrap())));
     let sa = Cpu.advance(&sys, &phase, &mut a).unwrap();
     let sb = g.advance(&sys, &phase, &mut b).unwrap();
+    let n = g.dispatches();
+    // Power has no fused phase: the host sampler around one GPU cost matrix
+    // per step (and one to refresh ℓ at the start).
+    assert_eq!((n.fused_phases, n.host_phases, n.cpu_fallbacks), (0, 1, 0));
+    assert_eq!(n.cost_matrices, 4, "{n:?}");
     // Same Philox draws and accept rule; the log-densities differ by the f32
     // cost error (≤ 1e-2 here, case14 test above) times τ·L, which does not
     // flip an accept decision at these seeds.
@@ -624,5 +631,61 @@ fn other_built_in_cases_match_the_cpu() {
         let ph = draws(&sys, false, 4, 52);
         let w = check_pairs(g, &sys, &th, &ph);
         eprintln!("{case}: {w:?}");
+    }
+}
+
+#[test]
+fn power_keeps_its_gpu_kernels_under_a_centred_design_prior() {
+    // `run --centred-prior` wraps the system in a replaced design prior.
+    // The engine bound to the registry's power kernels still computes its
+    // design phase's cost matrices on the device (it used to find the
+    // kernels by downcasting the scenario, which the wrapper hid, and
+    // refused the system), with the centred prior in ℓ.
+    use failmode::backend::cpu::Cpu;
+    use failmode::backend::{Engine, Phase};
+    use failmode::prior::Prior;
+    use failmode::registry;
+    use failmode::sample::targets::Role;
+    use failmode::sample::{Chains, Kernel};
+    use failmode::scenario::design_prior::WithDesignPrior;
+    let Some(g) = gpu() else { return };
+    let built = registry::bind("power-14", &[]).unwrap();
+    let g = g.bind(built.gpu.clone());
+    let sys = system("power-14");
+    let nominal = sys.case_design();
+    let centred =
+        WithDesignPrior::new(built.scenario.as_ref(), Prior::centred(&nominal, 0.01)).unwrap();
+    let dt = nominal.len();
+    let x0 = near_nominal(&sys, 4, 61, 0.005);
+    let ph = draws(&sys, false, 3, 62);
+    let h = &sys.spec().defaults;
+    let phase = Phase {
+        role: Role::Design,
+        kernel: Kernel::Mala,
+        steps: 2,
+        step_size: 1e-5,
+        clip: h.clip,
+        tau: 1.0,
+        potential: h.potential,
+        threshold: h.threshold,
+        counterpart: &ph,
+        seed: 7,
+        step_offset: 0,
+    };
+    let mut a = Chains::new(x0.clone(), dt);
+    let mut b = Chains::new(x0, dt);
+    Cpu.advance(&centred, &phase, &mut a).unwrap();
+    g.advance(&centred, &phase, &mut b).unwrap();
+    let n = g.dispatches();
+    assert_eq!((n.host_phases, n.cpu_fallbacks), (1, 0), "{n:?}");
+    assert_eq!(n.cost_matrices, 3, "{n:?}");
+    // ℓ carries the centred prior (a Gaussian of sd 0.01 around the case's
+    // dispatch): both engines agree on it to the f32 cost error.
+    for c in 0..4 {
+        let (u, v) = (a.logp[c], b.logp[c]);
+        assert!(
+            (u - v).abs() <= 1e-2 * (1.0 + u.abs()),
+            "chain {c}: ℓ {u} (CPU) vs {v} (GPU)"
+        );
     }
 }

@@ -37,7 +37,7 @@ fn draws(sc: &dyn failmode::scenario::Scenario) -> Vec<f64> {
 
 /// A designs.csv with two prior-ish designs, the second chosen.
 fn designs_csv(dir: &Path) -> std::path::PathBuf {
-    let sc = failmode::scenario::registry::build("search-3v5", &[]).unwrap();
+    let sc = failmode::registry::build("search-3v5", &[]).unwrap();
     let names = &sc.spec().design_names;
     let th = draws(sc.as_ref());
     let mut s = format!("index,chosen,{}\n", names.join(","));
@@ -103,7 +103,7 @@ fn predict_writes_failures_rounds_manifest_and_half_traces() {
         .split(',')
         .map(|x| x.parse().unwrap())
         .collect();
-    let sc = failmode::scenario::registry::build("search-3v5", &[]).unwrap();
+    let sc = failmode::registry::build("search-3v5", &[]).unwrap();
     let th = draws(sc.as_ref());
     let c = sc.cost(&th[30..60], &first[2..]);
     assert!((c - first[1]).abs() < 1e-9, "{c} vs {}", first[1]);

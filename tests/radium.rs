@@ -3,7 +3,7 @@
 
 use failmode::algo::radium::{self, Control, RunOptions};
 use failmode::backend::cpu::Cpu;
-use failmode::scenario::registry;
+use failmode::registry;
 
 /// Issue 2, item 12: with the defaults, RADIUM (R1) on search-3v5 on seeds 0–3,
 /// confirmed on 10⁴ further prior samples. The target is at most 1% on every

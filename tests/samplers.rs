@@ -6,10 +6,10 @@
 
 use failmode::backend::cpu::Cpu;
 use failmode::backend::{Engine, Phase};
+use failmode::registry;
 use failmode::rng::Stream;
 use failmode::sample::targets::Role;
 use failmode::sample::{self, Chains, Kernel, StepConfig, Target};
-use failmode::scenario::registry;
 
 /// A 2-D Gaussian with mean μ and covariance Σ = [[1, ρ], [ρ, 1]].
 struct Gauss2 {

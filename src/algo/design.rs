@@ -424,7 +424,7 @@ mod tests {
     fn exact_gradient_matches_finite_differences() {
         for sc in [
             Box::new(toy(-5.0, 5.0)) as Box<dyn Scenario>,
-            crate::scenario::registry::build("agv", &[]).unwrap(),
+            crate::registry::build("agv", &[]).unwrap(),
         ] {
             let phis = draw_samples(sc.as_ref(), 16, 3);
             let exact = Objective::new(sc.as_ref(), phis.clone(), 0.1, Gradients::Exact).unwrap();
@@ -548,7 +548,7 @@ mod tests {
 
     #[test]
     fn design_box_reads_smooth_boxes_and_leaves_gaussians_unbounded() {
-        let sc = crate::scenario::registry::build("manipulation", &[]).unwrap();
+        let sc = crate::registry::build("manipulation", &[]).unwrap();
         let (lo, hi) = design_box(&sc.spec().design_prior);
         assert_eq!(lo.len(), 454);
         assert_eq!((lo[0], hi[0], lo[1], hi[1]), (0.0, 10.0, 0.0, 10.0));

@@ -26,6 +26,7 @@ use crate::prior::Prior;
 use crate::rng::{Philox, Stream};
 use crate::sample::targets::Role;
 use crate::sample::{Chains, Kernel, Stats};
+use crate::scenario::design_prior::WithDesignPrior;
 use crate::scenario::{Scenario, Wrt};
 use std::time::Instant;
 
@@ -435,54 +436,4 @@ pub fn argmax(xs: &[f64]) -> usize {
 /// Arithmetic mean (0 for an empty slice).
 pub fn mean(xs: &[f64]) -> f64 {
     xs.iter().sum::<f64>() / xs.len().max(1) as f64
-}
-
-/// A scenario seen through a replaced design prior (e.g. p_θ0(θ; θ₀) centred on
-/// an existing design), delegating every evaluation.
-pub struct WithDesignPrior<'a> {
-    inner: &'a dyn Scenario,
-    spec: crate::scenario::Spec,
-}
-
-impl<'a> WithDesignPrior<'a> {
-    /// Wraps `inner` with design prior `prior` (its dimension must match).
-    pub fn new(inner: &'a dyn Scenario, prior: Prior) -> Result<Self> {
-        if prior.dim() != inner.spec().design_dim() {
-            return Err(Error::input(format!(
-                "design prior has dimension {}, the system {}",
-                prior.dim(),
-                inner.spec().design_dim()
-            )));
-        }
-        let mut spec = inner.spec().clone();
-        spec.design_prior = prior;
-        Ok(WithDesignPrior { inner, spec })
-    }
-}
-
-impl Scenario for WithDesignPrior<'_> {
-    fn spec(&self) -> &crate::scenario::Spec {
-        &self.spec
-    }
-    fn cost(&self, theta: &[f64], phi: &[f64]) -> f64 {
-        self.inner.cost(theta, phi)
-    }
-    fn cost_grad(&self, theta: &[f64], phi: &[f64], wrt: Wrt, grad: &mut [f64]) -> f64 {
-        self.inner.cost_grad(theta, phi, wrt, grad)
-    }
-    fn cost_matrix(&self, thetas: &[f64], phis: &[f64], wrt: Wrt) -> crate::scenario::Evals {
-        self.inner.cost_matrix(thetas, phis, wrt)
-    }
-    fn metric_names(&self) -> Vec<String> {
-        self.inner.metric_names()
-    }
-    fn metrics(&self, theta: &[f64], phi: &[f64]) -> Vec<f64> {
-        self.inner.metrics(theta, phi)
-    }
-    fn initial_designs(&self, seed: u64, n: usize) -> Option<Vec<f64>> {
-        self.inner.initial_designs(seed, n)
-    }
-    fn nominal_design(&self) -> Option<Vec<f64>> {
-        self.inner.nominal_design()
-    }
 }

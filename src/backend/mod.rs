@@ -10,11 +10,14 @@
 pub mod cpu;
 #[cfg(feature = "gpu")]
 pub mod gpu;
+pub mod resident;
 
 use crate::error::Result;
 use crate::sample::targets::Role;
 use crate::sample::{Chains, Kernel, Stats};
 use crate::scenario::{Evals, Scenario, Wrt};
+#[cfg(feature = "gpu")]
+pub use gpu::system::GpuPlugin;
 
 /// One phase of a round: a population advanced K steps against a fixed
 /// counterpart (Algorithm 5.2.1, lines 4 and 5).
@@ -85,7 +88,18 @@ pub trait Engine: Send + Sync {
     }
 }
 
-/// The engine a `--backend` flag names.
+/// A system's GPU kernels where the `gpu` feature is compiled out: a type
+/// with no values, so a system can never declare any.
+#[cfg(not(feature = "gpu"))]
+pub type GpuPlugin = std::sync::Arc<NoGpu>;
+
+/// No GPU kernels (the `gpu` feature is compiled out).
+#[cfg(not(feature = "gpu"))]
+pub enum NoGpu {}
+
+/// The engine a `--backend` flag names, bound to a system's GPU kernels
+/// (`kernels`, from the system's registry capabilities; `None` for a
+/// system without any).
 ///
 /// * `cpu`: the `f64` reference.
 /// * `gpu`: any GPU adapter, software ones included; with none, an error
@@ -93,16 +107,19 @@ pub trait Engine: Send + Sync {
 /// * `auto`: a hardware GPU adapter if there is one (said in one line on
 ///   stderr), systems without GPU kernels then computed on the CPU; else the
 ///   CPU.
-pub fn select(name: &str) -> Result<Box<dyn Engine>> {
+pub fn select(name: &str, kernels: Option<GpuPlugin>) -> Result<Box<dyn Engine>> {
+    #[cfg(not(feature = "gpu"))]
+    let _ = kernels;
     match name {
         "cpu" => Ok(Box::new(cpu::Cpu)),
         #[cfg(feature = "gpu")]
-        "gpu" => Ok(Box::new(gpu::GpuEngine::require()?)),
+        "gpu" => Ok(Box::new(gpu::GpuEngine::require()?.bind(kernels))),
         #[cfg(feature = "gpu")]
         "auto" if !may_have_hardware_gpu() => Ok(Box::new(cpu::Cpu)),
         #[cfg(feature = "gpu")]
         "auto" => match gpu::GpuEngine::open(gpu::device::Want::Hardware, true)? {
             Some(g) => {
+                let g = g.bind(kernels);
                 let i = g.info();
                 eprintln!("backend auto: using GPU {} ({})", i.device, i.driver);
                 Ok(Box::new(g))

@@ -6,7 +6,7 @@
 //! repetitions; figures are medians over repetitions after one warm-up.
 
 use super::common::Common;
-use crate::backend::{self, Engine, Phase};
+use crate::backend::{Engine, Phase};
 use crate::error::{Error, Result};
 use crate::rng::Stream;
 use crate::sample::Chains;
@@ -172,7 +172,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     }
     let r = a.common.resolve(&a.system)?;
     let sc = r.scenario.as_ref();
-    let engine = backend::select(&a.common.backend)?;
+    let engine = r.engine(&a.common.backend)?;
     let seed = a.common.seed;
     let out = a.common.with_pool(|| -> Result<serde_json::Value> {
         let threads = rayon::current_num_threads();

@@ -5,7 +5,7 @@
 //! one-sided KS soundness checks printed as Tables 3.1–3.2, the CDF plot, and
 //! DIR/certificate.json saying in words what was shown.
 
-use crate::backend::{self, Engine};
+use crate::backend::Engine;
 use crate::cli::common::Common;
 use crate::error::{Error, Result};
 use crate::report::OutDir;
@@ -123,7 +123,7 @@ pub fn run(a: &CertifyArgs) -> Result<()> {
             "--blocks and --check-blocks must be at least 10 and --block-size at least 1",
         ));
     }
-    let engine = backend::select(&a.common.backend)?;
+    let engine = r.engine(&a.common.backend)?;
     let out = OutDir::prepare(&a.out, a.overwrite)?;
     let start = Instant::now();
     let cert = a.common.with_pool(|| {

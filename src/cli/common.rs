@@ -2,9 +2,11 @@
 //! `--set`, `--backend`) and their resolution into a system and its
 //! hyper-parameters: defaults of the system, then the TOML file, then `--set`.
 
+use crate::backend::{self, Engine, GpuPlugin};
 use crate::config::Hyper;
 use crate::error::{Error, Result};
-use crate::scenario::{Scenario, registry};
+use crate::registry;
+use crate::scenario::Scenario;
 use std::path::PathBuf;
 
 /// Flags of every computing command.
@@ -38,6 +40,15 @@ pub struct Resolved {
     pub hyper: Hyper,
     /// Every override applied, in order, as `name=value` (for the manifest).
     pub overrides: Vec<String>,
+    /// The system's GPU kernels, from its registry capabilities.
+    pub gpu: Option<GpuPlugin>,
+}
+
+impl Resolved {
+    /// The engine `--backend` names, bound to this system's GPU kernels.
+    pub fn engine(&self, backend: &str) -> Result<Box<dyn Engine>> {
+        backend::select(backend, self.gpu.clone())
+    }
 }
 
 fn split_set(s: &str) -> Result<(String, String)> {
@@ -85,14 +96,14 @@ impl Common {
             pairs.push(split_set(s)?);
         }
         // Constants first: they shape the system, whose defaults come next.
-        let probe = registry::build_in(system, self.case.as_deref(), &[])?;
+        let probe = registry::bind_in(system, self.case.as_deref(), &[])?;
         let mut hyper_pairs = Vec::new();
         let mut consts = Vec::new();
         for (k, v) in &pairs {
             let mut h = Hyper::default();
             if h.set(k, v)? {
                 hyper_pairs.push((k.clone(), v.clone()));
-            } else if probe.spec().constants.has(k) {
+            } else if probe.scenario.spec().constants.has(k) {
                 let x: f64 = v
                     .parse()
                     .map_err(|_| Error::input(format!("--set {k}={v}: '{v}' is not a number")))?;
@@ -104,15 +115,16 @@ impl Common {
                 return Err(Error::input(format!(
                     "--set {k}: not a hyper-parameter ({}) nor a constant of {system} ({})",
                     crate::config::HYPER_NAMES.join(", "),
-                    probe.spec().constants.names().join(", ")
+                    probe.scenario.spec().constants.names().join(", ")
                 )));
             }
         }
-        let scenario = if consts.is_empty() {
+        let built = if consts.is_empty() {
             probe
         } else {
-            registry::build_in(system, self.case.as_deref(), &consts)?
+            registry::bind_in(system, self.case.as_deref(), &consts)?
         };
+        let scenario = built.scenario;
         let mut hyper = scenario.spec().defaults.clone();
         for (k, v) in &hyper_pairs {
             hyper.set(k, v)?;
@@ -122,6 +134,7 @@ impl Common {
             scenario,
             hyper,
             overrides: pairs.iter().map(|(k, v)| format!("{k}={v}")).collect(),
+            gpu: built.gpu,
         })
     }
 

@@ -16,7 +16,7 @@ use super::common::Common;
 use super::flags::RadiumFlags;
 use super::run::interrupt_flag;
 use crate::algo::radium::{self, Control, RadiumResult, RunOptions};
-use crate::backend::{self, Engine};
+use crate::backend::Engine;
 use crate::config::{Algo, Hyper};
 use crate::error::{Error, Result};
 use crate::plot::convergence::{self, Curve, Marker, mean_sd};
@@ -222,7 +222,7 @@ pub fn run(a: &CompareArgs) -> Result<()> {
     a.radium.apply(&mut r.hyper)?;
     let base = r.hyper.clone();
     let sc = r.scenario.as_ref();
-    let engine = backend::select(&a.common.backend)?;
+    let engine = r.engine(&a.common.backend)?;
     let out = OutDir::prepare(&a.out, a.overwrite)?;
     let stop = interrupt_flag();
     let seeds: Vec<u64> = (0..n_seeds as u64).map(|k| a.common.seed + k).collect();

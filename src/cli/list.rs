@@ -1,7 +1,7 @@
 //! `failmode list`: every system with its dimensions, threshold and defaults.
 
 use crate::error::Result;
-use crate::scenario::registry;
+use crate::registry;
 
 /// Flags of `failmode list`.
 #[derive(clap::Args, Debug)]

@@ -8,7 +8,6 @@
 //! half precision (`traces.f16` + `traces.json`, with the rounding error it
 //! introduced, measured).
 
-use crate::backend;
 use crate::error::{Error, Result};
 use crate::predict::{self, Options, Prediction};
 use crate::report::{OutDir, csv};
@@ -103,7 +102,7 @@ pub fn run(args: &PredictArgs) -> Result<()> {
     }
     let (designs, n_designs) = read_designs(&args.design, sc, args.all_designs)?;
     let out = OutDir::prepare(&args.out, args.overwrite)?;
-    let engine = backend::select(&args.common.backend)?;
+    let engine = resolved.engine(&args.common.backend)?;
     let memory = engine.check_memory(sc, Role::Exogenous, h.failures, n_designs)?;
     let start = Instant::now();
     let quiet = !std::io::IsTerminal::is_terminal(&std::io::stderr());

@@ -7,7 +7,7 @@ use super::common::Common;
 use super::flags::RadiumFlags;
 use crate::algo::metrics::wilson;
 use crate::algo::radium::{self, Control, RadiumResult, RoundMetrics, RunOptions};
-use crate::backend::{self, Engine};
+use crate::backend::Engine;
 use crate::config::Hyper;
 use crate::error::{Error, Result};
 use crate::prior::Prior;
@@ -227,7 +227,7 @@ pub fn run(a: &RunArgs) -> Result<()> {
             a.common.seed
         ))
     });
-    let engine = backend::select(&a.common.backend)?;
+    let engine = r.engine(&a.common.backend)?;
     let out = OutDir::prepare(&out_path, a.overwrite)?;
     let stop = interrupt_flag();
     let hyper = r.hyper.clone();

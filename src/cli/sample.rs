@@ -3,7 +3,7 @@
 //! θ ∝ p_θ0(θ)·exp(−J(θ)) with MALA, RMH or plain gradient steps.
 
 use super::common::Common;
-use crate::backend::{self, Phase};
+use crate::backend::Phase;
 use crate::error::{Error, Result};
 use crate::report::{csv, write_atomic};
 use crate::rng::{Philox, Stream};
@@ -112,7 +112,7 @@ pub fn run(a: &SampleArgs) -> Result<()> {
         a.common.seed,
         a.init_mean.map(|m| (m, a.init_std)),
     )?;
-    let engine = backend::select(&a.common.backend)?;
+    let engine = r.engine(&a.common.backend)?;
     let mut chains = Chains::new(x0, d);
     let stats = a.common.with_pool(|| {
         engine.advance(

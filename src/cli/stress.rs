@@ -15,7 +15,7 @@
 
 use super::common::Common;
 use crate::algo::metrics::{PERCENTILE_NAMES, summarize, wilson};
-use crate::backend::{self, Engine};
+use crate::backend::Engine;
 use crate::error::{Error, Result};
 use crate::report::OutDir;
 use crate::report::csv::{self, fmt_num};
@@ -162,7 +162,7 @@ pub fn run(args: &StressArgs) -> Result<()> {
         None
     };
     let t0 = std::time::Instant::now();
-    let engine = backend::select(&args.common.backend)?;
+    let engine = r.engine(&args.common.backend)?;
     let (costs, threads) = args.common.with_pool(|| -> Result<(Vec<f64>, usize)> {
         let c = stress_costs(
             sc,

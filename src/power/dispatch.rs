@@ -671,9 +671,6 @@ impl Scenario for Dispatch {
     fn nominal_design(&self) -> Option<Vec<f64>> {
         Some(self.case_design())
     }
-    fn as_any(&self) -> Option<&dyn std::any::Any> {
-        Some(self)
-    }
     /// Design chains start uniform on the bounds, as the reference's
     /// dispatch sampler does, not at draws of the smooth-uniform density:
     /// with k = 50 per p.u. that density reaches about 1/k = 0.02 p.u.

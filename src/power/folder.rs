@@ -11,8 +11,9 @@
 use super::dispatch::Dispatch;
 use crate::config::Hyper;
 use crate::error::{Error, Result};
+use crate::registry;
 use crate::report::csv;
-use crate::scenario::{Scenario, registry};
+use crate::scenario::Scenario;
 use std::path::{Path, PathBuf};
 
 /// A predicted failure from `failures.csv`.

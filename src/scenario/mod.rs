@@ -8,15 +8,15 @@
 //! directly with a faster batched path, and are tested against their generic
 //! reference.
 //!
-//! [`registry`] names every built-in system; [`Constants`] are the named,
+//! [`crate::registry`] names every built-in system; [`Constants`] are the named,
 //! overridable constants of a system (`--set NAME=VALUE`).
 
 pub mod agv;
 pub mod ballistic;
+pub mod design_prior;
 pub mod double_well;
 pub mod formation;
 pub mod manipulation;
-pub mod registry;
 pub mod satellite;
 pub mod search;
 
@@ -208,12 +208,6 @@ pub trait Scenario: Send + Sync {
     /// prior draws (formation: straight lines plus noise). `None`, the
     /// default, means: draw them from the design prior.
     fn initial_designs(&self, _seed: u64, _n: usize) -> Option<Vec<f64>> {
-        None
-    }
-    /// The concrete system, for backends with kernels specialised to it
-    /// (the GPU's power kernels downcast to the dispatch system); `None`, the
-    /// default, for systems that do not offer it.
-    fn as_any(&self) -> Option<&dyn std::any::Any> {
         None
     }
 }

@@ -672,7 +672,7 @@ pub fn certify(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scenario::registry;
+    use crate::registry;
 
     #[test]
     fn four_normals_per_block_are_standard_and_uncorrelated() {

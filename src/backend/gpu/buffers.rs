@@ -1,9 +1,51 @@
 //! Buffers and dispatch helpers: storage and uniform buffers from host
-//! slices, one-shot compute passes, and blocking read-back.
+//! slices, one-shot compute passes, and blocking read-back; and the wgpu
+//! device as a [`Device`] whose typed buffers ([`GpuBuffer`]) stay on the
+//! GPU until read back.
 
 use super::device::Gpu;
-use crate::error::{Error, Result};
+use crate::backend::resident::Device;
+use crate::error::{Error, GpuError, Result};
+use std::marker::PhantomData;
 use wgpu::util::DeviceExt;
+
+/// A storage buffer of `len` values of `T` on the GPU.
+pub struct GpuBuffer<T> {
+    raw: wgpu::Buffer,
+    len: usize,
+    _values: PhantomData<T>,
+}
+
+impl<T> GpuBuffer<T> {
+    /// The wgpu buffer, for binding it to a kernel.
+    pub fn raw(&self) -> &wgpu::Buffer {
+        &self.raw
+    }
+}
+
+impl Device for Gpu {
+    type Buffer<T: bytemuck::Pod> = GpuBuffer<T>;
+    fn upload<T: bytemuck::Pod>(&self, label: &str, data: &[T]) -> GpuBuffer<T> {
+        GpuBuffer {
+            raw: self.storage(label, data),
+            len: data.len(),
+            _values: PhantomData,
+        }
+    }
+    fn zeros<T: bytemuck::Pod>(&self, label: &str, len: usize) -> GpuBuffer<T> {
+        GpuBuffer {
+            raw: self.storage_zeroed(label, (len * std::mem::size_of::<T>()) as u64),
+            len,
+            _values: PhantomData,
+        }
+    }
+    fn read<T: bytemuck::Pod>(&self, buf: &GpuBuffer<T>) -> Result<Vec<T>> {
+        Gpu::read(self, &buf.raw, buf.len)
+    }
+    fn len<T: bytemuck::Pod>(&self, buf: &GpuBuffer<T>) -> usize {
+        buf.len
+    }
+}
 
 /// Buffer usages of a storage buffer that is written by the host, read and
 /// written by kernels, and copied out.
@@ -103,15 +145,16 @@ impl Gpu {
         slice.map_async(wgpu::MapMode::Read, move |r| {
             let _ = tx.send(r);
         });
+        let failed = |msg: String| Error::from(GpuError::Device(msg));
         self.device
             .poll(wgpu::PollType::wait_indefinitely())
-            .map_err(|e| Error::runtime(format!("GPU: waiting for the device failed: {e}")))?;
+            .map_err(|e| failed(format!("waiting for the device failed: {e}")))?;
         rx.recv()
-            .map_err(|_| Error::runtime("GPU: read-back was dropped"))?
-            .map_err(|e| Error::runtime(format!("GPU: cannot map the read-back buffer: {e}")))?;
+            .map_err(|_| failed("read-back was dropped".into()))?
+            .map_err(|e| failed(format!("cannot map the read-back buffer: {e}")))?;
         let view = slice
             .get_mapped_range()
-            .map_err(|e| Error::runtime(format!("GPU: cannot read the mapped buffer: {e:?}")))?;
+            .map_err(|e| failed(format!("cannot read the mapped buffer: {e:?}")))?;
         let out = bytemuck::cast_slice::<u8, T>(&view[..bytes as usize]).to_vec();
         drop(view);
         staging.unmap();
@@ -135,9 +178,12 @@ pub fn grid(n: usize, wg: u32, max_dim: u32) -> Result<([u32; 2], u32)> {
     let x = groups.min(max_dim as usize);
     let y = groups.div_ceil(x);
     if y > max_dim as usize {
-        return Err(Error::runtime(format!(
-            "GPU: {n} invocations need {groups} workgroups, more than {max_dim}² the adapter allows"
-        )));
+        return Err(GpuError::Grid {
+            what: format!("{n} invocations in {groups} workgroups"),
+            count: n as u64,
+            limit: max_dim as u64 * max_dim as u64 * wg as u64,
+        }
+        .into());
     }
     Ok(([x as u32, y as u32], x as u32 * wg))
 }

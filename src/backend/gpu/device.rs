@@ -20,7 +20,9 @@ pub enum Want {
     Any,
 }
 
-/// A device and its queue, with what the adapter says about itself.
+/// A device and its queue, with what the adapter says about itself; clones
+/// share the device.
+#[derive(Clone)]
 pub struct Gpu {
     /// The logical device.
     pub device: wgpu::Device,

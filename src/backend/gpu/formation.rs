@@ -1,8 +1,9 @@
-//! The formation system on the GPU (seed section 5.3.1, B.1.3; SCENARIOS.md
-//! "formation"): pair costs with gradients by per-drone forward tangents,
-//! stress tests, and sampler phases, kernels in `shaders/` (formation.wgsl,
-//! eigen.wgsl, formation_pair.wgsl, formation_rollout.wgsl,
-//! formation_stress.wgsl; the sampler job is shared with search).
+//! The formation system on the GPU (thesis section 5.3.1, appendix B.1.3):
+//! pair costs with gradients by per-drone forward tangents, stress tests,
+//! and sampler phases, kernels in `shaders/` (formation.wgsl, eigen.wgsl,
+//! formation_pair.wgsl, formation_rollout.wgsl, formation_stress.wgsl; the
+//! sampler job is shared with search), offered to the engine as the plug-in
+//! [`FormationGpu`].
 //!
 //! Unlike search, where a counterpart robot's path is the same against every
 //! own member and is computed once per batch, every drone's trajectory here
@@ -16,23 +17,96 @@ use super::memory;
 use super::phase::SamplerJob;
 use super::search::{prior_terms, to_f32};
 use super::shaders::{FormationConsts, Job, WG};
+use super::system::{GpuSystem, ShaderModule};
 use crate::backend::Phase;
-use crate::error::{Error, Result};
+use crate::error::{Error, GpuError, Result};
 use crate::sample::targets::Role;
 use crate::sample::{Chains, Stats};
-use crate::scenario::formation::{Formation, PRESETS};
+use crate::scenario::formation::Formation;
 use crate::scenario::{Evals, Scenario, System, Wrt};
 
 /// Iterations of the probe loop that detects a cut-short invocation
 /// (formation_chunk.wgsl).
 pub const PROBE: u32 = 2;
 
-/// The formation system behind a scenario, rebuilt from its name and
-/// constants; `None` when the scenario is not a formation preset.
-pub fn formation_of(sc: &dyn Scenario) -> Option<Formation> {
-    let spec = sc.spec();
-    let p = PRESETS.iter().find(|p| p.name == spec.name)?;
-    Formation::new(p, spec.constants.clone()).ok()
+/// The GPU kernels of one formation preset with its constants.
+pub struct FormationGpu {
+    formation: Formation,
+}
+
+impl FormationGpu {
+    /// The kernels of `formation` (its constants are compiled into them).
+    pub fn new(formation: Formation) -> FormationGpu {
+        FormationGpu { formation }
+    }
+}
+
+impl GpuSystem for FormationGpu {
+    fn name(&self) -> &str {
+        &System::spec(&self.formation).name
+    }
+    fn dims(&self) -> (usize, usize) {
+        let s = System::spec(&self.formation);
+        (s.design_dim(), s.exogenous_dim())
+    }
+    fn modules(&self) -> Vec<ShaderModule> {
+        let mut out = Vec::new();
+        for wrt in [Wrt::None, Wrt::Design, Wrt::Exogenous] {
+            let c = FormationConsts::of(&self.formation, wrt);
+            for job in [Job::Rollout, Job::Stress, Job::Sampler] {
+                if (job == Job::Stress) != (wrt == Wrt::None) {
+                    continue;
+                }
+                if let Some(source) = c.module(job) {
+                    out.push(ShaderModule {
+                        label: format!("{job:?} ({wrt:?})"),
+                        source,
+                        entries: vec![job.entry()],
+                    });
+                }
+            }
+        }
+        out
+    }
+    fn cost_matrix(
+        &self,
+        engine: &GpuEngine,
+        thetas: &[f64],
+        phis: &[f64],
+        wrt: Wrt,
+    ) -> Result<Evals> {
+        engine.formation_matrix(&self.formation, thetas, phis, wrt)
+    }
+    /// On drivers without a loop bound: every chain advanced `phase.steps`
+    /// steps in one dispatch ([`GpuEngine::formation_advance_fused`]). On
+    /// llvmpipe a phase of 600-step rollouts cannot fit one invocation's
+    /// 65535 loop iterations (K steps × n counterparts × 600 time steps
+    /// alone exceed it at K = 50, n = 5), so the host runs the sampler (the
+    /// CPU's code, same Philox draws and acceptance) and every step's
+    /// population costs and gradients, P × n pairs, are one windowed GPU
+    /// batch ([`GpuEngine::formation_matrix`]); likewise where the fused
+    /// kernel reports it was cut short.
+    fn fused_phase(
+        &self,
+        engine: &GpuEngine,
+        sc: &dyn Scenario,
+        phase: &Phase,
+        chains: &mut Chains,
+    ) -> Result<Option<Stats>> {
+        if engine.gpu.loop_limited() {
+            return Ok(None);
+        }
+        engine.formation_advance_fused(&self.formation, sc, phase, chains)
+    }
+    fn footprint(
+        &self,
+        engine: &GpuEngine,
+        role: Role,
+        population: usize,
+        counterpart: usize,
+    ) -> Result<u64> {
+        engine.formation_memory(&self.formation, role, population, counterpart)
+    }
 }
 
 impl GpuEngine {
@@ -142,11 +216,13 @@ impl GpuEngine {
             let truncated = gpu.read::<u32>(&flag, 1)?[0] != 0;
             if truncated {
                 if !windowed || window == 1 {
-                    return Err(Error::runtime(format!(
-                        "GPU: the driver cut the formation kernel's loops short at a window of \
-                         {window} step(s) ({}); use --backend cpu",
-                        self.gpu.info.name
-                    )));
+                    return Err(GpuError::LoopBound {
+                        kernel: format!("the formation kernel at a window of {window} step(s)"),
+                        adapter: self.gpu.info.name.clone(),
+                        need: None,
+                        limit: super::power::net::LAVAPIPE_LOOP_LIMIT as u64,
+                    }
+                    .into());
                 }
                 window = window.div_ceil(2);
                 continue;
@@ -164,38 +240,15 @@ impl GpuEngine {
         Ok(ev)
     }
 
-    /// One sampler phase of a formation preset. On drivers without a loop
-    /// bound: every chain advanced `phase.steps` steps in one dispatch
-    /// (sampler.wgsl with formation_pair.wgsl, [`Self::formation_advance_fused`]).
-    /// On llvmpipe a phase of 600-step rollouts cannot fit one invocation's
-    /// 65535 loop iterations (K steps × n counterparts × 600 time steps alone
-    /// exceed it at K = 50, n = 5), so the host runs the sampler (the CPU's
-    /// code, same Philox draws and acceptance) and every step's population
-    /// costs and gradients, P × n pairs, are one windowed GPU batch
-    /// ([`Self::formation_matrix`], [`Self::host_advance`]); likewise where
-    /// the fused kernel reports it was cut short.
-    pub fn formation_advance(
-        &self,
-        f: &Formation,
-        sc: &dyn Scenario,
-        phase: &Phase,
-        chains: &mut Chains,
-    ) -> Result<Stats> {
-        if !self.gpu.loop_limited() {
-            if let Some(stats) = self.formation_advance_fused(f, phase, chains)? {
-                return Ok(stats);
-            }
-        }
-        self.host_advance(sc, phase, chains)
-    }
-
     /// One sampler phase in one dispatch (sampler.wgsl with
     /// formation_pair.wgsl): K steps of every chain, no read-back between
-    /// steps. `Ok(None)`, chains untouched, where the driver cut the
-    /// kernel's loops short (llvmpipe, unless the rollouts are short).
+    /// steps, the priors those of `sc`. `Ok(None)`, chains untouched, where
+    /// the driver cut the kernel's loops short (llvmpipe, unless the
+    /// rollouts are short) or the prior has no GPU form.
     pub fn formation_advance_fused(
         &self,
         f: &Formation,
+        sc: &dyn Scenario,
         phase: &Phase,
         chains: &mut Chains,
     ) -> Result<Option<Stats>> {
@@ -226,14 +279,15 @@ impl GpuEngine {
         if p == 0 {
             return Ok(Some(Stats::default()));
         }
-        let spec = System::spec(f);
+        let spec = sc.spec();
         let prior = if wrt == Wrt::Design {
             &spec.design_prior
         } else {
             &spec.exogenous_prior
         };
-        let terms =
-            prior_terms(prior).ok_or_else(|| Error::runtime("GPU: this prior has no GPU form"))?;
+        let Some(terms) = prior_terms(prior) else {
+            return Ok(None);
+        };
         memory::formation_sampler(p, d, n_other, d_other)
             .check(&self.gpu.limits, "GPU sampler phase")?;
         let other = self.gpu.storage("counterpart", &to_f32(phase.counterpart));
@@ -251,7 +305,7 @@ impl GpuEngine {
     /// Device bytes of a formation sampler phase, checked against the
     /// limits: the fused kernel's buffers, or on llvmpipe those of the
     /// per-step cost batch (P × n pairs with gradients and their windowed
-    /// rollout state), whichever path [`Self::formation_advance`] takes.
+    /// rollout state), whichever path [`FormationGpu`]'s phase takes.
     pub fn formation_memory(
         &self,
         f: &Formation,

@@ -1,246 +1,343 @@
 //! Host mirrors of the WGSL uniform and storage structs (`bytemuck::Pod`),
-//! tested field by field against the offsets naga computes for the shaders.
+//! generated with their WGSL declarations from one table per struct
+//! ([`gpu_struct!`]): the host `#[repr(C)]` struct, the WGSL `struct` text
+//! that [`prelude`] prepends to every module, and the field offsets the
+//! layout test compares with naga's, so the three cannot drift apart.
+//!
+//! Binding numbers are named here too ([`sampler_binding`]) and emitted into
+//! the same prelude as WGSL constants, for host and shader to share.
 
-use bytemuck::{Pod, Zeroable};
+use bytemuck::Pod;
 
-/// `PathsParams` of paths.wgsl and `ReduceParams` of reduce.wgsl /
-/// philox_check.wgsl: a count and an offset, padded to 16 bytes.
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
-pub struct CountParams {
-    /// Members, values or cases.
-    pub n: u32,
-    /// First element (reductions only).
-    pub offset: u32,
-    /// Padding.
-    pub _pad: [u32; 2],
+/// A host struct with a WGSL twin generated from the same field table.
+pub trait WgslStruct: Pod {
+    /// The struct's name, in Rust and WGSL alike.
+    const NAME: &'static str;
+    /// (WGSL field name, WGSL type, host byte offset) of every field, in
+    /// order; padding arrays (names starting with `_`) as one `u32` per word.
+    fn fields() -> Vec<(String, String, usize)>;
+    /// The WGSL declaration.
+    fn wgsl() -> String {
+        let mut s = format!("struct {} {{\n", Self::NAME);
+        for (name, ty, _) in Self::fields() {
+            s.push_str(&format!("    {name}: {ty},\n"));
+        }
+        s.push_str("}\n");
+        s
+    }
 }
 
-/// `PairParams` of rollout.wgsl.
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
-pub struct PairParams {
-    /// Designs (rows).
-    pub n: u32,
-    /// Exogenous samples (columns).
-    pub m: u32,
-    /// Invocations per row of the 2-D dispatch grid.
-    pub row_stride: u32,
-    /// 1 to compute gradients.
-    pub want_grad: u32,
+/// A field type a [`gpu_struct!`] table may use: a 4-byte scalar or an
+/// array of them.
+pub trait WgslType {
+    /// The WGSL scalar, `u32` or `f32`.
+    const SCALAR: &'static str;
+    /// Scalars in the field.
+    const LEN: usize;
 }
 
-/// `StressParams` of stress.wgsl.
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
-pub struct StressParams {
-    /// Designs.
-    pub n: u32,
-    /// Exogenous samples.
-    pub m: u32,
-    /// Invocations per row of the 2-D dispatch grid.
-    pub row_stride: u32,
-    /// J*.
-    pub threshold: f32,
+impl WgslType for u32 {
+    const SCALAR: &'static str = "u32";
+    const LEN: usize = 1;
 }
 
-/// `WindowParams` of the windowed formation jobs (formation_chunk.wgsl): a
-/// batch of pairs advanced over the time steps [t0, t1).
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
-pub struct WindowParams {
-    /// Designs (rows).
-    pub n: u32,
-    /// Exogenous samples (columns).
-    pub m: u32,
-    /// Invocations per row of the 2-D dispatch grid.
-    pub row_stride: u32,
-    /// 1 to write gradients (rollout).
-    pub want_grad: u32,
-    /// J* (stress).
-    pub threshold: f32,
-    /// First time step of the window.
-    pub t0: u32,
-    /// One past the last time step of the window.
-    pub t1: u32,
-    /// Iterations of the final probe loop (formation_chunk.wgsl).
-    pub probe: u32,
-    /// Loop bound of eigen.wgsl (the drones n).
-    pub loop_n: u32,
-    /// Loop bound of the tangent lanes (formation.wgsl).
-    pub loop_l: u32,
-    /// Padding.
-    pub _pad: [u32; 2],
+impl WgslType for f32 {
+    const SCALAR: &'static str = "f32";
+    const LEN: usize = 1;
 }
 
-/// `SamplerParams` of sampler.wgsl.
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
-pub struct SamplerParams {
-    /// Chains.
-    pub n_chains: u32,
-    /// Counterpart members.
-    pub n_other: u32,
-    /// Steps K.
-    pub steps: u32,
-    /// Global index of the first step.
-    pub step_offset: u32,
-    /// 0 MALA, 1 RMH, 2 quench.
-    pub kernel: u32,
-    /// Seed, low word.
-    pub seed_lo: u32,
-    /// Seed, high word.
-    pub seed_hi: u32,
-    /// Philox stream of the proposal noise.
-    pub stream_propose: u32,
-    /// Philox stream of the accept uniforms.
-    pub stream_accept: u32,
-    /// Offset added to chain indices.
-    pub chain_offset: u32,
-    /// Loop bound read by a system's kernels (formation: the drones for
-    /// eigen.wgsl), 0 where unused.
-    pub loop_n: u32,
-    /// Second loop bound (formation: the tangent lanes), 0 where unused.
-    pub loop_l: u32,
-    /// Step size ε.
-    pub eps: f32,
-    /// Clipping constant (negative: none).
-    pub clip: f32,
-    /// τ·L.
-    pub weight: f32,
-    /// J*.
-    pub threshold: f32,
-    /// Iterations of the final probe loop (a cut-short dispatch counts
-    /// fewer).
-    pub probe: u32,
-    /// Padding.
-    pub _pad_end: [u32; 3],
+impl<T: WgslType, const N: usize> WgslType for [T; N] {
+    const SCALAR: &'static str = T::SCALAR;
+    const LEN: usize = N;
 }
 
-/// `PhiloxCase` of philox_check.wgsl.
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
-pub struct PhiloxCase {
-    /// (c0, c1, c2, c3).
-    pub counter: [u32; 4],
-    /// (k0, k1, unused, unused).
-    pub key: [u32; 4],
+/// The WGSL fields of one host field: a scalar; a padding array as
+/// scalars `name0, name1, …`; any other array as a `vecN`.
+pub fn wgsl_fields<T: WgslType>(name: &str, offset: usize) -> Vec<(String, String, usize)> {
+    match T::LEN {
+        1 => vec![(name.to_string(), T::SCALAR.to_string(), offset)],
+        n if name.starts_with('_') => (0..n)
+            .map(|k| (format!("{name}{k}"), T::SCALAR.to_string(), offset + 4 * k))
+            .collect(),
+        n => vec![(name.to_string(), format!("vec{n}<{}>", T::SCALAR), offset)],
+    }
 }
 
-/// `PhiloxOut` of philox_check.wgsl.
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
-pub struct PhiloxOut {
-    /// The four output words.
-    pub words: [u32; 4],
-    /// Box–Muller normals from words 0 and 1.
-    pub normals: [f32; 2],
-    /// ln u(word 0).
-    pub ln_uniform: f32,
-    /// u(word 0).
-    pub uniform: f32,
+/// Declares a host struct and its WGSL twin from one table of fields.
+#[macro_export]
+macro_rules! gpu_struct {
+    ($(#[$meta:meta])* pub struct $name:ident {
+        $($(#[$fmeta:meta])* pub $field:ident : $ty:ty),* $(,)?
+    }) => {
+        $(#[$meta])*
+        #[repr(C)]
+        #[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
+        pub struct $name {
+            $($(#[$fmeta])* pub $field: $ty),*
+        }
+        impl $crate::backend::gpu::layout::WgslStruct for $name {
+            const NAME: &'static str = stringify!($name);
+            fn fields() -> Vec<(String, String, usize)> {
+                let mut out = Vec::new();
+                $(out.extend($crate::backend::gpu::layout::wgsl_fields::<$ty>(
+                    stringify!($field),
+                    std::mem::offset_of!($name, $field),
+                ));)*
+                out
+            }
+        }
+    };
+}
+
+gpu_struct! {
+    /// `CountParams` of paths.wgsl, reduce.wgsl and philox_check.wgsl: a
+    /// count and an offset, padded to 16 bytes.
+    pub struct CountParams {
+        /// Members, values or cases.
+        pub n: u32,
+        /// First element (reductions only).
+        pub offset: u32,
+        /// Padding.
+        pub _pad: [u32; 2],
+    }
+}
+
+gpu_struct! {
+    /// `PairParams` of rollout.wgsl.
+    pub struct PairParams {
+        /// Designs (rows).
+        pub n: u32,
+        /// Exogenous samples (columns).
+        pub m: u32,
+        /// Invocations per row of the 2-D dispatch grid.
+        pub row_stride: u32,
+        /// 1 to compute gradients.
+        pub want_grad: u32,
+    }
+}
+
+gpu_struct! {
+    /// `StressParams` of stress.wgsl.
+    pub struct StressParams {
+        /// Designs.
+        pub n: u32,
+        /// Exogenous samples.
+        pub m: u32,
+        /// Invocations per row of the 2-D dispatch grid.
+        pub row_stride: u32,
+        /// J*.
+        pub threshold: f32,
+    }
+}
+
+gpu_struct! {
+    /// `WindowParams` of the windowed formation jobs (formation_chunk.wgsl):
+    /// a batch of pairs advanced over the time steps [t0, t1).
+    pub struct WindowParams {
+        /// Designs (rows).
+        pub n: u32,
+        /// Exogenous samples (columns).
+        pub m: u32,
+        /// Invocations per row of the 2-D dispatch grid.
+        pub row_stride: u32,
+        /// 1 to write gradients (rollout).
+        pub want_grad: u32,
+        /// J* (stress).
+        pub threshold: f32,
+        /// First time step of the window.
+        pub t0: u32,
+        /// One past the last time step of the window.
+        pub t1: u32,
+        /// Iterations of the final probe loop (formation_chunk.wgsl).
+        pub probe: u32,
+        /// Loop bound of eigen.wgsl (the drones n).
+        pub loop_n: u32,
+        /// Loop bound of the tangent lanes (formation.wgsl).
+        pub loop_l: u32,
+        /// Padding.
+        pub _pad: [u32; 2],
+    }
+}
+
+gpu_struct! {
+    /// `SamplerParams` of sampler.wgsl.
+    pub struct SamplerParams {
+        /// Chains.
+        pub n_chains: u32,
+        /// Counterpart members.
+        pub n_other: u32,
+        /// Steps K.
+        pub steps: u32,
+        /// Global index of the first step.
+        pub step_offset: u32,
+        /// 0 MALA, 1 RMH, 2 quench.
+        pub kernel: u32,
+        /// Seed, low word.
+        pub seed_lo: u32,
+        /// Seed, high word.
+        pub seed_hi: u32,
+        /// Philox stream of the proposal noise.
+        pub stream_propose: u32,
+        /// Philox stream of the accept uniforms.
+        pub stream_accept: u32,
+        /// Offset added to chain indices.
+        pub chain_offset: u32,
+        /// Loop bound read by a system's kernels (formation: the drones for
+        /// eigen.wgsl), 0 where unused.
+        pub loop_n: u32,
+        /// Second loop bound (formation: the tangent lanes), 0 where unused.
+        pub loop_l: u32,
+        /// Step size ε.
+        pub eps: f32,
+        /// Clipping constant (negative: none).
+        pub clip: f32,
+        /// τ·L.
+        pub weight: f32,
+        /// J*.
+        pub threshold: f32,
+        /// Iterations of the final probe loop (a cut-short dispatch counts
+        /// fewer).
+        pub probe: u32,
+        /// Padding.
+        pub _pad_end: [u32; 3],
+    }
+}
+
+gpu_struct! {
+    /// `PhiloxCase` of philox_check.wgsl.
+    pub struct PhiloxCase {
+        /// (c0, c1, c2, c3).
+        pub counter: [u32; 4],
+        /// (k0, k1, unused, unused).
+        pub key: [u32; 4],
+    }
+}
+
+gpu_struct! {
+    /// `PhiloxOut` of philox_check.wgsl.
+    pub struct PhiloxOut {
+        /// The four output words.
+        pub words: [u32; 4],
+        /// Box–Muller normals from words 0 and 1.
+        pub normals: [f32; 2],
+        /// ln u(word 0).
+        pub ln_uniform: f32,
+        /// u(word 0).
+        pub uniform: f32,
+    }
+}
+
+/// Binding numbers of the sampler job (sampler.wgsl and each system's pair
+/// piece): the host binds its buffers by these names, the shaders declare
+/// them by the `SAMPLER_*` constants the prelude emits.
+pub mod sampler_binding {
+    /// The uniform [`super::SamplerParams`].
+    pub const PARAMS: u32 = 0;
+    /// The counterpart (search: its paths; formation: its raw parameters).
+    pub const COUNTERPART: u32 = 1;
+    /// Per-coordinate prior terms.
+    pub const PRIOR: u32 = 2;
+    /// Chain states.
+    pub const STATE: u32 = 3;
+    /// ℓ of each chain.
+    pub const LOGP: u32 = 4;
+    /// Clipped ∇ℓ of each chain.
+    pub const GRAD: u32 = 5;
+    /// Accepted and non-finite counts.
+    pub const COUNTS: u32 = 6;
+    /// The flag a cut-short dispatch leaves unset.
+    pub const TRUNCATED: u32 = 7;
+    /// (WGSL constant, binding) of each, for the prelude.
+    pub const ALL: [(&str, u32); 8] = [
+        ("SAMPLER_PARAMS", PARAMS),
+        ("SAMPLER_COUNTERPART", COUNTERPART),
+        ("SAMPLER_PRIOR", PRIOR),
+        ("SAMPLER_STATE", STATE),
+        ("SAMPLER_LOGP", LOGP),
+        ("SAMPLER_GRAD", GRAD),
+        ("SAMPLER_COUNTS", COUNTS),
+        ("SAMPLER_TRUNCATED", TRUNCATED),
+    ];
+}
+
+/// The WGSL prelude every module starts with: the declarations of every
+/// struct of this table and the named binding numbers.
+pub fn prelude() -> String {
+    let mut s = String::new();
+    for (name, b) in sampler_binding::ALL {
+        s.push_str(&format!("const {name}: u32 = {b}u;\n"));
+    }
+    for decl in [
+        CountParams::wgsl(),
+        PairParams::wgsl(),
+        StressParams::wgsl(),
+        WindowParams::wgsl(),
+        SamplerParams::wgsl(),
+        PhiloxCase::wgsl(),
+        PhiloxOut::wgsl(),
+    ] {
+        s.push_str(&decl);
+    }
+    s
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::backend::gpu::naga_check::check_layout as check;
-    use crate::backend::gpu::shaders::{self, Job, SearchConsts};
+    use crate::backend::gpu::naga_check::check_struct as check;
+    use crate::backend::gpu::shaders::{self, FormationConsts, Job, SearchConsts};
+    use crate::scenario::Wrt;
+    use crate::scenario::formation::{Formation, PRESETS as FORMATIONS};
     use crate::scenario::search::{PRESETS, Search};
-    use std::mem::{offset_of, size_of};
+
+    #[test]
+    fn generated_declarations_read_as_the_table_says() {
+        assert_eq!(
+            CountParams::wgsl(),
+            "struct CountParams {\n    n: u32,\n    offset: u32,\n    _pad0: u32,\n    \
+             _pad1: u32,\n}\n"
+        );
+        let out = PhiloxOut::fields();
+        assert_eq!(out[0].1, "vec4<u32>");
+        assert_eq!(out[1].1, "vec2<f32>");
+        assert!(prelude().contains("const SAMPLER_TRUNCATED: u32 = 7u;"));
+    }
 
     #[test]
     fn host_and_shader_struct_layouts_match() {
-        let s = Search::new(&PRESETS[0], Search::constants(&PRESETS[0])).unwrap();
-        let c = SearchConsts::of(&s, false);
-        check(
-            &c.module(Job::Sampler),
-            "SamplerParams",
-            size_of::<SamplerParams>(),
-            &[
-                ("n_chains", offset_of!(SamplerParams, n_chains)),
-                ("n_other", offset_of!(SamplerParams, n_other)),
-                ("steps", offset_of!(SamplerParams, steps)),
-                ("step_offset", offset_of!(SamplerParams, step_offset)),
-                ("kernel", offset_of!(SamplerParams, kernel)),
-                ("seed_lo", offset_of!(SamplerParams, seed_lo)),
-                ("seed_hi", offset_of!(SamplerParams, seed_hi)),
-                ("stream_propose", offset_of!(SamplerParams, stream_propose)),
-                ("stream_accept", offset_of!(SamplerParams, stream_accept)),
-                ("chain_offset", offset_of!(SamplerParams, chain_offset)),
-                ("loop_n", offset_of!(SamplerParams, loop_n)),
-                ("loop_l", offset_of!(SamplerParams, loop_l)),
-                ("eps", offset_of!(SamplerParams, eps)),
-                ("clip", offset_of!(SamplerParams, clip)),
-                ("weight", offset_of!(SamplerParams, weight)),
-                ("threshold", offset_of!(SamplerParams, threshold)),
-                ("probe", offset_of!(SamplerParams, probe)),
-            ],
-        );
-        check(
-            &c.module(Job::Rollout),
-            "PairParams",
-            size_of::<PairParams>(),
-            &[
-                ("n", offset_of!(PairParams, n)),
-                ("m", offset_of!(PairParams, m)),
-                ("row_stride", offset_of!(PairParams, row_stride)),
-                ("want_grad", offset_of!(PairParams, want_grad)),
-            ],
-        );
-        check(
-            &c.module(Job::Stress),
-            "StressParams",
-            size_of::<StressParams>(),
-            &[
-                ("n", offset_of!(StressParams, n)),
-                ("m", offset_of!(StressParams, m)),
-                ("row_stride", offset_of!(StressParams, row_stride)),
-                ("threshold", offset_of!(StressParams, threshold)),
-            ],
-        );
-        check(
-            &c.module(Job::Paths),
-            "PathsParams",
-            size_of::<CountParams>(),
-            &[("members", offset_of!(CountParams, n))],
-        );
-        check(
-            &shaders::reduce_module(),
-            "ReduceParams",
-            size_of::<CountParams>(),
-            &[
-                ("n", offset_of!(CountParams, n)),
-                ("offset", offset_of!(CountParams, offset)),
-            ],
-        );
-        use crate::backend::gpu::shaders::FormationConsts;
-        use crate::scenario::Wrt;
-        use crate::scenario::formation::{Formation, PRESETS as FORMATIONS};
-        let f = Formation::new(&FORMATIONS[0], Formation::constants()).unwrap();
-        for (wrt, job) in [
-            (Wrt::Design, Job::Rollout),
-            (Wrt::Exogenous, Job::Rollout),
-            (Wrt::None, Job::Stress),
-        ] {
-            check(
-                &FormationConsts::of(&f, wrt).module(job).unwrap(),
-                "WindowParams",
-                size_of::<WindowParams>(),
-                &[
-                    ("n", offset_of!(WindowParams, n)),
-                    ("m", offset_of!(WindowParams, m)),
-                    ("row_stride", offset_of!(WindowParams, row_stride)),
-                    ("want_grad", offset_of!(WindowParams, want_grad)),
-                    ("threshold", offset_of!(WindowParams, threshold)),
-                    ("t0", offset_of!(WindowParams, t0)),
-                    ("t1", offset_of!(WindowParams, t1)),
-                    ("probe", offset_of!(WindowParams, probe)),
-                    ("loop_n", offset_of!(WindowParams, loop_n)),
-                    ("loop_l", offset_of!(WindowParams, loop_l)),
-                ],
-            );
+        for p in PRESETS {
+            let s = Search::new(p, Search::constants(p)).unwrap();
+            for own_seek in [true, false] {
+                let c = SearchConsts::of(&s, own_seek);
+                check::<SamplerParams>(&c.module(Job::Sampler));
+                check::<PairParams>(&c.module(Job::Rollout));
+                check::<StressParams>(&c.module(Job::Stress));
+                check::<CountParams>(&c.module(Job::Paths));
+            }
         }
+        check::<CountParams>(&shaders::reduce_module());
+        for p in FORMATIONS {
+            let f = Formation::new(p, Formation::constants()).unwrap();
+            for (wrt, job) in [
+                (Wrt::Design, Job::Rollout),
+                (Wrt::Exogenous, Job::Rollout),
+                (Wrt::None, Job::Stress),
+            ] {
+                check::<WindowParams>(&FormationConsts::of(&f, wrt).module(job).unwrap());
+            }
+            for wrt in [Wrt::Design, Wrt::Exogenous] {
+                let c = FormationConsts::of(&f, wrt);
+                check::<SamplerParams>(&c.module(Job::Sampler).unwrap());
+            }
+        }
+        let pc = shaders::philox_check_module();
+        check::<PhiloxCase>(&pc);
+        check::<PhiloxOut>(&pc);
+        check::<CountParams>(&pc);
+    }
+
+    #[test]
+    fn the_windowed_state_size_matches_the_host() {
         // The rollout state kept between windows: SW of formation.wgsl (as
         // naga evaluates it) against the host's buffer size, every preset
         // and derivative.
@@ -265,32 +362,5 @@ mod tests {
                 assert_eq!(*sw as usize, c.state_floats(), "{} {wrt:?}", p.name);
             }
         }
-        // The sampler module of formation declares the same SamplerParams.
-        let fs = FormationConsts::of(&f, Wrt::Exogenous)
-            .module(Job::Sampler)
-            .unwrap();
-        let (span, _) = crate::backend::gpu::naga_check::struct_layout(&fs, "SamplerParams");
-        assert_eq!(span as usize, size_of::<SamplerParams>());
-        let pc = shaders::philox_check_module();
-        check(
-            &pc,
-            "PhiloxCase",
-            size_of::<PhiloxCase>(),
-            &[
-                ("counter", offset_of!(PhiloxCase, counter)),
-                ("key", offset_of!(PhiloxCase, key)),
-            ],
-        );
-        check(
-            &pc,
-            "PhiloxOut",
-            size_of::<PhiloxOut>(),
-            &[
-                ("words", offset_of!(PhiloxOut, words)),
-                ("normals", offset_of!(PhiloxOut, normals)),
-                ("ln_uniform", offset_of!(PhiloxOut, ln_uniform)),
-                ("uniform", offset_of!(PhiloxOut, uniform)),
-            ],
-        );
     }
 }

@@ -25,7 +25,7 @@
 //! Every single buffer must fit `max_storage_buffer_binding_size` and
 //! `max_buffer_size`; a run that does not is refused with the figures.
 
-use crate::error::{Error, Result};
+use crate::error::{GpuError, Result};
 
 /// The buffers of one GPU job: (name, bytes).
 #[derive(Clone, Debug, Default)]
@@ -48,22 +48,18 @@ impl Footprint {
             .min(limits.max_buffer_size);
         for (name, b) in &self.buffers {
             if *b > cap {
-                return Err(Error::runtime(format!(
-                    "{what}: needs {} MiB of device memory in all; its {name} buffer alone is {} MiB, \
-                     over this adapter's limit of {} MiB per storage buffer; use smaller populations \
-                     or --backend cpu",
-                    mib(self.total()),
-                    mib(*b),
-                    mib(cap)
-                )));
+                return Err(GpuError::DeviceMemory {
+                    job: what.to_string(),
+                    buffer: name,
+                    need: *b,
+                    limit: cap,
+                    total: self.total(),
+                }
+                .into());
             }
         }
         Ok(())
     }
-}
-
-fn mib(b: u64) -> String {
-    format!("{:.1}", b as f64 / (1024.0 * 1024.0))
 }
 
 /// The footprint of one sampler phase (formula in the module doc).
@@ -210,7 +206,18 @@ mod tests {
             max_storage_buffer_binding_size: 1 << 20,
             ..Default::default()
         };
-        let e = f.check(&small, "predict").unwrap_err().to_string();
+        let err = f.check(&small, "predict").unwrap_err();
+        // Typed: a caller can retry with a population that fits.
+        match &err {
+            crate::Error::Gpu(GpuError::DeviceMemory {
+                need, limit, total, ..
+            }) => {
+                assert_eq!((*need, *limit), (4 * 65536 * 50, 1 << 20));
+                assert_eq!(*total, f.total());
+            }
+            other => panic!("not a DeviceMemory error: {other:?}"),
+        }
+        let e = err.to_string();
         assert!(e.contains("12.5 MiB") && e.contains("1.0 MiB"), "{e}");
         assert!(f.check(&wgpu::Limits::default(), "predict").is_ok());
     }

@@ -7,10 +7,13 @@
 //! tangents, and a whole sampler phase (K MALA, RMH or quench steps of every
 //! chain against a fixed counterpart) in one dispatch.
 //!
-//! Kernels exist for the search and formation presets and the power
-//! dispatch systems (module [`power`]). For other systems the engine either
-//! refuses (`--backend gpu`) or hands the work to the CPU engine
-//! (`--backend auto`), saying so once.
+//! A system's kernels come as a plug-in ([`system::GpuSystem`]: search,
+//! formation and the power dispatch systems implement it in their modules),
+//! which the registry builds with the system and [`GpuEngine::bind`] binds
+//! to the engine; the engine dispatches every cost matrix, sampler phase and
+//! memory check through it. Without one the engine either refuses
+//! ([`GpuError::NoKernels`], `--backend gpu`) or hands the work to the CPU
+//! engine (`--backend auto`), saying so once.
 
 pub mod bench;
 pub mod buffers;
@@ -24,32 +27,61 @@ pub mod phase;
 pub mod power;
 pub mod search;
 pub mod shaders;
+pub mod system;
 
 use super::cpu::Cpu;
 use super::{Engine, EngineInfo, Phase};
-use crate::error::{Error, Result};
+use crate::error::{Error, GpuError, Result};
 use crate::sample::targets::Role;
 use crate::sample::{Chains, Stats};
-use crate::scenario::search::PER_ROBOT;
 use crate::scenario::{Evals, Scenario, Wrt};
 use device::{Gpu, Want};
 use layout::{CountParams, PhiloxCase, PhiloxOut};
 use shaders::{Job, RWG, SearchConsts, WG};
 use std::collections::HashMap;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
+use system::GpuPlugin;
+
+/// Compiled pipelines by (module source, entry point).
+type PipelineCache = Mutex<HashMap<(String, &'static str), Arc<wgpu::ComputePipeline>>>;
+
+/// What the engine dispatched, for tests and diagnostics.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Dispatches {
+    /// Cost matrices computed by a system's kernels.
+    pub cost_matrices: u64,
+    /// Sampler phases fused into device dispatches.
+    pub fused_phases: u64,
+    /// Sampler phases run by the host sampler around GPU cost matrices.
+    pub host_phases: u64,
+    /// Calls handed to the CPU engine (`auto`, no kernels).
+    pub cpu_fallbacks: u64,
+}
+
+#[derive(Default)]
+struct Counters {
+    cost_matrices: AtomicU64,
+    fused_phases: AtomicU64,
+    host_phases: AtomicU64,
+    cpu_fallbacks: AtomicU64,
+}
 
 /// The GPU backend.
 pub struct GpuEngine {
     /// The device.
     pub gpu: Gpu,
-    pipelines: Mutex<HashMap<(String, &'static str), Arc<wgpu::ComputePipeline>>>,
+    /// Compiled pipelines, shared by the engines bound from this one.
+    cache: Arc<PipelineCache>,
+    /// The bound system's kernels, if any.
+    system: Option<GpuPlugin>,
     /// Hand systems without kernels to the CPU instead of refusing them.
     fallback: bool,
     warned: AtomicBool,
     /// Steps per dispatch that kept each windowed kernel within the
     /// driver's loop bound (formation_chunk.wgsl), by kernel.
-    windows: Mutex<HashMap<String, usize>>,
+    windows: Arc<Mutex<HashMap<String, usize>>>,
+    counters: Counters,
 }
 
 impl GpuEngine {
@@ -66,31 +98,104 @@ impl GpuEngine {
         Ok(GpuEngine::on(Gpu::require(Want::Any)?, false))
     }
 
-    /// An engine on an opened device.
+    /// An engine on an opened device, bound to no system's kernels.
     pub fn on(gpu: Gpu, fallback: bool) -> GpuEngine {
         GpuEngine {
             gpu,
-            pipelines: Mutex::new(HashMap::new()),
+            cache: Arc::default(),
+            system: None,
             fallback,
             warned: AtomicBool::new(false),
-            windows: Mutex::new(HashMap::new()),
+            windows: Arc::default(),
+            counters: Counters::default(),
         }
     }
 
-    /// The compute pipeline of a module's entry point, compiled once.
+    /// This engine bound to a system's kernels (`None`: to none), sharing
+    /// the device and its compiled pipelines; counters start at zero.
+    pub fn bind(&self, system: Option<GpuPlugin>) -> GpuEngine {
+        GpuEngine {
+            gpu: self.gpu.clone(),
+            cache: self.cache.clone(),
+            system,
+            fallback: self.fallback,
+            warned: AtomicBool::new(false),
+            windows: self.windows.clone(),
+            counters: Counters::default(),
+        }
+    }
+
+    /// The kernels this engine is bound to.
+    pub fn system(&self) -> Option<&GpuPlugin> {
+        self.system.as_ref()
+    }
+
+    /// What this engine has dispatched since it was bound.
+    pub fn dispatches(&self) -> Dispatches {
+        let c = &self.counters;
+        let get = |a: &AtomicU64| a.load(Ordering::Relaxed);
+        Dispatches {
+            cost_matrices: get(&c.cost_matrices),
+            fused_phases: get(&c.fused_phases),
+            host_phases: get(&c.host_phases),
+            cpu_fallbacks: get(&c.cpu_fallbacks),
+        }
+    }
+
+    /// The bound kernels if they fit `sc`; `Ok(None)` where the engine hands
+    /// `sc` to the CPU; [`GpuError::NoKernels`] where it refuses it.
+    fn kernels_for(&self, sc: &dyn Scenario) -> Result<Option<&GpuPlugin>> {
+        let spec = sc.spec();
+        match &self.system {
+            Some(k) if k.dims() == (spec.design_dim(), spec.exogenous_dim()) => Ok(Some(k)),
+            Some(k) => Err(Error::runtime(format!(
+                "GPU: the engine is bound to the kernels of {} (dimensions {:?}), not to {} \
+                 (dimensions ({}, {}))",
+                k.name(),
+                k.dims(),
+                spec.name,
+                spec.design_dim(),
+                spec.exogenous_dim()
+            ))),
+            None => {
+                self.unsupported(sc)?;
+                self.counters.cpu_fallbacks.fetch_add(1, Ordering::Relaxed);
+                Ok(None)
+            }
+        }
+    }
+
+    /// The compute pipeline of a module's entry point, compiled once, its
+    /// bind group layout derived from the shader.
     pub(crate) fn pipeline_of(
         &self,
         src: String,
         entry: &'static str,
     ) -> Arc<wgpu::ComputePipeline> {
-        let mut cache = self.pipelines.lock().unwrap_or_else(|e| e.into_inner());
-        let key = (src, entry);
-        if let Some(p) = cache.get(&key) {
-            return p.clone();
+        self.pipelines(&src, &[entry], None).remove(0)
+    }
+
+    /// The one pipeline builder: the compute pipelines of `entries` in the
+    /// module `src`, each compiled once (cached by module and entry), the
+    /// module itself compiled once for all of them. With `layout`, every
+    /// entry shares that explicit bind group layout (entry points that use
+    /// different subsets of one set of bindings); without, each entry's
+    /// layout is derived from the shader.
+    pub(crate) fn pipelines(
+        &self,
+        src: &str,
+        entries: &[&'static str],
+        layout: Option<&[wgpu::BindGroupLayoutEntry]>,
+    ) -> Vec<Arc<wgpu::ComputePipeline>> {
+        let mut cache = self.cache.lock().unwrap_or_else(|e| e.into_inner());
+        let key = |e: &'static str| (src.to_string(), e);
+        if entries.iter().all(|e| cache.contains_key(&key(e))) {
+            return entries.iter().map(|e| cache[&key(e)].clone()).collect();
         }
+        let dev = &self.gpu.device;
         let desc = wgpu::ShaderModuleDescriptor {
-            label: Some(entry),
-            source: wgpu::ShaderSource::Wgsl(key.0.as_str().into()),
+            label: entries.first().copied(),
+            source: wgpu::ShaderSource::Wgsl(src.into()),
         };
         // Bounds checks stay on; the loop bounding wgpu injects by default is
         // left out: every loop of these kernels has a constant or uniform trip
@@ -98,22 +203,42 @@ impl GpuEngine {
         // sampler's second step copied one coordinate of an accepted state).
         let mut checks = wgpu::ShaderRuntimeChecks::checked();
         checks.force_loop_bounding = false;
-        // SAFETY: every loop in shaders/ terminates (bounded trip counts), the
-        // only requirement of disabling force_loop_bounding; no ray queries or
-        // mesh shaders are used.
-        let module = unsafe { self.gpu.device.create_shader_module_trusted(desc, checks) };
-        let p = Arc::new(self.gpu.device.create_compute_pipeline(
-            &wgpu::ComputePipelineDescriptor {
-                label: Some(entry),
-                layout: None,
-                module: &module,
-                entry_point: Some(entry),
-                compilation_options: Default::default(),
-                cache: None,
-            },
-        ));
-        cache.insert(key, p.clone());
-        p
+        // SAFETY: every loop in shaders/ terminates (bounded trip counts from
+        // constants, uniforms or the host's tables), the only requirement of
+        // disabling force_loop_bounding; no ray queries or mesh shaders are
+        // used.
+        let module = unsafe { dev.create_shader_module_trusted(desc, checks) };
+        let explicit = layout.map(|entries| {
+            let bgl = dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: None,
+                entries,
+            });
+            dev.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: None,
+                bind_group_layouts: &[Some(&bgl)],
+                immediate_size: 0,
+            })
+        });
+        entries
+            .iter()
+            .map(|e| {
+                if let Some(p) = cache.get(&key(e)) {
+                    return p.clone();
+                }
+                let p = Arc::new(
+                    dev.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                        label: Some(e),
+                        layout: explicit.as_ref(),
+                        module: &module,
+                        entry_point: Some(e),
+                        compilation_options: Default::default(),
+                        cache: None,
+                    }),
+                );
+                cache.insert(key(e), p.clone());
+                p
+            })
+            .collect()
     }
 
     fn pipeline(&self, c: &SearchConsts, job: Job) -> Arc<wgpu::ComputePipeline> {
@@ -165,10 +290,14 @@ impl GpuEngine {
     ) -> Result<(wgpu::Buffer, usize)> {
         let pipe = self.pipeline_of(shaders::reduce_module(), entry);
         let groups = n.div_ceil(RWG as usize).max(1);
-        if groups > self.gpu.limits.max_compute_workgroups_per_dimension as usize {
-            return Err(Error::runtime(format!(
-                "GPU: reduction of {n} values is too long"
-            )));
+        let most = self.gpu.limits.max_compute_workgroups_per_dimension as usize;
+        if groups > most {
+            return Err(GpuError::Grid {
+                what: format!("reduction of {n} values"),
+                count: n as u64,
+                limit: (most * RWG as usize) as u64,
+            }
+            .into());
         }
         let out = self.gpu.storage_zeroed("partials", (4 * groups) as u64);
         let params = self.gpu.uniform(
@@ -217,10 +346,10 @@ impl GpuEngine {
     fn unsupported(&self, sc: &dyn Scenario) -> Result<()> {
         let name = &sc.spec().name;
         if !self.fallback {
-            return Err(Error::runtime(format!(
-                "--backend gpu: no GPU kernels for {name} yet (the GPU backend covers the search, \
-                 formation and power systems); use --backend cpu or auto"
-            )));
+            return Err(GpuError::NoKernels {
+                system: name.clone(),
+            }
+            .into());
         }
         if !self.warned.swap(true, Ordering::Relaxed) {
             eprintln!("backend auto: no GPU kernels for {name}; computing on the CPU");
@@ -250,18 +379,12 @@ impl Engine for GpuEngine {
         phis: &[f64],
         wrt: Wrt,
     ) -> Result<Evals> {
-        if let Some(d) = power::dispatch_of(sc) {
-            return self.power_matrix(d, thetas, phis, wrt);
-        }
-        if let Some(f) = formation::formation_of(sc) {
-            return self.formation_matrix(&f, thetas, phis, wrt);
-        }
-        match search::search_of(sc) {
-            Some(s) => self.search_matrix(&s, thetas, phis, wrt),
-            None => {
-                self.unsupported(sc)?;
-                Cpu.cost_matrix(sc, thetas, phis, wrt)
+        match self.kernels_for(sc)? {
+            Some(k) => {
+                self.counters.cost_matrices.fetch_add(1, Ordering::Relaxed);
+                k.cost_matrix(self, thetas, phis, wrt)
             }
+            None => Cpu.cost_matrix(sc, thetas, phis, wrt),
         }
     }
     fn check_memory(
@@ -271,46 +394,25 @@ impl Engine for GpuEngine {
         population: usize,
         counterpart: usize,
     ) -> Result<Option<u64>> {
-        if let Some(d) = power::dispatch_of(sc) {
-            return self
-                .power_memory(d, role, population, counterpart)
-                .map(Some);
+        let spec = sc.spec();
+        match &self.system {
+            Some(k) if k.dims() == (spec.design_dim(), spec.exogenous_dim()) => {
+                k.footprint(self, role, population, counterpart).map(Some)
+            }
+            // A refusal or a hand-over to the CPU comes with the first
+            // computation.
+            _ => Ok(None),
         }
-        if let Some(f) = formation::formation_of(sc) {
-            return self
-                .formation_memory(&f, role, population, counterpart)
-                .map(Some);
-        }
-        let Some(s) = search::search_of(sc) else {
-            return Ok(None);
-        };
-        let c = SearchConsts::of(&s, role != Role::Exogenous);
-        let f = memory::sampler(
-            population,
-            c.n_own() * PER_ROBOT,
-            counterpart,
-            c.n_other() * PER_ROBOT,
-            c.n_other(),
-            c.path_len(),
-        );
-        f.check(&self.gpu.limits, "GPU sampler phase")?;
-        Ok(Some(f.total()))
     }
     fn advance(&self, sc: &dyn Scenario, phase: &Phase, chains: &mut Chains) -> Result<Stats> {
-        if power::dispatch_of(sc).is_some() {
-            // Power always samples on the host around GPU cost matrices
-            // (module power).
-            return self.host_advance(sc, phase, chains);
+        let Some(k) = self.kernels_for(sc)? else {
+            return Cpu.advance(sc, phase, chains);
+        };
+        if let Some(stats) = k.fused_phase(self, sc, phase, chains)? {
+            self.counters.fused_phases.fetch_add(1, Ordering::Relaxed);
+            return Ok(stats);
         }
-        if let Some(f) = formation::formation_of(sc) {
-            return self.formation_advance(&f, sc, phase, chains);
-        }
-        match search::search_of(sc) {
-            Some(s) => self.search_advance(&s, sc, phase, chains),
-            None => {
-                self.unsupported(sc)?;
-                Cpu.advance(sc, phase, chains)
-            }
-        }
+        self.counters.host_phases.fetch_add(1, Ordering::Relaxed);
+        self.host_advance(sc, phase, chains)
     }
 }

@@ -2,6 +2,8 @@
 //! check that a host `#[repr(C)]` mirror matches a WGSL struct's layout as
 //! naga computes it (size and member offsets).
 
+use super::layout::WgslStruct;
+
 /// Parses and validates a module with naga; panics with naga's report.
 pub fn validate(src: &str) -> naga::Module {
     let module = naga::front::wgsl::parse_str(src)
@@ -33,16 +35,15 @@ pub fn struct_layout(src: &str, name: &str) -> (u32, Vec<(String, u32)>) {
     panic!("no struct {name}");
 }
 
-/// Asserts that WGSL struct `name` in `src` has the host size and the host
-/// offset of every listed field.
-pub fn check_layout(src: &str, name: &str, size: usize, fields: &[(&str, usize)]) {
-    let (span, members) = struct_layout(src, name);
-    assert_eq!(span as usize, size, "{name}: WGSL size {span}, host {size}");
-    for (f, off) in fields {
-        let m = members
-            .iter()
-            .find(|(n, _)| n == f)
-            .unwrap_or_else(|| panic!("{name}.{f} missing in WGSL"));
-        assert_eq!(m.1 as usize, *off, "{name}.{f}");
+/// Asserts that naga lays out the WGSL twin of `T` in `src` as the host
+/// does: the size and every field's offset, both from `T`'s one table
+/// ([`crate::gpu_struct!`]).
+pub fn check_struct<T: WgslStruct>(src: &str) {
+    let (span, members) = struct_layout(src, T::NAME);
+    assert_eq!(span as usize, std::mem::size_of::<T>(), "{} size", T::NAME);
+    let fields = T::fields();
+    assert_eq!(members.len(), fields.len(), "{} fields", T::NAME);
+    for ((name, _, off), (m, moff)) in fields.iter().zip(&members) {
+        assert_eq!((name, *off), (m, *moff as usize), "{}.{name}", T::NAME);
     }
 }

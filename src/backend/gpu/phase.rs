@@ -9,15 +9,18 @@
 //!
 //! The system enters through the compiled pipeline (its pair piece) and the
 //! counterpart buffer at binding 1 (search: the counterpart's paths;
-//! formation: the counterpart's raw parameters).
+//! formation: the counterpart's raw parameters). The population is uploaded
+//! once as a device-resident [`Population`], every dispatch of the phase
+//! works on it there, and it is read back once at the end.
 
 use super::GpuEngine;
 use super::buffers::grid;
-use super::layout::SamplerParams;
+use super::layout::{SamplerParams, sampler_binding as B};
 use super::shaders::WG;
 use crate::backend::Phase;
 use crate::backend::cpu::streams;
-use crate::error::{Error, Result};
+use crate::backend::resident::{Device, Population};
+use crate::error::{Error, GpuError, Result};
 use crate::sample::{Chains, Kernel, Stats};
 use crate::scenario::Scenario;
 
@@ -65,12 +68,12 @@ pub struct SamplerJob<'a> {
     /// The compiled sampler module (sampler.wgsl with the system's pair
     /// piece).
     pub pipe: &'a wgpu::ComputePipeline,
-    /// Binding 1: the counterpart (search: its paths; formation: its raw
-    /// parameters).
+    /// The counterpart at [`B::COUNTERPART`] (search: its paths; formation:
+    /// its raw parameters).
     pub counterpart: &'a wgpu::Buffer,
     /// Counterpart members.
     pub n_other: usize,
-    /// Per-coordinate prior terms (binding 2).
+    /// Per-coordinate prior terms (at [`B::PRIOR`]).
     pub terms: &'a [[f32; 4]],
     /// The system's loop bounds `loop_n`, `loop_l` (formation: drones,
     /// lanes; 0 for search).
@@ -102,44 +105,41 @@ impl GpuEngine {
         };
         let ub = gpu.uniform("sampler params", &params);
         let pb = gpu.storage("prior", terms);
-        let x32: Vec<f32> = chains.x.iter().map(|&v| v as f32).collect();
-        let state = gpu.storage("state", &x32);
-        let logp = gpu.storage_zeroed("log-density", (4 * p) as u64);
-        let grad = gpu.storage_zeroed("gradient", (4 * p * d) as u64);
-        let counts = gpu.storage_zeroed("counts", (8 * p) as u64);
-        let truncated = gpu.storage_zeroed("truncated", 16);
+        let pop = Population::upload(gpu, chains);
+        debug_assert_eq!(gpu.len(&pop.grad), p * d);
+        let counts = gpu.zeros::<u32>("counts", 2 * p);
+        let truncated = gpu.zeros::<u32>("truncated", 4);
         let bg = gpu.bind(
             pipe,
             &[
-                (0, &ub),
-                (1, job.counterpart),
-                (2, &pb),
-                (3, &state),
-                (4, &logp),
-                (5, &grad),
-                (6, &counts),
-                (7, &truncated),
+                (B::PARAMS, &ub),
+                (B::COUNTERPART, job.counterpart),
+                (B::PRIOR, &pb),
+                (B::STATE, pop.state.raw()),
+                (B::LOGP, pop.logp.raw()),
+                (B::GRAD, pop.grad.raw()),
+                (B::COUNTS, counts.raw()),
+                (B::TRUNCATED, truncated.raw()),
             ],
         );
         let (g, _) = grid(p, WG, gpu.limits.max_compute_workgroups_per_dimension)?;
         if g[1] != 1 {
-            return Err(Error::runtime(format!(
-                "GPU: {p} chains exceed one row of workgroups"
-            )));
+            return Err(GpuError::Grid {
+                what: format!("a sampler phase of {p} chains in one row of workgroups"),
+                count: p as u64,
+                limit: (gpu.limits.max_compute_workgroups_per_dimension * WG) as u64,
+            }
+            .into());
         }
         gpu.dispatch(&[(pipe, &bg, g)]);
-        if gpu.read::<u32>(&truncated, 1)?[0] != 0 {
+        if Device::read(gpu, &truncated)?[0] != 0 {
             return Ok(None);
         }
-        let (x, lp, gr) = (
-            gpu.read_f64(&state, p * d)?,
-            gpu.read_f64(&logp, p)?,
-            gpu.read_f64(&grad, p * d)?,
-        );
-        (chains.x, chains.logp, chains.grad) = (x, lp, gr);
+        // Counts are reduced on the device before the population comes back.
         stats.proposals = (p * phase.steps) as u64;
-        stats.accepted = self.sum_u32(&counts, 0, p)?;
-        stats.nonfinite = self.sum_u32(&counts, p, p)?;
+        stats.accepted = self.sum_u32(counts.raw(), 0, p)?;
+        stats.nonfinite = self.sum_u32(counts.raw(), p, p)?;
+        pop.read_into(gpu, chains)?;
         Ok(Some(stats))
     }
 

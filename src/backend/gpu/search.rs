@@ -1,5 +1,6 @@
-//! The search system on the GPU: counterpart paths, pair costs with
-//! gradients, stress tests and sampler phases (kernels in `shaders/`).
+//! The search system on the GPU (thesis section 5.3.2): counterpart paths,
+//! pair costs with gradients, stress tests and fused sampler phases (kernels
+//! in `shaders/`), offered to the engine as the plug-in [`SearchGpu`].
 
 use super::GpuEngine;
 use super::buffers::grid;
@@ -7,20 +8,86 @@ use super::layout::{CountParams, PairParams, StressParams};
 use super::memory;
 use super::phase::SamplerJob;
 use super::shaders::{Job, SearchConsts, WG};
+use super::system::{GpuSystem, ShaderModule};
 use crate::backend::Phase;
 use crate::error::{Error, Result};
 use crate::prior::Prior;
 use crate::sample::targets::Role;
 use crate::sample::{Chains, Stats};
-use crate::scenario::search::{PER_ROBOT, PRESETS, Search};
-use crate::scenario::{Evals, Scenario, Wrt};
+use crate::scenario::search::{PER_ROBOT, Search};
+use crate::scenario::{Evals, Scenario, System, Wrt};
 
-/// The search system behind a scenario, rebuilt from its name and constants;
-/// `None` when the scenario is not a search preset.
-pub fn search_of(sc: &dyn Scenario) -> Option<Search> {
-    let spec = sc.spec();
-    let p = PRESETS.iter().find(|p| p.name == spec.name)?;
-    Search::new(p, spec.constants.clone()).ok()
+/// The GPU kernels of one search preset with its constants.
+pub struct SearchGpu {
+    search: Search,
+}
+
+impl SearchGpu {
+    /// The kernels of `search` (its constants are compiled into them).
+    pub fn new(search: Search) -> SearchGpu {
+        SearchGpu { search }
+    }
+}
+
+impl GpuSystem for SearchGpu {
+    fn name(&self) -> &str {
+        &System::spec(&self.search).name
+    }
+    fn dims(&self) -> (usize, usize) {
+        let s = System::spec(&self.search);
+        (s.design_dim(), s.exogenous_dim())
+    }
+    fn modules(&self) -> Vec<ShaderModule> {
+        let mut out = Vec::new();
+        for own_seek in [true, false] {
+            let c = SearchConsts::of(&self.search, own_seek);
+            for job in [Job::Paths, Job::Rollout, Job::Stress, Job::Sampler] {
+                out.push(ShaderModule {
+                    label: format!("{job:?} (own side seekers: {own_seek})"),
+                    source: c.module(job),
+                    entries: vec![job.entry()],
+                });
+            }
+        }
+        out
+    }
+    fn cost_matrix(
+        &self,
+        engine: &GpuEngine,
+        thetas: &[f64],
+        phis: &[f64],
+        wrt: Wrt,
+    ) -> Result<Evals> {
+        engine.search_matrix(&self.search, thetas, phis, wrt)
+    }
+    fn fused_phase(
+        &self,
+        engine: &GpuEngine,
+        sc: &dyn Scenario,
+        phase: &Phase,
+        chains: &mut Chains,
+    ) -> Result<Option<Stats>> {
+        engine.search_fused(&self.search, sc, phase, chains)
+    }
+    fn footprint(
+        &self,
+        engine: &GpuEngine,
+        role: Role,
+        population: usize,
+        counterpart: usize,
+    ) -> Result<u64> {
+        let c = SearchConsts::of(&self.search, role != Role::Exogenous);
+        let f = memory::sampler(
+            population,
+            c.n_own() * PER_ROBOT,
+            counterpart,
+            c.n_other() * PER_ROBOT,
+            c.n_other(),
+            c.path_len(),
+        );
+        f.check(&engine.gpu.limits, "GPU sampler phase")?;
+        Ok(f.total())
+    }
 }
 
 /// Per-coordinate prior terms (kind, a, b, k) for sampler.wgsl, or `None`
@@ -174,16 +241,18 @@ impl GpuEngine {
     }
 
     /// One sampler phase of a search preset: every chain advanced
-    /// `phase.steps` steps in one dispatch, or, where the driver cuts that
-    /// dispatch short (llvmpipe's loop bound), by the host sampler around
-    /// GPU cost batches.
-    pub fn search_advance(
+    /// `phase.steps` steps in one dispatch, the priors those of `sc`.
+    /// `Ok(None)`, chains untouched, where the driver cut that dispatch
+    /// short (llvmpipe's loop bound: search-12v20's 200-dimensional hider
+    /// chains; docs/gpu.md) or the prior has no GPU form; the engine then
+    /// runs the host sampler around GPU cost batches.
+    pub fn search_fused(
         &self,
         s: &Search,
         sc: &dyn Scenario,
         phase: &Phase,
         chains: &mut Chains,
-    ) -> Result<Stats> {
+    ) -> Result<Option<Stats>> {
         let own_seek = match phase.role {
             Role::Design => true,
             Role::Exogenous => false,
@@ -205,7 +274,7 @@ impl GpuEngine {
         let p = chains.n;
         let n_other = phase.counterpart.len() / d_other;
         if p == 0 {
-            return Ok(Stats::default());
+            return Ok(Some(Stats::default()));
         }
         let spec = sc.spec();
         let prior = if own_seek {
@@ -213,8 +282,9 @@ impl GpuEngine {
         } else {
             &spec.exogenous_prior
         };
-        let terms =
-            prior_terms(prior).ok_or_else(|| Error::runtime("GPU: this prior has no GPU form"))?;
+        let Some(terms) = prior_terms(prior) else {
+            return Ok(None);
+        };
         memory::sampler(p, d, n_other, d_other, c.n_other(), c.path_len())
             .check(&self.gpu.limits, "GPU sampler phase")?;
         let paths = self.paths(&c, &to_f32(phase.counterpart), n_other)?;
@@ -226,15 +296,10 @@ impl GpuEngine {
             terms: &terms,
             loops: [0, 0],
         };
-        match self.run_sampler(&job, phase, chains)? {
-            Some(stats) => Ok(stats),
-            // Cut short by the driver's loop bound (llvmpipe: search-12v20's
-            // 200-dimensional hider chains; docs/gpu.md).
-            None => self.host_advance(sc, phase, chains),
-        }
+        self.run_sampler(&job, phase, chains)
     }
 }
 
 fn s_threshold(s: &Search) -> f32 {
-    crate::scenario::System::spec(s).defaults.threshold as f32
+    System::spec(s).defaults.threshold as f32
 }

@@ -3,9 +3,11 @@
 //! `shaders/` holds one file per job (paths, rollout, stress, sampler,
 //! reduce, philox_check, formation_rollout, formation_stress) and shared
 //! pieces (philox, dual, search, search_pair, eigen, formation,
-//! formation_pair). The host builds a module by concatenating a generated
-//! prelude of constants (the preset's dimensions and physical constants), the
-//! pieces a job needs and the job itself; nothing is copied between files.
+//! formation_pair). The host builds a module by concatenating the generated
+//! preludes (the host-shared structs and binding numbers of
+//! [`super::layout::prelude`]; the preset's dimensions and physical
+//! constants), the pieces a job needs and the job itself; nothing is copied
+//! between files.
 //! The sampler job is shared by the systems: it sees a system only through
 //! its pair piece (`search_pair.wgsl`, `formation_pair.wgsl`).
 
@@ -169,7 +171,8 @@ impl SearchConsts {
     }
     /// The complete module of a job.
     pub fn module(&self, job: Job) -> String {
-        let mut s = self.prelude();
+        let mut s = super::layout::prelude();
+        s.push_str(&self.prelude());
         let pieces: &[&str] = match job {
             Job::Paths => &[DUAL, SEARCH, PATHS],
             Job::Rollout => &[DUAL, SEARCH, SEARCH_PAIR, ROLLOUT],
@@ -336,7 +339,8 @@ impl FormationConsts {
             Job::Stress => &[DUAL, EIGEN, FORMATION, FORMATION_CHUNK, FORMATION_STRESS],
             Job::Sampler => &[PHILOX, DUAL, EIGEN, FORMATION, FORMATION_PAIR, SAMPLER],
         };
-        let mut s = self.prelude();
+        let mut s = super::layout::prelude();
+        s.push_str(&self.prelude());
         for p in pieces {
             s.push('\n');
             s.push_str(p);
@@ -347,12 +351,18 @@ impl FormationConsts {
 
 /// The reduction module.
 pub fn reduce_module() -> String {
-    format!("const RWG: u32 = {RWG}u;\n{REDUCE}")
+    format!(
+        "{}const RWG: u32 = {RWG}u;\n{REDUCE}",
+        super::layout::prelude()
+    )
 }
 
 /// The Philox check module.
 pub fn philox_check_module() -> String {
-    format!("const WG: u32 = {WG}u;\n{PHILOX}\n{PHILOX_CHECK}")
+    format!(
+        "{}const WG: u32 = {WG}u;\n{PHILOX}\n{PHILOX_CHECK}",
+        super::layout::prelude()
+    )
 }
 
 #[cfg(test)]

@@ -1,7 +1,7 @@
 //! The power dispatch system (`power-14`, `power-57`, `power` on a case file)
 //! on the GPU: costs and gradients of (θ, φ) pairs in `f32`, one invocation
-//! per pair (kernels `shaders/power_*.wgsl`; seed section 5.4.1, appendix
-//! B.1.1; SCENARIOS.md "power").
+//! per pair (kernels `shaders/power_*.wgsl`; thesis section 5.4.1, appendix
+//! B.1.1), offered to the engine as the plug-in [`PowerGpu`].
 //!
 //! Each invocation scales Ybus by its line states σ(2y), solves the AC power
 //! flow by Newton–Raphson in `f32` from a flat start with the CPU's
@@ -19,7 +19,7 @@
 //!
 //! Sampler phases run as on the CPU engine ([`crate::sample::run`]) with
 //! every step's cost matrix dispatched to the GPU: one dispatch per step, no
-//! K-step kernel ([`GpuEngine::host_advance`]). A K-step kernel would hold,
+//! K-step kernel (no fused phase: the engine's [`GpuEngine::host_advance`]). A K-step kernel would hold,
 //! per chain, one power-flow workspace per counterpart member; a step's
 //! Newton solves dominate the dispatch and read-back overhead, so per-step
 //! dispatches cost little.
@@ -30,11 +30,11 @@ pub mod shaders;
 use super::GpuEngine;
 use super::buffers::grid;
 use super::memory::{self, Footprint};
-use crate::error::Result;
+use super::system::{GpuSystem, ShaderModule};
+use crate::error::{GpuError, Result};
 use crate::power::dispatch::Dispatch;
 use crate::sample::targets::Role;
 use crate::scenario::{Evals, Scenario, Wrt};
-use bytemuck::{Pod, Zeroable};
 use net::PowerNet;
 use shaders::{PowerJob, STAGES};
 use std::sync::Arc;
@@ -43,31 +43,94 @@ use std::sync::Arc;
 /// chunks of pairs that reuse it.
 pub const WORKSPACE_BUDGET: u64 = 256 << 20;
 
-/// `PowerParams` of power_pair.wgsl and power_stress.wgsl.
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
-pub struct PowerParams {
-    /// Designs (rows).
-    pub n: u32,
-    /// Exogenous samples (columns).
-    pub m: u32,
-    /// First pair of this chunk.
-    pub first: u32,
-    /// Pairs in this chunk.
-    pub count: u32,
-    /// Columns of the workspace (threads per chunk).
-    pub stride: u32,
-    /// Invocations per row of the 2-D dispatch grid.
-    pub row_stride: u32,
-    /// 0 costs only, 1 ∂J/∂θ, 2 ∂J/∂φ.
-    pub wrt: u32,
-    /// Newton iteration of a `power_step` dispatch.
-    pub step: u32,
+crate::gpu_struct! {
+    /// `PowerParams` of power_pair.wgsl and power_stress.wgsl (declared in
+    /// their prelude from this table).
+    pub struct PowerParams {
+        /// Designs (rows).
+        pub n: u32,
+        /// Exogenous samples (columns).
+        pub m: u32,
+        /// First pair of this chunk.
+        pub first: u32,
+        /// Pairs in this chunk.
+        pub count: u32,
+        /// Columns of the workspace (threads per chunk).
+        pub stride: u32,
+        /// Invocations per row of the 2-D dispatch grid.
+        pub row_stride: u32,
+        /// 0 costs only, 1 ∂J/∂θ, 2 ∂J/∂φ.
+        pub wrt: u32,
+        /// Newton iteration of a `power_step` dispatch.
+        pub step: u32,
+    }
 }
 
-/// The power dispatch system behind a scenario, if it is one.
-pub fn dispatch_of(sc: &dyn Scenario) -> Option<&Dispatch> {
-    sc.as_any()?.downcast_ref::<Dispatch>()
+/// The GPU kernels of one dispatch system: its network packed for the
+/// kernels, once.
+pub struct PowerGpu {
+    name: String,
+    dims: (usize, usize),
+    net: PowerNet,
+    nonconverged_cost: f64,
+}
+
+impl PowerGpu {
+    /// Packs `d`'s network; an error if its design layout is not the one
+    /// the kernels assume.
+    pub fn new(d: &Dispatch) -> Result<PowerGpu> {
+        let spec = d.spec();
+        Ok(PowerGpu {
+            name: spec.name.clone(),
+            dims: (spec.design_dim(), spec.exogenous_dim()),
+            net: PowerNet::new(d)?,
+            nonconverged_cost: d.nonconverged_cost,
+        })
+    }
+}
+
+impl GpuSystem for PowerGpu {
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn dims(&self) -> (usize, usize) {
+        self.dims
+    }
+    fn modules(&self) -> Vec<ShaderModule> {
+        [PowerJob::Pair, PowerJob::Stress]
+            .into_iter()
+            .map(|job| ShaderModule {
+                label: format!("{job:?}"),
+                source: self.net.consts.module(),
+                entries: vec![STAGES[0], STAGES[1], job.entry()],
+            })
+            .collect()
+    }
+    fn cost_matrix(
+        &self,
+        engine: &GpuEngine,
+        thetas: &[f64],
+        phis: &[f64],
+        wrt: Wrt,
+    ) -> Result<Evals> {
+        engine.power_matrix_of(
+            &self.net,
+            &self.name,
+            self.nonconverged_cost,
+            thetas,
+            phis,
+            wrt,
+        )
+    }
+    fn footprint(
+        &self,
+        engine: &GpuEngine,
+        role: Role,
+        population: usize,
+        counterpart: usize,
+    ) -> Result<u64> {
+        engine.power_memory_of(&self.net, role, population, counterpart)
+    }
 }
 
 /// How one pair's power flow ended on the device (for tests and diagnostics).
@@ -129,12 +192,13 @@ impl GpuEngine {
     fn power_loop_check(&self, pn: &PowerNet, name: &str) -> Result<()> {
         let need = pn.consts.loop_iterations;
         if self.gpu.is_software() && need > net::LAVAPIPE_LOOP_LIMIT {
-            return Err(crate::Error::runtime(format!(
-                "GPU power kernels: {name} needs about {need} loop iterations per dispatch, over \
-                 the {} a software Vulkan driver (llvmpipe) runs before it silently cuts loops \
-                 short; use a hardware GPU or --backend cpu",
-                net::LAVAPIPE_LOOP_LIMIT
-            )));
+            return Err(GpuError::LoopBound {
+                kernel: format!("the power kernels of {name}"),
+                adapter: self.gpu.info.name.clone(),
+                need: Some(need as u64),
+                limit: net::LAVAPIPE_LOOP_LIMIT as u64,
+            }
+            .into());
         }
         Ok(())
     }
@@ -148,13 +212,6 @@ impl GpuEngine {
     /// job's own last stage, with one explicit layout of every binding (the
     /// entry points use different subsets), each compiled once.
     fn power_pipelines(&self, src: &str, job: PowerJob) -> Vec<Arc<wgpu::ComputePipeline>> {
-        let names = [STAGES[0], STAGES[1], job.entry()];
-        let mut cache = self.pipelines.lock().unwrap_or_else(|e| e.into_inner());
-        let key = |e: &'static str| (src.to_string(), e);
-        if names.iter().all(|e| cache.contains_key(&key(e))) {
-            return names.iter().map(|e| cache[&key(e)].clone()).collect();
-        }
-        let dev = &self.gpu.device;
         let buffer = |binding: u32, ty: wgpu::BufferBindingType| wgpu::BindGroupLayoutEntry {
             binding,
             visibility: wgpu::ShaderStages::COMPUTE,
@@ -175,46 +232,7 @@ impl GpuEngine {
             buffer(5, storage(false)),
             buffer(6, storage(false)),
         ];
-        let bgl = dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("power"),
-            entries: &entries,
-        });
-        let layout = dev.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("power"),
-            bind_group_layouts: &[Some(&bgl)],
-            immediate_size: 0,
-        });
-        let desc = wgpu::ShaderModuleDescriptor {
-            label: Some("power"),
-            source: wgpu::ShaderSource::Wgsl(src.into()),
-        };
-        // As in GpuEngine::pipeline_of: bounds checks on, wgpu's loop
-        // bounding off. SAFETY: every loop of the power kernels runs to a
-        // bound from the host's network table or a constant, so it
-        // terminates; no ray queries or mesh shaders are used.
-        let mut checks = wgpu::ShaderRuntimeChecks::checked();
-        checks.force_loop_bounding = false;
-        let module = unsafe { dev.create_shader_module_trusted(desc, checks) };
-        names
-            .iter()
-            .map(|e| {
-                if let Some(p) = cache.get(&key(e)) {
-                    return p.clone();
-                }
-                let p = Arc::new(
-                    dev.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                        label: Some(e),
-                        layout: Some(&layout),
-                        module: &module,
-                        entry_point: Some(e),
-                        compilation_options: Default::default(),
-                        cache: None,
-                    }),
-                );
-                cache.insert(key(e), p.clone());
-                p
-            })
-            .collect()
+        self.pipelines(src, &[STAGES[0], STAGES[1], job.entry()], Some(&entries))
     }
 
     /// Dispatches every pair of n designs × m samples, in chunks: per chunk
@@ -304,7 +322,21 @@ impl GpuEngine {
         wrt: Wrt,
     ) -> Result<Evals> {
         let pn = PowerNet::new(d)?;
-        self.power_loop_check(&pn, d.spec_name())?;
+        self.power_matrix_of(&pn, d.spec_name(), d.nonconverged_cost, thetas, phis, wrt)
+    }
+
+    /// [`Self::power_matrix`] on a packed network: `nonconverged_cost` is J
+    /// of a pair whose flow did not converge (gradient 0).
+    pub fn power_matrix_of(
+        &self,
+        pn: &PowerNet,
+        name: &str,
+        nonconverged_cost: f64,
+        thetas: &[f64],
+        phis: &[f64],
+        wrt: Wrt,
+    ) -> Result<Evals> {
+        self.power_loop_check(pn, name)?;
         let c = &pn.consts;
         let (n, m) = (thetas.len() / c.dim_t, phis.len() / c.dim_p);
         let dim = match wrt {
@@ -316,7 +348,7 @@ impl GpuEngine {
         if n * m == 0 {
             return Ok(ev);
         }
-        let run = self.power_run(&pn, thetas, phis, wrt)?;
+        let run = self.power_run(pn, thetas, phis, wrt)?;
         let cs: Vec<f32> = self.gpu.read(&run.cost, n * m)?;
         if let Some(gb) = &run.grad {
             ev.grad = self.gpu.read_f64(gb, n * m * dim)?;
@@ -325,7 +357,7 @@ impl GpuEngine {
             if c.is_finite() {
                 ev.cost[p] = c as f64;
             } else {
-                ev.cost[p] = d.nonconverged_cost;
+                ev.cost[p] = nonconverged_cost;
                 ev.grad[p * dim..(p + 1) * dim].fill(0.0);
             }
         }
@@ -380,12 +412,22 @@ impl GpuEngine {
         population: usize,
         counterpart: usize,
     ) -> Result<u64> {
-        let pn = PowerNet::new(d)?;
+        self.power_memory_of(&PowerNet::new(d)?, role, population, counterpart)
+    }
+
+    /// [`Self::power_memory`] on a packed network.
+    pub fn power_memory_of(
+        &self,
+        pn: &PowerNet,
+        role: Role,
+        population: usize,
+        counterpart: usize,
+    ) -> Result<u64> {
         let (n, m, g) = match role {
             Role::Exogenous => (counterpart, population, pn.consts.dim_p),
             _ => (population, counterpart, pn.consts.dim_t),
         };
-        let f = footprint(&pn, n, m, g, self.power_cap());
+        let f = footprint(pn, n, m, g, self.power_cap());
         f.check(&self.gpu.limits, "GPU power sampler step")?;
         Ok(f.total())
     }
@@ -394,12 +436,11 @@ impl GpuEngine {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::backend::gpu::naga_check::{check_layout, validate};
+    use crate::backend::gpu::naga_check::{check_struct, validate};
     use crate::power::dispatch::PRESETS;
 
     #[test]
     fn power_shaders_pass_naga_validation_and_match_the_host_layout() {
-        use std::mem::{offset_of, size_of};
         for p in &PRESETS[..2] {
             let d = Dispatch::preset(p, Dispatch::constants()).unwrap();
             let pn = PowerNet::new(&d).unwrap();
@@ -413,21 +454,7 @@ mod tests {
                         p.name
                     );
                 }
-                check_layout(
-                    &src,
-                    "PowerParams",
-                    size_of::<PowerParams>(),
-                    &[
-                        ("n", offset_of!(PowerParams, n)),
-                        ("m", offset_of!(PowerParams, m)),
-                        ("first", offset_of!(PowerParams, first)),
-                        ("count", offset_of!(PowerParams, count)),
-                        ("stride", offset_of!(PowerParams, stride)),
-                        ("row_stride", offset_of!(PowerParams, row_stride)),
-                        ("wrt", offset_of!(PowerParams, wrt)),
-                        ("step", offset_of!(PowerParams, step)),
-                    ],
-                );
+                check_struct::<PowerParams>(&src);
             }
         }
     }

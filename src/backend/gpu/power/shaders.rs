@@ -8,6 +8,7 @@
 //! (`power_newton`: [`STAGES`]) are compiled once per network.
 
 use super::net::PowerConsts;
+use crate::backend::gpu::layout::WgslStruct;
 
 /// Network table, workspace, complex arithmetic, sin/cos (shared piece).
 pub const POWER_NET: &str = include_str!("../../../../shaders/power_net.wgsl");
@@ -50,7 +51,9 @@ pub const STAGES: [&str; 2] = ["power_begin", "power_step"];
 impl PowerConsts {
     /// The module of both jobs (they share their first two stages).
     pub fn module(&self) -> String {
-        let mut s = self.prelude();
+        let mut s = crate::backend::gpu::layout::prelude();
+        s.push_str(&super::PowerParams::wgsl());
+        s.push_str(&self.prelude());
         for p in [
             POWER_NET,
             POWER_FLOW,
