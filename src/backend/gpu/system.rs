@@ -9,6 +9,13 @@
 //! overrides included) but never its priors: a sampler phase reads them from
 //! the scenario passed at call time, so a wrapper such as a replaced design
 //! prior ([`crate::scenario::design_prior`]) reaches the fused kernel.
+//!
+//! Giving a system GPU kernels touches three places: its shader pieces in
+//! `shaders/` (composed after the generated prelude of
+//! [`super::layout::prelude`]), a `backend/gpu/<system>.rs` implementing
+//! [`GpuSystem`] (its cost matrix at least; a fused phase where it has one),
+//! and the `gpu` capability of its entry in `src/registry.rs`. Nothing in
+//! the engine changes.
 
 use super::GpuEngine;
 use crate::backend::Phase;
