@@ -385,10 +385,12 @@ mod tests {
     fn overrides_reach_the_gpu_kernels_of_the_built_system() {
         // `--set` changes the constants the plug-in is built from: the
         // kernels' prelude carries the new value.
-        let base = bind("search-3v5", &[]).unwrap();
         let set = bind("search-3v5", &[("sharpness".to_string(), 7.25)]).unwrap();
         assert_eq!(set.scenario.spec().constants.get("sharpness"), 7.25);
-        if let (Some(a), Some(b)) = (base.gpu, set.gpu) {
+        #[cfg(feature = "gpu")]
+        {
+            let base = bind("search-3v5", &[]).unwrap();
+            let (a, b) = (base.gpu.unwrap(), set.gpu.unwrap());
             let (a, b) = (&a.modules()[0].source, &b.modules()[0].source);
             assert_ne!(a, b);
             assert!(
