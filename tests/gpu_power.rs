@@ -689,3 +689,48 @@ fn power_keeps_its_gpu_kernels_under_a_centred_design_prior() {
         );
     }
 }
+
+#[test]
+fn run_with_a_centred_prior_on_the_gpu_keeps_the_power_kernels() {
+    // `run --centred-prior --backend gpu` on power-14 was refused ("no GPU
+    // kernels for power-14"): the wrapper hid the system from the engine.
+    let Some(_) = gpu() else { return };
+    let d = std::env::temp_dir().join(format!("failmode-gpu-centred-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    let sys = system("power-14");
+    let design = d.join("design.csv");
+    let v: Vec<String> = sys.case_design().iter().map(|x| format!("{x:?}")).collect();
+    std::fs::write(
+        &design,
+        format!("{}\n{}\n", sys.spec().design_names.join(","), v.join(",")),
+    )
+    .unwrap();
+    let out = d.join("run");
+    let o = bin()
+        .args([
+            "run", "power-14", "--seed", "1", "--rounds", "1", "--quench", "1",
+        ])
+        .args([
+            "--init-design",
+            design.to_str().unwrap(),
+            "--centred-prior",
+            "0.05",
+        ])
+        .args([
+            "--backend",
+            "gpu",
+            "--set",
+            "failures=16",
+            "--set",
+            "designs=4",
+        ])
+        .args(["--set", "steps=2", "--set", "test_size=64"])
+        .args(["--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(m["backend"]["kind"], "gpu");
+    let _ = std::fs::remove_dir_all(&d);
+}

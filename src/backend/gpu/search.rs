@@ -3,13 +3,14 @@
 //! in `shaders/`), offered to the engine as the plug-in [`SearchGpu`].
 
 use super::GpuEngine;
-use super::buffers::grid;
+use super::buffers::{GpuBuffer, grid};
 use super::layout::{CountParams, PairParams, StressParams};
 use super::memory;
 use super::phase::SamplerJob;
 use super::shaders::{Job, SearchConsts, WG};
 use super::system::{GpuSystem, ShaderModule};
 use crate::backend::Phase;
+use crate::backend::resident::Device;
 use crate::error::{Error, Result};
 use crate::prior::Prior;
 use crate::sample::targets::Role;
@@ -124,11 +125,13 @@ pub fn to_f32(x: &[f64]) -> Vec<f32> {
 }
 
 impl GpuEngine {
-    /// Writes the paths of `count` counterpart members into a new buffer.
-    fn paths(&self, c: &SearchConsts, other: &[f32], count: usize) -> Result<wgpu::Buffer> {
+    /// Writes the paths of `count` counterpart members into a new
+    /// device-resident buffer of (x, y) positions, which the phase's or the
+    /// matrix's next dispatch reads where it is: it is never read back.
+    fn paths(&self, c: &SearchConsts, other: &[f32], count: usize) -> Result<GpuBuffer<[f32; 2]>> {
         let gpu = &self.gpu;
         let pipe = self.pipeline(c, Job::Paths);
-        let out = gpu.storage_zeroed("paths", (8 * count * c.n_other() * c.path_len()) as u64);
+        let out: GpuBuffer<[f32; 2]> = gpu.zeros("paths", count * c.n_other() * c.path_len());
         let params = gpu.uniform(
             "paths params",
             &CountParams {
@@ -137,7 +140,7 @@ impl GpuEngine {
             },
         );
         let input = gpu.storage("counterpart", other);
-        let bg = gpu.bind(&pipe, &[(0, &params), (1, &out), (2, &input)]);
+        let bg = gpu.bind(&pipe, &[(0, &params), (1, out.raw()), (2, &input)]);
         let (g, _) = grid(
             count * c.n_other(),
             WG,
@@ -204,7 +207,7 @@ impl GpuEngine {
                 &pipe,
                 &[
                     (0, &params),
-                    (1, &paths),
+                    (1, paths.raw()),
                     (2, &own_buf),
                     (3, &cost),
                     (4, &fail),
@@ -227,7 +230,7 @@ impl GpuEngine {
                 &pipe,
                 &[
                     (0, &params),
-                    (1, &paths),
+                    (1, paths.raw()),
                     (2, &own_buf),
                     (3, &cost),
                     (4, &grad),
@@ -291,7 +294,7 @@ impl GpuEngine {
         let pipe = self.pipeline(&c, Job::Sampler);
         let job = SamplerJob {
             pipe: &pipe,
-            counterpart: &paths,
+            counterpart: paths.raw(),
             n_other,
             terms: &terms,
             loops: [0, 0],
