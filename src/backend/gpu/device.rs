@@ -53,6 +53,11 @@ fn rank(t: wgpu::DeviceType) -> u8 {
     }
 }
 
+/// The loop iterations one shader invocation may run on llvmpipe (lavapipe),
+/// all its loops together, before the driver silently stops them (Mesa's
+/// `LP_MAX_TGSI_LOOP_ITERATIONS`); [`Gpu::loop_limited`].
+pub const LOOP_BOUND: u64 = 65_535;
+
 /// The backends searched, for messages.
 pub const SEARCHED: &str = "Vulkan, Metal and DX12 adapters (wgpu 30)";
 

@@ -14,7 +14,7 @@ use super::GpuEngine;
 use super::buffers::grid;
 use super::layout::WindowParams;
 use super::memory;
-use super::phase::SamplerJob;
+use super::phase::{PROBE, SamplerJob};
 use super::search::{prior_terms, to_f32};
 use super::shaders::{FormationConsts, Job, WG};
 use super::system::{GpuSystem, ShaderModule};
@@ -24,10 +24,6 @@ use crate::sample::targets::Role;
 use crate::sample::{Chains, Stats};
 use crate::scenario::formation::Formation;
 use crate::scenario::{Evals, Scenario, System, Wrt};
-
-/// Iterations of the probe loop that detects a cut-short invocation
-/// (formation_chunk.wgsl).
-pub const PROBE: u32 = 2;
 
 /// The GPU kernels of one formation preset with its constants.
 pub struct FormationGpu {
@@ -220,7 +216,7 @@ impl GpuEngine {
                         kernel: format!("the formation kernel at a window of {window} step(s)"),
                         adapter: self.gpu.info.name.clone(),
                         need: None,
-                        limit: super::power::net::LAVAPIPE_LOOP_LIMIT as u64,
+                        limit: super::device::LOOP_BOUND,
                     }
                     .into());
                 }

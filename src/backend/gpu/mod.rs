@@ -408,9 +408,17 @@ impl Engine for GpuEngine {
         let Some(k) = self.kernels_for(sc)? else {
             return Cpu.advance(sc, phase, chains);
         };
-        if let Some(stats) = k.fused_phase(self, sc, phase, chains)? {
-            self.counters.fused_phases.fetch_add(1, Ordering::Relaxed);
-            return Ok(stats);
+        match k.fused_phase(self, sc, phase, chains) {
+            Ok(Some(stats)) => {
+                self.counters.fused_phases.fetch_add(1, Ordering::Relaxed);
+                return Ok(stats);
+            }
+            // No fused phase, or one cut short: the host sampler below.
+            Ok(None) => {}
+            // A population too large for one row of workgroups still runs,
+            // by the host sampler around (two-dimensional) cost matrices.
+            Err(Error::Gpu(GpuError::Grid { .. })) => {}
+            Err(e) => return Err(e),
         }
         self.counters.host_phases.fetch_add(1, Ordering::Relaxed);
         self.host_advance(sc, phase, chains)

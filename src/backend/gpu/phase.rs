@@ -24,6 +24,11 @@ use crate::error::{Error, GpuError, Result};
 use crate::sample::{Chains, Kernel, Stats};
 use crate::scenario::Scenario;
 
+/// Iterations of the probe loop that detects a cut-short invocation
+/// (sampler.wgsl, formation_chunk.wgsl): a dispatch whose loops the driver
+/// cut short runs fewer and leaves its flag unset.
+pub const PROBE: u32 = 2;
+
 /// The uniform parameters of sampler.wgsl for `chains` chains against
 /// `n_other` counterpart members.
 pub fn sampler_params(phase: &Phase, chains: usize, n_other: usize) -> Result<SamplerParams> {
@@ -58,7 +63,7 @@ pub fn sampler_params(phase: &Phase, chains: usize, n_other: usize) -> Result<Sa
         },
         weight: (phase.tau * phase.potential) as f32,
         threshold: phase.threshold as f32,
-        probe: super::formation::PROBE,
+        probe: PROBE,
         _pad_end: [0; 3],
     })
 }

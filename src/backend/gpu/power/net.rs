@@ -40,7 +40,7 @@ pub const PIV_TOL: f64 = 1.0 / 16_384.0;
 /// together, before it stops every loop after one more pass (gallivm's
 /// `LP_MAX_TGSI_LOOP_ITERATIONS`); the kernels split the Newton iterations
 /// over dispatches to stay below it (shaders/power_flow.wgsl).
-pub const LAVAPIPE_LOOP_LIMIT: usize = 65_535;
+pub const LAVAPIPE_LOOP_LIMIT: usize = crate::backend::gpu::device::LOOP_BOUND as usize;
 
 /// Loop iterations of the largest power dispatch (one Newton iteration, or
 /// the cost with its adjoint gradient): zeroing, Jacobian fill, the sparse
