@@ -6,7 +6,7 @@ use failmode::algo::checkpoint::{self, Checkpoint, CheckpointPlan};
 use failmode::algo::radium::{self, Control, RadiumResult, RunOptions};
 use failmode::backend::cpu::Cpu;
 use failmode::config::{Algo, Hyper};
-use failmode::scenario::registry;
+use failmode::registry;
 
 /// Issue 2, item 12: with the defaults, RADIUM (R1) on search-3v5 on seeds 0–3,
 /// confirmed on 10⁴ further prior samples. The target is at most 1% on every

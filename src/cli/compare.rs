@@ -17,7 +17,7 @@ use super::flags::{RadiumFlags, ResumeFlags};
 use super::run::interrupt_flag;
 use crate::algo::checkpoint;
 use crate::algo::radium::{self, Control, RadiumResult, RunOptions};
-use crate::backend::{self, Engine};
+use crate::backend::Engine;
 use crate::config::{Algo, Hyper};
 use crate::error::{Error, Result};
 use crate::plot::convergence::{self, Curve, Marker, mean_sd};
@@ -233,7 +233,7 @@ pub fn run(a: &CompareArgs) -> Result<()> {
     a.radium.apply(&mut r.hyper)?;
     let base = r.hyper.clone();
     let sc = r.scenario.as_ref();
-    let engine = backend::select(&a.common.backend)?;
+    let engine = r.engine(&a.common.backend)?;
     let out = OutDir::prepare(&out_path, a.overwrite || a.resume.resume.is_some())?;
     let run_dir = |algo: Algo, seed: u64| out.file(&format!("runs/{}-seed{seed}", algo.name()));
     let stop = interrupt_flag();

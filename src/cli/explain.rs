@@ -7,7 +7,7 @@ use super::powerflow::print_out;
 use crate::algo::metrics::is_failure;
 use crate::error::{Error, Result};
 use crate::report::power::RunFolder;
-use crate::scenario::registry;
+use crate::registry;
 use std::fmt::Write as _;
 use std::path::PathBuf;
 

@@ -15,7 +15,7 @@ use super::flags::{RadiumFlags, ResumeFlags};
 use crate::algo::checkpoint::{self, Checkpoint, CheckpointPlan};
 use crate::algo::metrics::wilson;
 use crate::algo::radium::{self, Control, RadiumResult, RoundMetrics, RunOptions};
-use crate::backend::{self, Engine};
+use crate::backend::Engine;
 use crate::config::Hyper;
 use crate::error::{Error, Result};
 use crate::prior;
@@ -441,7 +441,7 @@ fn execute(a: &RunArgs, resume: Option<Checkpoint>) -> Result<()> {
             a.common.seed
         ))
     });
-    let engine = backend::select(&a.common.backend)?;
+    let engine = r.engine(&a.common.backend)?;
     let out = OutDir::prepare(&out_path, a.overwrite)?;
     let ck_path = out.file(checkpoint::FILE_NAME);
     if a.resume.checkpoint_every > 0 {

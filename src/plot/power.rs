@@ -15,7 +15,7 @@ pub const IMPAIRED: f64 = 0.9;
 pub fn plot(run: &RunFolder) -> Result<Pictures> {
     let f = crate::report::power::RunFolder::read(
         &run.dir,
-        &crate::scenario::registry::build_dispatch,
+        &crate::registry::build_dispatch,
     )?;
     let sys = &f.system;
     let mut pics = Vec::new();
