@@ -205,3 +205,89 @@ fn run_accepts_the_baselines() {
     assert_eq!(bad.status.code(), Some(2));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A run folder of the AGV system, which declares no pictures.
+fn agv_run(dir: &Path) {
+    let out = failmode(&[
+        "run",
+        "agv",
+        "--rounds",
+        "1",
+        "--steps",
+        "2",
+        "--quench",
+        "0",
+        "--designs",
+        "4",
+        "--failures",
+        "4",
+        "--confirm",
+        "0",
+        "--set",
+        "test_size=8",
+        "--threads",
+        "2",
+        "--out",
+        dir.to_str().unwrap(),
+        "--overwrite",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+#[test]
+fn plot_names_the_systems_with_pictures_for_one_without() {
+    let dir = std::env::temp_dir().join(format!("failmode-plot-agv-{}", std::process::id()));
+    agv_run(&dir);
+    let out = failmode(&["plot", dir.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("system 'agv' has no pictures"), "{err}");
+    for s in ["search-3v5", "power-14", "formation-5"] {
+        assert!(err.contains(s), "{s} missing from: {err}");
+    }
+    assert!(!err.contains("panicked"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A plotter written outside `failmode::plot`, as a user registering a
+/// system of their own would write it.
+fn user_plotter(
+    run: &failmode::plot::RunFolder,
+) -> failmode::error::Result<failmode::plot::Pictures> {
+    Ok(vec![(
+        "mine.svg".to_string(),
+        format!(
+            "<svg xmlns=\"http://www.w3.org/2000/svg\"><text>{} {}</text></svg>\n",
+            run.system,
+            run.failures.rows.len()
+        ),
+    )])
+}
+
+#[test]
+fn a_user_registered_entry_draws_its_runs_without_touching_plot() {
+    use failmode::scenario::registry::{Capabilities, Entry};
+    let dir = std::env::temp_dir().join(format!("failmode-plot-user-{}", std::process::id()));
+    agv_run(&dir);
+    let agv = failmode::scenario::registry::entry("agv").unwrap();
+    let mine = Entry {
+        name: "my-agv",
+        constants: agv.constants,
+        build: agv.build,
+        caps: Capabilities {
+            pictures: Some(user_plotter),
+            ..Capabilities::default()
+        },
+    };
+    let run = failmode::plot::RunFolder::read(&dir).unwrap();
+    let plotter = mine.caps.pictures.expect("declared");
+    let written = failmode::plot::write_pictures(&run, plotter, None).unwrap();
+    assert_eq!(written, vec![dir.join("mine.svg")]);
+    let svg = std::fs::read_to_string(dir.join("mine.svg")).unwrap();
+    assert!(svg.contains("<text>agv 4</text>"), "{svg}");
+    std::fs::remove_dir_all(&dir).ok();
+}

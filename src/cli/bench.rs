@@ -12,6 +12,7 @@ use crate::rng::Stream;
 use crate::sample::Chains;
 use crate::sample::targets::Role;
 use crate::scenario::{Scenario, Wrt, pairs};
+use crate::stats::empirical::median;
 use std::time::Instant;
 
 /// Flags of `failmode bench`.
@@ -35,11 +36,6 @@ pub struct BenchArgs {
     /// Flags shared by every computing command.
     #[command(flatten)]
     pub common: Common,
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(|a, b| a.total_cmp(b));
-    v[v.len() / 2]
 }
 
 fn draws(sc: &dyn Scenario, n: usize, seed: u64, rep: usize) -> Result<(Vec<f64>, Vec<f64>)> {
@@ -69,7 +65,7 @@ pub fn time_pairs(
             times.push(t.elapsed().as_secs_f64());
         }
     }
-    Ok(median(times))
+    Ok(median(&times))
 }
 
 /// Median seconds of one batch on an engine's population path: `batch`
@@ -98,7 +94,7 @@ pub fn time_engine(
             times.push(t.elapsed().as_secs_f64());
         }
     }
-    Ok(median(times))
+    Ok(median(&times))
 }
 
 /// Median seconds of one RADIUM round (repair K steps, then predict K steps)
@@ -160,7 +156,7 @@ pub fn time_round(sc: &dyn Scenario, engine: &dyn Engine, reps: usize, seed: u64
             times.push(t.elapsed().as_secs_f64());
         }
     }
-    Ok(median(times))
+    Ok(median(&times))
 }
 
 /// Runs the command.

@@ -8,11 +8,11 @@
 use crate::backend::{self, Engine};
 use crate::cli::common::Common;
 use crate::error::{Error, Result};
+use crate::plot::certificate;
 use crate::report::OutDir;
-use crate::report::csv::{fmt_num, format};
+use crate::report::certificate as tables;
 use crate::stats::bayes::SamplerConfig;
 use crate::stats::certify::{self, Plan, Quantity};
-use crate::stats::plot;
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -168,28 +168,12 @@ pub fn run(a: &CertifyArgs) -> Result<()> {
         serde_json::to_string_pretty(&json).expect("JSON of numbers") + "\n",
     )?;
     out.write("certificate.txt", &text)?;
-    let rows = |v: &[f64]| -> Vec<Vec<f64>> {
-        v.iter()
-            .enumerate()
-            .map(|(i, &x)| vec![i as f64, x])
-            .collect()
-    };
-    let cols = vec!["block".to_string(), "maximum".to_string()];
-    out.write("maxima.csv", format(&cols, &rows(&cert.fit.values)))?;
-    out.write("check_maxima.csv", format(&cols, &rows(&cert.check.values)))?;
+    out.write("maxima.csv", tables::maxima_csv(&cert.fit.values))?;
+    out.write("check_maxima.csv", tables::maxima_csv(&cert.check.values))?;
     if let Some(p) = &cert.summary.posterior {
-        let mut s = String::from("mu,sigma,xi\n");
-        for i in 0..p.mu.len() {
-            s.push_str(&format!(
-                "{},{},{}\n",
-                fmt_num(p.mu[i]),
-                fmt_num(p.sigma[i]),
-                fmt_num(p.xi[i])
-            ));
-        }
-        out.write("posterior.csv", s)?;
+        out.write("posterior.csv", tables::posterior_csv(p))?;
     }
-    out.write("cdf.svg", plot::cdf_svg(&cert)?)?;
+    out.write("cdf.svg", certificate::cdf_svg(&cert)?)?;
 
     println!(
         "certificate of {} for {} ({} simulations in {:.1} s)",

@@ -5,8 +5,9 @@
 //! Writes, atomically, into the output folder: `design.csv` (the optimised
 //! design, one row, named columns and `chosen = 1`, readable by `--design`
 //! and `--init-design` elsewhere), `history.csv` (iteration, mean, variance,
-//! objective, seconds), `manifest.json`, and for the AGV and manipulation
-//! systems `behaviour.svg` (Figs. 3.4a and 3.7: initial vs optimised).
+//! objective, seconds), `manifest.json`, and for a system that declares a
+//! behaviour figure in its registry entry (AGV, manipulation) `behaviour.svg`
+//! (Figs. 3.4a and 3.7: initial vs optimised).
 //! Ctrl-C stops after the current iteration and writes the best design so far.
 
 use super::common::Common;
@@ -15,9 +16,8 @@ use crate::algo::design::{self, Gradients, HistoryRow, Objective, Optimizer};
 use crate::error::{Error, Result};
 use crate::optim::{adam, lbfgsb};
 use crate::report::OutDir;
-use crate::report::csv::fmt_num;
-use crate::scenario::agv::Agv;
-use crate::scenario::manipulation::Manipulation;
+use crate::report::design::{design_csv, history_csv};
+use crate::scenario::registry::{self, Study};
 use crate::scenario::{Constants, Scenario};
 use serde_json::json;
 use std::io::IsTerminal;
@@ -54,7 +54,8 @@ pub struct OptimizeArgs {
     /// `chosen` row, else the first). Default: the system's nominal design.
     #[arg(long, value_name = "FILE")]
     pub design: Option<PathBuf>,
-    /// Exogenous samples drawn in behaviour.svg (default 6 for agv, 3 for manipulation).
+    /// Exogenous samples drawn in behaviour.svg (default: the figure's own,
+    /// 6 for agv, 3 for manipulation).
     #[arg(long)]
     pub plot_samples: Option<usize>,
     /// Output folder.
@@ -203,28 +204,9 @@ pub fn run(a: &OptimizeArgs) -> Result<()> {
         let initial = res.history[0].value;
         Ok((res, rayon::current_num_threads(), initial))
     })??;
-    // design.csv: chosen = 1, then the named design columns.
     let spec = sc.spec();
-    let mut header = vec!["chosen".to_string()];
-    header.extend(spec.design_names.iter().cloned());
-    let mut row = vec!["1".to_string()];
-    row.extend(res.theta.iter().map(|&x| fmt_num(x)));
-    out.write(
-        "design.csv",
-        format!("{}\n{}\n", header.join(","), row.join(",")),
-    )?;
-    let mut hist = String::from("iteration,mean,variance,objective,seconds\n");
-    for h in &res.history {
-        hist.push_str(&format!(
-            "{},{},{},{},{}\n",
-            h.iteration,
-            fmt_num(h.value.mean),
-            fmt_num(h.value.variance),
-            fmt_num(h.value.objective),
-            fmt_num(h.seconds)
-        ));
-    }
-    out.write("history.csv", hist)?;
+    out.write("design.csv", design_csv(&spec.design_names, &res.theta))?;
+    out.write("history.csv", history_csv(&res.history))?;
     let interrupted = stop.load(Ordering::SeqCst);
     let mut files = vec!["design.csv", "history.csv", "manifest.json"];
     if let Some(svg) = behaviour_svg(a, &spec.constants, &theta0, &res.theta)? {
@@ -292,47 +274,22 @@ pub fn run(a: &OptimizeArgs) -> Result<()> {
     Ok(())
 }
 
-/// The behaviour picture for the systems that have one (drawn on fresh
-/// samples from the prior, keyed by the seed, not the optimisation's).
+/// The behaviour picture, for a system that declares one in its registry
+/// entry (drawn on fresh samples from the prior keyed by the seed).
 fn behaviour_svg(
     a: &OptimizeArgs,
     constants: &Constants,
     initial: &[f64],
     optimised: &[f64],
 ) -> Result<Option<String>> {
-    let cs = constants.clone();
-    if !matches!(a.system.as_str(), "agv" | "manipulation") {
-        return Ok(None);
-    }
-    let seed = a.common.seed ^ 0x05ee_df16;
-    let titles = |n: &str| {
-        [
-            format!("{n}: initial design"),
-            format!("{n}: optimised design"),
-        ]
-    };
-    match a.system.as_str() {
-        "agv" => {
-            let sys = Agv::new(cs)?;
-            let k = a.plot_samples.unwrap_or(6);
-            let phis = design::draw_samples(&sys, k, seed);
-            let t = titles("AGV (Fig. 3.4a)");
-            Ok(Some(crate::report::behaviour::agv_svg(
-                &sys,
-                [(&t[0], initial), (&t[1], optimised)],
-                &phis,
-            )?))
-        }
-        _ => {
-            let sys = Manipulation::new(cs)?;
-            let k = a.plot_samples.unwrap_or(3);
-            let phis = design::draw_samples(&sys, k, seed);
-            let t = titles("Manipulation (Fig. 3.7)");
-            Ok(Some(crate::report::behaviour::manipulation_svg(
-                &sys,
-                [(&t[0], initial), (&t[1], optimised)],
-                &phis,
-            )?))
-        }
+    match registry::entry(&a.system)?.caps.study {
+        Some(Study::DesignBehaviour(figure)) => Ok(Some(figure(
+            constants,
+            a.common.seed,
+            a.plot_samples,
+            initial,
+            optimised,
+        )?)),
+        _ => Ok(None),
     }
 }

@@ -1,8 +1,11 @@
 //! `failmode plot DIR`: SVG pictures of a run folder (or of every run of a
-//! `compare` folder), chosen by the system's family (module [`crate::plot`]).
+//! `compare` folder), drawn by the plotter its system declares in the
+//! registry (its `pictures` capability; module [`crate::plot`]).
 
 use crate::error::{Error, Result};
-use std::path::PathBuf;
+use crate::plot::{self, Plotter, RunFolder};
+use crate::scenario::registry;
+use std::path::{Path, PathBuf};
 
 /// Flags of `failmode plot`.
 #[derive(clap::Args, Debug)]
@@ -47,9 +50,27 @@ pub fn run(a: &PlotArgs) -> Result<()> {
                 o.join(d.file_name().unwrap_or_default())
             }
         });
-        for f in crate::plot::plot_run(&d, out.as_deref())? {
+        let run = RunFolder::read(&d)?;
+        for f in plot::write_pictures(&run, pictures_of(&run.system, &d)?, out.as_deref())? {
             println!("wrote {}", f.display());
         }
     }
     Ok(())
+}
+
+/// The plotter the system of run folder `dir` declares; a system without
+/// pictures is an input error naming the systems that have them.
+pub fn pictures_of(system: &str, dir: &Path) -> Result<Plotter> {
+    registry::entry(system)?.caps.pictures.ok_or_else(|| {
+        let with: Vec<&str> = registry::entries()
+            .iter()
+            .filter(|e| e.caps.pictures.is_some())
+            .map(|e| e.name)
+            .collect();
+        Error::input(format!(
+            "{}: system '{system}' has no pictures; systems with pictures: {}",
+            dir.display(),
+            with.join(", ")
+        ))
+    })
 }

@@ -5,7 +5,6 @@
 
 use super::common::Common;
 use super::flags::RadiumFlags;
-use crate::algo::metrics::wilson;
 use crate::algo::radium::{self, Control, RadiumResult, RoundMetrics, RunOptions};
 use crate::backend::{self, Engine};
 use crate::config::Hyper;
@@ -14,6 +13,7 @@ use crate::prior::Prior;
 use crate::report::OutDir;
 use crate::report::radium::{RunContext, write_run};
 use crate::scenario::Scenario;
+use crate::stats::empirical::wilson;
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -167,7 +167,7 @@ pub fn print_summary(sys: &str, hyper: &Hyper, seed: u64, res: &RadiumResult, ou
     );
     if let Some(c) = &res.confirm {
         let k = (c.failure_rate * c.count as f64).round() as usize;
-        let (lo, hi) = wilson(k, c.count, 1.96);
+        let (lo, hi) = wilson(k, c.count, 0.95);
         println!(
             "  confirmed on {} further prior samples: failure rate {:.4} (95% CI {:.4}..{:.4})",
             c.count, c.failure_rate, lo, hi

@@ -14,14 +14,13 @@
 //!   the layout of a `failmode run` folder, so `explain` and `plot` read it.
 
 use super::common::Common;
-use crate::algo::metrics::{PERCENTILE_NAMES, summarize, wilson};
-use crate::backend::{self, Engine};
+use crate::algo::compare::stress::{prior_sample, stress_costs, worst_indices};
+use crate::algo::metrics::{PERCENTILE_NAMES, summarize};
+use crate::backend;
 use crate::error::{Error, Result};
 use crate::report::OutDir;
 use crate::report::csv::{self, fmt_num};
-use crate::rng::{Philox, Stream};
-use crate::scenario::{Scenario, Wrt};
-use rayon::prelude::*;
+use crate::scenario::Scenario;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
@@ -70,64 +69,6 @@ pub fn read_design(
     let k = csv::chosen_row(&t, path, row)?;
     let d = names.len();
     Ok((values[k * d..(k + 1) * d].to_vec(), k))
-}
-
-/// Sample `i` of the exogenous prior for `seed`.
-pub fn prior_sample(sc: &dyn Scenario, seed: u64, i: usize, out: &mut [f64]) {
-    let mut rng = Philox::at(seed, i, 0, Stream::Prior).sequence();
-    sc.spec().exogenous_prior.sample(&mut rng, out);
-}
-
-/// Costs of one design over samples `0..n` of the prior, in chunks, on
-/// `engine` (the GPU's stress kernels where it has them); calls
-/// `progress(done)` after each chunk.
-pub fn stress_costs(
-    sc: &dyn Scenario,
-    engine: &dyn Engine,
-    theta: &[f64],
-    seed: u64,
-    n: usize,
-    chunk: usize,
-    mut progress: impl FnMut(usize),
-) -> Result<Vec<f64>> {
-    let dp = sc.spec().exogenous_dim();
-    let mut costs = Vec::with_capacity(n);
-    let mut phis = vec![0.0; chunk * dp.max(1)];
-    let mut start = 0;
-    while start < n {
-        let m = chunk.min(n - start);
-        let buf = &mut phis[..m * dp];
-        if dp > 0 {
-            buf.par_chunks_mut(dp)
-                .enumerate()
-                .for_each(|(k, out)| prior_sample(sc, seed, start + k, out));
-        }
-        let ev = engine.cost_matrix(sc, theta, buf, Wrt::None)?;
-        if dp == 0 {
-            costs.extend(std::iter::repeat_n(ev.cost[0], m));
-        } else {
-            costs.extend_from_slice(&ev.cost);
-        }
-        start += m;
-        progress(start);
-    }
-    Ok(costs)
-}
-
-/// Indices of the `k` largest costs, largest first (non-finite first of all;
-/// ties by the lower index).
-pub fn worst_indices(costs: &[f64], k: usize) -> Vec<usize> {
-    let key = |c: f64| if c.is_nan() { f64::INFINITY } else { c };
-    let mut idx: Vec<usize> = (0..costs.len()).collect();
-    let k = k.min(costs.len());
-    if k == 0 {
-        return Vec::new();
-    }
-    let cmp = |a: &usize, b: &usize| key(costs[*b]).total_cmp(&key(costs[*a])).then(a.cmp(b));
-    idx.select_nth_unstable_by(k - 1, cmp);
-    idx.truncate(k);
-    idx.sort_by(cmp);
-    idx
 }
 
 /// Runs the stress test.
@@ -188,7 +129,7 @@ pub fn run(args: &StressArgs) -> Result<()> {
         .iter()
         .filter(|&&c| c.is_nan() || c > threshold)
         .count();
-    let (lo, hi) = wilson(fails, costs.len(), 1.959_963_984_540_054);
+    let (lo, hi) = crate::stats::empirical::wilson(fails, costs.len(), 0.95);
     let worst = worst_indices(&costs, args.worst);
     let spec = sc.spec();
     let dp = spec.exogenous_dim();
@@ -249,7 +190,7 @@ pub fn run(args: &StressArgs) -> Result<()> {
     out.write("failures.csv", &worst_csv)?;
     out.write("designs.csv", designs_csv)?;
     out.write("manifest.json", &text)?;
-    let svg = histogram_svg(
+    let svg = crate::plot::histogram::svg(
         &costs,
         threshold,
         &format!(
@@ -303,124 +244,4 @@ pub fn case_string(p: &Path) -> String {
         .unwrap_or_else(|_| p.to_path_buf())
         .display()
         .to_string()
-}
-
-/// An SVG histogram of the finite costs (log-count axis), with the threshold
-/// as a red line; a log₁₀ cost axis when the costs are positive and span
-/// more than two decades.
-pub fn histogram_svg(costs: &[f64], threshold: f64, title: &str) -> Result<String> {
-    use plotters::prelude::*;
-    let finite: Vec<f64> = costs.iter().copied().filter(|c| c.is_finite()).collect();
-    let nonfinite = costs.len() - finite.len();
-    let (mut lo, mut hi) = finite
-        .iter()
-        .fold((f64::MAX, f64::MIN), |(a, b), &c| (a.min(c), b.max(c)));
-    if finite.is_empty() {
-        (lo, hi) = (threshold - 1.0, threshold + 1.0);
-    }
-    let log_x = lo > 0.0 && hi / lo > 100.0;
-    let tx = |c: f64| if log_x { c.log10() } else { c };
-    let (mut a, mut b) = (tx(lo), tx(hi));
-    if threshold.is_finite() && (!log_x || threshold > 0.0) {
-        a = a.min(tx(threshold));
-        b = b.max(tx(threshold));
-    }
-    if b - a < 1e-12 {
-        a -= 0.5;
-        b += 0.5;
-    }
-    let bins = 60;
-    let w = (b - a) / bins as f64;
-    let mut counts = vec![0u64; bins];
-    for &c in &finite {
-        let k = (((tx(c) - a) / w) as usize).min(bins - 1);
-        counts[k] += 1;
-    }
-    let top = counts.iter().copied().max().unwrap_or(1).max(1) as f64;
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, (900, 500)).into_drawing_area();
-        let err = |e: String| Error::runtime(format!("drawing the histogram: {e}"));
-        root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
-        let xlabel = if log_x { "log10 cost J" } else { "cost J" };
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 18))
-            .margin(15)
-            .x_label_area_size(45)
-            .y_label_area_size(60)
-            .build_cartesian_2d(a..b, (0.5f64..top * 2.0).log_scale())
-            .map_err(|e| err(e.to_string()))?;
-        chart
-            .configure_mesh()
-            .x_desc(xlabel)
-            .y_desc("samples per bin")
-            .draw()
-            .map_err(|e| err(e.to_string()))?;
-        chart
-            .draw_series(
-                counts
-                    .iter()
-                    .enumerate()
-                    .filter(|(_, c)| **c > 0)
-                    .map(|(k, &c)| {
-                        let x0 = a + k as f64 * w;
-                        Rectangle::new(
-                            [(x0, 0.5), (x0 + w, c as f64)],
-                            RGBColor(70, 110, 180).filled(),
-                        )
-                    }),
-            )
-            .map_err(|e| err(e.to_string()))?;
-        if threshold.is_finite() && (!log_x || threshold > 0.0) {
-            let t = tx(threshold);
-            chart
-                .draw_series(LineSeries::new(
-                    vec![(t, 0.5), (t, top * 2.0)],
-                    RED.stroke_width(2),
-                ))
-                .map_err(|e| err(e.to_string()))?
-                .label(format!("threshold J* = {threshold}"))
-                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
-        }
-        if nonfinite > 0 {
-            chart
-                .draw_series(std::iter::once(Text::new(
-                    format!("{nonfinite} non-finite costs (not converged) not shown"),
-                    (a + 0.02 * (b - a), top * 1.4),
-                    ("sans-serif", 14),
-                )))
-                .map_err(|e| err(e.to_string()))?;
-        }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|e| err(e.to_string()))?;
-        root.present().map_err(|e| err(e.to_string()))?;
-    }
-    Ok(svg)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn worst_indices_are_the_largest_costs_in_order() {
-        let c = [1.0, 5.0, f64::NAN, 3.0, 5.0, 0.0];
-        assert_eq!(worst_indices(&c, 3), vec![2, 1, 4]);
-        assert_eq!(worst_indices(&c, 10).len(), 6);
-    }
-
-    #[test]
-    fn histogram_svg_has_bars_labels_and_threshold() {
-        let costs: Vec<f64> = (0..1000)
-            .map(|i| 1.0 + (i as f64 / 100.0).powi(3))
-            .collect();
-        let svg = histogram_svg(&costs, 4.0, "test").unwrap();
-        assert!(svg.starts_with("<svg") && svg.contains("</svg>"));
-        assert!(svg.contains("<text") && svg.contains("threshold J* = 4"));
-        assert!(svg.matches("<rect").count() > 10);
-    }
 }

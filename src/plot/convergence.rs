@@ -3,6 +3,8 @@
 
 use super::chart::{SIZE, colour};
 use super::draw_err;
+use crate::algo::compare::{self, Job};
+use crate::config::{Algo, Hyper};
 use crate::error::Result;
 use plotters::prelude::*;
 
@@ -14,20 +16,6 @@ pub struct Curve {
     pub label: String,
     /// (round, mean, sd) per round.
     pub points: Vec<(f64, f64, f64)>,
-}
-
-/// Mean and (sample) standard deviation; sd = 0 for one value, NaN for none.
-pub fn mean_sd(xs: &[f64]) -> (f64, f64) {
-    let n = xs.len();
-    if n == 0 {
-        return (f64::NAN, f64::NAN);
-    }
-    let m = xs.iter().sum::<f64>() / n as f64;
-    if n == 1 {
-        return (m, 0.0);
-    }
-    let v = xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1) as f64;
-    (m, v.sqrt())
 }
 
 /// A vertical line at a round, with its legend text (e.g. where R1's
@@ -150,6 +138,47 @@ pub fn svg(
     Ok(out)
 }
 
+/// The convergence figure of a sweep (`convergence.svg` of `failmode
+/// compare`): per method, the test-set p99 cost of the best design per round,
+/// mean ± sd over seeds, with a marker where R1's quenching starts, on a log
+/// axis when [`wide_positive`].
+pub fn sweep_svg(system: &str, h: &Hyper, algos: &[Algo], jobs: &[Job]) -> Result<String> {
+    let curves: Vec<Curve> = compare::per_round_p99(algos, jobs)
+        .into_iter()
+        .map(|(al, points)| Curve {
+            label: al.name().into(),
+            points,
+        })
+        .collect();
+    let markers: Vec<Marker> = compare::quench_start(algos, h)
+        .map(|r| Marker {
+            round: r as f64,
+            label: format!("R1 quenches from round {r}"),
+        })
+        .into_iter()
+        .collect();
+    svg(
+        &format!("{system}: test-set p99 cost of the best design per round"),
+        "p99 cost",
+        &curves,
+        wide_positive(&curves),
+        &markers,
+    )
+}
+
+/// Whether the curves want a log scale: every finite mean positive, spanning
+/// more than two decades (power: from hundreds to below J*).
+pub fn wide_positive(curves: &[Curve]) -> bool {
+    let ys: Vec<f64> = curves
+        .iter()
+        .flat_map(|c| c.points.iter().map(|p| p.1))
+        .filter(|y| y.is_finite())
+        .collect();
+    let lo = ys.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = ys.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    lo > 0.0 && hi / lo > 100.0
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -181,7 +210,5 @@ mod tests {
         }
         assert!(s.matches("<text").count() > 8);
         assert!(s.contains("<polyline") || s.contains("<path"));
-        let (m, sd) = mean_sd(&[1.0, 2.0, 3.0]);
-        assert!((m - 2.0).abs() < 1e-15 && (sd - 1.0).abs() < 1e-15);
     }
 }

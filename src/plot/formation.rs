@@ -14,12 +14,8 @@ use crate::scenario::formation::{self, Formation, N_CP, PER_DRONE};
 use crate::scenario::{System, Wrt};
 use plotters::prelude::*;
 
-/// Rebuilds the run's formation system from its preset and constants.
-pub fn build(run: &RunFolder) -> Result<Formation> {
-    let p = formation::PRESETS
-        .iter()
-        .find(|p| p.name == run.system)
-        .ok_or_else(|| Error::input(format!("unknown formation preset '{}'", run.system)))?;
+/// Rebuilds the run's formation system from its preset and the run's constants.
+pub fn build(p: &formation::Preset, run: &RunFolder) -> Result<Formation> {
     let mut c = Formation::constants();
     for (k, v) in &run.constants {
         if c.has(k) {
@@ -29,9 +25,9 @@ pub fn build(run: &RunFolder) -> Result<Formation> {
     Formation::new(p, c)
 }
 
-/// The pictures `formation.svg`.
-pub fn plot(run: &RunFolder) -> Result<Pictures> {
-    let f = build(run)?;
+/// The picture `formation.svg` of a run of the formation system `preset`.
+pub fn plot(preset: &formation::Preset, run: &RunFolder) -> Result<Pictures> {
+    let f = build(preset, run)?;
     let spec = System::spec(&f);
     let theta = run.chosen_design(&spec.design_names)?;
     let (phis, costs) = run.failures(&spec.exogenous_names)?;

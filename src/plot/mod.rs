@@ -1,21 +1,31 @@
-//! SVG pictures a person can read (DESIGN.md, "Output a person can use"):
-//! convergence curves (seed Fig. 5.8) and, per system family, the result of a
-//! run (search: Fig. 5.14; formation: drone paths, wind, weak links).
+//! Every SVG picture failmode draws, and nothing else: convergence curves
+//! (the thesis's Fig. 5.8), predicted failures against a test set (Fig.
+//! 5.11), a stress test's cost histogram, a certificate's CDF (Figs. 3.5b and
+//! 3.10), the behaviour of a design before and after optimisation (Figs. 3.4a
+//! and 3.7), the satellite trajectories (Fig. 4.4), and the result of a run of
+//! a system that declares pictures (search: Fig. 5.14; power: Fig. 5.12;
+//! formation: drone paths, wind, weak links).
 //!
 //! Rendering uses `plotters` with only its SVG backend: text is written as SVG
 //! `<text>` elements with a generic font family, so no system font library is
 //! needed (its layout is estimated, which is all an SVG allows anyway).
 //!
 //! `failmode plot DIR` reads a run folder ([`RunFolder`]: `manifest.json`,
-//! `designs.csv`, `failures.csv`), looks the system's family up in
-//! [`plotter`] (the name before the first `-`) and writes that family's
-//! pictures into the folder. A new family adds one arm there.
+//! `designs.csv`, `failures.csv`) and draws it with the [`Plotter`] that the
+//! run's system declares in the registry (its `pictures` capability), through
+//! [`write_pictures`]. Nothing here looks a system up by name: a new system
+//! with pictures adds its plotter module and names it in its registry entry.
 
+pub mod behaviour;
+pub mod certificate;
 pub mod chart;
 pub mod convergence;
 pub mod formation;
+pub mod histogram;
+pub mod network;
 pub mod overconfidence;
 pub mod power;
+pub mod satellite;
 pub mod search;
 
 use crate::error::{Error, Result};
@@ -112,44 +122,23 @@ impl RunFolder {
 /// Pictures of one run: (file name, SVG text).
 pub type Pictures = Vec<(String, String)>;
 
-/// A family's plotter.
+/// The plotter of a run folder: what a system declares as its `pictures`
+/// capability in the registry. Any function of this type works, including
+/// one defined outside this module for a system registered by a user.
 pub type Plotter = fn(&RunFolder) -> Result<Pictures>;
 
-/// The family of a system: its registry name up to the first `-`.
-pub fn family(system: &str) -> &str {
-    system.split('-').next().unwrap_or(system)
-}
-
-/// The plotter of a system family, if it has one.
-pub fn plotter(family: &str) -> Option<Plotter> {
-    match family {
-        "search" => Some(search::plot),
-        "formation" => Some(formation::plot),
-        "power" => Some(power::plot),
-        _ => None,
-    }
-}
-
-/// Families with a plotter, for error messages.
-pub const FAMILIES: &[&str] = &["search", "formation", "power"];
-
-/// Renders a run folder's pictures and writes them into `out` (the run folder
-/// itself when `None`); returns the files.
-pub fn plot_run(dir: &Path, out: Option<&Path>) -> Result<Vec<PathBuf>> {
-    let run = RunFolder::read(dir)?;
-    let fam = family(&run.system);
-    let Some(p) = plotter(fam) else {
-        return Err(Error::input(format!(
-            "{}: no pictures for system family '{fam}' ({}); families with pictures: {}",
-            dir.display(),
-            run.system,
-            FAMILIES.join(", ")
-        )));
-    };
-    let target = out.unwrap_or(dir);
+/// Renders a run folder's pictures with `plotter` and writes them into `out`
+/// (the run folder itself when `None`); returns the files written.
+pub fn write_pictures(
+    run: &RunFolder,
+    plotter: Plotter,
+    out: Option<&Path>,
+) -> Result<Vec<PathBuf>> {
+    let pictures = plotter(run)?;
+    let target = out.unwrap_or(&run.dir);
     std::fs::create_dir_all(target).map_err(|e| Error::io(target, e))?;
     let mut written = Vec::new();
-    for (name, svg) in p(&run)? {
+    for (name, svg) in pictures {
         let path = target.join(&name);
         crate::report::write_atomic(&path, svg.as_bytes())?;
         written.push(path);

@@ -13,6 +13,7 @@
 
 use super::chart::{FAILURE, SIZE, colour};
 use super::draw_err;
+use crate::algo::compare::stress::Overconfidence;
 use crate::error::Result;
 use plotters::prelude::*;
 
@@ -21,45 +22,23 @@ use plotters::prelude::*;
 pub struct Column {
     /// Method label (x axis).
     pub label: String,
-    /// Test-set cost quantiles: p1, p25, p50, p75, p99 and the largest finite cost.
+    /// Test-set cost quantiles: p1, p25, p50, p75, p99 and the largest
+    /// finite cost ([`crate::algo::compare::stress::box_quantiles`]).
     pub quantiles: [f64; 6],
     /// Costs of the predicted failures against the chosen design (any number).
     pub predicted: Vec<f64>,
 }
 
-/// Quantiles p1, p25, p50, p75, p99 and the finite maximum of `costs`
-/// (non-finite costs, e.g. non-converged power flows, count as larger than
-/// every finite one, so they move the upper quantiles but never the maximum
-/// drawn). NaN everywhere for an empty slice.
-pub fn quantiles(costs: &[f64]) -> [f64; 6] {
-    let mut x: Vec<f64> = costs
+/// The figure's columns of a sweep's stress data, one per method.
+pub fn columns(st: &Overconfidence) -> Vec<Column> {
+    st.methods
         .iter()
-        .map(|&c| if c.is_nan() { f64::INFINITY } else { c })
-        .collect();
-    if x.is_empty() {
-        return [f64::NAN; 6];
-    }
-    x.sort_by(f64::total_cmp);
-    // Type-7 interpolation, with an infinite neighbour giving +∞ only when
-    // the quantile actually falls between it and a finite value.
-    let q = |p: f64| {
-        let h = (x.len() - 1) as f64 * p;
-        let lo = h.floor() as usize;
-        let hi = (lo + 1).min(x.len() - 1);
-        let f = h - lo as f64;
-        if f == 0.0 || x[hi] == x[lo] {
-            x[lo]
-        } else {
-            x[lo] + f * (x[hi] - x[lo])
-        }
-    };
-    let max = x
-        .iter()
-        .rev()
-        .copied()
-        .find(|c| c.is_finite())
-        .unwrap_or(f64::NAN);
-    [q(0.01), q(0.25), q(0.5), q(0.75), q(0.99), max]
+        .map(|m| Column {
+            label: m.algo.name().into(),
+            quantiles: m.quantiles,
+            predicted: m.predicted.clone(),
+        })
+        .collect()
 }
 
 /// Renders the figure as an SVG document.
@@ -190,18 +169,6 @@ pub fn svg(title: &str, columns: &[Column], threshold: f64) -> Result<String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn quantiles_of_a_known_sample() {
-        // 0, 1, …, 100: the p-quantile is 100·p for p on the grid, the
-        // maximum is 100; a NaN counts as the largest value and is not drawn.
-        let mut x: Vec<f64> = (0..=100).map(f64::from).collect();
-        let q = quantiles(&x);
-        assert_eq!(q, [1.0, 25.0, 50.0, 75.0, 99.0, 100.0]);
-        x.push(f64::NAN);
-        assert_eq!(quantiles(&x)[5], 100.0);
-        assert!(quantiles(&[])[0].is_nan());
-    }
 
     #[test]
     fn renders_every_method_and_dot() {

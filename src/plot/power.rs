@@ -2,11 +2,11 @@
 //! failure of the chosen design, the network with impaired lines in red and
 //! buses with voltage violations in orange (`network_failure_K.svg`), and the
 //! costliest failure again as `network.svg`. Drawing is in
-//! [`crate::power::plot`]; this module only walks the failures.
+//! [`super::network`]; this module only walks the failures.
 
+use super::network::network_svg;
 use super::{Pictures, RunFolder};
 use crate::error::Result;
-use crate::power::plot::network_svg;
 
 /// A line whose admittance fraction σ(2y) is below this is drawn as impaired.
 pub const IMPAIRED: f64 = 0.9;

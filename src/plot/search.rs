@@ -5,17 +5,13 @@
 
 use super::chart::{CONTEXT, FAILURE, colour};
 use super::{Pictures, RunFolder, draw_err};
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::scenario::System;
 use crate::scenario::search::{self, PER_ROBOT, Search};
 use plotters::prelude::*;
 
-/// Rebuilds the run's search system from its preset and constants.
-pub fn build(run: &RunFolder) -> Result<Search> {
-    let p = search::PRESETS
-        .iter()
-        .find(|p| p.name == run.system)
-        .ok_or_else(|| Error::input(format!("unknown search preset '{}'", run.system)))?;
+/// Rebuilds the run's search system from its preset and the run's constants.
+pub fn build(p: &search::Preset, run: &RunFolder) -> Result<Search> {
     let mut c = Search::constants(p);
     for (k, v) in &run.constants {
         if c.has(k) {
@@ -43,9 +39,9 @@ pub fn closest_approach(seek: &search::fast::Paths, hide: &search::fast::Paths) 
         .collect()
 }
 
-/// The picture `search.svg`.
-pub fn plot(run: &RunFolder) -> Result<Pictures> {
-    let s = build(run)?;
+/// The picture `search.svg` of a run of the search system `preset`.
+pub fn plot(preset: &search::Preset, run: &RunFolder) -> Result<Pictures> {
+    let s = build(preset, run)?;
     let spec = System::spec(&s);
     let theta = run.chosen_design(&spec.design_names)?;
     let (phis, _) = run.failures(&spec.exogenous_names)?;

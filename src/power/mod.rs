@@ -10,8 +10,9 @@
 //! - [`dispatch`]: the `power-14` / `power-57` systems (design = dispatch,
 //!   exogenous = line states, cost = generation cost + constraint penalties);
 //! - [`layout`]: a deterministic force-directed drawing of a network;
-//! - [`folder`]: a power run folder read back (system, chosen design, failures);
-//! - [`plot`]: the network picture of a failure (Fig. 5.12).
+//! - [`folder`]: a power run folder read back (system, chosen design, failures).
+//!
+//! The network picture of a failure (Fig. 5.12) is [`crate::plot::network`].
 
 pub mod case;
 pub mod complex;
@@ -20,5 +21,4 @@ pub mod flow;
 pub mod folder;
 pub mod layout;
 pub mod network;
-pub mod plot;
 pub mod sparse;

@@ -1,9 +1,13 @@
 //! Files a person reads: atomic writes, output folders, CSV tables of
-//! parameter vectors, the run manifest.
+//! parameter vectors, the run manifest, and the tables of a method
+//! comparison and of the satellite study. Pictures are [`crate::plot`]'s.
 
-pub mod behaviour;
+pub mod certificate;
+pub mod compare;
 pub mod csv;
+pub mod design;
 pub mod files;
 pub mod radium;
+pub mod satellite;
 
 pub use files::{OutDir, write_atomic};

@@ -12,7 +12,6 @@ pub mod gev;
 pub mod ks;
 pub mod mle;
 pub mod optim;
-pub mod plot;
 pub mod special;
 pub mod summary;
 

@@ -1,15 +1,65 @@
-//! Pictures of a design's behaviour before and after optimisation: the AGV's
-//! trajectories over its navigation function (Fig. 3.4a) and the pushing
-//! strategies of the manipulation system (Fig. 3.7, left). Both are SVG
-//! strings drawn with `plotters`; the caller writes them atomically.
+//! Pictures of a design's behaviour before and after optimisation
+//! (`behaviour.svg` of `failmode optimize`): the AGV's trajectories over its
+//! navigation function (the thesis's Fig. 3.4a) and the pushing strategies of
+//! the manipulation system (Fig. 3.7, left). Both are SVG strings drawn with
+//! `plotters`; the caller writes them atomically. A system declares its
+//! figure ([`DesignFigure`]) in its registry entry.
 
+use crate::algo::design;
 use crate::error::{Error, Result};
+use crate::scenario::Constants;
 use crate::scenario::agv::Agv;
 use crate::scenario::manipulation::{Body, Manipulation};
 use plotters::prelude::*;
 
 fn plot_err<E: std::fmt::Display>(e: E) -> Error {
     Error::runtime(format!("drawing the SVG failed: {e}"))
+}
+
+/// A behaviour figure: from the system's constants, the seed, the number of
+/// exogenous samples to draw (`None`: the figure's own default), the initial
+/// and the optimised design, the SVG document.
+pub type DesignFigure = fn(&Constants, u64, Option<usize>, &[f64], &[f64]) -> Result<String>;
+
+/// Mixed into the seed, so that the figure's samples are fresh draws from the
+/// prior, not the ones the design was optimised against.
+const SAMPLE_KEY: u64 = 0x05ee_df16;
+
+fn titles(n: &str) -> [String; 2] {
+    [
+        format!("{n}: initial design"),
+        format!("{n}: optimised design"),
+    ]
+}
+
+/// Fig. 3.4a for the AGV with constants `c`, on `samples` (default 6) fresh
+/// exogenous samples.
+pub fn agv_figure(
+    c: &Constants,
+    seed: u64,
+    samples: Option<usize>,
+    initial: &[f64],
+    optimised: &[f64],
+) -> Result<String> {
+    let sys = Agv::new(c.clone())?;
+    let phis = design::draw_samples(&sys, samples.unwrap_or(6), seed ^ SAMPLE_KEY);
+    let t = titles("AGV (Fig. 3.4a)");
+    agv_svg(&sys, [(&t[0], initial), (&t[1], optimised)], &phis)
+}
+
+/// Fig. 3.7 for the manipulation system with constants `c`, on `samples`
+/// (default 3) fresh exogenous samples.
+pub fn manipulation_figure(
+    c: &Constants,
+    seed: u64,
+    samples: Option<usize>,
+    initial: &[f64],
+    optimised: &[f64],
+) -> Result<String> {
+    let sys = Manipulation::new(c.clone())?;
+    let phis = design::draw_samples(&sys, samples.unwrap_or(3), seed ^ SAMPLE_KEY);
+    let t = titles("Manipulation (Fig. 3.7)");
+    manipulation_svg(&sys, [(&t[0], initial), (&t[1], optimised)], &phis)
 }
 
 /// Blue-to-white colour for a value in [0, 1] (white at 0).

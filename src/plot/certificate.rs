@@ -2,9 +2,9 @@
 //! CDF of the fresh block maxima against the GEV at the posterior medians and
 //! at the lower and upper confidence levels, with the bound when there is one.
 
-use super::certify::Certificate;
-use super::summary::{Bound, fmt_pct};
 use crate::error::{Error, Result};
+use crate::stats::certify::Certificate;
+use crate::stats::summary::{self, Bound, fmt_pct};
 use plotters::prelude::*;
 
 /// The plot as an SVG document.
@@ -99,7 +99,7 @@ pub fn cdf_svg(c: &Certificate) -> Result<String> {
                     .map_err(|x| e(&x))?
                     .label(format!(
                         "bound mu - sigma/xi at {hi}% levels = {} (off the plot)",
-                        super::summary::num(b)
+                        summary::num(b)
                     ))
                     .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], WHITE));
             } else {

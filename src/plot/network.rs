@@ -1,5 +1,5 @@
 //! The network picture of a failure, as in the seed's Fig. 5.12: buses at the
-//! deterministic force-directed layout of [`super::layout`], lines drawn with
+//! deterministic force-directed layout of [`crate::power::layout`], lines drawn with
 //! a width proportional to their admittance fraction, impaired lines red,
 //! buses with a voltage violation orange, generator buses as squares (the
 //! reference bus outlined), every bus labelled with its MATPOWER number.
@@ -7,9 +7,9 @@
 // Index loops mirror the equations (bus i, line l); iterators would obscure them.
 #![allow(clippy::needless_range_loop)]
 
-use super::dispatch::{Dispatch, Evaluation};
-use super::layout::force_directed;
 use crate::error::{Error, Result};
+use crate::power::dispatch::{Dispatch, Evaluation};
+use crate::power::layout::force_directed;
 
 /// Layout iterations (fixed: the same network always looks the same).
 pub const LAYOUT_ITERATIONS: usize = 500;

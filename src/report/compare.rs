@@ -1,0 +1,332 @@
+//! The files of a method comparison (`failmode compare`, the thesis's
+//! section 5.3): `compare.csv` (one row per run), `convergence.csv` (test
+//! metrics per round), `compare.md` (Fig. 5.6 as a table: failure rate, mean
+//! and p99 test cost, mean ± sd over seeds, also divided by the largest
+//! magnitude over methods), `overconfidence.csv` and its table (Fig. 5.11),
+//! and `simtime.md` (Table 5.1). The data come from [`crate::algo::compare`].
+
+use super::csv::fmt_num;
+use crate::algo::compare::simtime::SimTime;
+use crate::algo::compare::stress::{Overconfidence, RunStress};
+use crate::algo::compare::{Job, MethodSummary, aggregate};
+use crate::config::{Algo, Hyper};
+use crate::stats::empirical::{mean_sd, quantile};
+use std::fmt::Write as _;
+
+/// The thesis's Table 5.1 for one system: seconds per rollout without and
+/// with automatic differentiation (JAX on an AMD Threadripper 3990X). A
+/// system declares it in its registry entry.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ThesisRollout {
+    /// Seconds per rollout without AD.
+    pub without_ad: f64,
+    /// Seconds per rollout with AD.
+    pub with_ad: f64,
+}
+
+/// What a sweep ran, as `compare.md` states it.
+#[derive(Clone, Copy, Debug)]
+pub struct SweepInfo<'a> {
+    /// Registry name of the system.
+    pub system: &'a str,
+    /// The hyper-parameters every method shared.
+    pub hyper: &'a Hyper,
+    /// The first seed.
+    pub first_seed: u64,
+    /// Number of seeds (first_seed, first_seed + 1, …).
+    pub seeds: usize,
+    /// Worker threads the runs shared.
+    pub threads: usize,
+    /// Wall time of the whole sweep, s.
+    pub wall: f64,
+}
+
+/// The CPU model of this machine (first `model name` of /proc/cpuinfo, else
+/// the architecture).
+pub fn cpu_model() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|m| m.trim().to_string())
+        })
+        .unwrap_or_else(|| std::env::consts::ARCH.to_string())
+}
+
+/// `mean ± sd` with `digits` decimals.
+pub fn pm(x: (f64, f64), digits: usize) -> String {
+    format!("{:.*} ± {:.*}", digits, x.0, digits, x.1)
+}
+
+/// `compare.csv`: one row per run, its final test metrics.
+pub fn compare_csv(system: &str, h: &Hyper, jobs: &[Job]) -> String {
+    let mut s = String::from(
+        "system,algo,seed,complete,rounds,test_failure_rate,test_mean,test_p50,test_p99,test_max,\
+         predicted_failing,predicted,seconds\n",
+    );
+    for j in jobs {
+        let t = &j.result.final_test;
+        let failing = j
+            .result
+            .failure_costs
+            .iter()
+            .filter(|&&c| c > h.threshold || c.is_nan())
+            .count();
+        let _ = writeln!(
+            s,
+            "{system},{},{},{},{},{},{},{},{},{},{failing},{},{}",
+            j.algo.name(),
+            j.seed,
+            u8::from(j.result.complete),
+            j.result.rounds.len(),
+            fmt_num(t.failure_rate),
+            fmt_num(t.mean),
+            fmt_num(t.percentiles[1]),
+            fmt_num(t.percentiles[5]),
+            fmt_num(t.percentiles[7]),
+            j.result.failure_costs.len(),
+            fmt_num(j.result.seconds)
+        );
+    }
+    s
+}
+
+/// `convergence.csv`: per run and round, the test failure rate, mean and p99.
+pub fn convergence_csv(jobs: &[Job]) -> String {
+    let mut s = String::from("algo,seed,round,test_failure_rate,test_mean,test_p99\n");
+    for j in jobs {
+        for m in &j.result.rounds {
+            let _ = writeln!(
+                s,
+                "{},{},{},{},{},{}",
+                j.algo.name(),
+                j.seed,
+                m.round,
+                fmt_num(m.test.failure_rate),
+                fmt_num(m.test.mean),
+                fmt_num(m.test.percentiles[5])
+            );
+        }
+    }
+    s
+}
+
+/// `compare.md`: the setting, then per method the final test metrics as
+/// mean ± sd over seeds, and the thesis's claims checked against them.
+pub fn compare_md(info: &SweepInfo, algos: &[Algo], jobs: &[Job]) -> String {
+    let (h, n_seeds) = (info.hyper, info.seeds);
+    let rs = aggregate(algos, jobs);
+    // Normalised by the largest magnitude over methods, so that negative
+    // costs (search) keep their sign and every entry lies in [−1, 1].
+    // An infinite entry (a non-converged power flow in more than 1% of a
+    // test set) is left out of the maximum, so the other methods keep a scale.
+    let finite_max = |f: fn(&MethodSummary) -> f64| {
+        rs.iter()
+            .map(|r| f(r).abs())
+            .filter(|v| v.is_finite())
+            .fold(f64::NAN, f64::max)
+    };
+    let (max_mean, max_p99) = (finite_max(|r| r.mean.0), finite_max(|r| r.p99.0));
+    let mut s = String::new();
+    let _ = writeln!(s, "## compare: {}\n", info.system);
+    let _ = writeln!(
+        s,
+        "{} seeds ({}..{}), {} rounds × {} steps, populations {} × {}, ε_θ = {:e}, ε_φ = {:e}, \
+         α = {}{}, quench {} (R1), clip {}, L = {}, J* = {}, test set {} prior samples per seed.  ",
+        n_seeds,
+        info.first_seed,
+        info.first_seed + n_seeds as u64 - 1,
+        h.rounds,
+        h.steps,
+        h.designs,
+        h.failures,
+        h.step_design,
+        h.step_exogenous,
+        h.alpha,
+        if h.temper { "" } else { " (tempering off)" },
+        h.quench,
+        h.clip,
+        h.potential,
+        h.threshold,
+        h.test_size
+    );
+    let _ = writeln!(
+        s,
+        "Machine: {}, {} threads, runs sharing them; sweep wall time {:.1} s. \
+         Time per run is the wall time of one run while the others ran beside it.\n",
+        cpu_model(),
+        info.threads,
+        info.wall
+    );
+    let _ = writeln!(
+        s,
+        "| method | gradients | failure rate | mean cost | p99 cost | mean / max\\|·\\| | p99 / max\\|·\\| | time per run (s) |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
+    for r in &rs {
+        let n = r.runs;
+        let _ = writeln!(
+            s,
+            "| {}{} | {} | {} | {} | {} | {} | {} | {} |",
+            r.algo.name(),
+            if n < n_seeds {
+                format!(" ({n} seeds)")
+            } else {
+                String::new()
+            },
+            if r.algo.uses_gradients() { "yes" } else { "no" },
+            pm(r.failure_rate, 4),
+            pm(r.mean, 4),
+            pm(r.p99, 4),
+            pm((r.mean.0 / max_mean, r.mean.1 / max_mean), 3),
+            pm((r.p99.0 / max_p99, r.p99.1 / max_p99), 3),
+            pm(r.seconds, 1)
+        );
+    }
+    let best = |grad: bool| {
+        rs.iter()
+            .filter(|r| r.algo.uses_gradients() == grad)
+            .min_by(|x, y| {
+                x.failure_rate
+                    .0
+                    .total_cmp(&y.failure_rate.0)
+                    .then(x.p99.0.total_cmp(&y.p99.0))
+            })
+            .map(|r| r.algo.name())
+    };
+    let _ = writeln!(s);
+    if let Some(b) = best(true) {
+        let _ = writeln!(
+            s,
+            "Lowest failure rate among gradient-based methods (ties broken by p99): **{b}** (the seed, Fig. 5.6: r1)."
+        );
+    }
+    let of = |al: Algo| rs.iter().find(|r| r.algo == al);
+    if let (Some(r0), Some(l2c)) = (of(Algo::R0), of(Algo::L2c)) {
+        let _ = writeln!(
+            s,
+            "Gradient-free: r0 failure rate {:.4} and p99 {:.4} vs l2c {:.4} and {:.4} (the seed: r0 beats l2c).",
+            r0.failure_rate.0, r0.p99.0, l2c.failure_rate.0, l2c.p99.0
+        );
+    }
+    let incomplete = jobs.iter().filter(|j| !j.result.complete).count();
+    if incomplete > 0 {
+        let _ = writeln!(
+            s,
+            "\n{incomplete} runs were interrupted before their last round."
+        );
+    }
+    s
+}
+
+/// `overconfidence.csv`: per run, its chosen design's test failure rate,
+/// non-finite count and box quantiles, and its predicted failure costs.
+pub fn overconfidence_csv(st: &Overconfidence) -> String {
+    let mut s =
+        String::from("algo,seed,failure_rate,nonfinite,p1,p25,p50,p75,p99,max,predicted_costs\n");
+    for r in &st.runs {
+        let pred: Vec<String> = r.predicted.iter().map(|&c| fmt_num(c)).collect();
+        let _ = writeln!(
+            s,
+            "{},{},{},{},{},\"{}\"",
+            r.algo.name(),
+            r.seed,
+            fmt_num(r.failure_rate),
+            r.nonfinite,
+            r.quantiles
+                .iter()
+                .map(|&v| fmt_num(v))
+                .collect::<Vec<_>>()
+                .join(","),
+            pred.join(";")
+        );
+    }
+    s
+}
+
+/// The Fig. 5.11 section of `compare.md`: per method, mean ± sd over seeds of
+/// the test failure rate, p99 test cost, median predicted cost and share of
+/// predicted failures above J*.
+pub fn overconfidence_md(st: &Overconfidence, n: usize, threshold: f64) -> String {
+    let mut s = format!(
+        "\n### Predicted failures against {n} test samples per run (Fig. 5.11)\n\n\
+         Failure rate of each chosen design on {n} further prior samples, its p99 test cost, \
+         and its predicted failures' median cost and the share of them above J* = {threshold} \
+         (mean ± sd over seeds). A method whose predicted failures cost much less than the \
+         test set's tail is overconfident. Figure: `overconfidence.svg`.\n\n\
+         | method | failure rate | p99 test cost | median predicted cost | predicted above J* |\n\
+         |---|---|---|---|---|\n"
+    );
+    for m in &st.methods {
+        let rs: Vec<&RunStress> = st.runs.iter().filter(|r| r.algo == m.algo).collect();
+        let fr = mean_sd(&rs.iter().map(|r| r.failure_rate).collect::<Vec<_>>());
+        let p99 = mean_sd(&rs.iter().map(|r| r.quantiles[4]).collect::<Vec<_>>());
+        let med = mean_sd(
+            &rs.iter()
+                .map(|r| quantile(&r.predicted, 0.5))
+                .collect::<Vec<_>>(),
+        );
+        let above = mean_sd(
+            &rs.iter()
+                .map(|r| {
+                    r.predicted
+                        .iter()
+                        .filter(|&&v| v > threshold || v.is_nan())
+                        .count() as f64
+                        / r.predicted.len().max(1) as f64
+                })
+                .collect::<Vec<_>>(),
+        );
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} |",
+            m.algo.name(),
+            pm(fr, 4),
+            pm(p99, 3),
+            pm(med, 3),
+            pm(above, 2)
+        );
+    }
+    s
+}
+
+/// `simtime.md`: seconds per rollout of each kind, single and batched, with
+/// the thesis's Table 5.1 for the system when it declares one.
+pub fn simtime_md(
+    system: &str,
+    sim: &SimTime,
+    threads: usize,
+    thesis: Option<ThesisRollout>,
+) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "## simulation time: {system}\n");
+    let _ = writeln!(
+        s,
+        "Seconds per rollout on {} (CPU f64 backend). Single: one rollout at a time on one \
+         thread, mean ± sd over the trials (as Table 5.1). Batched: 10 designs × the trial φs \
+         in one cost matrix on {threads} threads, wall time / rollouts.\n",
+        cpu_model()
+    );
+    let _ = writeln!(
+        s,
+        "| kind | single rollout (s) | batched, per rollout (s) |"
+    );
+    let _ = writeln!(s, "|---|---|---|");
+    for k in &sim.kinds {
+        let _ = writeln!(
+            s,
+            "| {} | {:.3e} ± {:.1e} | {:.3e} |",
+            k.name, k.single.0, k.single.1, k.batched
+        );
+    }
+    if let Some(t) = thesis {
+        let _ = writeln!(
+            s,
+            "\nThe seed's Table 5.1 for this system (JAX, AMD Threadripper 3990X): {} s w/o AD, {} s w/ AD.",
+            t.without_ad, t.with_ad
+        );
+    }
+    s
+}
