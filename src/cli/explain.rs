@@ -7,6 +7,7 @@ use super::powerflow::print_out;
 use crate::error::{Error, Result};
 use crate::power::dispatch::is_failure;
 use crate::power::folder::RunFolder;
+use crate::report::csv::json_num;
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
@@ -143,11 +144,11 @@ pub fn run(args: &ExplainArgs) -> Result<()> {
             );
         }
         items.push(serde_json::json!({
-            "failure": k, "index": fl.index, "recorded_cost": crate::cli::stress::json_num(fl.cost),
-            "cost": crate::cli::stress::json_num(ev.cost), "failing": is_failure(ev.cost, f.threshold),
+            "failure": k, "index": fl.index, "recorded_cost": json_num(fl.cost),
+            "cost": json_num(ev.cost), "failing": is_failure(ev.cost, f.threshold),
             "converged": ev.converged, "iterations": ev.iterations,
             "impaired_lines": jl, "violations": ev.violations,
-            "generation_cost": crate::cli::stress::json_num(ev.generation_cost),
+            "generation_cost": json_num(ev.generation_cost),
         }));
     }
     if args.json {

@@ -7,7 +7,7 @@
 //! object instead of text.
 
 use crate::error::{Error, Result};
-use crate::report::csv::{self, fmt_num};
+use crate::report::csv::{self, fmt_num, json_num};
 use crate::stl::{self, Semantics, Smoothing, TimeModel, UntilKind};
 use std::path::PathBuf;
 
@@ -40,14 +40,6 @@ pub struct StlArgs {
     /// their zero crossings inserted.
     #[arg(long)]
     pub interpolate: bool,
-}
-
-fn json_num(x: f64) -> serde_json::Value {
-    if x.is_finite() {
-        serde_json::json!(x)
-    } else {
-        serde_json::json!(fmt_num(x))
-    }
 }
 
 /// Runs `failmode stl`.

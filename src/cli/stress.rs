@@ -19,7 +19,7 @@ use crate::algo::metrics::{PERCENTILE_NAMES, summarize};
 use crate::backend;
 use crate::error::{Error, Result};
 use crate::report::OutDir;
-use crate::report::csv::{self, fmt_num};
+use crate::report::csv::{self, fmt_num, json_num};
 use crate::scenario::Scenario;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -227,15 +227,6 @@ pub fn run(args: &StressArgs) -> Result<()> {
     println!("  mean (finite) {:.4}; {}", s.mean, q.join(", "));
     println!("  results in {}", out.path.display());
     Ok(())
-}
-
-/// A number for JSON: non-finite values as strings (`"inf"`), since JSON has none.
-pub fn json_num(x: f64) -> serde_json::Value {
-    if x.is_finite() {
-        serde_json::json!(x)
-    } else {
-        serde_json::json!(fmt_num(x))
-    }
 }
 
 /// The case as recorded in a manifest: an absolute path when it is a file.

@@ -221,6 +221,16 @@ pub fn format(columns: &[String], rows: &[Vec<f64>]) -> String {
     s
 }
 
+/// A number for JSON: non-finite values as the strings of [`fmt_num`]
+/// (`"inf"`, `"NaN"`), since JSON has none.
+pub fn json_num(x: f64) -> serde_json::Value {
+    if x.is_finite() {
+        serde_json::json!(x)
+    } else {
+        serde_json::json!(fmt_num(x))
+    }
+}
+
 /// Shortest text that reads back to the same `f64`.
 pub fn fmt_num(x: f64) -> String {
     if x.is_nan() {

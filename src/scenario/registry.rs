@@ -1,5 +1,7 @@
 //! Every built-in system by name: `failmode list` prints this table and every
-//! command looks systems up here.
+//! command looks systems up here. An entry also declares the system's
+//! [`Capabilities`] (its pictures, a study of its own, the thesis's Table 5.1
+//! figures), which commands ask for instead of matching names.
 
 use super::agv::Agv;
 use super::ballistic::Ballistic;
