@@ -1,5 +1,5 @@
 //! `failmode certify SYSTEM --design FILE --out DIR`: a statistical
-//! certificate of a design (seed Algorithms 3.3.1 and 3.3.2, section 3.4.4):
+//! certificate of a design (the thesis's Algorithms 3.3.1 and 3.3.2, section 3.4.4):
 //! block maxima of the cost (or of a named metric, or of the sensitivity
 //! slope), their GEV posterior, the bound or quantile at the 97% levels, the
 //! one-sided KS soundness checks printed as Tables 3.1–3.2, the CDF plot, and

@@ -1,7 +1,7 @@
 //! `failmode explain DIR`: what the predicted failures of a power run mean —
 //! for each failure of the chosen design, the impaired lines (admittance
 //! fraction σ(2y)) and the violated constraints at buses and generators, with
-//! by how much (seed section 5.4.1, Fig. 5.12).
+//! by how much (the thesis's section 5.4.1, Fig. 5.12).
 
 use super::powerflow::print_out;
 use crate::error::{Error, Result};

@@ -1,4 +1,4 @@
-//! `failmode gev fit DATA.csv`: fits a GEV (seed eq. 3.4, Coles' convention)
+//! `failmode gev fit DATA.csv`: fits a GEV (the thesis's eq. 3.4, Coles' convention)
 //! to a column of block maxima from a user's CSV file, by maximum likelihood
 //! with profile-likelihood levels, or with `--bayes` by the posterior of
 //! Algorithm 3.3.1 (priors μ ~ N(0, 10²), σ ~ Exp(1), ξ ~ N(0, 10²)).

@@ -1,6 +1,7 @@
-//! `failmode optimize`: variance-regularised design optimisation (seed
-//! section 3.2, eqs. 3.1–3.2) of a system over N fixed exogenous samples, by
-//! bounded L-BFGS or Adam, with exact or finite-difference gradients.
+//! `failmode optimize`: variance-regularised design optimisation (the
+//! thesis's section 3.2, eqs. 3.1–3.2) of a system over N fixed exogenous
+//! samples, by bounded L-BFGS or Adam, with exact or finite-difference
+//! gradients; the files are [`crate::report::design`]'s.
 //!
 //! Writes, atomically, into the output folder: `design.csv` (the optimised
 //! design, one row, named columns and `chosen = 1`, readable by `--design`

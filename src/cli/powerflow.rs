@@ -1,5 +1,5 @@
 //! `failmode powerflow CASE [--json]`: the AC power flow of a MATPOWER case,
-//! reported as MATPOWER's `runpf` reports it in substance (seed section 5.4.1).
+//! reported as MATPOWER's `runpf` reports it in substance (the thesis's section 5.4.1).
 
 use crate::error::{Error, Result};
 use crate::power::case::Case;

@@ -33,7 +33,7 @@ pub struct StlArgs {
     /// Print a JSON object instead of text.
     #[arg(long)]
     pub json: bool,
-    /// Until requires its left operand on [t, t′) instead of the seed's [t, t′].
+    /// Until requires its left operand on [t, t′) instead of the thesis's [t, t′].
     #[arg(long)]
     pub strict_until: bool,
     /// Piecewise-linear time: predicates are interpolated between samples and

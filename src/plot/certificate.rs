@@ -1,4 +1,4 @@
-//! The CDF plot of a certificate (seed Figs. 3.5b and 3.10): the empirical
+//! The CDF plot of a certificate (the thesis's Figs. 3.5b and 3.10): the empirical
 //! CDF of the fresh block maxima against the GEV at the posterior medians and
 //! at the lower and upper confidence levels, with the bound when there is one.
 

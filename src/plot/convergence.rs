@@ -1,4 +1,4 @@
-//! Convergence curves (seed Fig. 5.8): a test-set statistic per round for each
+//! Convergence curves (the thesis's Fig. 5.8): a test-set statistic per round for each
 //! method, the mean over seeds with a band of ± one standard deviation.
 
 use super::chart::{SIZE, colour};
@@ -19,7 +19,7 @@ pub struct Curve {
 }
 
 /// A vertical line at a round, with its legend text (e.g. where R1's
-/// quenching starts, seed Fig. 5.13).
+/// quenching starts, the thesis's Fig. 5.13).
 #[derive(Clone, Debug)]
 pub struct Marker {
     /// Round (x position).

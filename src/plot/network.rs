@@ -1,4 +1,4 @@
-//! The network picture of a failure, as in the seed's Fig. 5.12: buses at the
+//! The network picture of a failure, as in the thesis's Fig. 5.12: buses at the
 //! deterministic force-directed layout of [`crate::power::layout`], lines drawn with
 //! a width proportional to their admittance fraction, impaired lines red,
 //! buses with a voltage violation orange, generator buses as squares (the

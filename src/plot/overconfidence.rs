@@ -1,4 +1,4 @@
-//! Is a method overconfident? (seed Fig. 5.11, section 5.4.1): for each
+//! Is a method overconfident? (the thesis's Fig. 5.11, section 5.4.1): for each
 //! method, the costs of the failures it predicted against its chosen design,
 //! drawn as dots beside a box plot of that design's costs on a large i.i.d.
 //! test set from the prior. Predicted failures far below the test set's tail

@@ -1,4 +1,4 @@
-//! Pictures of a power run folder (seed Fig. 5.12): for every predicted
+//! Pictures of a power run folder (the thesis's Fig. 5.12): for every predicted
 //! failure of the chosen design, the network with impaired lines in red and
 //! buses with voltage violations in orange (`network_failure_K.svg`), and the
 //! costliest failure again as `network.svg`. Drawing is in

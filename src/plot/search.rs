@@ -1,4 +1,4 @@
-//! The search picture (seed Fig. 5.14): the chosen design's seeker paths, and
+//! The search picture (the thesis's Fig. 5.14): the chosen design's seeker paths, and
 //! the paths of the predicted hiders that escape (their closest approach to
 //! every seeker, over the whole run, stays beyond the sensing range r); the
 //! hiders that are caught are drawn faintly for context.
