@@ -13,6 +13,8 @@
 
 use crate::backend::GpuPlugin;
 use crate::error::{Error, Result};
+use crate::plot::Plotter;
+use crate::plot::behaviour::{self, DesignFigure};
 use crate::power::dispatch::{self, Dispatch};
 use crate::scenario::agv::Agv;
 use crate::scenario::ballistic::Ballistic;
@@ -22,6 +24,7 @@ use crate::scenario::manipulation::Manipulation;
 use crate::scenario::satellite::{Satellite, SatelliteScenario};
 use crate::scenario::search::{self, Search};
 use crate::scenario::{Constants, Generic, Scenario};
+use crate::report::compare::ThesisRollout;
 use std::path::Path;
 
 /// Builds a system's GPU plug-in from the constants the system was built
@@ -38,6 +41,33 @@ pub struct Capabilities {
     /// Whether its [`Scenario`] is a batched fast path over a generic
     /// reference [`crate::scenario::System`] it is tested against.
     pub fast_path: bool,
+    /// The plotter of its run folders (`failmode plot`); `None`: no pictures.
+    pub pictures: Option<Plotter>,
+    /// A study of its own, run instead of (or beside) the generic one.
+    pub study: Option<Study>,
+    /// The thesis's Table 5.1 for it, printed beside `compare`'s timings.
+    pub thesis_rollout: Option<ThesisRollout>,
+}
+
+/// A study a system declares.
+#[derive(Clone, Copy)]
+pub enum Study {
+    /// `compare` runs the counterexample study of section 4.4
+    /// ([`crate::algo::compare::satellite`]) on the system this builds from
+    /// (possibly overridden) constants, instead of the RADIUM sweep.
+    Counterexample(fn(Constants) -> Result<Satellite>),
+    /// `optimize` draws the behaviour of the initial and the optimised design
+    /// (`behaviour.svg`) with this figure.
+    DesignBehaviour(DesignFigure),
+}
+
+/// The thesis's Table 5.1 row of a system: seconds per rollout without and
+/// with automatic differentiation.
+fn table_5_1(without_ad: f64, with_ad: f64) -> Option<ThesisRollout> {
+    Some(ThesisRollout {
+        without_ad,
+        with_ad,
+    })
 }
 
 /// A registered system: its name, its default constants, its constructor
@@ -81,6 +111,9 @@ macro_rules! gpu_kernels {
 const PLAIN: Capabilities = Capabilities {
     gpu: None,
     fast_path: false,
+    pictures: None,
+    study: None,
+    thesis_rollout: None,
 };
 
 macro_rules! power_entry {
@@ -97,13 +130,16 @@ macro_rules! power_entry {
                     ))
                 }),
                 fast_path: false,
+                pictures: Some(crate::plot::power::plot),
+                study: None,
+                thesis_rollout: None,
             },
         }
     };
 }
 
 macro_rules! search_entry {
-    ($i:expr) => {
+    ($i:expr, $table:expr) => {
         Entry {
             name: search::PRESETS[$i].name,
             constants: || Search::constants(&search::PRESETS[$i]),
@@ -116,13 +152,16 @@ macro_rules! search_entry {
                     ))
                 }),
                 fast_path: true,
+                pictures: Some(|run| crate::plot::search::plot(&search::PRESETS[$i], run)),
+                study: None,
+                thesis_rollout: $table,
             },
         }
     };
 }
 
 macro_rules! formation_entry {
-    ($i:expr) => {
+    ($i:expr, $table:expr) => {
         Entry {
             name: formation::PRESETS[$i].name,
             constants: Formation::constants,
@@ -135,6 +174,9 @@ macro_rules! formation_entry {
                     ))
                 }),
                 fast_path: true,
+                pictures: Some(|run| crate::plot::formation::plot(&formation::PRESETS[$i], run)),
+                study: None,
+                thesis_rollout: $table,
             },
         }
     };
@@ -171,46 +213,64 @@ pub fn entries() -> Vec<Entry> {
             name: "agv",
             constants: Agv::constants,
             build: |c| Ok(Box::new(Agv::new(c)?)),
-            caps: PLAIN,
+            caps: Capabilities {
+                study: Some(Study::DesignBehaviour(behaviour::agv_figure)),
+                ..PLAIN
+            },
         },
         Entry {
             name: "manipulation",
             constants: Manipulation::constants,
             build: |c| Ok(Box::new(Manipulation::new(c)?)),
-            caps: PLAIN,
+            caps: Capabilities {
+                study: Some(Study::DesignBehaviour(behaviour::manipulation_figure)),
+                ..PLAIN
+            },
         },
         Entry {
             name: "satellite-1",
             constants: || Satellite::constants(1, false),
             build: |c| Ok(Box::new(SatelliteScenario(Satellite::new(1, false, c)?))),
-            caps: PLAIN,
+            caps: Capabilities {
+                study: Some(Study::Counterexample(|c| Satellite::new(1, false, c))),
+                ..PLAIN
+            },
         },
         Entry {
             name: "satellite-2",
             constants: || Satellite::constants(2, false),
             build: |c| Ok(Box::new(SatelliteScenario(Satellite::new(2, false, c)?))),
-            caps: PLAIN,
+            caps: Capabilities {
+                study: Some(Study::Counterexample(|c| Satellite::new(2, false, c))),
+                ..PLAIN
+            },
         },
         Entry {
             name: "satellite-1-seed",
             constants: || Satellite::constants(1, true),
             build: |c| Ok(Box::new(SatelliteScenario(Satellite::new(1, true, c)?))),
-            caps: PLAIN,
+            caps: Capabilities {
+                study: Some(Study::Counterexample(|c| Satellite::new(1, true, c))),
+                ..PLAIN
+            },
         },
         Entry {
             name: "satellite-2-seed",
             constants: || Satellite::constants(2, true),
             build: |c| Ok(Box::new(SatelliteScenario(Satellite::new(2, true, c)?))),
-            caps: PLAIN,
+            caps: Capabilities {
+                study: Some(Study::Counterexample(|c| Satellite::new(2, true, c))),
+                ..PLAIN
+            },
         },
-        search_entry!(0),
-        search_entry!(1),
-        search_entry!(2),
+        search_entry!(0, table_5_1(0.00147, 0.00358)),
+        search_entry!(1, None),
+        search_entry!(2, table_5_1(0.00461, 0.0107)),
         power_entry!(0),
         power_entry!(1),
         power_entry!(2),
-        formation_entry!(0),
-        formation_entry!(1),
+        formation_entry!(0, table_5_1(0.0326, 0.0543)),
+        formation_entry!(1, table_5_1(0.628, 0.714)),
     ]
 }
 

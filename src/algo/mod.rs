@@ -5,6 +5,7 @@
 pub mod baselines;
 pub mod certify;
 pub mod checkpoint;
+pub mod compare;
 pub mod counterexample;
 pub mod design;
 pub mod metrics;

@@ -1,13 +1,14 @@
 //! `failmode explain DIR`: what the predicted failures of a power run mean —
 //! for each failure of the chosen design, the impaired lines (admittance
 //! fraction σ(2y)) and the violated constraints at buses and generators, with
-//! by how much (seed section 5.4.1, Fig. 5.12).
+//! by how much (the thesis's section 5.4.1, Fig. 5.12).
 
 use super::powerflow::print_out;
 use crate::algo::metrics::is_failure;
 use crate::error::{Error, Result};
-use crate::report::power::RunFolder;
 use crate::registry;
+use crate::report::csv::json_num;
+use crate::report::power::RunFolder;
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
@@ -144,11 +145,11 @@ pub fn run(args: &ExplainArgs) -> Result<()> {
             );
         }
         items.push(serde_json::json!({
-            "failure": k, "index": fl.index, "recorded_cost": crate::cli::stress::json_num(fl.cost),
-            "cost": crate::cli::stress::json_num(ev.cost), "failing": is_failure(ev.cost, f.threshold),
+            "failure": k, "index": fl.index, "recorded_cost": json_num(fl.cost),
+            "cost": json_num(ev.cost), "failing": is_failure(ev.cost, f.threshold),
             "converged": ev.converged, "iterations": ev.iterations,
             "impaired_lines": jl, "violations": ev.violations,
-            "generation_cost": crate::cli::stress::json_num(ev.generation_cost),
+            "generation_cost": json_num(ev.generation_cost),
         }));
     }
     if args.json {

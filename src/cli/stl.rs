@@ -7,7 +7,7 @@
 //! object instead of text.
 
 use crate::error::{Error, Result};
-use crate::report::csv::{self, fmt_num};
+use crate::report::csv::{self, fmt_num, json_num};
 use crate::stl::{self, Semantics, Smoothing, TimeModel, UntilKind};
 use std::path::PathBuf;
 
@@ -33,21 +33,13 @@ pub struct StlArgs {
     /// Print a JSON object instead of text.
     #[arg(long)]
     pub json: bool,
-    /// Until requires its left operand on [t, t′) instead of the seed's [t, t′].
+    /// Until requires its left operand on [t, t′) instead of the thesis's [t, t′].
     #[arg(long)]
     pub strict_until: bool,
     /// Piecewise-linear time: predicates are interpolated between samples and
     /// their zero crossings inserted.
     #[arg(long)]
     pub interpolate: bool,
-}
-
-fn json_num(x: f64) -> serde_json::Value {
-    if x.is_finite() {
-        serde_json::json!(x)
-    } else {
-        serde_json::json!(fmt_num(x))
-    }
 }
 
 /// Runs `failmode stl`.

@@ -9,10 +9,10 @@
 //!   adjoint gradients by implicit differentiation;
 //! - [`dispatch`]: the `power-14` / `power-57` systems (design = dispatch,
 //!   exogenous = line states, cost = generation cost + constraint penalties);
-//! - [`layout`]: a deterministic force-directed drawing of a network;
-//! - [`plot`]: the network picture of a failure (Fig. 5.12).
+//! - [`layout`]: a deterministic force-directed drawing of a network.
 //!
-//! A power run folder is read back by [`crate::report::power`].
+//! A power run folder is read back by [`crate::report::power`]; the network
+//! picture of a failure (Fig. 5.12) is [`crate::plot::network`].
 
 pub mod case;
 pub mod complex;
@@ -20,5 +20,4 @@ pub mod dispatch;
 pub mod flow;
 pub mod layout;
 pub mod network;
-pub mod plot;
 pub mod sparse;

@@ -1,11 +1,16 @@
 //! Files a person reads: atomic writes, output folders, CSV tables of
-//! parameter vectors, the run manifest, a power run folder read back.
+//! parameter vectors, the run manifest, a power run folder read back, and the
+//! tables of a method comparison and of the satellite study. Pictures are
+//! [`crate::plot`]'s.
 
-pub mod behaviour;
+pub mod certificate;
+pub mod compare;
 pub mod csv;
+pub mod design;
 pub mod files;
 pub mod manifest;
 pub mod power;
 pub mod radium;
+pub mod satellite;
 
 pub use files::{OutDir, write_atomic};
