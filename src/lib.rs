@@ -7,7 +7,8 @@
 //! Layers, from the bottom: [`ad`] (scalars with tangents and tapes),
 //! [`rng`] (counter-based randomness), [`prior`], [`scenario`] (systems and
 //! their costs), [`backend`] (batched evaluation), [`sample`] (MALA, RMH,
-//! quench), [`algo`] (RADIUM), [`report`] (files a person reads).
+//! quench), [`algo`] (RADIUM), [`report`] (files a person reads);
+//! [`budget`] estimates the memory a command's counts need before it starts.
 
 #![warn(missing_docs)]
 // Numeric kernels index several arrays in lockstep; iterator rewrites hide that.
@@ -16,6 +17,7 @@
 pub mod ad;
 pub mod algo;
 pub mod backend;
+pub mod budget;
 pub mod cli;
 pub mod config;
 pub mod error;
@@ -32,3 +34,10 @@ pub mod stats;
 pub mod stl;
 
 pub use error::{Error, Result};
+
+/// README.md, whose Rust snippet (a user's `System` through to a RADIUM
+/// run) is compiled and run as a doctest, so the README cannot drift from
+/// the API.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeDoctests;

@@ -6,7 +6,7 @@
 //! repetitions; figures are medians over repetitions after one warm-up.
 
 use super::common::Common;
-use crate::backend::{self, Engine, Phase};
+use crate::backend::{Engine, Phase};
 use crate::error::{Error, Result};
 use crate::rng::Stream;
 use crate::sample::Chains;
@@ -35,6 +35,9 @@ pub struct BenchArgs {
     /// Flags shared by every computing command.
     #[command(flatten)]
     pub common: Common,
+    /// Where to compute.
+    #[command(flatten)]
+    pub engine: crate::cli::common::EngineFlags,
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -172,7 +175,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     }
     let r = a.common.resolve(&a.system)?;
     let sc = r.scenario.as_ref();
-    let engine = backend::select(&a.common.backend)?;
+    let engine = a.engine.select()?;
     let seed = a.common.seed;
     let out = a.common.with_pool(|| -> Result<serde_json::Value> {
         let threads = rayon::current_num_threads();
@@ -213,12 +216,12 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         }))
     })??;
     if a.json {
-        println!(
+        outln!(
             "{}",
             serde_json::to_string_pretty(&out).expect("serialises")
         );
     } else {
-        println!(
+        outln!(
             "{} on {} {} ({} threads), batches of {} ({}), {}:",
             out["system"].as_str().unwrap_or(""),
             out["backend"]["kind"].as_str().unwrap_or(""),
@@ -228,25 +231,25 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             out["batching"].as_str().unwrap_or(""),
             out["precision"].as_str().unwrap_or("")
         );
-        println!(
+        outln!(
             "  cost:                {:>12.0} evals/s ({:.2} ms per batch)",
             out["cost_evals_per_s"].as_f64().unwrap_or(f64::NAN),
             1e3 * out["batch_seconds"].as_f64().unwrap_or(f64::NAN)
         );
-        println!(
+        outln!(
             "  cost + ∂J/∂θ:        {:>12.0} evals/s ({:.2}x a cost)",
             out["grad_theta_evals_per_s"].as_f64().unwrap_or(f64::NAN),
             out["grad_theta_over_cost"].as_f64().unwrap_or(f64::NAN)
         );
         if let Some(x) = out["grad_phi_evals_per_s"].as_f64() {
-            println!(
+            outln!(
                 "  cost + ∂J/∂φ:        {:>12.0} evals/s ({:.2}x a cost)",
                 x,
                 out["grad_phi_over_cost"].as_f64().unwrap_or(f64::NAN)
             );
         }
         if let Some(x) = out["round_s"].as_f64() {
-            println!("  one RADIUM round at the defaults: {:.4} s", x);
+            outln!("  one RADIUM round at the defaults: {:.4} s", x);
         }
     }
     Ok(())

@@ -5,7 +5,7 @@
 //! one-sided KS soundness checks printed as Tables 3.1–3.2, the CDF plot, and
 //! DIR/certificate.json saying in words what was shown.
 
-use crate::backend::{self, Engine};
+use crate::backend::Engine;
 use crate::cli::common::Common;
 use crate::error::{Error, Result};
 use crate::report::OutDir;
@@ -58,6 +58,9 @@ pub struct CertifyArgs {
     /// Flags shared by every computing command.
     #[command(flatten)]
     pub common: Common,
+    /// Where to compute.
+    #[command(flatten)]
+    pub engine: crate::cli::common::EngineFlags,
 }
 
 /// Runs `failmode certify`.
@@ -123,7 +126,7 @@ pub fn run(a: &CertifyArgs) -> Result<()> {
             "--blocks and --check-blocks must be at least 10 and --block-size at least 1",
         ));
     }
-    let engine = backend::select(&a.common.backend)?;
+    let engine = a.engine.select()?;
     let out = OutDir::prepare(&a.out, a.overwrite)?;
     let start = Instant::now();
     let cert = a.common.with_pool(|| {
@@ -191,14 +194,14 @@ pub fn run(a: &CertifyArgs) -> Result<()> {
     }
     out.write("cdf.svg", plot::cdf_svg(&cert)?)?;
 
-    println!(
+    outln!(
         "certificate of {} for {} ({} simulations in {:.1} s)",
         cert.what(),
         cert.system,
         cert.fit.simulations + cert.check.simulations,
         seconds
     );
-    print!("{text}");
+    out!("{text}");
     if let Some(w) = cert.summary.mixing_warning() {
         eprintln!("warning: {w}");
     }
@@ -211,6 +214,6 @@ pub fn run(a: &CertifyArgs) -> Result<()> {
             cert.fit.nonfinite + cert.check.nonfinite
         );
     }
-    println!("wrote {}", out.path.display());
+    outln!("wrote {}", out.path.display());
     Ok(())
 }

@@ -1,7 +1,10 @@
 //! Flags shared by every computing command (`--seed`, `--threads`, `--config`,
-//! `--set`, `--backend`) and their resolution into a system and its
-//! hyper-parameters: defaults of the system, then the TOML file, then `--set`.
+//! `--set`, `--case`) and their resolution into a system and its
+//! hyper-parameters: defaults of the system, then the TOML file, then `--set`;
+//! and `--backend`, taken only by the commands that compute through an
+//! engine ([`EngineFlags`]).
 
+use crate::backend::{self, Engine};
 use crate::config::Hyper;
 use crate::error::{Error, Result};
 use crate::scenario::{Scenario, registry};
@@ -22,12 +25,76 @@ pub struct Common {
     /// Override a hyper-parameter or a system constant, e.g. `--set threshold=0.1`.
     #[arg(long = "set", value_name = "NAME=VALUE")]
     pub set: Vec<String>,
-    /// Where to compute: auto, cpu or gpu.
-    #[arg(long, default_value = "auto")]
-    pub backend: String,
     /// MATPOWER case file (or built-in case name) for a power system.
     #[arg(long, value_name = "FILE")]
     pub case: Option<PathBuf>,
+}
+
+/// Where a command computes (`--backend`).
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BackendKind {
+    /// A hardware GPU if there is one, else the CPU.
+    Auto,
+    /// The `f64` reference on the CPU cores.
+    Cpu,
+    /// A GPU (software drivers included); an error if there is none.
+    Gpu,
+}
+
+impl BackendKind {
+    /// The name [`backend::select`] takes.
+    pub fn name(self) -> &'static str {
+        match self {
+            BackendKind::Auto => "auto",
+            BackendKind::Cpu => "cpu",
+            BackendKind::Gpu => "gpu",
+        }
+    }
+}
+
+/// The `--backend` flag of the commands that compute through an engine.
+#[derive(clap::Args, Debug, Clone)]
+pub struct EngineFlags {
+    /// Where to compute.
+    #[arg(long, value_enum, default_value_t = BackendKind::Auto)]
+    pub backend: BackendKind,
+}
+
+impl EngineFlags {
+    /// The engine the flag names.
+    pub fn select(&self) -> Result<Box<dyn Engine>> {
+        backend::select(self.backend.name())
+    }
+}
+
+/// Refuses a RADIUM run (`run`, `compare`) whose populations, test set,
+/// confirmation draws or round records cannot fit in the memory available,
+/// naming the flag at fault ([`crate::budget`]), before any work.
+pub fn check_run_memory(
+    sc: &dyn Scenario,
+    hyper: &Hyper,
+    confirm: usize,
+    engine: &dyn Engine,
+) -> Result<()> {
+    let spec = sc.spec();
+    crate::budget::RunShape {
+        rounds: hyper.rounds,
+        designs: hyper.designs,
+        failures: hyper.failures,
+        dim_design: spec.design_dim(),
+        dim_exogenous: spec.exogenous_dim(),
+        test_size: hyper.test_size,
+        confirm,
+        host_matrix: engine.info().kind == "cpu",
+    }
+    .estimate([
+        "--rounds",
+        "--designs",
+        "--failures",
+        "--set test_size",
+        "--confirm",
+    ])
+    .check()
 }
 
 /// A system with its resolved hyper-parameters.
@@ -77,6 +144,7 @@ impl Common {
     /// hyper-parameter if it names one, else a system constant; anything else
     /// is an input error naming the flag.
     pub fn resolve(&self, system: &str) -> Result<Resolved> {
+        self.check_threads()?;
         let mut pairs = Vec::new();
         if let Some(p) = &self.config {
             pairs.extend(config_pairs(p)?);
@@ -125,11 +193,18 @@ impl Common {
         })
     }
 
-    /// Runs `f` on a thread pool of `--threads` workers (all cores by default).
-    pub fn with_pool<T: Send>(&self, f: impl FnOnce() -> T + Send) -> Result<T> {
+    /// Refuses `--threads 0` (checked by [`Common::resolve`], before any
+    /// output exists).
+    pub fn check_threads(&self) -> Result<()> {
         if self.threads == Some(0) {
             return Err(Error::input("--threads 0: must be positive"));
         }
+        Ok(())
+    }
+
+    /// Runs `f` on a thread pool of `--threads` workers (all cores by default).
+    pub fn with_pool<T: Send>(&self, f: impl FnOnce() -> T + Send) -> Result<T> {
+        self.check_threads()?;
         let mut b = rayon::ThreadPoolBuilder::new();
         if let Some(n) = self.threads {
             b = b.num_threads(n);

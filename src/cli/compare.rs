@@ -16,7 +16,7 @@ use super::common::Common;
 use super::flags::RadiumFlags;
 use super::run::interrupt_flag;
 use crate::algo::radium::{self, Control, RadiumResult, RunOptions};
-use crate::backend::{self, Engine};
+use crate::backend::Engine;
 use crate::config::{Algo, Hyper};
 use crate::error::{Error, Result};
 use crate::plot::convergence::{self, Curve, Marker, mean_sd};
@@ -80,6 +80,9 @@ pub struct CompareArgs {
     /// Flags shared by every computing command (`--seed` is the first seed).
     #[command(flatten)]
     pub common: Common,
+    /// Where to compute.
+    #[command(flatten)]
+    pub engine: crate::cli::common::EngineFlags,
 }
 
 /// One finished run of the sweep.
@@ -222,7 +225,7 @@ pub fn run(a: &CompareArgs) -> Result<()> {
     a.radium.apply(&mut r.hyper)?;
     let base = r.hyper.clone();
     let sc = r.scenario.as_ref();
-    let engine = backend::select(&a.common.backend)?;
+    let engine = a.engine.select()?;
     let out = OutDir::prepare(&a.out, a.overwrite)?;
     let stop = interrupt_flag();
     let seeds: Vec<u64> = (0..n_seeds as u64).map(|k| a.common.seed + k).collect();
@@ -352,8 +355,8 @@ pub fn run(a: &CompareArgs) -> Result<()> {
     if let Some(sim) = &sim {
         out.write("simtime.md", simtime_md(&a.system, sim, threads))?;
     }
-    print!("{md}");
-    println!(
+    out!("{md}");
+    outln!(
         "wrote {}/{{compare.csv, compare.md, convergence.csv, convergence.svg{}{}}} and runs/",
         out.path.display(),
         if sim.is_some() { ", simtime.md" } else { "" },

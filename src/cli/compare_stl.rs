@@ -349,7 +349,7 @@ pub fn run(args: &CompareArgs) -> Result<()> {
         "manifest.json",
         serde_json::to_string_pretty(&manifest).expect("JSON"),
     )?;
-    print!("{compare_csv}");
+    out!("{compare_csv}");
     eprintln!("wrote {}", args.out.display());
     Ok(())
 }

@@ -1,12 +1,16 @@
 //! `failmode eval`: the cost (and gradients) of row i of a design file with
 //! row i of an exogenous file; a file with one row is paired with every row of
 //! the other. CSV in (with a header of parameter names, or none), CSV or JSON
-//! out. Used to cross-check failmode against other implementations.
+//! out. Used to cross-check failmode against other implementations, and
+//! its engines against each other: the costs come from the engine `--backend`
+//! selects (`--backend gpu` evaluates on the GPU's kernels, in `f32`).
 
-use super::common::Common;
+use super::common::{Common, EngineFlags};
+use crate::backend::Engine;
 use crate::error::{Error, Result};
 use crate::report::csv::{fmt_num, read_vectors};
-use crate::scenario::{Wrt, pairs};
+use crate::scenario::{Scenario, Wrt};
+use rayon::prelude::*;
 use std::path::PathBuf;
 
 /// Flags of `failmode eval`.
@@ -32,6 +36,48 @@ pub struct EvalArgs {
     /// Flags shared by every computing command.
     #[command(flatten)]
     pub common: Common,
+    /// Where to compute.
+    #[command(flatten)]
+    pub engine: EngineFlags,
+}
+
+/// Costs (and gradients with respect to `wrt`) of row k of `thetas` (`nt`
+/// rows) with row k of `phis` (`np` rows) on `engine`; a population of one row
+/// is paired with every row of the other. One row against many is one 1×m
+/// (or n×1) cost matrix; equal row counts are one 1×1 cost matrix per pair.
+/// Returns the k costs and the k row-major gradients.
+pub fn engine_pairs(
+    engine: &dyn Engine,
+    sc: &dyn Scenario,
+    thetas: &[f64],
+    phis: &[f64],
+    (nt, np): (usize, usize),
+    wrt: Wrt,
+) -> Result<(Vec<f64>, Vec<f64>)> {
+    if nt == 1 || np == 1 {
+        let ev = engine.cost_matrix(sc, thetas, phis, wrt)?;
+        return Ok((ev.cost, ev.grad));
+    }
+    let (dt, dp) = (sc.spec().design_dim(), sc.spec().exogenous_dim());
+    let each: Vec<(Vec<f64>, Vec<f64>)> = (0..nt)
+        .into_par_iter()
+        .map(|k| {
+            let ev = engine.cost_matrix(
+                sc,
+                &thetas[k * dt..(k + 1) * dt],
+                &phis[k * dp..(k + 1) * dp],
+                wrt,
+            )?;
+            Ok((ev.cost, ev.grad))
+        })
+        .collect::<Result<_>>()?;
+    let mut cost = Vec::with_capacity(nt);
+    let mut grad = Vec::new();
+    for (c, g) in each {
+        cost.extend(c);
+        grad.extend(g);
+    }
+    Ok((cost, grad))
 }
 
 /// Runs the command.
@@ -53,18 +99,20 @@ pub fn run(a: &EvalArgs) -> Result<()> {
         )));
     }
     let k = nt.max(np);
-    let (cost, gt, gp) = a.common.with_pool(|| {
-        let (c, _) = pairs(sc, &th, &ph, Wrt::None);
+    let engine = a.engine.select()?;
+    let (cost, gt, gp) = a.common.with_pool(|| -> Result<_> {
+        let e = engine.as_ref();
+        let (c, _) = engine_pairs(e, sc, &th, &ph, (nt, np), Wrt::None)?;
         let (gt, gp) = if a.grad {
             (
-                pairs(sc, &th, &ph, Wrt::Design).1,
-                pairs(sc, &th, &ph, Wrt::Exogenous).1,
+                engine_pairs(e, sc, &th, &ph, (nt, np), Wrt::Design)?.1,
+                engine_pairs(e, sc, &th, &ph, (nt, np), Wrt::Exogenous)?.1,
             )
         } else {
             (Vec::new(), Vec::new())
         };
-        (c, gt, gp)
-    })?;
+        Ok((c, gt, gp))
+    })??;
     let (dt, dp) = (spec.design_dim(), spec.exogenous_dim());
     let text = if a.json {
         let rows: Vec<serde_json::Value> = (0..k)
@@ -99,9 +147,8 @@ pub fn run(a: &EvalArgs) -> Result<()> {
     match &a.out {
         Some(p) => crate::report::write_atomic(p, text.as_bytes()),
         None => {
-            print!("{text}");
+            out!("{text}");
             Ok(())
         }
-    }?;
-    Ok(())
+    }
 }

@@ -105,13 +105,13 @@ fn fit(a: &FitArgs) -> Result<()> {
         let mut v = s.to_json();
         v["data"] = serde_json::json!(a.data.display().to_string());
         v["column"] = serde_json::json!(col);
-        println!(
+        outln!(
             "{}",
             serde_json::to_string_pretty(&v).expect("JSON of numbers")
         );
     } else {
-        println!("{origin}");
-        print!("{}", s.to_text());
+        outln!("{origin}");
+        out!("{}", s.to_text());
     }
     Ok(())
 }

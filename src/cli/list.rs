@@ -13,9 +13,13 @@ pub struct ListArgs {
 
 /// Prints the table of systems.
 pub fn run(args: &ListArgs) -> Result<()> {
-    println!(
+    outln!(
         "{:<16} {:>6} {:>6} {:>8}  {:<44}  summary",
-        "system", "dim θ", "dim φ", "J*", "defaults (rounds×steps, n×m, ε_θ/ε_φ, L)"
+        "system",
+        "dim θ",
+        "dim φ",
+        "J*",
+        "defaults (rounds×steps, n×m, ε_θ/ε_φ, L)"
     );
     for e in registry::entries() {
         let s = (e.build)((e.constants)())?;
@@ -25,7 +29,7 @@ pub fn run(args: &ListArgs) -> Result<()> {
             "{}×{}, {}×{}, {:e}/{:e}, L={}",
             h.rounds, h.steps, h.designs, h.failures, h.step_design, h.step_exogenous, h.potential
         );
-        println!(
+        outln!(
             "{:<16} {:>6} {:>6} {:>8}  {:<44}  {}",
             sp.name,
             sp.design_dim(),
@@ -36,7 +40,7 @@ pub fn run(args: &ListArgs) -> Result<()> {
         );
         if args.constants {
             for c in &sp.constants.0 {
-                println!("    --set {}={}  ({})", c.name, c.value, c.doc);
+                outln!("    --set {}={}  ({})", c.name, c.value, c.doc);
             }
         }
     }

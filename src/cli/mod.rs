@@ -1,5 +1,25 @@
 //! The `failmode` command: argument parsing and dispatch to one module per
-//! subcommand. Exit codes: 0 success, 2 bad input, 1 failure at run time.
+//! subcommand. Exit codes: 0 success (a reader of standard output that went
+//! away early included), 2 bad input, 1 failure at run time.
+
+/// `println!` for commands: writes a line to standard output through
+/// [`output::println`], which ends the command quietly (exit code 0) when the
+/// reader has gone away instead of panicking.
+macro_rules! outln {
+    () => {
+        $crate::cli::output::println(format_args!(""))
+    };
+    ($($t:tt)*) => {
+        $crate::cli::output::println(format_args!($($t)*))
+    };
+}
+
+/// `print!` for commands, through [`output::print`] (see `outln!`).
+macro_rules! out {
+    ($($t:tt)*) => {
+        $crate::cli::output::print(format_args!($($t)*))
+    };
+}
 
 pub mod bench;
 pub mod certify;
@@ -12,6 +32,7 @@ pub mod flags;
 pub mod gev;
 pub mod list;
 pub mod optimize;
+pub mod output;
 pub mod plot;
 pub mod powerflow;
 pub mod predict;

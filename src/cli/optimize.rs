@@ -267,7 +267,7 @@ pub fn run(a: &OptimizeArgs) -> Result<()> {
         "manifest.json",
         serde_json::to_string_pretty(&manifest).expect("manifest serialises") + "\n",
     )?;
-    println!(
+    outln!(
         "{}: {} with {} gradients, N = {}, λ = {}: {} iterations, {} objective evaluations in {:.2} s{}{}",
         a.system,
         optimizer.name(),
@@ -280,15 +280,19 @@ pub fn run(a: &OptimizeArgs) -> Result<()> {
         if res.converged { ", converged" } else { "" },
         if interrupted { " (interrupted)" } else { "" }
     );
-    println!(
+    outln!(
         "  initial design: mean {:.6}, variance {:.6}, objective {:.6}",
-        initial_value.mean, initial_value.variance, initial_value.objective
+        initial_value.mean,
+        initial_value.variance,
+        initial_value.objective
     );
-    println!(
+    outln!(
         "  optimised design: mean {:.6}, variance {:.6}, objective {:.6}",
-        res.value.mean, res.value.variance, res.value.objective
+        res.value.mean,
+        res.value.variance,
+        res.value.objective
     );
-    println!("  wrote {}/{{{}}}", out.path.display(), files.join(", "));
+    outln!("  wrote {}/{{{}}}", out.path.display(), files.join(", "));
     Ok(())
 }
 

@@ -48,7 +48,7 @@ pub fn run(a: &PlotArgs) -> Result<()> {
             }
         });
         for f in crate::plot::plot_run(&d, out.as_deref())? {
-            println!("wrote {}", f.display());
+            outln!("wrote {}", f.display());
         }
     }
     Ok(())

@@ -8,7 +8,6 @@
 //! half precision (`traces.f16` + `traces.json`, with the rounding error it
 //! introduced, measured).
 
-use crate::backend;
 use crate::error::{Error, Result};
 use crate::predict::{self, Options, Prediction};
 use crate::report::{OutDir, csv};
@@ -55,6 +54,9 @@ pub struct PredictArgs {
     /// Shared flags.
     #[command(flatten)]
     pub common: crate::cli::common::Common,
+    /// Where to compute.
+    #[command(flatten)]
+    pub engine: crate::cli::common::EngineFlags,
 }
 
 /// The designs to predict against: the `chosen` row, or every row (a run's
@@ -102,9 +104,17 @@ pub fn run(args: &PredictArgs) -> Result<()> {
         )));
     }
     let (designs, n_designs) = read_designs(&args.design, sc, args.all_designs)?;
-    let out = OutDir::prepare(&args.out, args.overwrite)?;
-    let engine = backend::select(&args.common.backend)?;
+    let engine = args.engine.select()?;
+    host_memory(
+        args,
+        &h,
+        sc.spec().exogenous_dim(),
+        n_designs,
+        engine.as_ref(),
+    )
+    .check()?;
     let memory = engine.check_memory(sc, Role::Exogenous, h.failures, n_designs)?;
+    let out = OutDir::prepare(&args.out, args.overwrite)?;
     let start = Instant::now();
     let quiet = !std::io::IsTerminal::is_terminal(&std::io::stderr());
     let result = args.common.with_pool(|| {
@@ -162,7 +172,7 @@ pub fn run(args: &PredictArgs) -> Result<()> {
         "manifest.json",
         serde_json::to_string_pretty(&manifest).unwrap_or_default(),
     )?;
-    println!(
+    outln!(
         "predict {}: {} failures against {} design(s), {} rounds × {} steps in {:.2} s on {}; \
          final failing fraction {:.4}; results in {}",
         args.system,
@@ -176,6 +186,39 @@ pub fn run(args: &PredictArgs) -> Result<()> {
         args.out.display()
     );
     Ok(())
+}
+
+/// The host memory of a prediction ([`crate::budget`]): the failure chains
+/// (state, gradient, log-density), one record per round, with the CPU engine
+/// the designs × failures cost matrix with gradients, and with `--traces`
+/// every step's population.
+pub fn host_memory(
+    args: &PredictArgs,
+    h: &crate::config::Hyper,
+    dim: usize,
+    n_designs: usize,
+    engine: &dyn crate::backend::Engine,
+) -> crate::budget::Estimate {
+    use crate::budget::{Estimate, F64, ROUND_RECORD};
+    let (m, d) = (h.failures as u64, dim as u64);
+    let mut e = Estimate::new()
+        .part("--failures", h.failures, &[m, 2 * d + 1, F64])
+        .part("--rounds", h.rounds, &[h.rounds as u64, ROUND_RECORD]);
+    if engine.info().kind == "cpu" {
+        e = e.part("--failures", h.failures, &[n_designs as u64, m, d + 1, F64]);
+    }
+    if args.traces {
+        let states = (h.rounds as u64)
+            .checked_mul(h.steps as u64)
+            .and_then(|s| s.checked_add(1))
+            .unwrap_or(u64::MAX);
+        e = e.part(
+            "--traces with --rounds × --steps",
+            format!("{}×{}", h.rounds, h.steps),
+            &[states, m, d, F64],
+        );
+    }
+    e
 }
 
 fn write_results(out: &OutDir, sc: &dyn Scenario, r: &Prediction) -> Result<()> {

@@ -7,7 +7,7 @@ use super::common::Common;
 use super::flags::RadiumFlags;
 use crate::algo::metrics::wilson;
 use crate::algo::radium::{self, Control, RadiumResult, RoundMetrics, RunOptions};
-use crate::backend::{self, Engine};
+use crate::backend::Engine;
 use crate::config::Hyper;
 use crate::error::{Error, Result};
 use crate::prior::Prior;
@@ -51,6 +51,9 @@ pub struct RunArgs {
     /// Flags shared by every computing command.
     #[command(flatten)]
     pub common: Common,
+    /// Where to compute.
+    #[command(flatten)]
+    pub engine: crate::cli::common::EngineFlags,
 }
 
 /// Applies the explicit flags of `run` on top of `--config`/`--set`.
@@ -149,7 +152,7 @@ pub fn interrupt_flag() -> Arc<AtomicBool> {
 /// Prints the short summary of a finished run.
 pub fn print_summary(sys: &str, hyper: &Hyper, seed: u64, res: &RadiumResult, out: &OutDir) {
     let t = &res.final_test;
-    println!(
+    outln!(
         "{sys}: RADIUM {} seed {seed}, {} of {} rounds{} in {:.1} s",
         hyper.algo.name(),
         res.rounds.len(),
@@ -157,20 +160,29 @@ pub fn print_summary(sys: &str, hyper: &Hyper, seed: u64, res: &RadiumResult, ou
         if res.complete { "" } else { " (interrupted)" },
         res.seconds
     );
-    println!(
+    outln!(
         "  test failure rate ({} prior samples): {:.3} before repair -> {:.3} for the chosen design #{}",
-        t.count, res.initial_test.failure_rate, t.failure_rate, res.chosen
+        t.count,
+        res.initial_test.failure_rate,
+        t.failure_rate,
+        res.chosen
     );
-    println!(
+    outln!(
         "  test cost of the chosen design: mean {:.4}, p99 {:.4}, max {:.4} (threshold J* = {})",
-        t.mean, t.percentiles[5], t.percentiles[7], hyper.threshold
+        t.mean,
+        t.percentiles[5],
+        t.percentiles[7],
+        hyper.threshold
     );
     if let Some(c) = &res.confirm {
         let k = (c.failure_rate * c.count as f64).round() as usize;
         let (lo, hi) = wilson(k, c.count, 1.96);
-        println!(
+        outln!(
             "  confirmed on {} further prior samples: failure rate {:.4} (95% CI {:.4}..{:.4})",
-            c.count, c.failure_rate, lo, hi
+            c.count,
+            c.failure_rate,
+            lo,
+            hi
         );
     }
     let failing = res
@@ -178,14 +190,14 @@ pub fn print_summary(sys: &str, hyper: &Hyper, seed: u64, res: &RadiumResult, ou
         .iter()
         .filter(|&&c| crate::algo::metrics::is_failure(c, hyper.threshold))
         .count();
-    println!(
+    outln!(
         "  predicted failures against the chosen design: {failing} of {} exceed J*",
         res.failure_costs.len()
     );
     for w in &res.warnings {
-        println!("  warning: {w}");
+        outln!("  warning: {w}");
     }
-    println!(
+    outln!(
         "  wrote {}/{{manifest.json, rounds.csv, designs.csv, failures.csv}}",
         out.path.display()
     );
@@ -227,7 +239,8 @@ pub fn run(a: &RunArgs) -> Result<()> {
             a.common.seed
         ))
     });
-    let engine = backend::select(&a.common.backend)?;
+    let engine = a.engine.select()?;
+    super::common::check_run_memory(sc, &r.hyper, a.confirm, engine.as_ref())?;
     let out = OutDir::prepare(&out_path, a.overwrite)?;
     let stop = interrupt_flag();
     let hyper = r.hyper.clone();

@@ -3,7 +3,7 @@
 //! θ ∝ p_θ0(θ)·exp(−J(θ)) with MALA, RMH or plain gradient steps.
 
 use super::common::Common;
-use crate::backend::{self, Phase};
+use crate::backend::Phase;
 use crate::error::{Error, Result};
 use crate::report::{csv, write_atomic};
 use crate::rng::{Philox, Stream};
@@ -46,6 +46,9 @@ pub struct SampleArgs {
     /// Flags shared by every computing command.
     #[command(flatten)]
     pub common: Common,
+    /// Where to compute.
+    #[command(flatten)]
+    pub engine: crate::cli::common::EngineFlags,
 }
 
 /// Initial states: the prior, or N(mean, std²) per coordinate.
@@ -112,7 +115,7 @@ pub fn run(a: &SampleArgs) -> Result<()> {
         a.common.seed,
         a.init_mean.map(|m| (m, a.init_std)),
     )?;
-    let engine = backend::select(&a.common.backend)?;
+    let engine = a.engine.select()?;
     let mut chains = Chains::new(x0, d);
     let stats = a.common.with_pool(|| {
         engine.advance(
@@ -135,7 +138,7 @@ pub fn run(a: &SampleArgs) -> Result<()> {
     })??;
     let rows: Vec<Vec<f64>> = (0..chains.n).map(|c| chains.state(c).to_vec()).collect();
     write_atomic(&a.out, csv::format(&spec.design_names, &rows).as_bytes())?;
-    println!(
+    outln!(
         "{}: {} {} chains x {} steps, acceptance rate {:.4} ({} non-finite proposals); wrote {}",
         spec.name,
         a.chains,

@@ -126,7 +126,7 @@ pub fn run(args: &StlArgs) -> Result<()> {
                     .collect(),
             );
         }
-        println!(
+        outln!(
             "{}",
             serde_json::to_string_pretty(&obj).expect("JSON of numbers")
         );
@@ -135,13 +135,13 @@ pub fn run(args: &StlArgs) -> Result<()> {
             Some(g) => format!("smooth robustness (γ = {g})"),
             None => "robustness".into(),
         };
-        println!("spec: {formula}");
-        println!("{kind} at t = {}: {}", fmt_num(times[0]), fmt_num(rho[0]));
-        println!("satisfied: {}", sat[0]);
+        outln!("spec: {formula}");
+        outln!("{kind} at t = {}: {}", fmt_num(times[0]), fmt_num(rho[0]));
+        outln!("satisfied: {}", sat[0]);
         if args.trace {
-            println!("t,robustness,satisfied");
+            outln!("t,robustness,satisfied");
             for i in 0..n {
-                println!("{},{},{}", fmt_num(times[i]), fmt_num(rho[i]), sat[i]);
+                outln!("{},{},{}", fmt_num(times[i]), fmt_num(rho[i]), sat[i]);
             }
         }
     }

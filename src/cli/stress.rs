@@ -15,7 +15,7 @@
 
 use super::common::Common;
 use crate::algo::metrics::{PERCENTILE_NAMES, summarize, wilson};
-use crate::backend::{self, Engine};
+use crate::backend::Engine;
 use crate::error::{Error, Result};
 use crate::report::OutDir;
 use crate::report::csv::{self, fmt_num};
@@ -55,6 +55,9 @@ pub struct StressArgs {
     /// Flags shared by every computing command.
     #[command(flatten)]
     pub common: Common,
+    /// Where to compute.
+    #[command(flatten)]
+    pub engine: crate::cli::common::EngineFlags,
 }
 
 /// Reads one design from a CSV file: `row`, else the row marked `chosen`,
@@ -114,6 +117,20 @@ pub fn stress_costs(
     Ok(costs)
 }
 
+/// The host memory of a stress test ([`crate::budget`]): every sample's
+/// cost, kept and sorted once for the quantiles, and one chunk of prior
+/// samples with its costs.
+pub fn host_memory(args: &StressArgs, dim: usize) -> crate::budget::Estimate {
+    use crate::budget::{Estimate, F64};
+    Estimate::new()
+        .part("--samples", args.samples, &[args.samples as u64, 2, F64])
+        .part(
+            "--chunk",
+            args.chunk,
+            &[args.chunk as u64, dim as u64 + 1, F64],
+        )
+}
+
 /// Indices of the `k` largest costs, largest first (non-finite first of all;
 /// ties by the lower index).
 pub fn worst_indices(costs: &[f64], k: usize) -> Vec<usize> {
@@ -147,6 +164,8 @@ pub fn run(args: &StressArgs) -> Result<()> {
         )));
     }
     let (theta, row) = read_design(sc, &args.design, args.row)?;
+    let engine = args.engine.select()?;
+    host_memory(args, sc.spec().exogenous_dim()).check()?;
     let out = OutDir::prepare(&args.out, args.overwrite)?;
     let threshold = r.hyper.threshold;
     let seed = args.common.seed;
@@ -162,7 +181,6 @@ pub fn run(args: &StressArgs) -> Result<()> {
         None
     };
     let t0 = std::time::Instant::now();
-    let engine = backend::select(&args.common.backend)?;
     let (costs, threads) = args.common.with_pool(|| -> Result<(Vec<f64>, usize)> {
         let c = stress_costs(
             sc,
@@ -265,14 +283,14 @@ pub fn run(args: &StressArgs) -> Result<()> {
     } else {
         format!("{threads} threads")
     };
-    println!(
+    outln!(
         "{}: {} samples in {:.2} s ({:.0}/s, {on})",
         spec.name,
         costs.len(),
         seconds,
         costs.len() as f64 / seconds.max(1e-12)
     );
-    println!(
+    outln!(
         "  failure rate (J > {threshold}): {:.6} ({fails} of {}), 95% Wilson interval [{lo:.6}, {hi:.6}]; non-finite costs: {}",
         s.failure_rate,
         costs.len(),
@@ -283,8 +301,8 @@ pub fn run(args: &StressArgs) -> Result<()> {
         .zip(&s.percentiles)
         .map(|(n, v)| format!("{n} {v:.4}"))
         .collect();
-    println!("  mean (finite) {:.4}; {}", s.mean, q.join(", "));
-    println!("  results in {}", out.path.display());
+    outln!("  mean (finite) {:.4}; {}", s.mean, q.join(", "));
+    outln!("  results in {}", out.path.display());
     Ok(())
 }
 
