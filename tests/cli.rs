@@ -174,7 +174,7 @@ fn bad_input_is_refused_with_exit_code_2_and_creates_nothing() {
     );
     assert_bad_input(
         &["run", "search-3v5", "--backend", "tpu", "--out", o],
-        "--backend tpu",
+        "invalid value 'tpu' for '--backend",
         Some(&out),
     );
     assert_bad_input(&["run", "search-3v5", "--bogus-flag"], "--bogus-flag", None);
