@@ -333,7 +333,7 @@ impl Agv {
     }
 
     /// The navigation function V(x, y) = 2(x² + y²) + 0.05/d, with d the
-    /// smoothed distance of [`Agv::smooth_distance`].
+    /// smoothed distance of `Agv::smooth_distance`.
     pub fn navigation<R: Real>(&self, x: R, y: R) -> R {
         let (d, _) = self.smooth_distance(x, y);
         R::cst(2.0) * (x * x + y * y) + R::cst(0.05) / d

@@ -19,7 +19,7 @@
 //! point of step k is p_ref(s_k), s_k = k/steps, k = 0..steps−1, and the states
 //! after each step, q_1 … q_steps, enter the soft maximum (the start, q_0, does
 //! not; it is the same for every design); COM_T is the mean of q_steps. Design
-//! chains start ([`Formation::initial_designs`]) with control point c of drone
+//! chains start ([`Scenario::initial_designs`](crate::scenario::Scenario::initial_designs)) with control point c of drone
 //! i at start_i + (c/2)(COM_goal − COM_start) + N(0, 0.1²) per coordinate.
 //!
 //! [`System::cost`] is the generic reference; module [`fast`] is the fast
@@ -112,7 +112,7 @@ pub struct Formation {
     pub starts: Vec<[f64; 2]>,
     /// Goal centre of mass.
     pub goal: [f64; 2],
-    /// Bernstein weights B[k][c] at s_k = k/steps, k = 0..steps−1.
+    /// Bernstein weights B\[k\]\[c\] at s_k = k/steps, k = 0..steps−1.
     pub basis: Vec<[f64; N_CP]>,
     /// Unordered pairs (i, j), i < j, in the order of φ's link strengths.
     pub pairs: Vec<(usize, usize)>,
@@ -139,7 +139,7 @@ fn normal_cdf(x: f64) -> f64 {
     0.5 + s * h / 3.0 / std::f64::consts::TAU.sqrt()
 }
 
-/// Φ⁻¹(p) by bisection on [`normal_cdf`], for 0 < p < 1.
+/// Φ⁻¹(p) by bisection on `normal_cdf`, for 0 < p < 1.
 pub fn normal_quantile(p: f64) -> f64 {
     let (mut lo, mut hi) = (-10.0, 10.0);
     for _ in 0..80 {

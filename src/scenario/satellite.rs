@@ -13,7 +13,7 @@
 //! - Cost (eq. 4.3): J_ψ = −ρ̃_γ(ψ, trace, 0) + λ·I with the total impulse
 //!   I = Σₜ ‖uₜ‖·dt, λ = 5·10⁻⁵ and the smooth robustness at γ = 1000.
 //! - Missions: ψ₁ = ◇(r ≤ 0.1) ∧ ((r ≥ 2) U □(v ≤ 0.1));
-//!   ψ₂ = ψ₁ ∧ ◇□_[0,T_obs](2 ≤ r ∧ r ≤ 3), T_obs = 10 s, written in the text
+//!   ψ₂ = ψ₁ ∧ ◇□_\[0,T_obs\](2 ≤ r ∧ r ≤ 3), T_obs = 10 s, written in the text
 //!   syntax of [`crate::stl`] over the columns r = ‖p‖ and v = ‖v‖.
 //!
 //! The design box (planned states, thrusts and gains) is not given by the

@@ -12,7 +12,7 @@
 //! Parameter order: robot by robot, control point by control point, x then y.
 //!
 //! [`Search`] implements the generic reference ([`System`]) and a fast batched
-//! path ([`Scenario`], module [`fast`]) that exploits the structure: a robot's
+//! path ([`Scenario`](crate::scenario::Scenario), module [`fast`]) that exploits the structure: a robot's
 //! path depends only on its own 10 parameters, so paths (with their Jacobians)
 //! are computed once per population member, not once per pair.
 
@@ -101,7 +101,7 @@ pub struct Search {
     pub start_seek: Vec<[f64; 2]>,
     /// Start positions of the hiders.
     pub start_hide: Vec<[f64; 2]>,
-    /// Bernstein weights B[k][c] of control point c at s_k = k/steps.
+    /// Bernstein weights B\[k\]\[c\] of control point c at s_k = k/steps.
     pub basis: Vec<[f64; N_CP]>,
 }
 

@@ -10,7 +10,7 @@
 //!   `miñ(a,b) = −max̃(−a,−b)`. (The seed's eqs. 4.4–4.5 swap these labels;
 //!   DESIGN.md.) Windows of eventually/always are the n-ary log-sum-exp of
 //!   their samples. Until is the exact algorithm's recurrence evaluated with
-//!   the smooth operators (see [`until`]); both converge to ρ as γ → ∞, each
+//!   the smooth operators (see `until`); both converge to ρ as γ → ∞, each
 //!   smooth operator being within log(k)/γ of the hard one over k arguments.
 //! - **Boolean**: each predicate is mapped to ±1 by its sign (≥ 0 holds) and
 //!   the exact semantics is applied; the formula holds where the result is ≥ 0.

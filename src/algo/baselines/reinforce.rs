@@ -1,12 +1,12 @@
 //! REINFORCE (score-function) ascent on a batched log-density: the update of
-//! the L2C baseline ("learning to collide", seed section 5.3.1, ref. [9]).
+//! the L2C baseline ("learning to collide", seed section 5.3.1, ref. \[9\]).
 //!
 //! For chain c at global step s, with S Gaussian perturbations
 //! ε_k = σ ξ_k, ξ_k = `Philox(seed, c, s, stream).normals(S·dim)` (row k):
 //!
 //! * ℓ_k = ℓ(x + ε_k), all chains' perturbations in one batched evaluation;
 //! * ĝ = (1/S) Σ_k (ℓ_k − b_c) ε_k / σ², an unbiased estimate of the gradient
-//!   of the Gaussian-smoothed ℓ (E[ĝ] = ∇ℓ exactly when ℓ is quadratic), with
+//!   of the Gaussian-smoothed ℓ (E\[ĝ\] = ∇ℓ exactly when ℓ is quadratic), with
 //!   b_c a moving-average baseline that lowers its variance;
 //! * ĝ is sanitised and clipped like every gradient ([`crate::sample::clip_gradient`]);
 //! * x ← x + ε ĝ (ε the population's step size); b_c ← (1 − r) b_c + r·mean_k ℓ_k.

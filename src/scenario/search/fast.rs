@@ -17,7 +17,7 @@
 //!    position, ∂J/∂p(t). A gradient then runs the adjoint of the path
 //!    recurrence p_{k+1} = p_k + dt·S(k(x(s_k) − p_k)) backwards through its
 //!    stored linearisation Q_k = dt·k·∂S/∂u (a symmetric 2×2 per step):
-//!    λ_k = ā_k + (I − Q_k)λ_{k+1}, x̄_k = Q_k λ_{k+1}, c̄_j += B_k[j]·x̄_k. A
+//!    λ_k = ā_k + (I − Q_k)λ_{k+1}, x̄_k = Q_k λ_{k+1}, c̄_j += B_k\[j\]·x̄_k. A
 //!    cost and its gradient cost about one and a half cost evaluations,
 //!    whatever the number of parameters.
 //!
