@@ -226,6 +226,20 @@ fn counts_that_cannot_fit_in_memory_are_refused_before_any_work() {
     );
     assert_refused(
         &[
+            "compare",
+            "search-3v5",
+            "--seeds",
+            "1",
+            "--rounds",
+            "100000000000",
+            "--out",
+            o,
+        ],
+        &["--rounds 100000000000", "bytes"],
+        Some(&out),
+    );
+    assert_refused(
+        &[
             "predict",
             "search-3v5",
             "--design",
@@ -369,10 +383,10 @@ fn backend_is_a_fixed_choice_taken_only_by_commands_that_use_an_engine() {
     for cmd in [
         "run", "eval", "stress", "predict", "compare", "certify", "bench", "sample",
     ] {
-        let o = failmode(&[cmd, "--help"]);
+        let o = failmode(&[cmd, "-h"]);
         assert!(
             String::from_utf8_lossy(&o.stdout).contains("[possible values: auto, cpu, gpu]"),
-            "{cmd} --help lacks --backend"
+            "{cmd} -h lacks --backend"
         );
     }
 }

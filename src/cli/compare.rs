@@ -226,6 +226,7 @@ pub fn run(a: &CompareArgs) -> Result<()> {
     let base = r.hyper.clone();
     let sc = r.scenario.as_ref();
     let engine = a.engine.select()?;
+    super::common::check_run_memory(sc, &base, 0, engine.as_ref())?;
     let out = OutDir::prepare(&a.out, a.overwrite)?;
     let stop = interrupt_flag();
     let seeds: Vec<u64> = (0..n_seeds as u64).map(|k| a.common.seed + k).collect();
