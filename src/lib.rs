@@ -19,6 +19,7 @@
 pub mod ad;
 pub mod algo;
 pub mod backend;
+pub mod budget;
 pub mod cli;
 pub mod config;
 pub mod error;
@@ -37,3 +38,10 @@ pub mod stats;
 pub mod stl;
 
 pub use error::{Error, Result};
+
+/// README.md, whose Rust snippet (a user's `System` through to a RADIUM
+/// run) is compiled and run as a doctest, so the README cannot drift from
+/// the API.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeDoctests;

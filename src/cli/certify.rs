@@ -58,6 +58,9 @@ pub struct CertifyArgs {
     /// Flags shared by every computing command.
     #[command(flatten)]
     pub common: Common,
+    /// Where to compute.
+    #[command(flatten)]
+    pub engine: crate::cli::common::EngineFlags,
 }
 
 /// Runs `failmode certify`.
@@ -123,7 +126,7 @@ pub fn run(a: &CertifyArgs) -> Result<()> {
             "--blocks and --check-blocks must be at least 10 and --block-size at least 1",
         ));
     }
-    let engine = r.engine(&a.common.backend)?;
+    let engine = r.engine(&a.engine)?;
     let out = OutDir::prepare(&a.out, a.overwrite)?;
     let start = Instant::now();
     let cert = a.common.with_pool(|| {
@@ -175,14 +178,14 @@ pub fn run(a: &CertifyArgs) -> Result<()> {
     }
     out.write("cdf.svg", certificate::cdf_svg(&cert)?)?;
 
-    println!(
+    outln!(
         "certificate of {} for {} ({} simulations in {:.1} s)",
         cert.what(),
         cert.system,
         cert.fit.simulations + cert.check.simulations,
         seconds
     );
-    print!("{text}");
+    out!("{text}");
     if let Some(w) = cert.summary.mixing_warning() {
         eprintln!("warning: {w}");
     }
@@ -195,6 +198,6 @@ pub fn run(a: &CertifyArgs) -> Result<()> {
             cert.fit.nonfinite + cert.check.nonfinite
         );
     }
-    println!("wrote {}", out.path.display());
+    outln!("wrote {}", out.path.display());
     Ok(())
 }

@@ -87,6 +87,9 @@ pub struct CompareArgs {
     /// Flags shared by every computing command (`--seed` is the first seed).
     #[command(flatten)]
     pub common: Common,
+    /// Where to compute.
+    #[command(flatten)]
+    pub engine: crate::cli::common::EngineFlags,
 }
 
 /// Whole-sweep progress: a bar on a terminal, a line per finished run and per
@@ -201,7 +204,8 @@ pub fn run(a: &CompareArgs) -> Result<()> {
     a.radium.apply(&mut r.hyper)?;
     let base = r.hyper.clone();
     let sc = r.scenario.as_ref();
-    let engine = r.engine(&a.common.backend)?;
+    let engine = r.engine(&a.engine)?;
+    super::common::check_run_memory(sc, &base, 0, engine.as_ref())?;
     let out = OutDir::prepare(&out_path, a.overwrite || a.resume.resume.is_some())?;
     let run_dir = |algo: Algo, seed: u64| out.file(&format!("runs/{}-seed{seed}", algo.name()));
     let seeds: Vec<u64> = (0..n_seeds as u64).map(|k| a.common.seed + k).collect();
@@ -316,8 +320,8 @@ pub fn run(a: &CompareArgs) -> Result<()> {
             files::simtime_md(&a.system, sim, threads, thesis),
         )?;
     }
-    print!("{md}");
-    println!(
+    out!("{md}");
+    outln!(
         "wrote {}/{{compare.csv, compare.md, convergence.csv, convergence.svg{}{}}} and runs/",
         out.path.display(),
         if sim.is_some() { ", simtime.md" } else { "" },

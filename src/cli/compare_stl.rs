@@ -109,7 +109,7 @@ pub fn run(
         "manifest.json",
         serde_json::to_string_pretty(&manifest).expect("JSON"),
     )?;
-    print!("{compare_csv}");
+    out!("{compare_csv}");
     eprintln!("wrote {}", out_path.display());
     Ok(())
 }

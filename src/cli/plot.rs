@@ -52,7 +52,7 @@ pub fn run(a: &PlotArgs) -> Result<()> {
         });
         let run = RunFolder::read(&d)?;
         for f in plot::write_pictures(&run, pictures_of(&run.system, &d)?, out.as_deref())? {
-            println!("wrote {}", f.display());
+            outln!("wrote {}", f.display());
         }
     }
     Ok(())

@@ -63,6 +63,9 @@ pub struct RunArgs {
     /// Flags shared by every computing command.
     #[command(flatten)]
     pub common: Common,
+    /// Where to compute.
+    #[command(flatten)]
+    pub engine: crate::cli::common::EngineFlags,
 }
 
 /// The system when none is named.
@@ -113,7 +116,7 @@ impl RunRecord {
             seed: a.common.seed,
             config: a.common.config.clone(),
             set: a.common.set.clone(),
-            backend: a.common.backend.clone(),
+            backend: a.engine.backend.name().to_string(),
             case: a.common.case.clone(),
         }
     }
@@ -184,9 +187,10 @@ impl RunRecord {
             };
             return Some((show(&c.set), show(&self.set)));
         }
-        if c.backend != "auto" && c.backend != self.backend {
+        let backend = a.engine.backend.name();
+        if backend != "auto" && backend != self.backend {
             return Some((
-                format!("--backend {}", c.backend),
+                format!("--backend {backend}"),
                 format!("--backend {}", self.backend),
             ));
         }
@@ -206,7 +210,6 @@ impl RunRecord {
         common.seed = self.seed;
         common.config = self.config.clone();
         common.set = self.set.clone();
-        common.backend = self.backend.clone();
         common.case = self.case.clone();
         RunArgs {
             system: Some(self.system.clone()),
@@ -222,6 +225,13 @@ impl RunRecord {
                 resume: None,
             },
             common,
+            engine: crate::cli::common::EngineFlags {
+                backend: <crate::cli::common::BackendKind as clap::ValueEnum>::from_str(
+                    &self.backend,
+                    false,
+                )
+                .unwrap_or(crate::cli::common::BackendKind::Auto),
+            },
         }
     }
 }
@@ -323,7 +333,7 @@ pub fn interrupt_flag() -> Arc<AtomicBool> {
 /// Prints the short summary of a finished run.
 pub fn print_summary(sys: &str, hyper: &Hyper, seed: u64, res: &RadiumResult, out: &OutDir) {
     let t = &res.final_test;
-    println!(
+    outln!(
         "{sys}: RADIUM {} seed {seed}, {} of {} rounds{} in {:.1} s",
         hyper.algo.name(),
         res.rounds.len(),
@@ -331,20 +341,29 @@ pub fn print_summary(sys: &str, hyper: &Hyper, seed: u64, res: &RadiumResult, ou
         if res.complete { "" } else { " (interrupted)" },
         res.seconds
     );
-    println!(
+    outln!(
         "  test failure rate ({} prior samples): {:.3} before repair -> {:.3} for the chosen design #{}",
-        t.count, res.initial_test.failure_rate, t.failure_rate, res.chosen
+        t.count,
+        res.initial_test.failure_rate,
+        t.failure_rate,
+        res.chosen
     );
-    println!(
+    outln!(
         "  test cost of the chosen design: mean {:.4}, p99 {:.4}, max {:.4} (threshold J* = {})",
-        t.mean, t.percentiles[5], t.percentiles[7], hyper.threshold
+        t.mean,
+        t.percentiles[5],
+        t.percentiles[7],
+        hyper.threshold
     );
     if let Some(c) = &res.confirm {
         let k = (c.failure_rate * c.count as f64).round() as usize;
         let (lo, hi) = wilson(k, c.count, 0.95);
-        println!(
+        outln!(
             "  confirmed on {} further prior samples: failure rate {:.4} (95% CI {:.4}..{:.4})",
-            c.count, c.failure_rate, lo, hi
+            c.count,
+            c.failure_rate,
+            lo,
+            hi
         );
     }
     let failing = res
@@ -352,14 +371,14 @@ pub fn print_summary(sys: &str, hyper: &Hyper, seed: u64, res: &RadiumResult, ou
         .iter()
         .filter(|&&c| crate::algo::metrics::is_failure(c, hyper.threshold))
         .count();
-    println!(
+    outln!(
         "  predicted failures against the chosen design: {failing} of {} exceed J*",
         res.failure_costs.len()
     );
     for w in &res.warnings {
-        println!("  warning: {w}");
+        outln!("  warning: {w}");
     }
-    println!(
+    outln!(
         "  wrote {}/{{manifest.json, rounds.csv, designs.csv, failures.csv}}",
         out.path.display()
     );
@@ -441,7 +460,8 @@ fn execute(a: &RunArgs, resume: Option<Checkpoint>) -> Result<()> {
             a.common.seed
         ))
     });
-    let engine = r.engine(&a.common.backend)?;
+    let engine = r.engine(&a.engine)?;
+    super::common::check_run_memory(sc, &r.hyper, a.confirm, engine.as_ref())?;
     let out = OutDir::prepare(&out_path, a.overwrite)?;
     let ck_path = out.file(checkpoint::FILE_NAME);
     if a.resume.checkpoint_every > 0 {
@@ -488,7 +508,7 @@ fn execute(a: &RunArgs, resume: Option<Checkpoint>) -> Result<()> {
     }
     print_summary(system, &hyper, a.common.seed, &res, &out);
     if !res.complete && ck_path.is_file() {
-        println!(
+        outln!(
             "  continue it with: failmode run --resume {}",
             out.path.display()
         );

@@ -53,6 +53,9 @@ pub struct StressArgs {
     /// Flags shared by every computing command.
     #[command(flatten)]
     pub common: Common,
+    /// Where to compute.
+    #[command(flatten)]
+    pub engine: crate::cli::common::EngineFlags,
 }
 
 /// Reads one design from a CSV file: `row`, else the row marked `chosen`,
@@ -68,6 +71,20 @@ pub fn read_design(
     let k = csv::chosen_row(&t, path, row)?;
     let d = names.len();
     Ok((values[k * d..(k + 1) * d].to_vec(), k))
+}
+
+/// The host memory of a stress test ([`crate::budget`]): every sample's
+/// cost, kept and sorted once for the quantiles, and one chunk of prior
+/// samples with its costs.
+pub fn host_memory(args: &StressArgs, dim: usize) -> crate::budget::Estimate {
+    use crate::budget::{Estimate, F64};
+    Estimate::new()
+        .part("--samples", args.samples, &[args.samples as u64, 2, F64])
+        .part(
+            "--chunk",
+            args.chunk,
+            &[args.chunk as u64, dim as u64 + 1, F64],
+        )
 }
 
 /// Runs the stress test.
@@ -87,6 +104,8 @@ pub fn run(args: &StressArgs) -> Result<()> {
         )));
     }
     let (theta, row) = read_design(sc, &args.design, args.row)?;
+    let engine = r.engine(&args.engine)?;
+    host_memory(args, sc.spec().exogenous_dim()).check()?;
     let out = OutDir::prepare(&args.out, args.overwrite)?;
     let threshold = r.hyper.threshold;
     let seed = args.common.seed;
@@ -102,7 +121,6 @@ pub fn run(args: &StressArgs) -> Result<()> {
         None
     };
     let t0 = std::time::Instant::now();
-    let engine = r.engine(&args.common.backend)?;
     let (costs, threads) = args.common.with_pool(|| -> Result<(Vec<f64>, usize)> {
         let c = stress_costs(
             sc,
@@ -205,14 +223,14 @@ pub fn run(args: &StressArgs) -> Result<()> {
     } else {
         format!("{threads} threads")
     };
-    println!(
+    outln!(
         "{}: {} samples in {:.2} s ({:.0}/s, {on})",
         spec.name,
         costs.len(),
         seconds,
         costs.len() as f64 / seconds.max(1e-12)
     );
-    println!(
+    outln!(
         "  failure rate (J > {threshold}): {:.6} ({fails} of {}), 95% Wilson interval [{lo:.6}, {hi:.6}]; non-finite costs: {}",
         s.failure_rate,
         costs.len(),
@@ -223,8 +241,8 @@ pub fn run(args: &StressArgs) -> Result<()> {
         .zip(&s.percentiles)
         .map(|(n, v)| format!("{n} {v:.4}"))
         .collect();
-    println!("  mean (finite) {:.4}; {}", s.mean, q.join(", "));
-    println!("  results in {}", out.path.display());
+    outln!("  mean (finite) {:.4}; {}", s.mean, q.join(", "));
+    outln!("  results in {}", out.path.display());
     Ok(())
 }
 
