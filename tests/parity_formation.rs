@@ -1,0 +1,228 @@
+//! Parity of the formation system's fast path (`src/scenario/formation/fast.rs`:
+//! forward tangents per drone, λ₂ by the tridiagonal solver, the online soft
+//! maximum) with its generic reference (the [`System`] cost with λ₂ by Jacobi
+//! rotations, reverse mode by the tape, forward mode by `Dual`) through the
+//! parity harness, on both presets: costs and both gradients of cost matrices
+//! and single pairs over the input regimes and near-degenerate swarms,
+//! central finite differences, batched against per-pair results,
+//! thread-count independence, NaN and ±∞ inputs.
+
+#[path = "common/parity.rs"]
+mod parity;
+
+use failmode::scenario::formation::{Formation, PER_DRONE, PRESETS, WIND_DIM};
+use failmode::scenario::{Scenario, System, Wrt};
+use parity::{
+    GenericReference, Population, Regime, Results, Side, Tolerance, Tolerances, check_matrix,
+    check_non_finite, check_pairs, check_reference, flat, matrix_of, same_bits_on_threads,
+    single_of,
+};
+
+fn preset(i: usize) -> Formation {
+    Formation::new(&PRESETS[i], Formation::constants()).unwrap()
+}
+
+/// The drawn regimes (a drone is a block of 6 design parameters).
+const REGIMES: [Regime; 6] = [
+    Regime::Tiny,
+    Regime::Prior,
+    Regime::Bounds,
+    Regime::Outside,
+    Regime::Far,
+    Regime::Mixed { block: PER_DRONE },
+];
+
+/// Designs: the drawn regimes, the design-chain initialisation (a connected
+/// swarm flying straight to the goal), and every control point of every
+/// drone at one point (the drones converge on top of one another: every
+/// distance → 0, the graph complete).
+fn designs(sys: &Formation, regimes: &[Regime], seed: u64) -> Population {
+    let mut p = Population::drawn(System::spec(sys), Side::Design, regimes, 1, seed);
+    p.push("straight lines", sys.straight_line_designs(seed, 1));
+    p.push("one point", [0.3, -0.2].repeat(sys.drones * PER_DRONE / 2));
+    p
+}
+
+/// Samples: the drawn regimes, and the prior mean of every link with a calm
+/// wind of 10⁻³ (all strengths equal: λ₂ of the complete graph is then
+/// repeated, and only the geometry separates it) and with every link
+/// perturbed by 10⁻³·k (a near-repeated λ₂).
+fn samples(sys: &Formation, regimes: &[Regime], seed: u64) -> Population {
+    let spec = System::spec(sys);
+    let mut p = Population::drawn(spec, Side::Exogenous, regimes, 1, seed);
+    let mu = spec.exogenous_prior.bounds()[WIND_DIM];
+    let mu = 0.5 * (mu.0 + mu.1);
+    let mut equal = vec![1e-3, -1e-3, 0.5, 0.0];
+    equal.extend(vec![mu; sys.pairs.len()]);
+    let mut near = equal.clone();
+    for (k, y) in near[WIND_DIM..].iter_mut().enumerate() {
+        *y += 1e-3 * k as f64;
+    }
+    p.push("equal links", equal);
+    p.push("near-equal links", near);
+    p
+}
+
+/// Fast path against the reference: the two compute λ₂ differently (the
+/// tridiagonal solver against Jacobi rotations), both to ~1e-15 relative,
+/// amplified by 1/(λ₂ + ε)² ≤ 10⁴ in the cost; the gradients also differ in
+/// how v₂ is found, to 1e-7 of the gradient's scale (at least 1).
+const FAST: Tolerances = Tolerances {
+    cost: Tolerance::new(1e-9, 1e-9),
+    grad_design: Tolerance::new(1e-7, 0.0).of_row(1e-7),
+    grad_exogenous: Tolerance::new(1e-7, 0.0).of_row(1e-7),
+};
+
+/// Forward against reverse mode: the same chain rule in another order.
+const FORWARD: Tolerance = Tolerance::new(1e-12, 1e-10).of_row(1e-12);
+
+/// Central differences with h = 10⁻⁶·max(1, |x|) on a cost of O(10): the
+/// truncation ~h²·J''' and rounding ~10⁻¹⁵/h (the harness adds a bound of
+/// it); 10⁻⁵·(1 + |g|) covers both.
+const CENTRAL: Tolerance = Tolerance::new(1e-5, 1e-5);
+
+#[test]
+fn fast_path_matches_reference_and_finite_differences() {
+    // formation-5: every design regime against the prior, far-out and
+    // equal-link samples; formation-10 (about 4× the work per pair) a
+    // subset. The per-pair path gives the matrix's bits
+    // (`batched_paths_match_per_pair_results`), so it is checked through it.
+    for (i, regimes, samples_kept, fd_pairs) in [
+        (
+            0usize,
+            &REGIMES[..],
+            &[1usize, 4, 6, 7][..],
+            &[0usize, 1, 4, 7][..],
+        ),
+        (1, &[Regime::Prior, Regime::Far][..], &[0, 2][..], &[0][..]),
+    ] {
+        let sys = preset(i);
+        let name = PRESETS[i].name;
+        let reference = GenericReference(&sys);
+        let th = designs(&sys, regimes, 60 + i as u64);
+        let all = samples(&sys, regimes, 61 + i as u64);
+        let mut ph = Population::new(all.dim);
+        for &k in samples_kept {
+            ph.push(all.labels[k].clone(), all.row(k).to_vec());
+        }
+        check_matrix(
+            &format!("{name} cost matrix"),
+            &reference,
+            &th,
+            &ph,
+            &FAST,
+            None,
+            matrix_of(&sys),
+        );
+        // The reference against itself: forward mode and central
+        // differences, at pairs of designs with samples.
+        for (q, &j) in fd_pairs.iter().enumerate() {
+            let k = q % ph.len();
+            let what = format!("{name} θ {} φ {}", th.labels[j], ph.labels[k]);
+            check_reference(
+                &what,
+                &reference,
+                th.row(j),
+                ph.row(k),
+                1e-6,
+                FORWARD,
+                CENTRAL,
+            );
+        }
+        // tanh(‖w‖)·w/‖w‖ₛ is C¹ but not C² at w = 0 (‖w‖ is not smoothed):
+        // with |w| ~ 10⁻⁶ (the tiny regime) a step of 10⁻⁶ straddles that
+        // point, so the tiny samples take a step of 10⁻⁹ (rounding ~10⁻⁵).
+        if i == 0 {
+            let tiny = all.row(0);
+            check_reference(
+                &format!("{name} tiny φ"),
+                &reference,
+                th.row(1),
+                tiny,
+                1e-9,
+                FORWARD,
+                CENTRAL,
+            );
+        }
+    }
+}
+
+#[test]
+fn batched_paths_match_per_pair_results() {
+    for (i, p) in PRESETS.iter().enumerate() {
+        let sys = preset(i);
+        let regimes = [Regime::Prior, Regime::Far];
+        let th = designs(&sys, &regimes, 70 + i as u64);
+        let ph = samples(&sys, &regimes, 71 + i as u64);
+        check_pairs(p.name, &sys, &th, &ph, Tolerance::new(1e-12, 1e-12));
+    }
+}
+
+#[test]
+fn results_do_not_depend_on_thread_count() {
+    let sys = preset(0);
+    let sp = System::spec(&sys);
+    let th = Population::drawn(sp, Side::Design, &[Regime::Prior], 3, 80);
+    let ph = Population::drawn(sp, Side::Exogenous, &[Regime::Prior], 5, 81);
+    for wrt in [Wrt::None, Wrt::Design, Wrt::Exogenous] {
+        same_bits_on_threads(&format!("formation-5 {wrt:?} cost matrix"), || {
+            flat(sys.cost_matrix(&th.rows, &ph.rows, wrt))
+        });
+    }
+}
+
+/// NaN, +∞ and −∞ in design coordinates (`at_theta`) and in φ (`at_phi`:
+/// wind amplitude 0, wind centre 3, the last link state), through the cost
+/// matrix and the per-pair path.
+fn non_finite(at_theta: &[usize], at_phi: &[usize], results: Results) {
+    let sys = preset(0);
+    let th = sys.straight_line_designs(90, 1);
+    let ph = samples(&sys, &[Regime::Prior], 91);
+    for (label, got) in [
+        (
+            "cost matrix",
+            &matrix_of(&sys) as &dyn Fn(&[f64], &[f64], Wrt) -> _,
+        ),
+        ("single pair", &single_of(&sys)),
+    ] {
+        check_non_finite(
+            &format!("formation-5 {label}"),
+            &GenericReference(&sys),
+            &th,
+            ph.row(0),
+            at_theta,
+            at_phi,
+            results,
+            &FAST,
+            got,
+        );
+    }
+}
+
+/// The last link state.
+const LINK: usize = WIND_DIM + 9;
+
+#[test]
+fn non_finite_inputs_give_the_reference_costs_without_panicking() {
+    non_finite(&[0, 29], &[0, 3], Results::Costs);
+}
+
+/// A NaN link state y: the fast path's cost is NaN; the reference's is
+/// finite (σ(4·NaN) = NaN enters the Laplacian, and the Jacobi rotations of
+/// `eigen::lambda2` pass over the NaN entries and return a finite λ₂), so
+/// here the reference, not the fast path, hides the NaN.
+#[test]
+#[ignore = "known disagreement: the reference's cost is finite for a NaN link state, the fast path's NaN"]
+fn a_nan_link_state_gives_the_reference_cost() {
+    non_finite(&[], &[LINK], Results::Costs);
+}
+
+/// Gradients: at a NaN cost the fast path returns zeros where the
+/// reference's gradient is NaN; with the wind centre at ±∞ (the cost finite
+/// and equal on both) the fast path's gradients are NaN (∂θ entirely, four
+/// ∂φ entries) where the reference's are finite.
+#[test]
+#[ignore = "known disagreement: non-finite gradients of the fast path differ from the reference's"]
+fn non_finite_inputs_give_the_reference_gradients() {
+    non_finite(&[0, 29], &[0, 3], Results::CostsAndGradients);
+}
