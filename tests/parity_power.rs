@@ -132,9 +132,9 @@ fn adjoint_gradients_match_central_differences() {
     // Converged pairs near the nominal dispatch whose state quantities are
     // at least 10⁻⁴ from a limit (h·|∂x/∂θ| with h = 10⁻⁶ and sensitivities
     // ≲ 100) and whose loads are at least 10⁻⁵ = 10h from theirs.
-    for i in 0..2 {
+    for (i, p) in PRESETS[..2].iter().enumerate() {
         let sys = system(i);
-        let name = PRESETS[i].name;
+        let name = p.name;
         let mut th = Population::new(sys.spec().design_dim());
         near_nominal(&sys, 4, 110 + i as u64, 0.01, &mut th);
         near_nominal(&sys, 4, 112 + i as u64, 0.001, &mut th);
