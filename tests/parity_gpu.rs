@@ -16,7 +16,8 @@ mod common;
 mod parity;
 
 use common::gpu;
-use failmode::backend::Engine;
+use failmode::eval::Evaluate;
+use failmode::registry;
 use failmode::backend::gpu::GpuEngine;
 use failmode::backend::gpu::power::net::PowerNet;
 use failmode::power::dispatch::{Dispatch, LINE_MEAN, PRESETS};
@@ -33,12 +34,24 @@ use parity::{
 /// Unit roundoff of `f32`.
 const U: f64 = 1.0 / 16_777_216.0;
 
-/// The engine's cost matrix as the `got` argument of the harness.
+/// The engine's cost matrix as the `got` argument of the harness: the engine
+/// bound to the GPU kernels the registry declares for the system, built with
+/// the same constants.
 fn on_gpu<'a>(
     g: &'a GpuEngine,
     sc: &'a dyn Scenario,
 ) -> impl Fn(&[f64], &[f64], Wrt) -> Evals + 'a {
-    move |t, f, wrt| g.cost_matrix(sc, t, f, wrt).unwrap()
+    let spec = sc.spec();
+    let constants: Vec<(String, f64)> = spec
+        .constants
+        .0
+        .iter()
+        .map(|c| (c.name.to_string(), c.value))
+        .collect();
+    let built = registry::bind(&spec.name, &constants).unwrap();
+    assert!(built.gpu.is_some(), "{} declares no GPU kernels", spec.name);
+    let bound = g.bind(built.gpu);
+    move |t, f, wrt| bound.cost_matrix(sc, t, f, wrt).unwrap()
 }
 
 // ---------------------------------------------------------------------------
