@@ -130,7 +130,7 @@ macro_rules! power_entry {
                     ))
                 }),
                 fast_path: false,
-                pictures: Some(crate::plot::power::plot),
+                pictures: Some(|run| crate::plot::power::plot(run, &build_dispatch)),
                 study: None,
                 thesis_rollout: None,
             },

@@ -21,7 +21,7 @@ use std::path::Path;
 /// or below.
 const LAYERS: &[&[&str]] = &[
     // L0: pure building blocks and statistics.
-    &["error", "rng", "ad", "optim", "stats"],
+    &["error", "rng", "ad", "optim", "stats", "budget"],
     // L1
     &["config", "prior"],
     // L2: systems and their languages.
@@ -46,14 +46,6 @@ const LAYERS: &[&[&str]] = &[
 /// (importing module prefix, imported module prefix). Each entry must still
 /// match an edge; a stale one fails the test so that it gets deleted.
 const PENDING: &[(&str, &str)] = &[
-    // fixed by the one run loop (algo::run) pending merge
-    ("algo::baselines", "algo::radium"),
-    // fixed by the move of scenario::registry to crate::registry pending merge
-    ("scenario::registry", "power"),
-    // fixed by the GPU systems' plug-in trait (backend::gpu::system) pending merge
-    ("backend::gpu::phase", "backend::gpu::formation"),
-    // fixed by the move of all SVG drawing under plot/ pending merge
-    ("stats::plot", "algo"),
 ];
 
 /// A module path, e.g. `["algo", "radium"]`; empty for the crate root.

@@ -25,7 +25,6 @@ pub mod bench;
 pub mod certify;
 pub mod common;
 pub mod compare;
-pub mod compare_stl;
 pub mod eval;
 pub mod explain;
 pub mod flags;

@@ -11,12 +11,10 @@ use crate::error::Result;
 /// A line whose admittance fraction σ(2y) is below this is drawn as impaired.
 pub const IMPAIRED: f64 = 0.9;
 
-/// The pictures of a power run.
-pub fn plot(run: &RunFolder) -> Result<Pictures> {
-    let f = crate::report::power::RunFolder::read(
-        &run.dir,
-        &crate::registry::build_dispatch,
-    )?;
+/// The pictures of a power run, its system rebuilt from the manifest by
+/// `rebuild` (the registry's power builder).
+pub fn plot(run: &RunFolder, rebuild: crate::report::power::Rebuild) -> Result<Pictures> {
+    let f = crate::report::power::RunFolder::read(&run.dir, rebuild)?;
     let sys = &f.system;
     let mut pics = Vec::new();
     let mut worst: Option<(f64, String)> = None;

@@ -20,6 +20,8 @@ pub mod buffers;
 pub mod device;
 pub mod formation;
 pub mod layout;
+#[cfg(test)]
+mod layout_check;
 pub mod memory;
 #[cfg(test)]
 pub(crate) mod naga_check;

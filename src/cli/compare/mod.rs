@@ -3,7 +3,7 @@
 //! seed, with the same hyper-parameters, as in the thesis's Figs. 5.6 and 5.8
 //! and Table 5.1 (section 5.3.1: mean and standard deviation over four seeds);
 //! a system that declares a counterexample study in its registry entry runs
-//! that study instead ([`super::compare_stl`]).
+//! that study instead ([`counterexample`]).
 //!
 //! This module parses, calls [`crate::algo::compare`] and prints; the files
 //! are [`crate::report::compare`]'s and the pictures [`crate::plot`]'s.
@@ -15,6 +15,8 @@
 //! `convergence.svg` (test p99 per round and method), `simtime.md` (seconds
 //! per rollout with and without gradients) and every run's folder under
 //! `runs/ALGO-seedS/` (which `failmode plot` draws).
+
+pub mod counterexample;
 
 use super::common::Common;
 use super::flags::{RadiumFlags, ResumeFlags};
@@ -184,7 +186,7 @@ pub fn run(a: &CompareArgs) -> Result<()> {
         .unwrap_or_default();
     let entry = registry::entry(&a.system)?;
     if let Some(Study::Counterexample(build)) = entry.caps.study {
-        return super::compare_stl::run(a, &out_path, entry.constants, build);
+        return counterexample::run(a, &out_path, entry.constants, build);
     }
     let n_seeds = a.seeds.unwrap_or(4);
     if n_seeds == 0 {

@@ -8,7 +8,7 @@
 //! design of the first method under its worst attack and its dataset) and
 //! `manifest.json`.
 
-use super::compare::{CompareArgs, study_defaults};
+use super::{CompareArgs, study_defaults};
 use crate::algo::compare::satellite::{self, Adversary, Method, StudyOptions};
 use crate::error::{Error, Result};
 use crate::plot::satellite::trajectories_svg;
