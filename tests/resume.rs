@@ -289,6 +289,25 @@ fn an_interrupted_compare_resumes_to_the_same_files() {
     signal(&child, libc::SIGKILL);
     child.wait().unwrap();
     assert!(!killed.join("compare.csv").exists());
+    // Other hyper-parameters are refused before any run starts, naming the one.
+    let mut other: Vec<&str> = COMPARE[2..].to_vec();
+    let k = other.iter().position(|&f| f == "--rounds").unwrap();
+    other[k + 1] = "17";
+    let o = failmode(
+        &[
+            "compare",
+            "search-3v5",
+            "--resume",
+            killed.to_str().unwrap(),
+        ],
+        &other,
+    );
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("rounds is 17") && err.contains("16 in the checkpoint"),
+        "{err}"
+    );
     ok(&failmode(
         &[
             "compare",

@@ -344,24 +344,74 @@ impl Checkpoint {
         Ok(())
     }
 
+    /// Checks that this checkpoint was written by a run with `hyper` and
+    /// `seed`; the error names the first hyper-parameter that differs.
+    pub fn fits(&self, hyper: &Hyper, seed: u64) -> Result<()> {
+        if self.seed != seed {
+            return Err(Error::input(format!(
+                "checkpoint: written for seed {}, this run has seed {seed}",
+                self.seed
+            )));
+        }
+        if let Some((name, now, then)) = first_difference(hyper, &self.hyper) {
+            return Err(Error::input(format!(
+                "checkpoint: hyper-parameter {name} is {now} for this run, {then} in the checkpoint"
+            )));
+        }
+        if self.rounds_done > hyper.rounds {
+            return Err(Error::input(format!(
+                "checkpoint: {} rounds done, more than the run's {}",
+                self.rounds_done, hyper.rounds
+            )));
+        }
+        Ok(())
+    }
+
     /// The per-round metrics back.
     pub fn round_metrics(&self) -> Result<Vec<RoundMetrics>> {
         self.rounds.iter().map(RoundRecord::metrics).collect()
     }
 }
 
+/// The first hyper-parameter whose value differs between `now` and `then`:
+/// its name and both values as JSON.
+fn first_difference(now: &Hyper, then: &Hyper) -> Option<(String, String, String)> {
+    let (a, b) = (
+        serde_json::to_value(now).ok()?,
+        serde_json::to_value(then).ok()?,
+    );
+    let (a, b) = (a.as_object()?, b.as_object()?);
+    let differs = a
+        .iter()
+        .find(|(k, v)| b.get(k.as_str()) != Some(v))
+        .map(|(k, v)| {
+            let was = b.get(k.as_str()).map(|w| w.to_string()).unwrap_or_default();
+            (k.clone(), v.to_string(), was)
+        });
+    if differs.is_none() && now != then {
+        return Some(("(unnamed)".into(), format!("{now:?}"), format!("{then:?}")));
+    }
+    differs
+}
+
 /// The checkpoint plan of a run folder `dir` (created if missing) writing
 /// every `every` rounds (`None` for 0), and, when `resume` is set and `dir`
-/// holds a checkpoint, that checkpoint to continue from.
+/// holds a checkpoint, that checkpoint to continue from, checked against the
+/// run's `hyper` and `seed` (see [`Checkpoint::fits`]).
 pub fn prepare(
     dir: &Path,
     every: usize,
     config: serde_json::Value,
     resume: bool,
+    hyper: &Hyper,
+    seed: u64,
 ) -> Result<(Option<CheckpointPlan>, Option<Checkpoint>)> {
     let path = dir.join(FILE_NAME);
     let found = if resume && path.is_file() {
-        Some(Checkpoint::load(&path)?)
+        let c = Checkpoint::load(&path)?;
+        c.fits(hyper, seed)
+            .map_err(|e| Error::input(format!("{}: {e}", path.display())))?;
+        Some(c)
     } else {
         None
     };

@@ -147,27 +147,6 @@ pub fn final_metrics(
     Ok((failure_costs, final_test, confirm))
 }
 
-/// The first hyper-parameter whose value differs between `now` and `then`:
-/// its name and both values as JSON.
-fn first_difference(now: &Hyper, then: &Hyper) -> Option<(String, String, String)> {
-    let (a, b) = (
-        serde_json::to_value(now).ok()?,
-        serde_json::to_value(then).ok()?,
-    );
-    let (a, b) = (a.as_object()?, b.as_object()?);
-    let differs = a
-        .iter()
-        .find(|(k, v)| b.get(k.as_str()) != Some(v))
-        .map(|(k, v)| {
-            let was = b.get(k.as_str()).map(|w| w.to_string()).unwrap_or_default();
-            (k.clone(), v.to_string(), was)
-        });
-    if differs.is_none() && now != then {
-        return Some(("(unnamed)".into(), format!("{now:?}"), format!("{then:?}")));
-    }
-    differs
-}
-
 /// Where a run stands between rounds: what a checkpoint records.
 struct State {
     designs: Chains,
@@ -211,23 +190,7 @@ impl State {
 
     /// The state recorded in `c`, checked against this run's configuration.
     fn resume(c: &Checkpoint, sc: &dyn Scenario, hyper: &Hyper, seed: u64) -> Result<State> {
-        if c.seed != seed {
-            return Err(Error::input(format!(
-                "checkpoint: written for seed {}, this run has seed {seed}",
-                c.seed
-            )));
-        }
-        if let Some((name, now, then)) = first_difference(hyper, &c.hyper) {
-            return Err(Error::input(format!(
-                "checkpoint: hyper-parameter {name} is {now} for this run, {then} in the checkpoint"
-            )));
-        }
-        if c.rounds_done > hyper.rounds {
-            return Err(Error::input(format!(
-                "checkpoint: {} rounds done, more than the run's {}",
-                c.rounds_done, hyper.rounds
-            )));
-        }
+        c.fits(hyper, seed)?;
         let spec = sc.spec();
         let designs = c.designs.chains("design")?;
         let failures = c.failures.chains("failure")?;

@@ -242,22 +242,34 @@ pub fn run(a: &CompareArgs) -> Result<()> {
         .iter()
         .flat_map(|&al| seeds.iter().map(move |&s| (al, s)))
         .collect();
+    // Every checkpoint is checked before any run starts (or overwrites one).
+    let checkpoints = plan
+        .iter()
+        .map(|&(algo, seed)| {
+            checkpoint::prepare(
+                &run_dir(algo, seed),
+                a.resume.checkpoint_every,
+                serde_json::json!({ "compare": out_path.display().to_string() }),
+                a.resume.resume.is_some(),
+                &Hyper {
+                    algo,
+                    ..base.clone()
+                },
+                seed,
+            )
+        })
+        .collect::<Result<Vec<_>>>()?;
     let started = Instant::now();
     let (jobs, threads, info, sim) = a.common.with_pool(|| -> Result<_> {
         let engine: &dyn Engine = engine.as_ref();
         let sweep = Sweep::new(&a.system, plan.len(), base.rounds);
         let done: Mutex<Vec<Job>> = Mutex::new(Vec::new());
         plan.par_iter()
+            .zip(checkpoints)
             .with_max_len(1)
-            .try_for_each(|&(algo, seed)| -> Result<()> {
+            .try_for_each(|(&(algo, seed), (checkpoint, resume))| -> Result<()> {
                 let mut h = base.clone();
                 h.algo = algo;
-                let (checkpoint, resume) = checkpoint::prepare(
-                    &run_dir(algo, seed),
-                    a.resume.checkpoint_every,
-                    serde_json::json!({ "compare": out_path.display().to_string() }),
-                    a.resume.resume.is_some(),
-                )?;
                 let opts = RunOptions {
                     seed,
                     checkpoint,
