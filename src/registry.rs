@@ -16,6 +16,7 @@ use crate::error::{Error, Result};
 use crate::plot::Plotter;
 use crate::plot::behaviour::{self, DesignFigure};
 use crate::power::dispatch::{self, Dispatch};
+use crate::report::compare::ThesisRollout;
 use crate::scenario::agv::Agv;
 use crate::scenario::ballistic::Ballistic;
 use crate::scenario::double_well::DoubleWell;
@@ -24,7 +25,6 @@ use crate::scenario::manipulation::Manipulation;
 use crate::scenario::satellite::{Satellite, SatelliteScenario};
 use crate::scenario::search::{self, Search};
 use crate::scenario::{Constants, Generic, Scenario};
-use crate::report::compare::ThesisRollout;
 use std::path::Path;
 
 /// Builds a system's GPU plug-in from the constants the system was built

@@ -355,7 +355,8 @@ fn every_declared_gpu_system_is_bound_by_capability_not_name() {
     let inner = built.scenario.as_ref();
     let th = draws(inner, true, 2, 141);
     let ph = draws(inner, false, 3, 142);
-    let centred = WithDesignPrior::new(inner, failmode::prior::centred(&th[..th.len() / 2], 0.1)).unwrap();
+    let centred =
+        WithDesignPrior::new(inner, failmode::prior::centred(&th[..th.len() / 2], 0.1)).unwrap();
     let a = g.cost_matrix(inner, &th, &ph, Wrt::Design).unwrap();
     let b = g.cost_matrix(&centred, &th, &ph, Wrt::Design).unwrap();
     assert_eq!((a.cost, a.grad), (b.cost, b.grad));

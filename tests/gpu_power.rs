@@ -652,8 +652,11 @@ fn power_keeps_its_gpu_kernels_under_a_centred_design_prior() {
     let g = g.bind(built.gpu.clone());
     let sys = system("power-14");
     let nominal = sys.case_design();
-    let centred =
-        WithDesignPrior::new(built.scenario.as_ref(), failmode::prior::centred(&nominal, 0.01)).unwrap();
+    let centred = WithDesignPrior::new(
+        built.scenario.as_ref(),
+        failmode::prior::centred(&nominal, 0.01),
+    )
+    .unwrap();
     let dt = nominal.len();
     let x0 = near_nominal(&sys, 4, 61, 0.005);
     let ph = draws(&sys, false, 3, 62);

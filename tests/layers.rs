@@ -45,8 +45,7 @@ const LAYERS: &[&[&str]] = &[
 /// Edges tolerated while the code that removes them is being merged:
 /// (importing module prefix, imported module prefix). Each entry must still
 /// match an edge; a stale one fails the test so that it gets deleted.
-const PENDING: &[(&str, &str)] = &[
-];
+const PENDING: &[(&str, &str)] = &[];
 
 /// A module path, e.g. `["algo", "radium"]`; empty for the crate root.
 type Module = Vec<String>;

@@ -16,12 +16,12 @@ mod common;
 mod parity;
 
 use common::gpu;
-use failmode::eval::Evaluate;
-use failmode::registry;
 use failmode::backend::gpu::GpuEngine;
 use failmode::backend::gpu::power::net::PowerNet;
+use failmode::eval::Evaluate;
 use failmode::power::dispatch::{Dispatch, LINE_MEAN, PRESETS};
 use failmode::power::flow::{Setpoints, Workspace};
+use failmode::registry;
 use failmode::rng::{Philox, Stream};
 use failmode::scenario::formation::{self, Formation};
 use failmode::scenario::search::{self, PER_ROBOT, Search};

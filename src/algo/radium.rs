@@ -26,8 +26,8 @@ use super::schedule::Schedule;
 use crate::backend::Engine;
 use crate::config::Hyper;
 use crate::error::{Error, Result};
-use crate::scenario::design_prior::WithDesignPrior;
 use crate::scenario::Scenario;
+use crate::scenario::design_prior::WithDesignPrior;
 
 /// Runs a method of chapter 5 (`hyper.algo`: RADIUM's R1 or R0, or a
 /// baseline) on its schedule. `observe` is called after each round and may

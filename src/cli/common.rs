@@ -61,7 +61,6 @@ pub struct EngineFlags {
     pub backend: BackendKind,
 }
 
-
 /// Refuses a RADIUM run (`run`, `compare`) whose populations, test set,
 /// confirmation draws or round records cannot fit in the memory available,
 /// naming the flag at fault ([`crate::budget`]), before any work.

@@ -25,16 +25,17 @@ use crate::algo::checkpoint;
 use crate::algo::compare::{self, Job, Progress, satellite, simtime, stress};
 use crate::algo::radium::RunOptions;
 use crate::backend::Engine;
-use crate::config::Algo;
+use crate::config::{Algo, Hyper};
 use crate::error::{Error, Result};
 use crate::plot::{convergence, overconfidence};
+use crate::registry::{self, Study};
 use crate::report::OutDir;
 use crate::report::compare::{self as files, SweepInfo};
 use crate::report::radium::{RunContext, write_run};
-use crate::registry::{self, Study};
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::sync::Arc;
+use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
@@ -212,18 +213,38 @@ pub fn run(a: &CompareArgs) -> Result<()> {
     let run_dir = |algo: Algo, seed: u64| out.file(&format!("runs/{}-seed{seed}", algo.name()));
     let seeds: Vec<u64> = (0..n_seeds as u64).map(|k| a.common.seed + k).collect();
     let plan = compare::plan(&algos, &seeds);
+    // Every checkpoint is checked before any run starts (or overwrites one).
+    let checkpoints = plan
+        .iter()
+        .map(|&(algo, seed)| {
+            checkpoint::prepare(
+                &run_dir(algo, seed),
+                a.resume.checkpoint_every,
+                serde_json::json!({ "compare": out_path.display().to_string() }),
+                a.resume.resume.is_some(),
+                &Hyper {
+                    algo,
+                    ..base.clone()
+                },
+                seed,
+            )
+            .map(Some)
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let checkpoints = Mutex::new(checkpoints);
     let stop = interrupt_flag();
     let started = Instant::now();
     let (jobs, threads, info, sim) = a.common.with_pool(|| -> Result<_> {
         let engine: &dyn Engine = engine.as_ref();
         let sweep = Sweep::new(&a.system, plan.len(), base.rounds, stop.clone());
         let options = |algo: Algo, seed: u64| -> Result<RunOptions> {
-            let (checkpoint, resume) = checkpoint::prepare(
-                &run_dir(algo, seed),
-                a.resume.checkpoint_every,
-                serde_json::json!({ "compare": out_path.display().to_string() }),
-                a.resume.resume.is_some(),
-            )?;
+            let k = plan
+                .iter()
+                .position(|&p| p == (algo, seed))
+                .expect("the sweep runs its own plan");
+            let (checkpoint, resume) = checkpoints.lock().expect("no poisoned lock")[k]
+                .take()
+                .expect("each run of the plan starts once");
             Ok(RunOptions {
                 seed,
                 checkpoint,
