@@ -29,7 +29,7 @@ use std::path::Path;
 pub type GpuFactory = fn(&Constants) -> Result<GpuPlugin>;
 
 /// What a registered system has besides its cost.
-#[derive(Clone, Copy, Default)]
+#[derive(Clone, Default)]
 pub struct Capabilities {
     /// Its GPU kernels: how to build its [`GpuPlugin`] from the built
     /// system's constants; `None` for a system the GPU engine cannot run
