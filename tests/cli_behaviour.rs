@@ -490,10 +490,23 @@ fn no_command_prints_with_println() {
     // println! panics when the reader of standard output has gone away;
     // commands print through outln!/out! (src/cli/output.rs) instead.
     let mut offenders = Vec::new();
-    for e in std::fs::read_dir("src/cli").unwrap() {
-        let p = e.unwrap().path();
-        if p.file_name()
-            .is_some_and(|n| n == "output.rs" || n == "mod.rs")
+    let mut files = Vec::new();
+    let mut dirs = vec![std::path::PathBuf::from("src/cli")];
+    while let Some(d) = dirs.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                dirs.push(p);
+            } else if p.extension().is_some_and(|x| x == "rs") {
+                files.push(p);
+            }
+        }
+    }
+    files.sort();
+    for p in files {
+        // The macros themselves, and the module that defines them.
+        if p == std::path::Path::new("src/cli/output.rs")
+            || p == std::path::Path::new("src/cli/mod.rs")
         {
             continue;
         }

@@ -273,6 +273,31 @@ fn a_default_quench_longer_than_the_run_is_clamped_with_a_warning() {
     let m = failmode::report::manifest::Manifest::read(&out).unwrap();
     assert_eq!((m.hyper.quench, m.hyper.rounds), (3, 3));
     let _ = std::fs::remove_dir_all(&out);
+    // The rounds given through `--set` clamp the default quench alike.
+    let by_set = [
+        "run",
+        "search-3v5",
+        "--set",
+        "rounds=3",
+        "--steps",
+        "2",
+        "--confirm",
+        "0",
+        "--threads",
+        "2",
+        "--out",
+        o,
+    ];
+    let r = cli(&by_set);
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(r.status.success(), "{err}");
+    assert!(
+        err.contains("warning:") && err.contains("default quench"),
+        "{err}"
+    );
+    let m = failmode::report::manifest::Manifest::read(&out).unwrap();
+    assert_eq!((m.hyper.quench, m.hyper.rounds), (3, 3));
+    let _ = std::fs::remove_dir_all(&out);
     // An explicit quench longer than the run stays an error naming both.
     for explicit in [&["--quench", "4"][..], &["--set", "quench=4"][..]] {
         let r = cli(&[&short[..], explicit, &["--out", o]].concat());

@@ -189,7 +189,12 @@ impl Common {
         for (k, v) in &hyper_pairs {
             hyper.set(k, v)?;
         }
-        hyper.validate()?;
+        // A quench the user did not choose that exceeds the rounds (e.g. after
+        // `--set rounds=5`) is clamped, with a warning, by the command that
+        // runs rounds (`RadiumFlags::apply_with`); an explicit one is refused.
+        if hyper_pairs.iter().any(|(k, _)| k == "quench") || hyper.quench <= hyper.rounds {
+            hyper.validate()?;
+        }
         Ok(Resolved {
             scenario,
             hyper,
