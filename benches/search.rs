@@ -1,4 +1,4 @@
-//! Throughput of the search system's fast CPU path (issue 2, item 11).
+//! Throughput of the search system's fast CPU path.
 //!
 //! Measures, on fresh random inputs drawn from the priors for every batch
 //! (nothing reused between repetitions):

@@ -1,4 +1,4 @@
-//! Speed of the STL monitor (docs/BENCHMARKS-stl.md): robustness of
+//! Speed of the STL monitor (benchmarks/stl.md): robustness of
 //! `always[0,10] (x <= 0.9)` and of `(x <= 0.9) until[0,10] (y >= 0.5)` (and
 //! the unbounded until) on synthetic signals of 10³ to 10⁷ samples at 1 s,
 //! exact and smooth (γ = 10), without and with reverse-mode gradients with

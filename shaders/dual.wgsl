@@ -1,5 +1,5 @@
 // Forward-mode dual numbers with NT tangent lanes and the smooth operators of
-// the seed (src/ad/dual.rs, src/ad/smooth.rs), in f32.
+// the thesis (src/ad/dual.rs, src/ad/smooth.rs), in f32.
 //
 // Shared piece: the host defines `const NT: u32` in its prelude and
 // concatenates this file before the kernels that differentiate.
@@ -130,7 +130,7 @@ fn dual_tanh(a: Dual) -> Dual {
     return dual_chain(a, t, 1.0 - t * t);
 }
 
-// Smooth operators (seed chapter 5; src/ad/smooth.rs).
+// Smooth operators (thesis chapter 5; src/ad/smooth.rs).
 
 fn softplus(x: f32) -> f32 {
     // log(1 + e^x) = max(x, 0) + log(1 + e^-|x|)

@@ -1,5 +1,5 @@
 // Symmetric eigen-solver in f32 for the formation Laplacian (shared piece;
-// src/scenario/formation/eigen.rs, SCENARIOS.md "formation").
+// src/scenario/formation/eigen.rs, docs/reference/systems.md#formation).
 //
 // Cyclic Jacobi rotations (Golub & Van Loan 8.5) on the NDR x NDR matrix
 // eg_a = V^T L' V, warm-started with the eigenvectors V of the previous time

@@ -1,4 +1,4 @@
-// Formation control (seed 5.3.1, B.1.3; SCENARIOS.md "formation"), shared
+// Formation control (thesis 5.3.1, B.1.3; docs/reference/systems.md#formation), shared
 // piece: one rollout J(theta, phi) with its gradient by forward tangents, in
 // f32, structured like the CPU fast path src/scenario/formation/fast.rs
 // (tangents by drone, online soft max), with lambda_2 by the warm-started

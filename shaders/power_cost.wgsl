@@ -1,5 +1,5 @@
 // Power dispatch on the GPU, shared piece: set-points from a design, the
-// cost J with its penalties (src/power/dispatch.rs, seed appendix B.1.1):
+// cost J with its penalties (src/power/dispatch.rs, thesis appendix B.1.1):
 // J = sum_g c2 P_g^2 + c1 P_g / baseMVA
 //     + L sum ([x - x_max]+ + [x_min - x]+) over P_g, Q_g, P_l, Q_l, |V|,
 // with the reference generator's P and every generator's Q read off the

@@ -13,7 +13,7 @@ pub enum Algo {
     /// R0: random-walk Metropolis, gradient-free.
     R0,
     /// Baseline GD_r: quenched designs against fixed prior failures (domain
-    /// randomisation; seed section 5.3.1, [`crate::algo::baselines`]).
+    /// randomisation; thesis section 5.3.1, [`crate::algo::baselines`]).
     #[serde(rename = "gd-r")]
     GdR,
     /// Baseline GD_a: quenched designs and quenched failures, in turn.

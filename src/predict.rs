@@ -1,6 +1,6 @@
 //! Failure prediction against fixed designs: the failure half of RADIUM
 //! (Algorithm 5.2.1, line 5; eq. 5.3) with the design population held fixed,
-//! for large failure populations (seed section 5.4.1: the failures attacking
+//! for large failure populations (thesis section 5.4.1: the failures attacking
 //! a chosen design).
 //!
 //! Failure chains φ_c start from the exogenous prior (Philox stream

@@ -71,7 +71,7 @@ fn worst_case_certificate_of_a_normal_cost_brackets_the_true_quantile() {
     // standard error is ≈ 0.1). The certificate's statement, at the 97% levels,
     // must not fall below it: as a quantile it is within 0.6 of it; as a bound
     // (finite-N normal maxima have ξ slightly below 0, so μ* − σ*/ξ* can be
-    // large: the seed's construction) it is above every observed maximum.
+    // large: the thesis's construction) it is above every observed maximum.
     let sc = known(0.0);
     let c = certify(&sc, &Cpu, &[0.0], &plan(None, 400, 100), |_, _| {}).unwrap();
     let truth = norm_quantile(0.97f64.powf(0.01));

@@ -1,4 +1,4 @@
-//! Coverage of the GEV confidence levels (issue 7, item 3): over repeated
+//! Coverage of the GEV confidence levels: over repeated
 //! synthetic samples of block maxima at ξ ∈ {−0.3, 0, 0.3}, the stated
 //! intervals contain the true parameter at about their nominal rate.
 //!

@@ -242,7 +242,7 @@ fn metrics_of_the_case_design_show_the_reference_generators_reactive_violation()
 }
 
 /// A power flow that does not converge (J = +∞) makes a state a rejection in
-/// both roles (DESIGN.md, SCENARIOS.md): the repair density of a design and
+/// both roles (docs/reference/semantics.md#potentials): the repair density of a design and
 /// the failure density of line states are −∞ there, although the failure
 /// potential elu(J* − ∞) = −1 alone would be finite. A failure chain
 /// proposed there stays where it was, and the rejection is counted.

@@ -2,7 +2,7 @@
 //! tolerance 1e-12) on all five built-in cases, every bus, generator and
 //! branch. Fixtures: tests/fixtures/pypower/*.json, written by
 //! benches/peers/pypower/pypower_flow.py from the same .m files.
-//! Tolerances (issue 4): |V| 1e-6 p.u., angles 1e-4 degrees, flows and
+//! Tolerances: |V| 1e-6 p.u., angles 1e-4 degrees, flows and
 //! generator outputs 1e-3 MW/MVAr.
 
 use failmode::power::case::Case;

@@ -8,7 +8,7 @@ use failmode::backend::cpu::Cpu;
 use failmode::config::{Algo, Hyper};
 use failmode::registry;
 
-/// Issue 2, item 12: with the defaults, RADIUM (R1) on search-3v5 on seeds 0–3,
+/// With the defaults, RADIUM (R1) on search-3v5 on seeds 0–3,
 /// confirmed on 10⁴ further prior samples. The target is at most 1% on every
 /// seed; measured (BENCHMARKS.md): 0.10%, 0.72%, 0.05%, 0.36% confirmed, but
 /// 1.6% on seed 1's 1,000-sample test set, and an earlier build put seed 3 at

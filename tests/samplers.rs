@@ -1,5 +1,5 @@
 //! Statistical tests of the batched samplers against known distributions
-//! (DESIGN.md: "Samplers are tested statistically"). Every test uses a fixed
+//! (docs/reference/semantics.md#samplers). Every test uses a fixed
 //! seed; each tolerance is derived from the Monte Carlo standard error (SE) of
 //! the estimate and stated beside its assert. Final states of many independent
 //! chains are (approximately) i.i.d. draws, so SE = sd/√chains.
@@ -136,7 +136,7 @@ fn double_well_gradient_descent_sticks_and_mala_mixes() {
     let p_right = double_well_expectation(|x| f64::from(u8::from(x > 0.0)));
     let mean = double_well_expectation(|x| x);
     let var = double_well_expectation(|x| (x - mean).powi(2));
-    // The quadrature agrees with SCENARIOS.md.
+    // The quadrature agrees with docs/reference/systems.md#double-well.
     assert!(
         (p_right - 0.6263).abs() < 1e-3
             && (mean - 0.2684).abs() < 1e-3

@@ -37,7 +37,7 @@ fn stl_json_trace_and_conventions() {
     );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     // ψ₁ at 0: r ≥ 2 fails at t = 4 (1.5) before speed stays low from t = 4;
-    // the best t′ is 2 with min(v-part 0.1 − 0.3, r-part) = −0.2 (seed's until).
+    // the best t′ is 2 with min(v-part 0.1 − 0.3, r-part) = −0.2 (the thesis's until).
     assert!((v["robustness"].as_f64().unwrap() + 0.2).abs() < 1e-12);
     assert_eq!(v["satisfied"], false);
     assert_eq!(v["trace"].as_array().unwrap().len(), 5);

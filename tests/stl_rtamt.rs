@@ -85,7 +85,7 @@ fn robustness_agrees_with_rtamt() {
                 ));
             }
         }
-        // The seed's inclusive until is a different semantics: it must differ
+        // The thesis's inclusive until is a different semantics: it must differ
         // somewhere, and only on formulas that contain an until.
         let incl = stl::robustness_trace(&f, t, cols, &Semantics::default());
         if incl.iter().zip(&want).any(|(&a, &b)| !agree(a, b)) {

@@ -1,5 +1,5 @@
 //! Scalars for simulators that give values, tangents or gradients from one
-//! generic implementation (DESIGN.md, "Gradients: forward and reverse").
+//! generic implementation (docs/reference/semantics.md#gradients).
 //!
 //! - [`Real`]: the trait every cost J(θ, φ) is generic over;
 //! - [`Dual`]: forward mode, `N` tangent lanes per value;

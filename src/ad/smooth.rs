@@ -1,7 +1,7 @@
-//! The smooth operators of the seed, generic over [`Real`] and stable at any
+//! The smooth operators of the thesis, generic over [`Real`] and stable at any
 //! magnitude.
 //!
-//! - soft max / soft min with sharpness b (log-sum-exp; DESIGN.md and the seed's
+//! - soft max / soft min with sharpness b (log-sum-exp; docs/reference/semantics.md#smooth-operators and the thesis's
 //!   eqs. 4.4–4.5, with their labels corrected): `softmax_b(x) = (1/b) log Σ e^{b x}`,
 //!   `softmin_b(x) = −(1/b) log Σ e^{−b x}`; both shift by the hard extreme
 //!   before multiplying by b, so no exponent is ever positive and b·x never

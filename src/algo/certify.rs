@@ -1,4 +1,4 @@
-//! Certificates of a design (seed Algorithms 3.3.1 and 3.3.2, section 3.4.4),
+//! Certificates of a design (thesis Algorithms 3.3.1 and 3.3.2, section 3.4.4),
 //! run on an engine's batched costs; the GEV posterior they fit is sampled by
 //! MCMC ([`bayes`]) and summarised ([`summary`]).
 //!
@@ -385,7 +385,7 @@ impl Certificate {
             q
         }
     }
-    /// Which algorithm of the seed.
+    /// Which algorithm of the thesis.
     pub fn algorithm(&self) -> &'static str {
         if self.plan.vary.is_some() {
             "3.3.2"
@@ -469,11 +469,11 @@ impl Certificate {
             String::new()
         };
         format!(
-            "{head}{claim}{sound}{caveat} The levels are per parameter, as in the seed; they are not a joint confidence region."
+            "{head}{claim}{sound}{caveat} The levels are per parameter, as in the thesis; they are not a joint confidence region."
         )
     }
 
-    /// The KS tables (Tables 3.1–3.2 of the seed).
+    /// The KS tables (Tables 3.1–3.2 of the thesis).
     pub fn ks_table(&self) -> String {
         let mut s = format!(
             "{:<15} | {:<58} | {:>12} | {:>10} | {}\n",

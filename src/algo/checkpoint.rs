@@ -6,7 +6,7 @@
 //! A checkpoint holds both populations (states, log-densities, clipped
 //! gradients), the rounds done with their metrics, the warnings so far, the
 //! test metrics of the initial design, the RNG position (Philox is
-//! counter-based: every draw of round i+1 is addressed by the seed and the
+//! counter-based: every draw of round i+1 is addressed by the RNG seed and the
 //! step offset i·K, so the offset is the whole generator state), and the
 //! run's configuration (the method, seed and hyper-parameters, plus whatever
 //! the caller records, e.g. the command line's flags). Every floating-point

@@ -1,5 +1,5 @@
-//! Counterexample-guided design optimisation (seed Algorithm 4.3.1, eqs.
-//! 4.7a–b) and its domain-randomised baseline (the seed's "NLopt" with 32 or
+//! Counterexample-guided design optimisation (thesis Algorithm 4.3.1, eqs.
+//! 4.7a–b) and its domain-randomised baseline (the thesis's "NLopt" with 32 or
 //! 64 fixed random φ).
 //!
 //! Algorithm 4.3.1: start from N₀ random exogenous parameters D; repeat at
@@ -9,7 +9,7 @@
 //! the previous round's φ* (a repeated counterexample), else append it to D.
 //!
 //! [`attack`] is the multi-start bounded minimiser both the adversary of the
-//! algorithm and the common final attack of SCENARIOS.md are built from.
+//! algorithm and the common final attack of docs/reference/systems.md#satellite are built from.
 
 use crate::optim::lbfgsb::{self, Options, Solution};
 use crate::rng::Philox;
@@ -18,16 +18,16 @@ use crate::scenario::{Scenario, Wrt};
 /// Settings of [`counterexample_guided`].
 #[derive(Clone, Debug)]
 pub struct CgOptions {
-    /// N₀: random exogenous samples the dataset starts with (seed: 8).
+    /// N₀: random exogenous samples the dataset starts with (thesis: 8).
     pub initial: usize,
-    /// M: maximum number of rounds (seed: 10).
+    /// M: maximum number of rounds (thesis: 10).
     pub max_rounds: usize,
     /// A counterexample closer than this to the previous one ends the loop.
     pub repeat_distance: f64,
     /// Also end the loop when the new counterexample is no worse (by this
     /// margin of the adversary's objective) than the worst member of the
     /// dataset the design was just optimised against: the design has already
-    /// been fitted to a case as bad. `None` keeps only the seed's test.
+    /// been fitted to a case as bad. `None` keeps only the thesis's test.
     pub no_worse_margin: Option<f64>,
     /// Optimiser of the design step (line 4) in the first round.
     pub design: Options,

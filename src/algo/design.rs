@@ -1,4 +1,4 @@
-//! Variance-regularised design optimisation, seed section 3.2 (eqs. 3.1–3.2).
+//! Variance-regularised design optimisation, thesis section 3.2 (eqs. 3.1–3.2).
 //!
 //! The design θ minimises the sample estimate, over N fixed draws φ₁ … φ_N of
 //! the exogenous prior, of

@@ -1,4 +1,4 @@
-//! Inputs of a run of Algorithm 5.2.1 beyond its hyper-parameters: the seed,
+//! Inputs of a run of Algorithm 5.2.1 beyond its hyper-parameters: the RNG seed,
 //! a replaced start or design prior (repairing an existing design θ₀), the
 //! confirmation sample, and where the run checkpoints or resumes from.
 

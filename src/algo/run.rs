@@ -158,7 +158,7 @@ struct State {
 }
 
 impl State {
-    /// The initial populations of the seed, before any round.
+    /// The initial populations of the thesis, before any round.
     fn start(
         sc: &dyn Scenario,
         engine: &dyn Engine,
@@ -309,7 +309,7 @@ pub fn run_schedule(
                 if k != Kernel::Quench && s.proposals > 0 && s.rate() < COLLAPSE_RATE {
                     st.warnings.push(format!(
                         "round {i}: the acceptance rate of the {who} chains collapsed to {:.4}; \
-                         gradients may be poor or the step size too large (the seed, section 5.5, \
+                         gradients may be poor or the step size too large (the thesis, section 5.5, \
                          suggests the gradient-free sampler: --algo r0)",
                         s.rate()
                     ));

@@ -59,7 +59,7 @@ pub enum Command {
     List(list::ListArgs),
     /// Failure prediction against fixed designs, large populations.
     Predict(Box<predict::PredictArgs>),
-    /// Variance-regularised design optimisation (seed section 3.2, eqs. 3.1-3.2).
+    /// Variance-regularised design optimisation (thesis section 3.2, eqs. 3.1-3.2).
     Optimize(optimize::OptimizeArgs),
     /// RADIUM: predict and repair the failures of a system (Algorithm 5.2.1).
     Run(run::RunArgs),
@@ -73,7 +73,7 @@ pub enum Command {
     Bench(bench::BenchArgs),
     /// Robustness and satisfaction of an STL formula on a CSV signal.
     Stl(stl::StlArgs),
-    /// Generalised extreme value fits of block maxima (seed eq. 3.4).
+    /// Generalised extreme value fits of block maxima (thesis eq. 3.4).
     Gev(gev::GevArgs),
     /// Certify a design: GEV bounds on its worst cost or sensitivity (Algorithms 3.3.1–3.3.2).
     Certify(certify::CertifyArgs),

@@ -45,7 +45,7 @@ pub struct RunArgs {
     pub init_design: Option<PathBuf>,
     /// With --init-design: replace the design prior by a Gaussian of this
     /// standard deviation centred on the file's first (or chosen) design, the
-    /// seed's p_θ0(θ; θ₀) for repairing an existing design.
+    /// thesis's p_θ0(θ; θ₀) for repairing an existing design.
     #[arg(long, value_name = "STD", requires = "init_design")]
     pub centred_prior: Option<f64>,
     /// Further prior samples to confirm the chosen design's failure rate on.

@@ -1,6 +1,6 @@
 //! `failmode stress SYSTEM --design FILE [--samples N] --out DIR`: the cost
 //! distribution of one design over exogenous parameters drawn i.i.d. from the
-//! prior (the 10⁶-sample test sets of seed section 5.4.1, Fig. 5.11).
+//! prior (the 10⁶-sample test sets of thesis section 5.4.1, Fig. 5.11).
 //!
 //! Works on any system. Samples are drawn from Philox stream `Prior`, chain =
 //! sample index, so sample i is the same whatever the chunking or thread

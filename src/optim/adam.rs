@@ -1,5 +1,5 @@
 //! Adam (Kingma & Ba 2015) with projection onto a box: the first-order
-//! alternative to [`super::lbfgsb`] for the design optimisation of seed
+//! alternative to [`super::lbfgsb`] for the design optimisation of thesis
 //! section 3.2, useful when the objective is noisy or very non-convex.
 //!
 //! Per iteration, with g = ∇f(x): m ← β₁m + (1 − β₁)g, v ← β₂v + (1 − β₂)g²,

@@ -1,5 +1,5 @@
 //! Bounded limited-memory BFGS: a projected quasi-Newton method for
-//! min f(x) subject to lo ≤ x ≤ hi (the optimiser of seed section 3.2, where
+//! min f(x) subject to lo ≤ x ≤ hi (the optimiser of thesis section 3.2, where
 //! the design θ of eqs. 3.1–3.2 lives in a box).
 //!
 //! Each iteration:

@@ -1,9 +1,9 @@
-//! Optimisers over a box: the design-optimisation step of seed chapter 3
+//! Optimisers over a box: the design-optimisation step of thesis chapter 3
 //! (eqs. 3.1–3.2 minimise a sample estimate of mean + λ·variance of the cost
 //! over θ, with θ kept inside its bounds).
 //!
 //! - [`lbfgsb`]: a projected limited-memory quasi-Newton method that honours
-//!   box bounds (the role L-BFGS-B plays in the seed), deterministic;
+//!   box bounds (the role L-BFGS-B plays in the thesis), deterministic;
 //! - [`adam`]: Adam with projection onto the box after every step.
 //!
 //! Both take the objective as a closure `f(x, grad) -> value` that writes the

@@ -16,12 +16,12 @@ fn plot_err<E: std::fmt::Display>(e: E) -> Error {
     Error::runtime(format!("drawing the SVG failed: {e}"))
 }
 
-/// A behaviour figure: from the system's constants, the seed, the number of
+/// A behaviour figure: from the system's constants, the RNG seed, the number of
 /// exogenous samples to draw (`None`: the figure's own default), the initial
 /// and the optimised design, the SVG document.
 pub type DesignFigure = fn(&Constants, u64, Option<usize>, &[f64], &[f64]) -> Result<String>;
 
-/// Mixed into the seed, so that the figure's samples are fresh draws from the
+/// Mixed into the RNG seed, so that the figure's samples are fresh draws from the
 /// prior, not the ones the design was optimised against.
 const SAMPLE_KEY: u64 = 0x05ee_df16;
 

@@ -5,7 +5,7 @@
 //! `mpc.branch`, `mpc.gencost` (and optionally the cell array `mpc.bus_name`).
 //! Matrices hold numbers separated by blanks or commas, rows ended by `;` or a
 //! line break; `%` starts a comment; `...` continues a line. Other `mpc.FIELD`
-//! assignments are read and ignored. The seed's power benchmark (section 5.4.1,
+//! assignments are read and ignored. The thesis's power benchmark (section 5.4.1,
 //! appendix B.1.1) runs on the IEEE cases in this format.
 //!
 //! Every error names the file, the line and the column at fault and what was

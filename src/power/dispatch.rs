@@ -1,5 +1,5 @@
-//! The security-constrained dispatch system (`power-14`, `power-57`): seed
-//! section 5.4.1 and appendix B.1.1, as resolved in SCENARIOS.md "power".
+//! The security-constrained dispatch system (`power-14`, `power-57`): thesis
+//! section 5.4.1 and appendix B.1.1, as resolved in docs/reference/systems.md#power.
 //!
 //! - Design θ = (P_g at every generator but the reference bus's, |V|_g at every
 //!   generator, P_l and Q_l at every bus with nonzero demand), per unit on
@@ -49,7 +49,7 @@ pub struct Preset {
     pub quench: usize,
 }
 
-/// The presets of SCENARIOS.md, and `power` for any case file.
+/// The presets of docs/reference/systems.md#power, and `power` for any case file.
 pub const PRESETS: &[Preset] = &[
     Preset {
         name: "power-14",
@@ -218,7 +218,7 @@ impl Dispatch {
             .with(
                 "nonconverged_cost",
                 f64::INFINITY,
-                "J when the power flow does not converge (SCENARIOS.md: +inf; the JAX peer uses 1000)",
+                "J when the power flow does not converge (docs/reference/systems.md#power: +inf; the JAX peer uses 1000)",
             )
     }
 

@@ -3,7 +3,7 @@
 //! Unknowns: the voltage angle at every non-reference bus and the magnitude at
 //! every PQ bus; equations: the real-power balance at those buses and the
 //! reactive balance at PQ buses, F(x) = S(x) − S_spec with complex injections
-//! S = diag(V)·conj(Ybus·V) (seed section 5.4.1; SCENARIOS.md "power").
+//! S = diag(V)·conj(Ybus·V) (thesis section 5.4.1; docs/reference/systems.md#power).
 //! Newton from a flat start (every angle at the reference angle, |V| = 1 at PQ
 //! buses, set-points elsewhere), the Jacobian in polar form
 //! ∂S/∂θ = j·diag(V)·conj(diag(I) − Ybus·diag(V)),

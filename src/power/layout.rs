@@ -1,7 +1,7 @@
 //! A deterministic force-directed layout of a network (Fruchterman–Reingold).
 //!
 //! MATPOWER files carry no coordinates, so `failmode plot` draws the network
-//! where this layout puts it (as in the seed's Fig. 5.12): start positions from
+//! where this layout puts it (as in the thesis's Fig. 5.12): start positions from
 //! a fixed Philox stream, a fixed number of iterations with a cooling
 //! schedule, no dependence on threads or time, so the same network always
 //! looks the same. Positions are scaled into the unit square.

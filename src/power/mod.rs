@@ -1,5 +1,5 @@
 //! Power grids: MATPOWER cases, AC power flow with implicit tangents, and the
-//! security-constrained dispatch system of seed section 5.4.1 (appendix B.1.1).
+//! security-constrained dispatch system of thesis section 5.4.1 (appendix B.1.1).
 //!
 //! - [`case`]: the MATPOWER `.m` case format, parsed with line/column errors
 //!   and validated (isolated buses, reference bus, dangling branches);

@@ -5,7 +5,7 @@
 //! t = ratio·e^{j·angle} (ratio 0 meaning 1),
 //! Y_ff = (y_s + j b/2)/|t|², Y_ft = −y_s/t*, Y_tf = −y_s/t, Y_tt = y_s + j b/2,
 //! plus the bus shunts (G_s + j B_s)/baseMVA on the diagonal. A line state
-//! scales the series part of its branch: y_s → s·y_s (SCENARIOS.md "power":
+//! scales the series part of its branch: y_s → s·y_s (docs/reference/systems.md#power:
 //! s = σ(2y), charging and tap kept), so Ybus = Y₀ + Σ_l s_l·Y_l with Y₀ the
 //! shunts and charging. Only in-service generators and branches take part.
 //!

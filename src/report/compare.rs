@@ -200,14 +200,14 @@ pub fn compare_md(info: &SweepInfo, algos: &[Algo], jobs: &[Job]) -> String {
     if let Some(b) = best(true) {
         let _ = writeln!(
             s,
-            "Lowest failure rate among gradient-based methods (ties broken by p99): **{b}** (the seed, Fig. 5.6: r1)."
+            "Lowest failure rate among gradient-based methods (ties broken by p99): **{b}** (the thesis, Fig. 5.6: r1)."
         );
     }
     let of = |al: Algo| rs.iter().find(|r| r.algo == al);
     if let (Some(r0), Some(l2c)) = (of(Algo::R0), of(Algo::L2c)) {
         let _ = writeln!(
             s,
-            "Gradient-free: r0 failure rate {:.4} and p99 {:.4} vs l2c {:.4} and {:.4} (the seed: r0 beats l2c).",
+            "Gradient-free: r0 failure rate {:.4} and p99 {:.4} vs l2c {:.4} and {:.4} (the thesis: r0 beats l2c).",
             r0.failure_rate.0, r0.p99.0, l2c.failure_rate.0, l2c.p99.0
         );
     }
@@ -324,7 +324,7 @@ pub fn simtime_md(
     if let Some(t) = thesis {
         let _ = writeln!(
             s,
-            "\nThe seed's Table 5.1 for this system (JAX, AMD Threadripper 3990X): {} s w/o AD, {} s w/ AD.",
+            "\nThe thesis's Table 5.1 for this system (JAX, AMD Threadripper 3990X): {} s w/o AD, {} s w/ AD.",
             t.without_ad, t.with_ad
         );
     }

@@ -1,6 +1,6 @@
 //! Batched Markov chains: MALA (Algorithm 5.1.1), random-walk Metropolis and
 //! quenching (plain gradient ascent on log p), one chain per population
-//! member, all advanced together (DESIGN.md, "Reference semantics").
+//! member, all advanced together (docs/reference/semantics.md#samplers).
 //!
 //! For chain c at global step s, with target log-density ℓ and its clipped
 //! gradient g (see [`clip_gradient`]):
@@ -147,7 +147,7 @@ pub struct StepConfig {
 }
 
 /// Sanitises a gradient in place: NaN components become 0; if ‖g‖ exceeds
-/// c·√dim it is rescaled to that norm (DESIGN.md). Infinite components are
+/// c·√dim it is rescaled to that norm (docs/reference/semantics.md#gradients). Infinite components are
 /// treated as the largest finite value of their sign before rescaling.
 pub fn clip_gradient(g: &mut [f64], clip: f64) {
     for x in g.iter_mut() {

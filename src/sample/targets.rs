@@ -1,4 +1,4 @@
-//! The RADIUM log-densities (eqs. 5.3–5.4, DESIGN.md) as batched [`Target`]s.
+//! The RADIUM log-densities (eqs. 5.3–5.4, docs/reference/semantics.md#potentials) as batched [`Target`]s.
 //!
 //! * repair, for designs θ against a fixed failure population φ_1..φ_m:
 //!   ℓ(θ) = log p_θ0(θ) − τ·L·mean_i elu(J(θ, φ_i) − J*);
@@ -108,7 +108,7 @@ impl Target for Potential<'_> {
                 if !c.is_finite() {
                     // A NaN or infinite cost (a power flow that did not
                     // converge) makes the state a rejection in either role,
-                    // as in the GPU sampler (DESIGN.md): zero density for ±∞,
+                    // as in the GPU sampler (docs/reference/semantics.md#potentials): zero density for ±∞,
                     // NaN for NaN. The failure potential elu(J* − ∞) = −1
                     // alone would stay finite and accept such a proposal.
                     bad = Some(if c.is_nan() {

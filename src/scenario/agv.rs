@@ -1,4 +1,4 @@
-//! The AGV sensor-placement problem of seed section 3.4.1 and appendix A.1
+//! The AGV sensor-placement problem of thesis section 3.4.1 and appendix A.1
 //! (Table A.1, Figs. 3.2 and 3.4): a Dubins robot localises itself with an
 //! extended Kalman filter (EKF) on squared ranges to two beacons and a compass,
 //! follows the gradient of a navigation function with a two-gain feedback
@@ -31,7 +31,7 @@
 //! **Cost** (Table A.1): J = (1/T) Σ_{t=1}^T (100‖q_t − q̂_t‖² + ‖q_t‖² + 0.1 V_t)
 //! + 0.1 max_t V_t, with V_t at the true position.
 //!
-//! **Constants the seed leaves out, chosen here** (all overridable with
+//! **Constants the thesis leaves out, chosen here** (all overridable with
 //! `--set`): two circular obstacles of radius 0.35 m centred at (−1, ±0.55)
 //! (a 0.4 m doorway on the straight line to the goal); the mean initial state
 //! q̄₀ = (−2.5, 0, 0); the gains are bounded to [0, 2]; the speed saturates

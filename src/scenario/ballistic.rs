@@ -1,5 +1,5 @@
-//! The ballistic problem of seed section 5.1.2 (Figs. 5.2–5.3, after Suh et al.
-//! 2022), as resolved in SCENARIOS.md: a ball launched at v₀ = 10 m/s and angle
+//! The ballistic problem of thesis section 5.1.2 (Figs. 5.2–5.3, after Suh et al.
+//! 2022), as resolved in docs/reference/systems.md#ballistic: a ball launched at v₀ = 10 m/s and angle
 //! θ over a wall of height 2 m at x = 5 m. Range R = v₀² sin 2θ / g when the ball
 //! lands before the wall or clears it; 5 m when it hits the wall. Cost
 //! U(θ) = −range, summed over N independent copies (N up to 1000). The landscape

@@ -1,7 +1,7 @@
-//! The double well of seed section 5.1 (Fig. 5.1): U(x) = x⁴ − 0.5x³ − x²,
+//! The double well of thesis section 5.1 (Fig. 5.1): U(x) = x⁴ − 0.5x³ − x²,
 //! sampled as p(x) ∝ exp(−U(x)) under a flat prior. Local minimum x ≈ −0.54404,
 //! global minimum x ≈ 0.91904; under p, P(x > 0) ≈ 0.6263, E\[x\] ≈ 0.2684,
-//! Var\[x\] ≈ 0.5321 (SCENARIOS.md).
+//! Var\[x\] ≈ 0.5321 (docs/reference/systems.md#double-well).
 
 use super::{Constants, Spec, System};
 use crate::ad::Real;

@@ -1,5 +1,5 @@
-//! The formation-control system of seed section 5.3.1 and appendix B.1.3, as
-//! resolved in SCENARIOS.md ("formation").
+//! The formation-control system of thesis section 5.3.1 and appendix B.1.3, as
+//! resolved in docs/reference/systems.md#formation.
 //!
 //! n drones (double integrators of mass m = 0.2 kg) each track a quadratic
 //! Bezier path (3 control points, the design θ, 6n numbers) with the PD law
@@ -15,7 +15,7 @@
 //! a_ij = s_ij σ(20(R² − d_ij²)), R = 0.5 m ([`eigen`]). J > J* = 10 is a
 //! failure: the swarm misses the goal or loses connectivity.
 //!
-//! Choices where SCENARIOS.md is silent (after the reference): the reference
+//! Choices where the thesis is silent (after the reference; docs/reference/systems.md#formation): the reference
 //! point of step k is p_ref(s_k), s_k = k/steps, k = 0..steps−1, and the states
 //! after each step, q_1 … q_steps, enter the soft maximum (the start, q_0, does
 //! not; it is the same for every design); COM_T is the mean of q_steps. Design
@@ -52,11 +52,11 @@ pub struct Preset {
     pub name: &'static str,
     /// Number of drones.
     pub drones: usize,
-    /// Step size ε of both populations (seed B.1.3: 1e-5 small, 1e-4 large).
+    /// Step size ε of both populations (thesis B.1.3: 1e-5 small, 1e-4 large).
     pub step: f64,
 }
 
-/// The presets of SCENARIOS.md.
+/// The presets of docs/reference/systems.md#formation.
 pub const PRESETS: &[Preset] = &[
     Preset {
         name: "formation-5",
@@ -154,7 +154,7 @@ pub fn normal_quantile(p: f64) -> f64 {
 }
 
 impl Formation {
-    /// Default constants (SCENARIOS.md).
+    /// Default constants (docs/reference/systems.md#formation).
     pub fn constants() -> Constants {
         Constants::default()
             .with("width", 3.2, "arena width W, m")

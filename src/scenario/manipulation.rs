@@ -1,4 +1,4 @@
-//! Collaborative manipulation, seed section 3.4.2 and appendix A.2 (Table A.2,
+//! Collaborative manipulation, thesis section 3.4.2 and appendix A.2 (Table A.2,
 //! Figs. 3.6a, 3.7, 3.8): two ground robots push a box to a desired pose; a
 //! 9 → 32 → 4 tanh network plans one cubic spline per robot, which the robots
 //! track with a two-gain proportional controller.
@@ -49,10 +49,10 @@
 //! **Cost** (Table A.2): J = (x − x_d)² + (y − y_d)² + (θ − θ_d)² for the box's
 //! final pose in the settled frame.
 //!
-//! **Initial design** (the seed draws the network i.i.d. Gaussian and uses
+//! **Initial design** (the thesis draws the network i.i.d. Gaussian and uses
 //! nominal gains): k_v = k_ω = 3, weights and biases N(0, 0.1²) from Philox
 //! seed 454. Nominal robot poses p̄₁ = (−0.4, 0.15, 0), p̄₂ = (−0.4, −0.15, 0).
-//! Constants the seed leaves out are chosen as above and can be overridden
+//! Constants the thesis leaves out are chosen as above and can be overridden
 //! with `--set`.
 //!
 //! [`Manipulation`] is a [`System`] generic over [`Real`] (reverse mode gives

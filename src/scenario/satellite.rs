@@ -1,4 +1,4 @@
-//! Satellite rendezvous (seed section 4.4.1, SCENARIOS.md "satellite"): a
+//! Satellite rendezvous (thesis section 4.4.1, docs/reference/systems.md#satellite): a
 //! chaser in the Clohessy–Wiltshire–Hill frame of a target on a circular
 //! orbit must satisfy an STL mission.
 //!
@@ -6,7 +6,7 @@
 //!   n = √(μ/a³), discretised exactly for a zero-order-hold thrust over dt by
 //!   the matrix exponential of the augmented system [[A, B], [0, 0]]·dt.
 //!   `satellite-1`/`-2` use the physical a = 6,371 + 353 km; the `-seed`
-//!   presets use the seed's literal a = 353 km.
+//!   presets use the thesis's literal a = 353 km.
 //! - θ: planned states x̂ₜ (6 per step), planned thrusts ûₜ (3 per step) and
 //!   feedback gains K (3×6, row-major); the thrust is uₜ = ûₜ − K(xₜ − x̂ₜ).
 //! - φ: the initial state, p_x, p_y ∈ [10, 13], p_z ∈ [−3, 3], v ∈ [−1, 1]³.
@@ -17,7 +17,7 @@
 //!   syntax of [`crate::stl`] over the columns r = ‖p‖ and v = ‖v‖.
 //!
 //! The design box (planned states, thrusts and gains) is not given by the
-//! seed; its bounds are constants (`--set plan_pos_max=…` etc.).
+//! thesis; its bounds are constants (`--set plan_pos_max=…` etc.).
 
 #![allow(clippy::needless_range_loop)] // index loops mirror the matrix algebra
 
@@ -118,7 +118,7 @@ pub fn cwh_discrete(n: f64, mass: f64, dt: f64) -> ([[f64; 6]; 6], [[f64; 3]; 6]
     (a, b)
 }
 
-/// Bounds of the initial state φ (SCENARIOS.md).
+/// Bounds of the initial state φ (docs/reference/systems.md#satellite).
 pub const PHI_LO: [f64; 6] = [10.0, 10.0, -3.0, -1.0, -1.0, -1.0];
 /// Upper bounds of φ.
 pub const PHI_HI: [f64; 6] = [13.0, 13.0, 3.0, 1.0, 1.0, 1.0];
@@ -150,15 +150,19 @@ pub struct Trajectory<R> {
 }
 
 impl Satellite {
-    /// Default constants of mission 1 or 2, physical or the seed's literal orbit.
-    pub fn constants(mission: u8, seed_preset: bool) -> Constants {
-        let a = if seed_preset { 353e3 } else { 6_371e3 + 353e3 };
+    /// Default constants of mission 1 or 2, physical or the thesis's literal orbit.
+    pub fn constants(mission: u8, literal_orbit: bool) -> Constants {
+        let a = if literal_orbit {
+            353e3
+        } else {
+            6_371e3 + 353e3
+        };
         let _ = mission;
         Constants::default()
             .with(
                 "orbit_radius",
                 a,
-                "a in n = sqrt(mu/a^3), m (seed: 353 km; physical: 6,724 km)",
+                "a in n = sqrt(mu/a^3), m (thesis: 353 km; physical: 6,724 km)",
             )
             .with("mu", 3.986e14, "Earth's gravitational parameter, m^3/s^2")
             .with("mass", 500.0, "chaser mass, kg")
@@ -186,7 +190,7 @@ impl Satellite {
     }
 
     /// Builds mission `mission` (1 or 2) from constants.
-    pub fn new(mission: u8, seed_preset: bool, c: Constants) -> Result<Self> {
+    pub fn new(mission: u8, literal_orbit: bool, c: Constants) -> Result<Self> {
         let get = |k: &str| c.get(k);
         for k in ["orbit_radius", "mu", "mass", "dt", "horizon", "gamma"] {
             if get(k) <= 0.0 {
@@ -238,14 +242,14 @@ impl Satellite {
         }
         let name = format!(
             "satellite-{mission}{}",
-            if seed_preset { "-seed" } else { "" }
+            if literal_orbit { "-seed" } else { "" }
         );
         let spec = Spec {
             name,
             summary: format!(
-                "CWH rendezvous, mission psi_{mission} ({}), plan + gains vs initial state (seed 4.4)",
-                if seed_preset {
-                    "seed's literal a = 353 km"
+                "CWH rendezvous, mission psi_{mission} ({}), plan + gains vs initial state (thesis 4.4)",
+                if literal_orbit {
+                    "the thesis's literal a = 353 km"
                 } else {
                     "physical orbit"
                 }

@@ -1,5 +1,5 @@
-//! The search (hide-and-seek) system of seed sections 5.3.1 and 5.4.2 and
-//! appendix B.1.2, as resolved in SCENARIOS.md.
+//! The search (hide-and-seek) system of thesis sections 5.3.1 and 5.4.2 and
+//! appendix B.1.2, as resolved in docs/reference/systems.md#search.
 //!
 //! Seekers (design θ) and hiders (exogenous φ) each follow a degree-4 Bezier
 //! path (5 control points in 2-D, the first one free) with single-integrator
@@ -41,11 +41,11 @@ pub struct Preset {
     pub width: f64,
     /// Arena height H, m.
     pub height: f64,
-    /// Quench rounds of the seed (20 small, 40 large).
+    /// Quench rounds of the thesis (20 small, 40 large).
     pub quench: usize,
 }
 
-/// The presets of SCENARIOS.md.
+/// The presets of docs/reference/systems.md#search.
 pub const PRESETS: &[Preset] = &[
     Preset {
         name: "search-3v5",

@@ -1,4 +1,4 @@
-//! The generalised extreme value distribution (seed eq. 3.4), in Coles'
+//! The generalised extreme value distribution (thesis eq. 3.4), in Coles'
 //! convention:
 //!
 //! G(z) = exp{−[1 + ξ(z − μ)/σ]^{−1/ξ}} on {z : 1 + ξ(z − μ)/σ > 0},

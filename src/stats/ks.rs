@@ -1,4 +1,4 @@
-//! One-sided Kolmogorov–Smirnov tests of a fitted CDF against a sample (seed
+//! One-sided Kolmogorov–Smirnov tests of a fitted CDF against a sample (thesis
 //! section 3.4.4, Tables 3.1–3.2).
 //!
 //! With F_n the empirical CDF of n fresh block maxima and G a fitted GEV:
@@ -6,7 +6,7 @@
 //! - D⁺ = sup_z (F_n(z) − G(z)) measures how far the data lie *below* the fit
 //!   in value (the fit puts maxima too high is the other way round): a large
 //!   D⁺ rejects the null "F ≤ G everywhere", i.e. rejects "G under-estimates
-//!   the maxima". Tested against the 97% fit, this is the seed's *false
+//!   the maxima". Tested against the 97% fit, this is the thesis's *false
 //!   optimism* check.
 //! - D⁻ = sup_z (G(z) − F_n(z)) rejects the null "F ≥ G everywhere", i.e.
 //!   "G over-estimates the maxima": against the 3% fit, the *conservatism*
@@ -115,7 +115,7 @@ mod tests {
         }
         // n = 2, d ≥ 1/2: only j = 0: d(1 − d)²/d = (1 − d)².
         assert!((p_value(2, 0.6) - 0.16).abs() < 1e-14);
-        // Table 3.1 of the seed: n = 1000, D = 0.0410 gives p = 0.0337 (SciPy's ksone).
+        // Table 3.1 of the thesis: n = 1000, D = 0.0410 gives p = 0.0337 (SciPy's ksone).
         assert!(
             (p_value(1000, 0.0410) - 0.0337).abs() < 5e-4,
             "{}",

@@ -1,6 +1,6 @@
 //! Maximum-likelihood fits of the GEV to block maxima, with profile-likelihood
 //! confidence levels (Coles, *An Introduction to Statistical Modeling of
-//! Extreme Values*, §2.6 and §3.3; seed section 3.3, "fit directly to M_N by
+//! Extreme Values*, §2.6 and §3.3; thesis section 3.3, "fit directly to M_N by
 //! maximizing the log likelihood").
 //!
 //! The data are standardised first (z' = (z − z̄)/s), so the optimiser works

@@ -1,4 +1,4 @@
-//! Statistics for certificates (seed chapter 3, sections 3.3–3.4.4): the GEV
+//! Statistics for certificates (thesis chapter 3, sections 3.3–3.4.4): the GEV
 //! distribution of eq. 3.4 ([`gev`]), its maximum-likelihood fit with
 //! profile-likelihood levels ([`mle`]), one-sided Kolmogorov–Smirnov tests
 //! ([`ks`]), empirical quantiles and Wilson intervals ([`empirical`]). The

@@ -1,4 +1,4 @@
-//! The abstract syntax of signal temporal logic (seed section 4.1): formulas
+//! The abstract syntax of signal temporal logic (thesis section 4.1): formulas
 //! over predicates `f(x) ≥ c` / `f(x) ≤ c`, Boolean connectives and the
 //! temporal operators until, eventually and always with closed intervals.
 //!
@@ -83,7 +83,7 @@ pub enum Cmp {
 /// An STL formula.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Formula {
-    /// Always satisfied; robustness +∞ (the seed's ⊤).
+    /// Always satisfied; robustness +∞ (the thesis's ⊤).
     True,
     /// Never satisfied; robustness −∞.
     False,

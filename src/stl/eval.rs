@@ -1,4 +1,4 @@
-//! Semantics of STL over sampled signals (seed section 4.1 and 4.3.1):
+//! Semantics of STL over sampled signals (thesis section 4.1 and 4.3.1):
 //! Boolean satisfaction, exact robustness ρ and smooth robustness ρ̃_γ, all
 //! generic over [`Real`] so that tangents ([`crate::ad::Dual`]) and tapes
 //! ([`crate::ad::Var`]) flow through them.
@@ -7,8 +7,8 @@
 //!   an empty window of eventually/until ↦ −∞, of always ↦ +∞).
 //! - **Smooth** ρ̃_γ: every min/max replaced by the log-sum-exp smooth
 //!   operators with sharpness γ, `max̃(a,b) = (1/γ) log(e^{γa} + e^{γb})` and
-//!   `miñ(a,b) = −max̃(−a,−b)`. (The seed's eqs. 4.4–4.5 swap these labels;
-//!   DESIGN.md.) Windows of eventually/always are the n-ary log-sum-exp of
+//!   `miñ(a,b) = −max̃(−a,−b)`. (The thesis's eqs. 4.4–4.5 swap these labels;
+//!   docs/reference/semantics.md#smooth-operators.) Windows of eventually/always are the n-ary log-sum-exp of
 //!   their samples. Until is the exact algorithm's recurrence evaluated with
 //!   the smooth operators (see `until`); both converge to ρ as γ → ∞, each
 //!   smooth operator being within log(k)/γ of the hard one over k arguments.
@@ -22,7 +22,7 @@
 //! refined grid and reports the values at the original samples.
 //!
 //! Until, `ψ₁ U_I ψ₂` at t: there is t′ ∈ t + I with ψ₂ at t′ and ψ₁ on
-//! [t, t′] (the seed's convention, [`UntilKind::Inclusive`]) or on [t, t′)
+//! [t, t′] (the thesis's convention, [`UntilKind::Inclusive`]) or on [t, t′)
 //! ([`UntilKind::Strict`], RTAMT's discrete-time convention).
 //!
 //! Every operator runs in time linear in the number of samples (window.rs).
@@ -43,7 +43,7 @@ pub enum Smoothing {
 /// Which instants the left operand of until must cover.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum UntilKind {
-    /// ψ₁ on [t, t′], t′ included (the seed, section 4.1).
+    /// ψ₁ on [t, t′], t′ included (the thesis, section 4.1).
     Inclusive,
     /// ψ₁ on [t, t′) (RTAMT's discrete-time monitors; `--strict-until`).
     Strict,
@@ -70,7 +70,7 @@ pub struct Semantics {
 }
 
 impl Default for Semantics {
-    /// Exact robustness, the seed's until, discrete time.
+    /// Exact robustness, the thesis's until, discrete time.
     fn default() -> Self {
         Semantics {
             smoothing: Smoothing::Exact,

@@ -1,4 +1,4 @@
-//! Signal temporal logic (seed chapter 4): formulas written as text, their
+//! Signal temporal logic (thesis chapter 4): formulas written as text, their
 //! Boolean, exact-robustness and smooth-robustness semantics over sampled
 //! signals, generic over [`crate::ad::Real`] so that gradients flow from the
 //! robustness back to the signal and whatever produced it.

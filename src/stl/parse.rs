@@ -418,7 +418,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn parses_the_seed_missions() {
+    fn parses_the_thesis_missions() {
         let f = parse("eventually (r <= 0.1) and ((r >= 2.0) until (always (v <= 0.1)))").unwrap();
         assert!(matches!(f, Formula::And(..)));
         let Formula::And(a, b) = &f else {

@@ -1,5 +1,5 @@
 //! Tests of the semantics against a direct (quadratic) transcription of the
-//! definitions of seed section 4.1, of the smooth semantics' limit and of
+//! definitions of thesis section 4.1, of the smooth semantics' limit and of
 //! gradients through them.
 
 #![allow(clippy::needless_range_loop)] // index loops compare several arrays at once
@@ -146,7 +146,7 @@ fn exact_and_boolean_semantics_match_the_definitions() {
 
 #[test]
 fn until_conventions_differ_on_the_instant_t_prime() {
-    // ψ₁ false exactly when ψ₂ becomes true: the seed's until fails, the strict one holds.
+    // ψ₁ false exactly when ψ₂ becomes true: the thesis's until fails, the strict one holds.
     let mut f = parse("(a >= 0) until[0, 5] (b >= 0)").unwrap();
     f.bind(&["a".into(), "b".into()]).unwrap();
     let t = [0.0, 1.0, 2.0];

@@ -1,4 +1,4 @@
-//! Sliding windows in linear time (seed section 4.3.1).
+//! Sliding windows in linear time (thesis section 4.3.1).
 //!
 //! Every temporal operator evaluates, at each time tᵢ, an aggregate over the
 //! samples whose times fall in tᵢ + I. Because both ends of that window move

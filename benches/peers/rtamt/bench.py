@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """RTAMT's offline discrete-time monitor on the signals and formulas of
-`cargo run --release --example stl_bench` (docs/BENCHMARKS-stl.md).
+`cargo run --release --example stl_bench` (benchmarks/stl.md).
 
 Usage: $(benches/peers/rtamt/setup.sh) benches/peers/rtamt/bench.py [MAX_LEN]
 Prints CSV: formula,samples,seconds_wall,seconds_cpu,ns_per_sample,robustness_t0

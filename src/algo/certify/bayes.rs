@@ -13,7 +13,7 @@
 //! discarded. The drift is clipped (‖g‖ ≤ 5√3), which keeps the kernel exact
 //! and keeps chains from freezing where the likelihood's support ends. Per-parameter levels are the marginal posterior quantiles.
 //!
-//! The priors are those of the seed and are stated on the data's own scale:
+//! The priors are those of the thesis and are stated on the data's own scale:
 //! they are weak for block maxima of order one to ten, and informative for
 //! maxima in the hundreds (μ) or scales far above one (σ). [`Posterior`]
 //! reports the MLE next to the posterior median so a caller can warn.
@@ -30,7 +30,7 @@ use crate::stats::mle::{self, MleFit};
 use crate::stats::optim::{NelderMead, cholesky, hessian, spd_inverse};
 use rayon::prelude::*;
 
-/// Prior standard deviation of μ and ξ (seed: "standard deviations of 10").
+/// Prior standard deviation of μ and ξ (thesis: "standard deviations of 10").
 pub const PRIOR_STD: f64 = 10.0;
 /// Rate of the exponential prior on σ.
 pub const PRIOR_RATE: f64 = 1.0;

@@ -1,4 +1,4 @@
-//! The summary a reader of a GEV fit needs (seed section 3.3.1): point
+//! The summary a reader of a GEV fit needs (thesis section 3.3.1): point
 //! estimates, the lower and upper confidence levels of each parameter, and the
 //! resulting statement on the maximum: if the upper level of ξ is negative,
 //! the support is bounded and the bound is μ* − σ*/ξ* at the upper levels
@@ -121,7 +121,7 @@ pub fn summarise_bayes(data: &[f64], level: f64, cfg: &SamplerConfig) -> Result<
 
 impl GevSummary {
     /// A warning when the posterior median sits far from the MLE, which with
-    /// weak priors means the seed's priors are informative at this data scale.
+    /// weak priors means the thesis's priors are informative at this data scale.
     pub fn prior_warning(&self) -> Option<String> {
         let p = self.posterior.as_ref()?;
         let spread = |v: &[f64]| {

@@ -1,4 +1,4 @@
-//! Adapter and device selection (DESIGN.md, "Adapters").
+//! Adapter and device selection (docs/reference/semantics.md#backends).
 //!
 //! * `auto`: a hardware adapter (discrete, integrated or virtual GPU) if any;
 //!   otherwise none, and the caller falls back to the CPU.

@@ -1,5 +1,5 @@
 //! The GPU engine: wgpu compute pipelines running the WGSL kernels of
-//! `shaders/` in `f32` (DESIGN.md, "gpu"; thesis chapter 5, Algorithm 5.2.1).
+//! `shaders/` in `f32` (docs/reference/semantics.md#backends; thesis chapter 5, Algorithm 5.2.1).
 //!
 //! It implements [`Engine`] with the semantics of the CPU reference
 //! ([`crate::sample`], [`crate::sample::targets`]) and the same Philox draws:

@@ -1,6 +1,6 @@
 //! A symmetric eigen-solver generic over [`Real`] (cyclic Jacobi), and the
 //! algebraic connectivity λ₂ of a graph Laplacian with its gradient through
-//! the eigenvector (SCENARIOS.md, "formation": dλ₂ = v₂ᵀ dL v₂).
+//! the eigenvector (docs/reference/systems.md#formation: dλ₂ = v₂ᵀ dL v₂).
 //!
 //! [`jacobi`] diagonalises a symmetric matrix by plane rotations (Golub & Van
 //! Loan §8.5): each rotation zeroes one off-diagonal pair, and sweeps over all

@@ -1,7 +1,7 @@
 //! λ₂ and its eigenvector v₂ of a graph Laplacian in `f64`, by deflation,
 //! Householder tridiagonalisation, a Laguerre iteration safeguarded by Sturm
 //! counts, and inverse iteration: the per-time-step eigen-solve of the
-//! formation fast path (SCENARIOS.md, "formation": the connectivity cost uses
+//! formation fast path (docs/reference/systems.md#formation: the connectivity cost uses
 //! λ₂(L(q_t)) and its gradient dλ₂ = v₂ᵀ dL v₂, which needs only this one
 //! eigenpair, not the whole decomposition that [`super::eigen::jacobi`] makes).
 //!

@@ -1,4 +1,4 @@
-//! The fast batched path of the search system (DESIGN.md, last section: "a
+//! The fast batched path of the search system (docs/reference/semantics.md#gradients: "a
 //! hider's control points only move that hider's terms").
 //!
 //! 1. **Paths once per population member, robots in lockstep.** A robot's

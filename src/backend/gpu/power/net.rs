@@ -4,7 +4,7 @@
 //! [`crate::power::sparse`], generators, buses, loads), the per-thread
 //! workspace layout, and the WGSL prelude of sizes, offsets and tolerances.
 //!
-//! The `f32` Newton tolerance (SCENARIOS.md "power" asks for 1e-8 p.u., which
+//! The `f32` Newton tolerance (docs/reference/systems.md#power asks for 1e-8 p.u., which
 //! `f32` cannot reach) is derived here from the rounding of the injections:
 //! bus i's S_i = V_i·conj(Σ_k Y_ik V_k) over its r_i Ybus entries is computed
 //! with an error of at most (r_i + 4)·2u·|V|²·Σ_k |Y_ik| (u = 2⁻²⁴: r_i
