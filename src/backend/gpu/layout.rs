@@ -1,6 +1,6 @@
 //! Host mirrors of the WGSL uniform and storage structs (`bytemuck::Pod`),
 //! generated with their WGSL declarations from one table per struct
-//! ([`gpu_struct!`]): the host `#[repr(C)]` struct, the WGSL `struct` text
+//! (`gpu_struct!`): the host `#[repr(C)]` struct, the WGSL `struct` text
 //! that [`prelude`] prepends to every module, and the field offsets the
 //! layout test compares with naga's, so the three cannot drift apart.
 //!
@@ -27,7 +27,7 @@ pub trait WgslStruct: Pod {
     }
 }
 
-/// A field type a [`gpu_struct!`] table may use: a 4-byte scalar or an
+/// A field type a `gpu_struct!` table may use: a 4-byte scalar or an
 /// array of them.
 pub trait WgslType {
     /// The WGSL scalar, `u32` or `f32`.
