@@ -19,6 +19,43 @@ use std::path::{Path, PathBuf};
 /// file if the run used one, constant overrides).
 pub type Rebuild<'a> = &'a dyn Fn(&str, Option<&Path>, &[(String, f64)]) -> Result<Dispatch>;
 
+/// The part of a power run's `manifest.json` that rebuilds its system: the
+/// typed reading of the fields `run` and `stress` write (see
+/// [`super::manifest`] for the whole manifest).
+#[derive(serde::Deserialize)]
+struct PowerHead {
+    /// Registry name of the system.
+    system: String,
+    /// `--case`, where the command recorded it at the top level.
+    #[serde(default)]
+    case: Option<String>,
+    /// The command's extra fields (`run` records `--case` here).
+    #[serde(default)]
+    extra: ExtraHead,
+    /// Every `--config`/`--set` override, as `name=value`.
+    #[serde(default)]
+    overrides: Vec<String>,
+    /// The hyper-parameters as run, for the threshold J*.
+    #[serde(default)]
+    hyper: HyperHead,
+}
+
+/// The threshold of a manifest's hyper-parameters; anything but a finite
+/// number (absent, `null`) leaves the system's default.
+#[derive(Default, serde::Deserialize)]
+struct HyperHead {
+    #[serde(default)]
+    threshold: Option<serde_json::Value>,
+}
+
+/// The extra fields of a manifest that locate a power system's case.
+#[derive(Default, serde::Deserialize)]
+struct ExtraHead {
+    /// `--case`, if the run used one.
+    #[serde(default)]
+    case: Option<String>,
+}
+
 /// A predicted failure from `failures.csv`.
 #[derive(Clone, Debug)]
 pub struct Failure {
@@ -50,35 +87,11 @@ impl RunFolder {
     pub fn read(dir: &Path, rebuild: Rebuild) -> Result<RunFolder> {
         let mpath = dir.join("manifest.json");
         let text = std::fs::read_to_string(&mpath).map_err(|e| Error::io(&mpath, e))?;
-        let m: serde_json::Value = serde_json::from_str(&text)
-            .map_err(|e| Error::input(format!("{}: not valid JSON: {e}", mpath.display())))?;
-        let system = m["system"]
-            .as_str()
-            .ok_or_else(|| Error::input(format!("{}: no \"system\" field", mpath.display())))?;
-        let case = m["case"]
-            .as_str()
-            .or_else(|| m["extra"]["case"].as_str())
-            .map(PathBuf::from);
-        let overrides: Vec<String> = match &m["overrides"] {
-            serde_json::Value::Null => Vec::new(),
-            serde_json::Value::Array(a) => a
-                .iter()
-                .map(|v| {
-                    v.as_str().map(String::from).ok_or_else(|| {
-                        Error::input(format!(
-                            "{}: \"overrides\" must hold \"name=value\" strings",
-                            mpath.display()
-                        ))
-                    })
-                })
-                .collect::<Result<_>>()?,
-            _ => {
-                return Err(Error::input(format!(
-                    "{}: \"overrides\" must be an array",
-                    mpath.display()
-                )));
-            }
-        };
+        let head: PowerHead = serde_json::from_str(&text)
+            .map_err(|e| Error::input(format!("{}: {e}", mpath.display())))?;
+        let system = head.system.as_str();
+        let case = head.case.or(head.extra.case).map(PathBuf::from);
+        let overrides = head.overrides;
         let constants = Dispatch::constants();
         let mut consts = Vec::new();
         let mut hyper_pairs = Vec::new();
@@ -112,7 +125,12 @@ impl RunFolder {
                 )));
             }
         }
-        let threshold = m["hyper"]["threshold"].as_f64().unwrap_or(hyper.threshold);
+        let threshold = head
+            .hyper
+            .threshold
+            .as_ref()
+            .and_then(|v| v.as_f64())
+            .unwrap_or(hyper.threshold);
         let dpath = dir.join("designs.csv");
         let names = &sys.spec().design_names;
         let (values, _, t) = csv::read_params(&dpath, names)?;
