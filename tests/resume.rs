@@ -103,7 +103,7 @@ fn manifest(dir: &Path) -> Manifest {
 }
 
 /// A manifest's text without its timings (the one part that is not a
-/// function of the seed) and without a compare's folder name.
+/// function of the RNG seed) and without a compare's folder name.
 fn manifest_sans_timings(dir: &Path) -> String {
     let mut m = manifest(dir);
     m.timings = Timings {

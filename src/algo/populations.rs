@@ -3,7 +3,7 @@
 //! a seed (section 5.3.1), the costs of one design against a population, and
 //! the small reductions (argmax, mean) a round takes over its chains.
 //!
-//! Every draw here is a pure function of the seed: member k of a draw comes
+//! Every draw here is a pure function of the run's RNG seed: member k of a draw comes
 //! from `Philox(seed, k, 0, stream)`, so RADIUM and the baselines of one seed
 //! see the same initial failures and the same test set.
 
@@ -51,7 +51,7 @@ pub fn costs_of(
 /// The starting point shared by RADIUM and the baselines: the design chains
 /// (from `opts.init_designs` cycled over the population, else the system's
 /// own initial designs, else prior draws), the failure chains (prior draws)
-/// and the fixed test set of the seed.
+/// and the fixed test set of the run's RNG seed.
 pub fn initial_populations(
     sc: &dyn Scenario,
     hyper: &Hyper,

@@ -12,11 +12,11 @@
 //!    failures fixed, as GD_r does).
 //!
 //! Step s of a population draws from Philox at the global step (i−1)·K + s,
-//! so a round is a pure function of the seed, the round index and the
+//! so a round is a pure function of the RNG seed, the round index and the
 //! populations it starts from: this is what makes a [`Checkpoint`] after any
 //! round enough to continue bit-exactly. After each round the observer sees
 //! the round's metrics (for the round's best design by repair log-density, on
-//! the fixed test set of the seed, section 5.3.1) and may stop the run; the
+//! the fixed test set of the RNG seed, section 5.3.1) and may stop the run; the
 //! loop then writes its checkpoint when the plan asks for one.
 //!
 //! The result is the design with the highest repair log-density in the last

@@ -280,7 +280,7 @@ pub fn run(a: &OptimizeArgs) -> Result<()> {
 }
 
 /// The behaviour picture, for a system that declares one in its registry
-/// entry (drawn on fresh samples from the prior keyed by the seed).
+/// entry (drawn on fresh samples from the prior keyed by `--seed`).
 fn behaviour_svg(
     a: &OptimizeArgs,
     constants: &Constants,

@@ -8,7 +8,7 @@
 
 use crate::rng::Philox;
 
-/// The seed of the layout's start positions.
+/// The RNG seed of the layout's start positions.
 pub const LAYOUT_SEED: u64 = 0x05EE_DF12;
 
 /// Positions (x, y) in [0, 1]² of `n` nodes joined by `edges`.

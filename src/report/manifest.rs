@@ -193,7 +193,7 @@ pub struct Manifest {
     pub metrics: Metrics,
     /// Warnings.
     pub warnings: Vec<String>,
-    /// Timings (the only part that is not a function of the seed).
+    /// Timings (the only part that is not a function of the RNG seed).
     pub timings: Timings,
 }
 

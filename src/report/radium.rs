@@ -3,7 +3,7 @@
 //! populations with named columns, the chosen design marked) and
 //! `manifest.json` ([`Manifest`]: configuration, seed, backend, versions,
 //! timings, final metrics). Each is written atomically, and all but the
-//! manifest's timings are a pure function of the seed.
+//! manifest's timings are a pure function of the RNG seed.
 
 use super::OutDir;
 use super::csv::fmt_num;

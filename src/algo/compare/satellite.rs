@@ -117,7 +117,7 @@ pub struct StudyOptions {
 pub struct Outcome {
     /// The method's name.
     pub method: String,
-    /// Index of the seed within the study (0-based).
+    /// Index of the run within the study (0-based).
     pub seed: usize,
     /// The design optimisation.
     pub run: DesignRun,
