@@ -3,23 +3,14 @@
 //! output created).
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn failmode(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_failmode"))
-        .args(args)
-        .output()
-        .expect("failmode runs")
-}
+#[path = "common/command.rs"]
+mod command;
+use command::{failmode, stderr};
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("failmode-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
+    command::tmp("cli", name)
 }
 
 const SMALL: &[&str] = &[
