@@ -7,16 +7,19 @@
 #![allow(clippy::needless_range_loop)]
 
 mod common;
+#[path = "common/power_adjoint.rs"]
+mod power_adjoint;
 use common::gpu;
 use failmode::backend::gpu::GpuEngine;
 use failmode::backend::gpu::power::net::PowerNet;
 use failmode::backend::gpu::power::{DeviceFlow, PowerGpu};
 use failmode::power::complex::C64;
 use failmode::power::dispatch::{Dispatch, PRESETS};
-use failmode::power::flow::{FlowOptions, Setpoints, Workspace};
+use failmode::power::flow::{FlowOptions, Setpoints};
 use failmode::power::sparse::DenseLu;
 use failmode::rng::{Philox, Stream};
 use failmode::scenario::{Scenario, Wrt};
+use power_adjoint::{Adjoint, adjoint, scales, setpoints};
 use std::sync::Arc;
 
 fn system(name: &str) -> Dispatch {
@@ -37,32 +40,6 @@ fn draws(sys: &Dispatch, design: bool, n: usize, seed: u64) -> Vec<f64> {
         prior.sample(&mut Philox::at(seed, c, 0, Stream::Other).sequence(), row);
     }
     out
-}
-
-/// The CPU's set-points of design θ (as `Dispatch::flow` builds them).
-fn setpoints(sys: &Dispatch, theta: &[f64]) -> Setpoints {
-    let n = &sys.net;
-    let (np, ng, nld) = (sys.pg_free.len(), n.gens.len(), sys.loads.len());
-    let mut sp = Setpoints {
-        p: vec![0.0; n.nb],
-        q: vec![0.0; n.nb],
-        vm: vec![1.0; n.nb],
-    };
-    for (j, &g) in sys.pg_free.iter().enumerate() {
-        sp.p[n.gens[g].bus] += theta[j];
-    }
-    for (g, gd) in n.gens.iter().enumerate() {
-        sp.vm[gd.bus] = theta[np + g];
-    }
-    for (i, &b) in sys.loads.iter().enumerate() {
-        sp.p[b] -= theta[np + ng + i];
-        sp.q[b] -= theta[np + ng + nld + i];
-    }
-    sp
-}
-
-fn scales(phi: &[f64]) -> Vec<f64> {
-    phi.iter().map(|&y| Dispatch::line_fraction(y)).collect()
 }
 
 /// ‖F(x)‖∞ in `f64` at the device's state: the mismatch f32 Newton reached.
@@ -131,45 +108,17 @@ struct Sensitivity {
 
 fn sensitivity(sys: &Dispatch, theta: &[f64], phi: &[f64]) -> Sensitivity {
     let n = &sys.net;
-    let sp = setpoints(sys, theta);
-    let mut ws = Workspace::new(n);
     let opt = FlowOptions {
         tol: 1e-10,
         accept: 1e-8,
         max_it: 20,
     };
-    assert!(ws.solve(n, &scales(phi), &sp, &opt).ok());
-    let ev = sys.evaluate(theta, phi);
-    let l = sys.penalty;
-    let slope = |x: f64, lo: f64, hi: f64| {
-        if x > hi {
-            1.0
-        } else if x < lo {
-            -1.0
-        } else {
-            0.0
-        }
-    };
-    let (mut a_p, mut a_q) = (vec![0.0; n.nb], vec![0.0; n.nb]);
-    for (g, gd) in n.gens.iter().enumerate() {
-        if g == sys.ref_gen {
-            a_p[gd.bus] = 2.0 * gd.cost[0] * ev.pg[g]
-                + gd.cost[1] / n.base_mva
-                + l * slope(ev.pg[g], gd.pmin, gd.pmax);
-        }
-        a_q[gd.bus] += l * slope(ev.qg[g], gd.qmin, gd.qmax);
-    }
-    let a_vm: Vec<f64> = (0..n.nb)
-        .map(|b| l * slope(ws.vm[b], n.vmin[b], n.vmax[b]))
-        .collect();
-    let adj = ws.adjoint(n, &a_p, &a_q, &a_vm).unwrap();
-    let lambda1: f64 = adj
-        .lambda_p
-        .iter()
-        .chain(&adj.lambda_q)
-        .map(|x| x.abs())
-        .sum();
-    let a1: f64 = a_p.iter().chain(&a_q).map(|x| x.abs()).sum();
+    let Adjoint {
+        setpoints: sp,
+        flow: ws,
+        lambda1,
+        a1,
+    } = adjoint(sys, theta, phi, &opt);
     // Dense Jacobian by central differences of F (h = 1e-6: truncation
     // O(h²) ≈ 1e-12 relative, ample for a condition number).
     let y = ybus(sys, phi);

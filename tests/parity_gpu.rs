@@ -14,13 +14,14 @@
 mod common;
 #[path = "common/parity.rs"]
 mod parity;
+#[path = "common/power_adjoint.rs"]
+mod power_adjoint;
 
 use common::gpu;
 use failmode::backend::gpu::GpuEngine;
 use failmode::backend::gpu::power::net::PowerNet;
 use failmode::eval::Evaluate;
 use failmode::power::dispatch::{Dispatch, LINE_MEAN, PRESETS};
-use failmode::power::flow::{Setpoints, Workspace};
 use failmode::registry;
 use failmode::rng::{Philox, Stream};
 use failmode::scenario::formation::{self, Formation};
@@ -329,52 +330,8 @@ fn power_non_finite_inputs_give_the_reference_costs_and_gradients() {
 /// a residual mismatch, and ‖a‖₁ against an error in the generator
 /// injections the cost reads.
 fn power_sensitivity(sys: &Dispatch, theta: &[f64], phi: &[f64]) -> (f64, f64) {
-    let n = &sys.net;
-    let (np, ng, nld) = (sys.pg_free.len(), n.gens.len(), sys.loads.len());
-    let mut sp = Setpoints {
-        p: vec![0.0; n.nb],
-        q: vec![0.0; n.nb],
-        vm: vec![1.0; n.nb],
-    };
-    for (j, &g) in sys.pg_free.iter().enumerate() {
-        sp.p[n.gens[g].bus] += theta[j];
-    }
-    for (g, gd) in n.gens.iter().enumerate() {
-        sp.vm[gd.bus] = theta[np + g];
-    }
-    for (i, &b) in sys.loads.iter().enumerate() {
-        sp.p[b] -= theta[np + ng + i];
-        sp.q[b] -= theta[np + ng + nld + i];
-    }
-    let scale: Vec<f64> = phi.iter().map(|&y| Dispatch::line_fraction(y)).collect();
-    let mut ws = Workspace::new(n);
-    assert!(ws.solve(n, &scale, &sp, &sys.flow).ok());
-    let ev = sys.evaluate(theta, phi);
-    let l = sys.penalty;
-    let slope = |x: f64, lo: f64, hi: f64| {
-        if x > hi {
-            1.0
-        } else if x < lo {
-            -1.0
-        } else {
-            0.0
-        }
-    };
-    let (mut a_p, mut a_q) = (vec![0.0; n.nb], vec![0.0; n.nb]);
-    for (g, gd) in n.gens.iter().enumerate() {
-        if g == sys.ref_gen {
-            a_p[gd.bus] = 2.0 * gd.cost[0] * ev.pg[g]
-                + gd.cost[1] / n.base_mva
-                + l * slope(ev.pg[g], gd.pmin, gd.pmax);
-        }
-        a_q[gd.bus] += l * slope(ev.qg[g], gd.qmin, gd.qmax);
-    }
-    let a_vm: Vec<f64> = (0..n.nb)
-        .map(|b| l * slope(ws.vm[b], n.vmin[b], n.vmax[b]))
-        .collect();
-    let adj = ws.adjoint(n, &a_p, &a_q, &a_vm).unwrap();
-    let l1 = |v: &[f64]| v.iter().map(|x| x.abs()).sum::<f64>();
-    (l1(&adj.lambda_p) + l1(&adj.lambda_q), l1(&a_p) + l1(&a_q))
+    let a = power_adjoint::adjoint(sys, theta, phi, &sys.flow);
+    (a.lambda1, a.a1)
 }
 
 /// Designs near the case's own dispatch (nominal + N(0, sd²) per
