@@ -23,9 +23,9 @@ const LAYERS: &[&[&str]] = &[
     // L0: pure building blocks and statistics.
     &["error", "rng", "ad", "optim", "stats", "budget"],
     // L1
-    &["config", "prior"],
+    &["config", "prior", "flow", "nn"],
     // L2: systems and their languages.
-    &["scenario", "stl", "power"],
+    &["scenario", "stl", "power", "render"],
     // L3: evaluation, the cost matrix with gradients the samplers need.
     &["eval"],
     // L4: sampler phases generic over evaluation.
@@ -33,7 +33,7 @@ const LAYERS: &[&[&str]] = &[
     // L5: engines (evaluation and optional fused phases).
     &["backend"],
     // L6: algorithms over engines.
-    &["algo", "predict"],
+    &["algo", "predict", "diagnose"],
     // L7: files and pictures.
     &["report", "plot"],
     // L8: every built-in system by name and its capabilities.

@@ -1,0 +1,11 @@
+//! Diagnosis of failures seen in the field (thesis chapter 6): calibrated
+//! normalizing flows (CALNF, Algorithm 6.2.1) learn, from plentiful nominal
+//! data and a few anomalies, the posterior over a system's hidden
+//! parameters in nominal operation, in each subset of the anomalies and in a
+//! calibrated mixture over them.
+//!
+//! [`latent`] is the contract an inverse problem meets to be diagnosed: a
+//! model whose log-joint density of latents and data, sampled pathwise, has
+//! a gradient with respect to the latents.
+
+pub mod latent;
