@@ -23,6 +23,7 @@ pub mod layout;
 #[cfg(test)]
 mod layout_check;
 pub mod memory;
+pub mod nn;
 #[cfg(test)]
 pub(crate) mod naga_check;
 pub mod phase;
