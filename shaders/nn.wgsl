@@ -50,17 +50,31 @@ fn gather(@builtin(global_invocation_id) gid: vec3<u32>) {
     let a = r / plane;
     let y = (r % plane) / P.mw;
     let x = r % P.mw;
-    let base = item * P.item + P.big_off;
+    let big_c = P.big_c;
+    let k = P.k;
+    let nh = P.nh;
+    let nw = P.nw;
+    let wb = P.wb;
+    let base = item * P.item + P.big_off + P.s * y * nw + P.s * x;
+    let wbase = item * P.theta_stride + P.w_off + a * P.ws;
     var acc = 0.0;
-    for (var b = 0u; b < P.big_c; b++) {
-        for (var kk = 0u; kk < P.k; kk++) {
-            let rowi = base + (b * P.nh + P.s * y + kk) * P.nw + P.s * x;
-            for (var l = 0u; l < P.k; l++) {
-                let w = weight(item, a, b, kk * P.k + l);
-                if (P.mode == 0u) {
-                    acc += w * vals[rowi + l];
-                } else {
-                    acc += w * bars[rowi + l];
+    if (P.mode == 0u) {
+        for (var b = 0u; b < big_c; b++) {
+            for (var kk = 0u; kk < k; kk++) {
+                let rowi = base + (b * nh + kk) * nw;
+                let wi = wbase + b * wb + kk * k;
+                for (var l = 0u; l < k; l++) {
+                    acc += theta[wi + l] * vals[rowi + l];
+                }
+            }
+        }
+    } else {
+        for (var b = 0u; b < big_c; b++) {
+            for (var kk = 0u; kk < k; kk++) {
+                let rowi = base + (b * nh + kk) * nw;
+                let wi = wbase + b * wb + kk * k;
+                for (var l = 0u; l < k; l++) {
+                    acc += theta[wi + l] * bars[rowi + l];
                 }
             }
         }

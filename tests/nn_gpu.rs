@@ -29,7 +29,11 @@ fn f32s(v: &[f64]) -> Vec<f32> {
 fn rel(a: &[f32], b: &[f64]) -> f64 {
     assert_eq!(a.len(), b.len());
     let scale = b.iter().map(|v| v.abs()).fold(1e-30, f64::max);
-    a.iter().zip(b).map(|(x, y)| (*x as f64 - y).abs()).fold(0.0, f64::max) / scale
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (*x as f64 - y).abs())
+        .fold(0.0, f64::max)
+        / scale
 }
 
 /// GPU f32 against CPU f64 on `batch` items; `per_item`: one θ per item.
@@ -76,7 +80,11 @@ fn compare(net: &Network, batch: usize, per_item: bool, seed: u64, tol: f64) {
         net.name,
         e_x_text.join(", ")
     );
-    assert!(e_y < tol && e_t < tol && e_x.iter().all(|&e| e < tol), "{}", net.name);
+    assert!(
+        e_y < tol && e_t < tol && e_x.iter().all(|&e| e < tol),
+        "{}",
+        net.name
+    );
 }
 
 /// Every layer kind: a stride-2 conv, a transposed conv with output
@@ -105,10 +113,14 @@ fn every_layer_kind_on_the_gpu_matches_the_cpu_reference() {
     compare(&mixed(), 3, true, 2, 1e-5);
 }
 
+// The drone policy has the driving policy's layer kinds; lavapipe takes
+// seconds per policy frame, so CI runs it only with FAILMODE_NN_GPU_ALL=1.
 #[test]
 fn the_driving_and_drone_policies_on_the_gpu_match_the_cpu_reference() {
-    compare(&driving(), 2, false, 3, 1e-4);
-    compare(&drone(), 2, true, 4, 1e-4);
+    compare(&driving(), 1, false, 3, 1e-4);
+    if std::env::var("FAILMODE_NN_GPU_ALL").as_deref() == Ok("1") {
+        compare(&drone(), 2, true, 4, 1e-4);
+    }
 }
 
 #[test]

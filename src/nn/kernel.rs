@@ -17,14 +17,17 @@
 //! a stride-1 window of one of them; and the small plane is held with the
 //! polyphase row length, so that a tap is one contiguous multiply-add over
 //! (m_h − 1)·w_p + m_w values, the columns past m_w being discarded (gather)
-//! or zero (scatter, correlate). Four small channels share each load. The
+//! or zero (scatter, correlate). Eight windows are summed per pass over a
+//! run, four rows share each window of a correlation. The
 //! loops are written for the compiler to vectorise and are compiled for AVX2
 //! where the CPU has it; every sum runs in a fixed order, so results do not
 //! depend on the CPU path or on threads.
 
 use super::Float;
 
-/// Small channels that share one load of a big-plane window.
+/// Windows summed per pass over an output run.
+const GROUP: usize = 8;
+/// Small channels that share one load of a big-plane window in a correlation.
 const BLOCK: usize = 4;
 /// Lanes of the partial sums of a dot product.
 const LANES: usize = 8;
@@ -206,36 +209,33 @@ fn gather_lanes<T: Float>(g: &Geometry, w: &[T], big: &[T], small: &mut [T]) {
     };
     let [mh, mw] = g.small;
     let run = ph.run;
-    let mut acc = vec![T::zero(); BLOCK * run];
-    let mut a0 = 0;
-    while a0 < g.small_c {
-        let nb = BLOCK.min(g.small_c - a0);
+    // Every (big channel, tap): its window's offset and its weight's.
+    let pairs: Vec<(usize, usize)> = (0..g.big_c)
+        .flat_map(|b| {
+            ph.taps
+                .iter()
+                .map(move |&(off, tap)| (b * ph.chan + off, b * g.wb + tap))
+        })
+        .collect();
+    let mut acc = vec![T::zero(); run];
+    for a in 0..g.small_c {
         acc.fill(T::zero());
-        for b in 0..g.big_c {
-            let chan = &big[b * ph.chan..][..ph.chan];
-            for &(off, tap) in &ph.taps {
-                let seg = &chan[off..][..run];
-                if nb == BLOCK {
-                    let wv = [0, 1, 2, 3].map(|i| g.weight(w, a0 + i, b, tap));
-                    axpy4(&mut acc, run, wv, seg);
-                } else {
-                    for i in 0..nb {
-                        let wv = g.weight(w, a0 + i, b, tap);
-                        axpy(&mut acc[i * run..][..run], wv, seg);
-                    }
-                }
+        let wa = &w[a * g.ws..];
+        let mut groups = pairs.chunks_exact(GROUP);
+        for grp in &mut groups {
+            let wv: [T; GROUP] = std::array::from_fn(|i| wa[grp[i].1]);
+            let src: [&[T]; GROUP] = std::array::from_fn(|i| &big[grp[i].0..][..run]);
+            madd(&mut acc, &wv, src);
+        }
+        for &(off, widx) in groups.remainder() {
+            axpy(&mut acc, wa[widx], &big[off..][..run]);
+        }
+        for y in 0..mh {
+            let dst = &mut small[(a * mh + y) * mw..][..mw];
+            for (d, &v) in dst.iter_mut().zip(&acc[y * ph.wp..][..mw]) {
+                *d += v;
             }
         }
-        for i in 0..nb {
-            for y in 0..mh {
-                let dst = &mut small[((a0 + i) * mh + y) * mw..][..mw];
-                let src = &acc[i * run + y * ph.wp..][..mw];
-                for (d, &v) in dst.iter_mut().zip(src) {
-                    *d += v;
-                }
-            }
-        }
-        a0 += nb;
     }
 }
 
@@ -251,6 +251,7 @@ fn scatter_lanes<T: Float>(g: &Geometry, w: &[T], small: &[T], big: &mut [T]) {
     } else {
         vec![T::zero(); g.big_c * ph.chan]
     };
+    let whole = g.small_c / GROUP * GROUP;
     for b in 0..g.big_c {
         let chan = if direct {
             &mut big[b * ph.chan..][..ph.chan]
@@ -259,20 +260,13 @@ fn scatter_lanes<T: Float>(g: &Geometry, w: &[T], small: &[T], big: &mut [T]) {
         };
         for &(off, tap) in &ph.taps {
             let dst = &mut chan[off..][..run];
-            let mut a0 = 0;
-            while a0 < g.small_c {
-                let nb = BLOCK.min(g.small_c - a0);
-                if nb == BLOCK {
-                    let wv = [0, 1, 2, 3].map(|i| g.weight(w, a0 + i, b, tap));
-                    let src = &wide[a0 * plane..][..BLOCK * plane];
-                    dot4_into(dst, wv, src, plane, run);
-                } else {
-                    for i in 0..nb {
-                        let wv = g.weight(w, a0 + i, b, tap);
-                        axpy(dst, wv, &wide[(a0 + i) * plane..][..run]);
-                    }
-                }
-                a0 += nb;
+            for a0 in (0..whole).step_by(GROUP) {
+                let wv: [T; GROUP] = std::array::from_fn(|i| g.weight(w, a0 + i, b, tap));
+                let src: [&[T]; GROUP] = std::array::from_fn(|i| &wide[(a0 + i) * plane..][..run]);
+                madd(dst, &wv, src);
+            }
+            for a in whole..g.small_c {
+                axpy(dst, g.weight(w, a, b, tap), &wide[a * plane..][..run]);
             }
         }
     }
@@ -294,29 +288,129 @@ fn correlate_lanes<T: Float>(g: &Geometry, small: &[T], big: &[T], dw: &mut [T])
     let wide = g.widen(&ph, small);
     let plane = g.small[0] * ph.wp;
     let run = ph.run;
-    let mut a0 = 0;
-    while a0 < g.small_c {
-        let nb = BLOCK.min(g.small_c - a0);
+    let whole = g.small_c / BLOCK * BLOCK;
+    for a0 in (0..whole).step_by(BLOCK) {
+        let rows: [&[T]; BLOCK] = std::array::from_fn(|i| &wide[(a0 + i) * plane..][..run]);
         for b in 0..g.big_c {
             let chan = &big[b * ph.chan..][..ph.chan];
-            for &(off, tap) in &ph.taps {
-                let seg = &chan[off..][..run];
-                if nb == BLOCK {
-                    let src = &wide[a0 * plane..][..BLOCK * plane];
-                    let d = dots4(src, plane, seg, run);
-                    for i in 0..BLOCK {
-                        dw[(a0 + i) * g.ws + b * g.wb + tap] += d[i];
-                    }
-                } else {
-                    for i in 0..nb {
-                        let d = dot(&wide[(a0 + i) * plane..][..run], seg);
-                        dw[(a0 + i) * g.ws + b * g.wb + tap] += d;
-                    }
+            let mut pairs = ph.taps.chunks_exact(2);
+            for pair in &mut pairs {
+                let [(o0, t0), (o1, t1)] = [pair[0], pair[1]];
+                let d = dots2(rows, &chan[o0..][..run], &chan[o1..][..run]);
+                for i in 0..BLOCK {
+                    dw[(a0 + i) * g.ws + b * g.wb + t0] += d[0][i];
+                    dw[(a0 + i) * g.ws + b * g.wb + t1] += d[1][i];
+                }
+            }
+            for &(off, tap) in pairs.remainder() {
+                let d = dots(rows, &chan[off..][..run]);
+                for i in 0..BLOCK {
+                    dw[(a0 + i) * g.ws + b * g.wb + tap] += d[i];
                 }
             }
         }
-        a0 += nb;
     }
+    for a in whole..g.small_c {
+        let row = &wide[a * plane..][..run];
+        for b in 0..g.big_c {
+            let chan = &big[b * ph.chan..][..ph.chan];
+            for &(off, tap) in &ph.taps {
+                dw[a * g.ws + b * g.wb + tap] += dot(row, &chan[off..][..run]);
+            }
+        }
+    }
+}
+
+/// dst[j] += Σ_i w_i·src_i[j], the sum over i in order, then added.
+#[inline(always)]
+fn madd<T: Float>(dst: &mut [T], w: &[T; GROUP], src: [&[T]; GROUP]) {
+    let n = dst.len();
+    let [s0, s1, s2, s3, s4, s5, s6, s7] = src.map(|s| &s[..n]);
+    for j in 0..n {
+        let t = w[0] * s0[j] + w[1] * s1[j] + w[2] * s2[j] + w[3] * s3[j];
+        let u = w[4] * s4[j] + w[5] * s5[j] + w[6] * s6[j] + w[7] * s7[j];
+        dst[j] += t + u;
+    }
+}
+
+/// The dot products of `BLOCK` rows with each of two windows, each sum as
+/// in [`dots`].
+#[inline(always)]
+fn dots2<T: Float>(rows: [&[T]; BLOCK], u: &[T], v: &[T]) -> [[T; BLOCK]; 2] {
+    let n = u.len().min(v.len());
+    let [r0, r1, r2, r3] = rows.map(|r| &r[..n]);
+    let (u, v) = (&u[..n], &v[..n]);
+    let mut au = [[T::zero(); LANES]; BLOCK];
+    let mut av = [[T::zero(); LANES]; BLOCK];
+    let full = n / LANES * LANES;
+    for ((((cu, cv), a), b), (d, e)) in u[..full]
+        .chunks_exact(LANES)
+        .zip(v[..full].chunks_exact(LANES))
+        .zip(r0[..full].chunks_exact(LANES))
+        .zip(r1[..full].chunks_exact(LANES))
+        .zip(
+            r2[..full]
+                .chunks_exact(LANES)
+                .zip(r3[..full].chunks_exact(LANES)),
+        )
+    {
+        for q in 0..LANES {
+            au[0][q] += a[q] * cu[q];
+            au[1][q] += b[q] * cu[q];
+            au[2][q] += d[q] * cu[q];
+            au[3][q] += e[q] * cu[q];
+            av[0][q] += a[q] * cv[q];
+            av[1][q] += b[q] * cv[q];
+            av[2][q] += d[q] * cv[q];
+            av[3][q] += e[q] * cv[q];
+        }
+    }
+    let rows = [r0, r1, r2, r3];
+    let finish = |acc: &[[T; LANES]; BLOCK], w: &[T]| -> [T; BLOCK] {
+        std::array::from_fn(|i| {
+            let mut tail = T::zero();
+            for j in full..n {
+                tail += rows[i][j] * w[j];
+            }
+            acc[i].iter().fold(T::zero(), |s, &a| s + a) + tail
+        })
+    };
+    [finish(&au, u), finish(&av, v)]
+}
+
+/// The dot products of `BLOCK` rows with `seg`, each in LANES partial
+/// sums added in a fixed order.
+#[inline(always)]
+fn dots<T: Float>(rows: [&[T]; BLOCK], seg: &[T]) -> [T; BLOCK] {
+    let n = seg.len();
+    let [r0, r1, r2, r3] = rows.map(|r| &r[..n]);
+    let mut acc = [[T::zero(); LANES]; BLOCK];
+    let full = n / LANES * LANES;
+    for (((c, a), b), (d, e)) in seg[..full]
+        .chunks_exact(LANES)
+        .zip(r0[..full].chunks_exact(LANES))
+        .zip(r1[..full].chunks_exact(LANES))
+        .zip(
+            r2[..full]
+                .chunks_exact(LANES)
+                .zip(r3[..full].chunks_exact(LANES)),
+        )
+    {
+        for q in 0..LANES {
+            acc[0][q] += a[q] * c[q];
+            acc[1][q] += b[q] * c[q];
+            acc[2][q] += d[q] * c[q];
+            acc[3][q] += e[q] * c[q];
+        }
+    }
+    let rows = [r0, r1, r2, r3];
+    std::array::from_fn(|i| {
+        let mut tail = T::zero();
+        for j in full..n {
+            tail += rows[i][j] * seg[j];
+        }
+        acc[i].iter().fold(T::zero(), |s, &a| s + a) + tail
+    })
 }
 
 /// y += a·x.
@@ -326,35 +420,6 @@ pub fn axpy<T: Float>(y: &mut [T], a: T, x: &[T]) {
     let (y, x) = (&mut y[..n], &x[..n]);
     for j in 0..n {
         y[j] += a * x[j];
-    }
-}
-
-/// acc[i·run + j] += w_i·seg[j] for the four rows i of `acc`.
-#[inline(always)]
-fn axpy4<T: Float>(acc: &mut [T], run: usize, w: [T; 4], seg: &[T]) {
-    let (r0, rest) = acc.split_at_mut(run);
-    let (r1, rest) = rest.split_at_mut(run);
-    let (r2, r3) = rest.split_at_mut(run);
-    let (r3, seg) = (&mut r3[..run], &seg[..run]);
-    for j in 0..run {
-        let v = seg[j];
-        r0[j] += w[0] * v;
-        r1[j] += w[1] * v;
-        r2[j] += w[2] * v;
-        r3[j] += w[3] * v;
-    }
-}
-
-/// dst[j] += Σ_i w_i·src[i·plane + j] for four rows of `src`.
-#[inline(always)]
-fn dot4_into<T: Float>(dst: &mut [T], w: [T; 4], src: &[T], plane: usize, run: usize) {
-    let dst = &mut dst[..run];
-    let s0 = &src[..run];
-    let s1 = &src[plane..][..run];
-    let s2 = &src[2 * plane..][..run];
-    let s3 = &src[3 * plane..][..run];
-    for j in 0..run {
-        dst[j] += w[0] * s0[j] + w[1] * s1[j] + w[2] * s2[j] + w[3] * s3[j];
     }
 }
 
@@ -375,30 +440,4 @@ pub fn dot<T: Float>(x: &[T], y: &[T]) -> T {
         tail += x[j] * y[j];
     }
     acc.iter().fold(T::zero(), |s, &a| s + a) + tail
-}
-
-/// The four dot products of rows i·plane .. i·plane + run of `src` with `seg`.
-#[inline(always)]
-fn dots4<T: Float>(src: &[T], plane: usize, seg: &[T], run: usize) -> [T; 4] {
-    let seg = &seg[..run];
-    let rows = [0, 1, 2, 3].map(|i| &src[i * plane..][..run]);
-    let mut acc = [[T::zero(); LANES]; 4];
-    let full = run / LANES * LANES;
-    for c in (0..full).step_by(LANES) {
-        for q in 0..LANES {
-            let v = seg[c + q];
-            for i in 0..4 {
-                acc[i][q] += rows[i][c + q] * v;
-            }
-        }
-    }
-    let mut out = [T::zero(); 4];
-    for i in 0..4 {
-        let mut tail = T::zero();
-        for j in full..run {
-            tail += rows[i][j] * seg[j];
-        }
-        out[i] = acc[i].iter().fold(T::zero(), |s, &a| s + a) + tail;
-    }
-    out
 }
