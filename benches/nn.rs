@@ -59,18 +59,15 @@ fn random(n: usize, stream: u32) -> Vec<f32> {
     u.iter().map(|&v| 3.0 * v as f32).collect()
 }
 
+/// Prints one table row: backend, pass, FLOP per frame, (wall, CPU) seconds
+/// per call.
+type Row<'a> = dyn Fn(&str, &str, f64, (f64, f64)) + 'a;
+
 /// The same frames on the GPU (any adapter): inputs, θ and ȳ resident on
 /// the device, one read-back of the output (forward) or of θ̄ (backward)
 /// per call so that the work is finished when the clock stops.
 #[cfg(feature = "gpu")]
-fn gpu_rows(
-    net: &Network,
-    theta: &[f32],
-    xs: &[Vec<f32>],
-    ybar: &[f32],
-    secs: f64,
-    row: &dyn Fn(&str, &str, f64, (f64, f64)),
-) {
+fn gpu_rows(net: &Network, theta: &[f32], xs: &[Vec<f32>], ybar: &[f32], secs: f64, row: &Row<'_>) {
     use failmode::backend::gpu::GpuEngine;
     use failmode::backend::gpu::nn::GpuNetwork;
     use failmode::backend::resident::Device;

@@ -5,7 +5,7 @@
 //!
 //! A closed loop alternates pieces written over [`Real`] (dynamics, camera,
 //! cost) with the policy, which is not. Reverse mode runs the loop forward
-//! on plain floats, keeping each step's state and the policy's [`Trace`],
+//! on plain floats, keeping each step's state and the policy's [`Trace`](super::Trace),
 //! then sweeps the steps backwards: a scalar piece pulls its adjoint back by
 //! [`vjp`] (one reverse sweep of the tape over the scalar ⟨ȳ, f(x)⟩, the
 //! piece recorded afresh for its step), the policy by

@@ -1,6 +1,7 @@
 //! Convolution without padding:
-//! out[o][y][x] = b[o] + Σ_{c,κ,λ} W[o][c][κ][λ]·in[c][s·y + κ][s·x + λ],
-//! output side ⌊(n − k)/s⌋ + 1; θ block W[c_out][c_in][k][k] then b[c_out].
+//! `out[o][y][x] = b[o] + Σ_{c,κ,λ} W[o][c][κ][λ]·in[c][s·y + κ][s·x + λ]`,
+//! output side ⌊(n − k)/s⌋ + 1; θ block `W[c_out][c_in][k][k]` then
+//! `b[c_out]`.
 
 use super::kernel::{Geometry, correlate, gather, scatter};
 use super::{Float, Layer};

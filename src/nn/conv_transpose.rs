@@ -1,7 +1,7 @@
 //! Transposed convolution:
-//! out[o][Y][X] = b[o] + Σ_{s·y + κ = Y, s·x + λ = X} W[o][c][κ][λ]·in[c][y][x],
+//! `out[o][Y][X] = b[o] + Σ_{s·y + κ = Y, s·x + λ = X} W[o][c][κ][λ]·in[c][y][x]`,
 //! output side (n − 1)·s + k + p_out, the last p_out rows and columns
-//! holding b only; θ block W[c_out][c_in][k][k] then b[c_out].
+//! holding b only; θ block `W[c_out][c_in][k][k]` then `b[c_out]`.
 
 use super::conv::{bias_grad, fill_bias};
 use super::kernel::{Geometry, correlate, gather, scatter};

@@ -1,19 +1,19 @@
 //! The three loops every convolution of [`super::conv`] and
 //! [`super::conv_transpose`] reduces to. A convolution links a *small* plane
 //! (`small_c` channels of m_h × m_w) and a *big* one (`big_c` channels of
-//! n_h × n_w) by big[s·y + κ][s·x + λ] ↔ small[y][x], κ, λ < k, with a
-//! weight w(a, b, κ, λ) = W[a·ws + b·wb + κ·k + λ] for small channel a and
+//! n_h × n_w) by `big[s·y + κ][s·x + λ] ↔ small[y][x]`, κ, λ < k, with a
+//! weight `w(a, b, κ, λ) = W[a·ws + b·wb + κ·k + λ]` for small channel a and
 //! big channel b:
 //!
-//! - gather: small[a][y][x] += Σ_{b,κ,λ} w(a, b, κ, λ)·big[b][s·y + κ][s·x + λ]
+//! - gather: `small[a][y][x] += Σ_{b,κ,λ} w(a, b, κ, λ)·big[b][s·y + κ][s·x + λ]`
 //!   (a conv's forward pass, a transposed conv's VJP to its input);
-//! - scatter: big[b][s·y + κ][s·x + λ] += Σ_a w(a, b, κ, λ)·small[a][y][x]
+//! - scatter: `big[b][s·y + κ][s·x + λ] += Σ_a w(a, b, κ, λ)·small[a][y][x]`
 //!   (a conv's VJP to its input, a transposed conv's forward pass);
-//! - correlate: ∂W[a, b, κ, λ] += Σ_{y,x} small[a][y][x]·big[b][s·y + κ][s·x + λ]
+//! - correlate: `∂W[a, b, κ, λ] += Σ_{y,x} small[a][y][x]·big[b][s·y + κ][s·x + λ]`
 //!   (either layer's VJP to its weights).
 //!
 //! Fast path: the big plane is split into s² polyphase planes
-//! (big_{p,q}[i][j] = big[s·i + p][s·j + q]), so that every tap (κ, λ) reads
+//! (`big_{p,q}[i][j] = big[s·i + p][s·j + q]`), so that every tap (κ, λ) reads
 //! a stride-1 window of one of them; and the small plane is held with the
 //! polyphase row length, so that a tap is one contiguous multiply-add over
 //! (m_h − 1)·w_p + m_w values, the columns past m_w being discarded (gather)
@@ -423,7 +423,7 @@ pub fn axpy<T: Float>(y: &mut [T], a: T, x: &[T]) {
     }
 }
 
-/// Σ_j x[j]·y[j], in LANES partial sums added in a fixed order.
+/// `Σ_j x[j]·y[j]`, in LANES partial sums added in a fixed order.
 #[inline(always)]
 pub fn dot<T: Float>(x: &[T], y: &[T]) -> T {
     let n = x.len().min(y.len());

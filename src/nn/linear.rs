@@ -1,4 +1,4 @@
-//! Fully connected layer y = W x + b, W[out][in] row-major then b[out].
+//! Fully connected layer y = W x + b, `W[out][in]` row-major then `b[out]`.
 
 use super::kernel::{axpy, dot};
 use super::{Float, Layer};

@@ -208,7 +208,14 @@ impl<'a> GpuNetwork<'a> {
             let ext = p.ext.unwrap_or(&dummy);
             let bg = gpu.bind(
                 pipe,
-                &[(0, &uni), (1, theta.raw()), (2, vals), (3, bars), (4, tbar), (5, ext)],
+                &[
+                    (0, &uni),
+                    (1, theta.raw()),
+                    (2, vals),
+                    (3, bars),
+                    (4, tbar),
+                    (5, ext),
+                ],
             );
             groups.push((pipe.clone(), bg, g));
         }
@@ -224,8 +231,8 @@ impl<'a> GpuNetwork<'a> {
         let node = &net.nodes()[j];
         let out = net.offset(net.input_lens().len() + j);
         let inp = net.offset(node.inputs[0]);
-        let geo = |small_c, big_c, m: [usize; 2], n: [usize; 2], k, s, ws, wb, wl, so, bo| {
-            NnParams {
+        let geo =
+            |small_c, big_c, m: [usize; 2], n: [usize; 2], k, s, ws, wb, wl, so, bo| NnParams {
                 small_c: u(small_c),
                 big_c: u(big_c),
                 mh: u(m[0]),
@@ -241,18 +248,41 @@ impl<'a> GpuNetwork<'a> {
                 small_off: u(so),
                 big_off: u(bo),
                 ..base
-            }
-        };
+            };
         match node.op {
             Op::Conv(l) => {
                 let k2 = l.k * l.k;
                 let g = l.geometry();
-                geo(l.c_out, l.c_in, g.small, g.big, l.k, l.s, l.c_in * k2, k2, l.weight_len(), out, inp)
+                geo(
+                    l.c_out,
+                    l.c_in,
+                    g.small,
+                    g.big,
+                    l.k,
+                    l.s,
+                    l.c_in * k2,
+                    k2,
+                    l.weight_len(),
+                    out,
+                    inp,
+                )
             }
             Op::ConvTranspose(l) => {
                 let k2 = l.k * l.k;
                 let g = l.geometry();
-                geo(l.c_in, l.c_out, g.small, g.big, l.k, l.s, k2, l.c_in * k2, l.weight_len(), inp, out)
+                geo(
+                    l.c_in,
+                    l.c_out,
+                    g.small,
+                    g.big,
+                    l.k,
+                    l.s,
+                    k2,
+                    l.c_in * k2,
+                    l.weight_len(),
+                    inp,
+                    out,
+                )
             }
             _ => base,
         }
@@ -264,7 +294,11 @@ impl<'a> GpuNetwork<'a> {
         let net = self.net;
         let gpu = &self.engine.gpu;
         if inputs.len() != net.input_lens().len() {
-            return Err(Error::runtime(format!("{}: {} inputs given", net.name, inputs.len())));
+            return Err(Error::runtime(format!(
+                "{}: {} inputs given",
+                net.name,
+                inputs.len()
+            )));
         }
         let batch = gpu.len(inputs[0]) / net.input_lens()[0];
         let base = self.base(batch, theta)?;
@@ -292,13 +326,21 @@ impl<'a> GpuNetwork<'a> {
             let total = u(batch * node.len);
             match node.op {
                 Op::Conv(_) | Op::ConvTranspose(_) => {
-                    let entry = if matches!(node.op, Op::Conv(_)) { GATHER } else { SCATTER };
+                    let entry = if matches!(node.op, Op::Conv(_)) {
+                        GATHER
+                    } else {
+                        SCATTER
+                    };
                     let params = NnParams {
                         mode: 0,
                         total,
                         ..self.conv_params(base, j)
                     };
-                    passes.push(Pass { entry, params, ext: None });
+                    passes.push(Pass {
+                        entry,
+                        params,
+                        ext: None,
+                    });
                 }
                 Op::Linear(l) => passes.push(Pass {
                     entry: LINEAR,
@@ -387,7 +429,13 @@ impl<'a> GpuNetwork<'a> {
             params,
             ext: Some(out.raw()),
         };
-        self.run(&[pass], &theta, trace.values.raw(), bars.unwrap_or(&none), &none)?;
+        self.run(
+            &[pass],
+            &theta,
+            trace.values.raw(),
+            bars.unwrap_or(&none),
+            &none,
+        )?;
         Ok(out)
     }
 
@@ -435,7 +483,11 @@ impl<'a> GpuNetwork<'a> {
                     };
                     passes.push(Pass {
                         entry: if conv { SCATTER } else { GATHER },
-                        params: NnParams { mode: 1, total: in_total, ..p },
+                        params: NnParams {
+                            mode: 1,
+                            total: in_total,
+                            ..p
+                        },
                         ext: None,
                     });
                     passes.push(Pass {
@@ -471,7 +523,10 @@ impl<'a> GpuNetwork<'a> {
                     };
                     passes.push(Pass {
                         entry: LINEAR_VJP_X,
-                        params: NnParams { total: in_total, ..p },
+                        params: NnParams {
+                            total: in_total,
+                            ..p
+                        },
                         ext: None,
                     });
                     passes.push(Pass {

@@ -4,9 +4,9 @@
 //!
 //! | network | inputs | output | dim θ | blocks |
 //! |---|---|---|---|---|
-//! | [`driving`] (highway, intersection) | 4 × 32 × 32 image, speed | raw (a, δ) | 53,123 | 12 |
-//! | [`drone`] | 4 × 32 × 32 image, (x, y, z, cos ψ, sin ψ) | raw u | 83,619 | 16 |
-//! | [`grasp`] | 1 × 64 × 64 depth | affordance P (64 × 64) | 255,745 | 12 |
+//! | [`driving()`] (highway, intersection) | 4 × 32 × 32 image, speed | raw (a, δ) | 53,123 | 12 |
+//! | [`drone()`] | 4 × 32 × 32 image, (x, y, z, cos ψ, sin ψ) | raw u | 83,619 | 16 |
+//! | [`grasp()`] | 1 × 64 × 64 depth | affordance P (64 × 64) | 255,745 | 12 |
 //!
 //! θ₀ is drawn per system by [`Policy::init`]: every entry uniform in
 //! (−1/√fan_in, 1/√fan_in), from its own Philox stream.
@@ -25,13 +25,13 @@ use crate::rng::Stream;
 /// A system whose policy is one of these networks.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Policy {
-    /// Highway driving ([`driving`]).
+    /// Highway driving ([`driving()`]).
     Highway,
-    /// Intersection driving ([`driving`]).
+    /// Intersection driving ([`driving()`]).
     Intersection,
-    /// Drone landing ([`drone`]).
+    /// Drone landing ([`drone()`]).
     Drone,
-    /// Grasping, one network for the box and the mug ([`grasp`]).
+    /// Grasping, one network for the box and the mug ([`grasp()`]).
     Grasp,
 }
 
