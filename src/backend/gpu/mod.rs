@@ -23,9 +23,9 @@ pub mod layout;
 #[cfg(test)]
 mod layout_check;
 pub mod memory;
-pub mod nn;
 #[cfg(test)]
 pub(crate) mod naga_check;
+pub mod nn;
 pub mod phase;
 pub mod power;
 pub mod search;
