@@ -434,3 +434,40 @@ fn per_item_theta_equals_running_each_item_alone() {
         assert_eq!(net.outputs(&net.forward(t, &r)), y[2 * b..2 * b + 2]);
     }
 }
+
+#[test]
+fn batched_layers_equal_their_items_run_alone() {
+    let conv = Conv2d::new(2, 3, 6, 3, 2);
+    let act = Activation {
+        kind: Kind::Tanh,
+        n: 12,
+    };
+    fn check<L: Layer>(l: &L) {
+        let (ni, no, np, batch) = (l.input_len(), l.output_len(), l.param_len(), 3);
+        let p = normals(np, 1, 1);
+        let x = normals(ni * batch, 1, 2);
+        let yb = normals(no * batch, 1, 3);
+        let mut y = vec![0.0; no * batch];
+        l.forward_batch(&p, &x, &mut y);
+        let (mut xb, mut pb) = (vec![0.0; ni * batch], vec![0.0; np * batch]);
+        l.vjp_batch(&p, &x, &y, &yb, &mut xb, &mut pb);
+        for b in 0..batch {
+            let mut y1 = vec![0.0; no];
+            l.forward(&p, &x[b * ni..][..ni], &mut y1);
+            assert_eq!(y1, y[b * no..][..no]);
+            let (mut x1, mut p1) = (vec![0.0; ni], vec![0.0; np]);
+            l.vjp(
+                &p,
+                &x[b * ni..][..ni],
+                &y1,
+                &yb[b * no..][..no],
+                &mut x1,
+                &mut p1,
+            );
+            assert_eq!(x1, xb[b * ni..][..ni]);
+            assert_eq!(p1, pb[b * np..][..np]);
+        }
+    }
+    check(&conv);
+    check(&act);
+}

@@ -47,13 +47,26 @@ pub trait Layer: Sync {
         pbar: &mut [T],
     ) {
         let (ni, no, np) = (self.input_len(), self.output_len(), self.param_len());
+        let items = xbar.len() / ni.max(1);
+        assert_eq!(
+            pbar.len(),
+            items * np,
+            "vjp_batch: p̄ holds one row per item"
+        );
+        let inputs = x
+            .par_chunks(ni)
+            .zip(y.par_chunks(no))
+            .zip(ybar.par_chunks(no));
+        if np == 0 {
+            // A layer without parameters still pulls back every item.
+            xbar.par_chunks_mut(ni)
+                .zip(inputs)
+                .for_each(|(xb, ((x, y), yb))| self.vjp(p, x, y, yb, xb, &mut []));
+            return;
+        }
         xbar.par_chunks_mut(ni)
-            .zip(pbar.par_chunks_mut(np.max(1)))
-            .zip(
-                x.par_chunks(ni)
-                    .zip(y.par_chunks(no))
-                    .zip(ybar.par_chunks(no)),
-            )
-            .for_each(|((xb, pb), ((x, y), yb))| self.vjp(p, x, y, yb, xb, &mut pb[..np]));
+            .zip(pbar.par_chunks_mut(np))
+            .zip(inputs)
+            .for_each(|((xb, pb), ((x, y), yb))| self.vjp(p, x, y, yb, xb, pb));
     }
 }
