@@ -217,25 +217,44 @@ fn gather_lanes<T: Float>(g: &Geometry, w: &[T], big: &[T], small: &mut [T]) {
                 .map(move |&(off, tap)| (b * ph.chan + off, b * g.wb + tap))
         })
         .collect();
-    let mut acc = vec![T::zero(); run];
-    for a in 0..g.small_c {
+    let mut acc = vec![T::zero(); 2 * run];
+    let mut a = 0;
+    while a < g.small_c {
+        // Two output channels share each pass over eight windows.
+        let two = a + 1 < g.small_c;
         acc.fill(T::zero());
+        let (acc0, acc1) = acc.split_at_mut(run);
         let wa = &w[a * g.ws..];
         let mut groups = pairs.chunks_exact(GROUP);
         for grp in &mut groups {
-            let wv: [T; GROUP] = std::array::from_fn(|i| wa[grp[i].1]);
             let src: [&[T]; GROUP] = std::array::from_fn(|i| &big[grp[i].0..][..run]);
-            madd(&mut acc, &wv, src);
-        }
-        for &(off, widx) in groups.remainder() {
-            axpy(&mut acc, wa[widx], &big[off..][..run]);
-        }
-        for y in 0..mh {
-            let dst = &mut small[(a * mh + y) * mw..][..mw];
-            for (d, &v) in dst.iter_mut().zip(&acc[y * ph.wp..][..mw]) {
-                *d += v;
+            let w0: [T; GROUP] = std::array::from_fn(|i| wa[grp[i].1]);
+            if two {
+                let w1: [T; GROUP] = std::array::from_fn(|i| wa[g.ws + grp[i].1]);
+                madd2(acc0, acc1, &w0, &w1, src);
+            } else {
+                madd(acc0, &w0, src);
             }
         }
+        for &(off, widx) in groups.remainder() {
+            axpy(acc0, wa[widx], &big[off..][..run]);
+            if two {
+                axpy(acc1, wa[g.ws + widx], &big[off..][..run]);
+            }
+        }
+        for (i, row) in [&acc0[..], &acc1[..]]
+            .iter()
+            .enumerate()
+            .take(1 + two as usize)
+        {
+            for y in 0..mh {
+                let dst = &mut small[((a + i) * mh + y) * mw..][..mw];
+                for (d, &v) in dst.iter_mut().zip(&row[y * ph.wp..][..mw]) {
+                    *d += v;
+                }
+            }
+        }
+        a += 1 + two as usize;
     }
 }
 
@@ -330,6 +349,29 @@ fn madd<T: Float>(dst: &mut [T], w: &[T; GROUP], src: [&[T]; GROUP]) {
         let t = w[0] * s0[j] + w[1] * s1[j] + w[2] * s2[j] + w[3] * s3[j];
         let u = w[4] * s4[j] + w[5] * s5[j] + w[6] * s6[j] + w[7] * s7[j];
         dst[j] += t + u;
+    }
+}
+
+/// [`madd`] into two rows with their own weights, sharing the loads.
+#[inline(always)]
+fn madd2<T: Float>(
+    d0: &mut [T],
+    d1: &mut [T],
+    w0: &[T; GROUP],
+    w1: &[T; GROUP],
+    src: [&[T]; GROUP],
+) {
+    let n = d0.len().min(d1.len());
+    let (d0, d1) = (&mut d0[..n], &mut d1[..n]);
+    let [s0, s1, s2, s3, s4, s5, s6, s7] = src.map(|s| &s[..n]);
+    for j in 0..n {
+        let v = [s0[j], s1[j], s2[j], s3[j], s4[j], s5[j], s6[j], s7[j]];
+        let t0 = w0[0] * v[0] + w0[1] * v[1] + w0[2] * v[2] + w0[3] * v[3];
+        let u0 = w0[4] * v[4] + w0[5] * v[5] + w0[6] * v[6] + w0[7] * v[7];
+        let t1 = w1[0] * v[0] + w1[1] * v[1] + w1[2] * v[2] + w1[3] * v[3];
+        let u1 = w1[4] * v[4] + w1[5] * v[5] + w1[6] * v[6] + w1[7] * v[7];
+        d0[j] += t0 + u0;
+        d1[j] += t1 + u1;
     }
 }
 
