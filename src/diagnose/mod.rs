@@ -8,4 +8,5 @@
 //! model whose log-joint density of latents and data, sampled pathwise, has
 //! a gradient with respect to the latents.
 
+pub mod atc;
 pub mod latent;
