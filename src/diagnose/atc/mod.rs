@@ -14,8 +14,11 @@
 //! - [`storm`] summarises posterior service times per airport.
 //!
 //! [`AtcNyc`] ties them into a [`LatentModel`] whose items are days; its
-//! gradient comes from one forward-mode pass of `Dual<D>` (D = 19 or 22;
-//! chunks of 16 for the reference layout).
+//! gradient comes from one forward-mode pass of `Dual<D>` (D = 19, 22, 63
+//! or 77). Each exit is affine in the means along one simulated path, so
+//! forward mode is exact; its live state is the queues and the in-transit
+//! list, a few tens of kB, where a reverse-mode tape of the same evaluation
+//! records about 3,600 nodes (115 kB) per nominal day.
 
 pub mod data;
 pub mod days;
@@ -350,6 +353,8 @@ impl LatentModel for AtcNyc {
         match u.len() {
             19 => self.forward::<19>(u, items, key, grad),
             22 => self.forward::<22>(u, items, key, grad),
+            63 => self.forward::<63>(u, items, key, grad),
+            77 => self.forward::<77>(u, items, key, grad),
             _ => self.forward::<16>(u, items, key, grad),
         }
     }
