@@ -553,3 +553,32 @@ fn timing_of_one_evaluation() {
         }
     }
 }
+
+/// The storm reading in its simplest form: along a common mean service time
+/// of the three New York airports (other latents fixed), the storm training
+/// days are best explained by a longer service than the nominal days.
+#[test]
+fn storm_days_favour_longer_new_york_service() {
+    let m = AtcNyc::new(AtcOptions::default()).unwrap();
+    let u0 = point(&m);
+    let names = m.latent_names();
+    let profile = |items: &[usize], mu: f64| -> f64 {
+        let mut u = u0.clone();
+        for a in ["EWR", "JFK", "LGA"] {
+            let i = names
+                .iter()
+                .position(|n| *n == format!("log_service_{a}"))
+                .unwrap();
+            u[i] = mu.ln();
+        }
+        (0..4)
+            .map(|s| m.log_joint_generic::<f64>(&u, items, key(s)))
+            .sum::<f64>()
+            / 4.0
+    };
+    let sets = m.day_sets();
+    let (nominal, storm) = (&sets.nominal, &sets.anomaly);
+    assert!(profile(nominal, 0.02) > profile(nominal, 0.1));
+    assert!(profile(storm, 0.1) > profile(storm, 0.02));
+    assert!(profile(storm, 0.1) > profile(storm, 0.3));
+}

@@ -403,7 +403,7 @@ mod tests {
                 "2013-01-25,US,1,N1,EWR,ORD,0500,0500,0648,0700,x,12,79,529,0,0",
                 "f.csv:2: column `dep_delay`",
             ),
-            ("2013-01-25,US,1,N1,EWR,ORD,0500", "f.csv:2: 8 columns"),
+            ("2013-01-25,US,1,N1,EWR,ORD,0500", "f.csv:2: 7 columns"),
         ];
         for (row, want) in cases {
             let e = read_flights("f.csv", &format!("{HEAD}{row}\n"))

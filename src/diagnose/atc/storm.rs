@@ -135,6 +135,41 @@ mod tests {
     use super::*;
 
     #[test]
+    fn reading_exponentiates_the_service_block() {
+        let net = Network {
+            airports: vec!["AAA".into(), "BBB".into()],
+            origins: vec![0],
+            destinations: vec![1],
+            routes: vec![(0, 1)],
+            clock_offset_min: vec![0, 0],
+        };
+        let layout = Layout::compact(&net, false);
+        assert_eq!(
+            layout.names,
+            ["log_service_AAA", "log_service_BBB", "log_travel_AAA_BBB"]
+        );
+        let rows = |a: &[f64]| {
+            a.iter()
+                .map(|&x| vec![x.ln(), 0.1f64.ln(), 1.0])
+                .collect::<Vec<_>>()
+        };
+        let r = storm_reading(
+            &net,
+            &layout,
+            &rows(&[0.1, 0.2, 0.3]),
+            &rows(&[0.4, 0.5, 0.6]),
+        );
+        assert_eq!(r[0].airport, "AAA");
+        assert!(
+            (r[0].nominal.mean - 0.2).abs() < 1e-12
+                && (r[0].storm.quantiles[2] - 0.5).abs() < 1e-12
+        );
+        assert_eq!(r[0].p_storm_above, 1.0);
+        assert_eq!(r[1].p_storm_above, 0.5);
+        assert!(reading_markdown(&r).contains("| AAA | 0.200 |"));
+    }
+
+    #[test]
     fn p_above_counts_pairs() {
         assert_eq!(p_above(&[2.0, 3.0], &[1.0, 2.5]), 0.75);
         assert_eq!(p_above(&[1.0], &[1.0]), 0.5);
