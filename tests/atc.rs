@@ -8,7 +8,7 @@ use failmode::diagnose::atc::objective::ObjectiveKind;
 use failmode::diagnose::atc::queue::{
     Discipline, Nuisance, Observer, QueueParams, SimConfig, SimFlight, Site, simulate,
 };
-use failmode::diagnose::atc::{AtcNyc, AtcOptions, DayRole, FlightData};
+use failmode::diagnose::atc::{AtcNyc, AtcOptions, DayRole, FlightData, LatentSet};
 use failmode::diagnose::latent::{LatentModel, NoiseKey};
 use std::sync::OnceLock;
 
@@ -244,6 +244,25 @@ fn model_items_latents_and_counts() {
     })
     .unwrap();
     assert_eq!(rc.dim(), 77);
+    let all = |cancellations| AtcOptions {
+        latents: LatentSet::All,
+        cancellations,
+        ..Default::default()
+    };
+    let a = AtcNyc::new(all(false)).unwrap();
+    assert_eq!(a.dim(), 56);
+    assert!(!a.latent_names().contains(&"log_travel_ATL_ATL".to_string()));
+    assert_eq!(AtcNyc::new(all(true)).unwrap().dim(), 70);
+    assert_eq!(
+        ObjectiveKind::parse("reference").unwrap(),
+        ObjectiveKind::Reference
+    );
+    assert_eq!(Discipline::parse("lindley").unwrap(), Discipline::Lindley);
+    let e = LatentSet::parse("some").unwrap_err();
+    assert_eq!(
+        (e.exit_code(), e.to_string().as_str()),
+        (2, "--latents: expected used or all, found `some`")
+    );
 }
 
 #[test]

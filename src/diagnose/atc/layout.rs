@@ -8,7 +8,9 @@
 //! - the reference layout, D = 63: [turnaround × 7 | service × 7 |
 //!   travel 7 × 7 row-major by (origin, destination), diagonal included];
 //!   with cancellations, D = 77: [turnaround | service | log aircraft |
-//!   log p_c | travel], the two middle blocks raw.
+//!   log p_c | travel], the two middle blocks raw; `--latents all` under
+//!   the default objective keeps that layout without the diagonal
+//!   (D = 56, or 70).
 //!
 //! Priors *(reference; shape and rate, hours)*: mean service time
 //! Gamma(1.5, 10), mean travel time Gamma(4, 1.25), mean turnaround time
@@ -130,8 +132,11 @@ impl Layout {
         l
     }
 
-    /// The reference layout (D = 2n + n², or 4n + n² with cancellations).
-    pub fn reference(net: &Network, cancellations: bool) -> Layout {
+    /// The reference layout (D = 2n + n², or 4n + n² with cancellations);
+    /// without `diagonal` the n travel coordinates o → o, which enter
+    /// nothing, do not exist (`--latents all` under the default objective:
+    /// D = 56 or 70).
+    pub fn reference(net: &Network, cancellations: bool, diagonal: bool) -> Layout {
         let mut l = Layout::empty();
         let codes = &net.airports;
         let n = codes.len();
@@ -159,18 +164,21 @@ impl Layout {
                     .collect(),
             );
         }
-        let base = l.dim();
+        let mut pair = vec![vec![usize::MAX; n]; n];
         for (o, a) in codes.iter().enumerate() {
             for (d, b) in codes.iter().enumerate() {
+                if o == d && !diagonal {
+                    continue;
+                }
                 let prior = if o == d {
                     LatentPrior::None
                 } else {
                     TRAVEL_PRIOR
                 };
-                l.push(format!("log_travel_{a}_{b}"), prior);
+                pair[o][d] = l.push(format!("log_travel_{a}_{b}"), prior);
             }
         }
-        l.travel = net.routes.iter().map(|&(o, d)| base + o * n + d).collect();
+        l.travel = net.routes.iter().map(|&(o, d)| pair[o][d]).collect();
         l
     }
 }

@@ -14,8 +14,8 @@
 //! - [`storm`] summarises posterior service times per airport.
 //!
 //! [`AtcNyc`] ties them into a [`LatentModel`] whose items are days; its
-//! gradient comes from one forward-mode pass of `Dual<D>` (D = 19, 22, 63
-//! or 77). Each exit is affine in the means along one simulated path, so
+//! gradient comes from one forward-mode pass of `Dual<D>` (D = 19, 22, 56,
+//! 63, 70 or 77). Each exit is affine in the means along one simulated path, so
 //! forward mode is exact; its live state is the queues and the in-transit
 //! list, a few tens of kB, where a reverse-mode tape of the same evaluation
 //! records about 3,600 nodes (115 kB) per nominal day.
@@ -110,6 +110,54 @@ impl FlightData {
     }
 }
 
+/// Which latents the default objective keeps.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LatentSet {
+    /// Those that enter the likelihood (D = 19, or 22 with cancellations).
+    Used,
+    /// Every site the reference samples but the travel diagonal (D = 56, or 70).
+    All,
+}
+
+impl LatentSet {
+    /// Parses the value of `--latents`.
+    pub fn parse(v: &str) -> Result<LatentSet> {
+        match v {
+            "used" => Ok(LatentSet::Used),
+            "all" => Ok(LatentSet::All),
+            _ => Err(Error::input(format!(
+                "--latents: expected used or all, found `{v}`"
+            ))),
+        }
+    }
+}
+
+impl ObjectiveKind {
+    /// Parses the value of `--objective`.
+    pub fn parse(v: &str) -> Result<ObjectiveKind> {
+        match v {
+            "default" => Ok(ObjectiveKind::Default),
+            "reference" => Ok(ObjectiveKind::Reference),
+            _ => Err(Error::input(format!(
+                "--objective: expected default or reference, found `{v}`"
+            ))),
+        }
+    }
+}
+
+impl Discipline {
+    /// Parses the value of `--queue`.
+    pub fn parse(v: &str) -> Result<Discipline> {
+        match v {
+            "paper" => Ok(Discipline::Paper),
+            "lindley" => Ok(Discipline::Lindley),
+            _ => Err(Error::input(format!(
+                "--queue: expected paper or lindley, found `{v}`"
+            ))),
+        }
+    }
+}
+
 /// The variants of the problem.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct AtcOptions {
@@ -121,6 +169,9 @@ pub struct AtcOptions {
     pub discipline: Discipline,
     /// The step dt in hours (`--dt`).
     pub dt_h: f64,
+    /// Which latents the default objective keeps (`--latents`); the
+    /// reference objective always has its own layout.
+    pub latents: LatentSet,
 }
 
 impl Default for AtcOptions {
@@ -130,6 +181,7 @@ impl Default for AtcOptions {
             objective: ObjectiveKind::Default,
             discipline: Discipline::Paper,
             dt_h: DEFAULT_DT_H,
+            latents: LatentSet::Used,
         }
     }
 }
@@ -191,9 +243,14 @@ impl AtcNyc {
             )));
         }
         let net = data.network.clone();
-        let layout = match options.objective {
-            ObjectiveKind::Default => Layout::compact(&net, options.cancellations),
-            ObjectiveKind::Reference => Layout::reference(&net, options.cancellations),
+        let layout = match (options.objective, options.latents) {
+            (ObjectiveKind::Default, LatentSet::Used) => {
+                Layout::compact(&net, options.cancellations)
+            }
+            (ObjectiveKind::Default, LatentSet::All) => {
+                Layout::reference(&net, options.cancellations, false)
+            }
+            (ObjectiveKind::Reference, _) => Layout::reference(&net, options.cancellations, true),
         };
         let s = &data.split;
         let roles = [
@@ -353,7 +410,9 @@ impl LatentModel for AtcNyc {
         match u.len() {
             19 => self.forward::<19>(u, items, key, grad),
             22 => self.forward::<22>(u, items, key, grad),
+            56 => self.forward::<56>(u, items, key, grad),
             63 => self.forward::<63>(u, items, key, grad),
+            70 => self.forward::<70>(u, items, key, grad),
             77 => self.forward::<77>(u, items, key, grad),
             _ => self.forward::<16>(u, items, key, grad),
         }
