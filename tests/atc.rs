@@ -316,8 +316,12 @@ impl Nuisance for Fixed {
 struct Record {
     dep: Vec<(u32, f64)>,
     arr: Vec<(u32, f64)>,
+    cancel: Vec<(u32, f64)>,
 }
 impl Observer<f64> for Record {
+    fn cancellation(&mut self, f: &SimFlight, p: f64) {
+        self.cancel.push((f.row, p));
+    }
     fn departure(&mut self, f: &SimFlight, exit: f64) {
         self.dep.push((f.row, exit));
     }
@@ -402,6 +406,61 @@ fn three_flights_by_hand() {
     let mut rec = Record::default();
     simulate(&flights, 2, &params, &lindley, &Fixed, &mut rec).unwrap();
     close(&rec.dep, &[(0, 10.3), (1, 10.9), (2, 11.05)]);
+}
+
+#[test]
+fn aircraft_shortage_by_hand() {
+    // One origin with A = 1.5 aircraft (2 ready at time 0) and p_c = 0.1;
+    // three flights due at 10:00; reserves arrive from 10.4 h on.
+    //
+    // Step 50 (10.0): one group of n = 3, P = 1 − 0.9·σ(10(1.5/3 − 0.25)).
+    //   f0 and f1 take the two aircraft (A = −0.5); f2 goes back to pending.
+    //   f0 draws 0.3, paid by f0 and f1 (both queued): f0 exits 10.3.
+    // Step 51 (10.2): f2 alone, P = 1 − 0.9·σ(10(−0.5 − 0.25)); no aircraft.
+    // Step 52 (10.4): a reserve aircraft ready at 10.4 (A = 0.5); f2 meets
+    //   P = 1 − 0.9·σ(10(0.5 − 0.25)), starts at max(10.4, 10.0). f0 leaves at
+    //   10.3; f1 draws 0.6, paid by f1 and f2: f1 exits 10.0 + 0.9 = 10.9.
+    // Step 55 (11.0): f1 leaves; f2 draws 0.15: exit 10.4 + 0.75 = 11.15.
+    let flights = [
+        flight(0, 600, 10.35),
+        flight(1, 600, 10.95),
+        flight(2, 600, 11.2),
+    ];
+    let (service, travel) = ([0.3, 0.05], [1.0]);
+    let (pc, aircraft) = ([0.1, 0.0], [1.5, 1000.0]);
+    let params = QueueParams {
+        service: &service,
+        travel: &travel,
+        turnaround: None,
+        cancel_prob: Some(&pc),
+        aircraft: Some(&aircraft),
+    };
+    let cfg = SimConfig {
+        far_future_h: 10.4,
+        ..SimConfig::default()
+    };
+    let mut rec = Record::default();
+    simulate(&flights, 2, &params, &cfg, &Fixed, &mut rec).unwrap();
+    let sig = |x: f64| 1.0 / (1.0 + (-x).exp());
+    let (p1, p2, p3) = (
+        1.0 - 0.9 * sig(2.5),
+        1.0 - 0.9 * sig(-7.5),
+        1.0 - 0.9 * sig(2.5),
+    );
+    let want = [(0, p1), (1, p1), (2, p1), (2, p2), (2, p3)];
+    assert_eq!(rec.cancel.len(), want.len(), "{:?}", rec.cancel);
+    for (g, w) in rec.cancel.iter().zip(&want) {
+        assert!(
+            g.0 == w.0 && (g.1 - w.1).abs() < 1e-12,
+            "{:?} vs {want:?}",
+            rec.cancel
+        );
+    }
+    let exits: Vec<(u32, f64)> = rec.dep.clone();
+    assert_eq!(exits.len(), 3);
+    for (g, w) in exits.iter().zip([(0, 10.3), (1, 10.9), (2, 11.15)]) {
+        assert!(g.0 == w.0 && (g.1 - w.1).abs() < 1e-12, "{exits:?}");
+    }
 }
 
 fn key(step: u32) -> NoiseKey {
