@@ -13,6 +13,12 @@
 //! - [`objective`] adds up the log-joint (default or reference objective);
 //! - [`storm`] summarises posterior service times per airport.
 //!
+//! Use: `AtcNyc::new(AtcOptions::default())` loads the embedded data;
+//! [`AtcNyc::day_sets`] gives the item indices of the nominal (9),
+//! nominal-eval (9), anomaly (3) and anomaly-eval (2) days;
+//! [`storm::storm_reading`] reads posterior samples of u (rows in
+//! [`LatentModel::latent_names`] order) as service times per airport.
+//!
 //! [`AtcNyc`] ties them into a [`LatentModel`] whose items are days; its
 //! gradient comes from one forward-mode pass of `Dual<D>` (D = 19, 22, 56,
 //! 63, 70 or 77). Each exit is affine in the means along one simulated path, so

@@ -1,7 +1,9 @@
 //! The storm reading of an `atc-nyc` posterior (the analogue of the
 //! thesis's Fig. 6.6): each airport's mean service time μ_a = exp(u) under
 //! the nominal posterior and under the storm (anomaly) posterior, summarised
-//! in hours, with the probability that a storm draw exceeds a nominal one.
+//! in hours, with the probability that a storm draw exceeds a nominal one;
+//! with `--cancellations`, the same for each origin's base cancellation
+//! probability. Sample rows are u in the model's latent order.
 
 use super::layout::Layout;
 use super::network::Network;
@@ -82,6 +84,30 @@ fn p_above(storm: &[f64], nominal: &[f64]) -> f64 {
     }
 }
 
+fn reading_of(
+    network: &Network,
+    index: &[Option<usize>],
+    nominal_rows: &[Vec<f64>],
+    storm_rows: &[Vec<f64>],
+) -> Vec<AirportReading> {
+    let column =
+        |rows: &[Vec<f64>], i: usize| -> Vec<f64> { rows.iter().map(|u| u[i].exp()).collect() };
+    network
+        .airports
+        .iter()
+        .zip(index)
+        .filter_map(|(code, i)| {
+            let (nom, sto) = (column(nominal_rows, (*i)?), column(storm_rows, (*i)?));
+            Some(AirportReading {
+                airport: code.clone(),
+                nominal: Summary::of(&nom),
+                storm: Summary::of(&sto),
+                p_storm_above: p_above(&sto, &nom),
+            })
+        })
+        .collect()
+}
+
 /// The reading: per airport (alphabetical), the nominal and storm posterior
 /// of its mean service time.
 pub fn storm_reading(
@@ -90,25 +116,30 @@ pub fn storm_reading(
     nominal_rows: &[Vec<f64>],
     storm_rows: &[Vec<f64>],
 ) -> Vec<AirportReading> {
-    let nom = service_times(layout, nominal_rows);
-    let sto = service_times(layout, storm_rows);
-    network
-        .airports
-        .iter()
-        .enumerate()
-        .map(|(a, code)| AirportReading {
-            airport: code.clone(),
-            nominal: Summary::of(&nom[a]),
-            storm: Summary::of(&sto[a]),
-            p_storm_above: p_above(&sto[a], &nom[a]),
-        })
-        .collect()
+    let index: Vec<Option<usize>> = layout.service.iter().map(|&i| Some(i)).collect();
+    reading_of(network, &index, nominal_rows, storm_rows)
 }
 
-/// The reading as a Markdown table (hours; median with 5–95 % band).
-pub fn reading_markdown(reading: &[AirportReading]) -> String {
-    let mut s = String::from(
-        "| airport | nominal mean (h) | nominal median [5 %, 95 %] | storm mean (h) | storm median [5 %, 95 %] | P(storm > nominal) |\n|---|---|---|---|---|---|\n",
+/// With `--cancellations`: per airport that has one, the nominal and storm
+/// posterior of its base cancellation probability p_c = exp(u) (a rate that
+/// may exceed 1 as the model codes it); empty without cancellation latents.
+pub fn cancellation_reading(
+    network: &Network,
+    layout: &Layout,
+    nominal_rows: &[Vec<f64>],
+    storm_rows: &[Vec<f64>],
+) -> Vec<AirportReading> {
+    match &layout.cancel {
+        Some(index) => reading_of(network, index, nominal_rows, storm_rows),
+        None => Vec::new(),
+    }
+}
+
+/// A reading as a Markdown table (median with 5–95 % band; `unit` names
+/// the quantity, e.g. "h" for service times, "p_c" for cancellations).
+pub fn reading_markdown(reading: &[AirportReading], unit: &str) -> String {
+    let mut s = format!(
+        "| airport | nominal mean ({unit}) | nominal median [5 %, 95 %] | storm mean ({unit}) | storm median [5 %, 95 %] | P(storm > nominal) |\n|---|---|---|---|---|---|\n"
     );
     for r in reading {
         let (n, t) = (&r.nominal, &r.storm);
@@ -166,7 +197,16 @@ mod tests {
         );
         assert_eq!(r[0].p_storm_above, 1.0);
         assert_eq!(r[1].p_storm_above, 0.5);
-        assert!(reading_markdown(&r).contains("| AAA | 0.200 |"));
+        assert!(reading_markdown(&r, "h").contains("| AAA | 0.200 |"));
+        assert!(cancellation_reading(&net, &layout, &rows(&[0.1]), &rows(&[0.2])).is_empty());
+        let lc = Layout::compact(&net, true);
+        let crow = |p: f64| vec![vec![0.0, 0.0, p.ln(), 0.0]];
+        let c = cancellation_reading(&net, &lc, &crow(0.01), &crow(0.2));
+        assert_eq!(
+            (c.len(), c[0].airport.as_str(), c[0].p_storm_above),
+            (1, "AAA", 1.0)
+        );
+        assert!((c[0].storm.mean - 0.2).abs() < 1e-12);
     }
 
     #[test]
