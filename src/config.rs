@@ -79,6 +79,11 @@ pub struct Hyper {
     pub temper: bool,
     /// Tempering rate α.
     pub alpha: f64,
+    /// Temper R1's runs only: the other methods run with τ = 1 even when
+    /// `temper` is on (how the thesis's formation figures were made).
+    /// Written to manifests only when on.
+    #[serde(skip_serializing_if = "is_false")]
+    pub temper_r1_only: bool,
     /// R: the last R rounds quench (gradient steps, no noise, no accept/reject).
     pub quench: usize,
     /// Quench both populations in the last R rounds, not only designs.
@@ -107,6 +112,7 @@ impl Default for Hyper {
             step_exogenous: 1e-2,
             temper: true,
             alpha: 5.0,
+            temper_r1_only: false,
             quench: 20,
             quench_both: false,
             clip: f64::INFINITY,
@@ -128,6 +134,7 @@ pub const HYPER_NAMES: &[&str] = &[
     "step_exogenous",
     "temper",
     "alpha",
+    "temper_r1_only",
     "quench",
     "quench_both",
     "clip",
@@ -191,6 +198,7 @@ impl Hyper {
             "potential" => self.potential = positive(name, parse_f64(name, v)?)?,
             "threshold" => self.threshold = finite(name, parse_f64(name, v)?)?,
             "temper" => self.temper = parse_bool(name, v)?,
+            "temper_r1_only" => self.temper_r1_only = parse_bool(name, v)?,
             "quench_both" => self.quench_both = parse_bool(name, v)?,
             _ => return Ok(false),
         }
@@ -222,14 +230,24 @@ impl Hyper {
             self.rounds, self.rounds
         ))
     }
-    /// τ for round `i` (1-based) of N: 1 − exp(−α i/N), or 1 without tempering.
+    /// Whether this run's method is tempered: `temper` is on and, with
+    /// `temper_r1_only`, the method is R1.
+    pub fn tempered(&self) -> bool {
+        self.temper && (!self.temper_r1_only || self.algo == Algo::R1)
+    }
+    /// τ for round `i` (1-based) of N: 1 − exp(−α i/N), or 1 without
+    /// tempering ([`Hyper::tempered`]).
     pub fn tau(&self, i: usize) -> f64 {
-        if self.temper {
+        if self.tempered() {
             1.0 - (-self.alpha * i as f64 / self.rounds as f64).exp()
         } else {
             1.0
         }
     }
+}
+
+fn is_false(b: &bool) -> bool {
+    !*b
 }
 
 fn positive(name: &str, x: f64) -> Result<f64> {

@@ -14,23 +14,35 @@ pub struct ListArgs {
 /// Prints the table of systems.
 pub fn run(args: &ListArgs) -> Result<()> {
     outln!(
-        "{:<16} {:>6} {:>6} {:>8}  {:<44}  summary",
+        "{:<16} {:>6} {:>6} {:>8}  {:<56}  summary",
         "system",
         "dim θ",
         "dim φ",
         "J*",
-        "defaults (rounds×steps, n×m, ε_θ/ε_φ, L)"
+        "defaults (rounds×steps, n×m, ε_θ/ε_φ, L, tempering)"
     );
     for e in registry::entries() {
         let s = (e.build)((e.constants)())?;
         let sp = s.spec();
         let h = &sp.defaults;
+        let tempering = match (h.temper, h.temper_r1_only) {
+            (false, _) => "τ=1".to_string(),
+            (true, false) => format!("α={}", h.alpha),
+            (true, true) => format!("α={} (R1)", h.alpha),
+        };
         let defaults = format!(
-            "{}×{}, {}×{}, {:e}/{:e}, L={}",
-            h.rounds, h.steps, h.designs, h.failures, h.step_design, h.step_exogenous, h.potential
+            "{}×{}, {}×{}, {:e}/{:e}, L={}, {}",
+            h.rounds,
+            h.steps,
+            h.designs,
+            h.failures,
+            h.step_design,
+            h.step_exogenous,
+            h.potential,
+            tempering
         );
         outln!(
-            "{:<16} {:>6} {:>6} {:>8}  {:<44}  {}",
+            "{:<16} {:>6} {:>6} {:>8}  {:<56}  {}",
             sp.name,
             sp.design_dim(),
             sp.exogenous_dim(),
@@ -41,6 +53,15 @@ pub fn run(args: &ListArgs) -> Result<()> {
         if args.constants {
             for c in &sp.constants.0 {
                 outln!("    --set {}={}  ({})", c.name, c.value, c.doc);
+            }
+            let settings = s.run_settings();
+            if !settings.is_empty() {
+                outln!(
+                    "    run settings: the defaults are those of the thesis's figure; its appendix's values:"
+                );
+            }
+            for r in &settings {
+                outln!("    --set {}={}  ({})", r.name, r.appendix, r.doc);
             }
         }
     }

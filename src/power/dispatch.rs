@@ -43,8 +43,12 @@ pub struct Preset {
     pub case: &'static str,
     /// Failure threshold J*.
     pub threshold: f64,
-    /// Step size of the failure chains.
+    /// Step size of the failure chains (that of the runs behind the thesis's
+    /// figures).
     pub step_exogenous: f64,
+    /// The step size of the failure chains as the thesis's text states it
+    /// (§5.4.1 for the 57-bus network: reduced to 1e-3).
+    pub text_step_exogenous: f64,
     /// Quench rounds (designs only).
     pub quench: usize,
 }
@@ -56,13 +60,15 @@ pub const PRESETS: &[Preset] = &[
         case: "case14",
         threshold: 4.0,
         step_exogenous: 1e-2,
+        text_step_exogenous: 1e-2,
         quench: 25,
     },
     Preset {
         name: "power-57",
         case: "case57",
         threshold: 6.0,
-        step_exogenous: 1e-3,
+        step_exogenous: 1e-4,
+        text_step_exogenous: 1e-3,
         quench: 20,
     },
     Preset {
@@ -70,6 +76,7 @@ pub const PRESETS: &[Preset] = &[
         case: "case14",
         threshold: 4.0,
         step_exogenous: 1e-2,
+        text_step_exogenous: 1e-2,
         quench: 25,
     },
 ];
@@ -85,6 +92,27 @@ pub enum DesignKind {
     Pl(usize),
     /// Reactive demand at a bus.
     Ql(usize),
+}
+
+/// The settings of a preset whose defaults (the runs behind Figs. 5.6, 5.11
+/// and 5.13) differ from the thesis's text, with the text's values: no
+/// tempering (B.1.1: α = 10) and, on the 57-bus network, a failure step of
+/// 1e-4 (§5.4.1: 1e-3).
+fn appendix_settings(p: &Preset) -> Vec<crate::scenario::RunSetting> {
+    use crate::scenario::RunSetting;
+    let mut v = vec![RunSetting::new(
+        "temper",
+        "true",
+        "appendix B.1.1: tempering with α = 10; the figures' runs: none, the default",
+    )];
+    if p.text_step_exogenous != p.step_exogenous {
+        v.push(RunSetting::new(
+            "step_exogenous",
+            format!("{:e}", p.text_step_exogenous),
+            "section 5.4.1's reduced failure step; the figures' runs: the default",
+        ));
+    }
+    v
 }
 
 /// The dispatch system on one network.
@@ -115,6 +143,9 @@ pub struct Dispatch {
     pub flow: FlowOptions,
     /// J of a power flow that does not converge (+∞ by default), gradient 0.
     pub nonconverged_cost: f64,
+    /// The thesis's text values of the settings whose defaults are those of
+    /// the runs behind its figures ([`Scenario::run_settings`]).
+    appendix: Vec<crate::scenario::RunSetting>,
     /// Reusable scratch spaces for single evaluations ([`Scenario::cost`]).
     pool: std::sync::Mutex<Vec<Scratch>>,
 }
@@ -323,7 +354,7 @@ impl Dispatch {
             failures: 10,
             step_design: 1e-6,
             step_exogenous: p.step_exogenous,
-            temper: true,
+            temper: false,
             alpha: 10.0,
             quench: p.quench,
             quench_both: false,
@@ -378,6 +409,7 @@ impl Dispatch {
                 max_it: max_it as usize,
             },
             net,
+            appendix: appendix_settings(p),
             pool: std::sync::Mutex::new(Vec::new()),
         })
     }
@@ -640,6 +672,9 @@ impl Dispatch {
 impl Scenario for Dispatch {
     fn spec(&self) -> &Spec {
         &self.spec
+    }
+    fn run_settings(&self) -> Vec<crate::scenario::RunSetting> {
+        self.appendix.clone()
     }
     fn cost(&self, theta: &[f64], phi: &[f64]) -> f64 {
         self.with_scratch(|s| self.cost_with(theta, phi, Wrt::None, &mut [], s))

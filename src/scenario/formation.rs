@@ -32,7 +32,7 @@ pub mod eigen;
 pub mod fast;
 pub mod tridiag;
 
-use super::{Constants, Spec, System};
+use super::{Constants, RunSetting, Spec, System};
 use crate::ad::{Real, smooth};
 use crate::config::Hyper;
 use crate::prior::{self, Block};
@@ -313,7 +313,9 @@ impl Formation {
                 step_exogenous: p.step,
                 temper: true,
                 alpha: 5.0,
+                temper_r1_only: true,
                 quench: 20,
+                quench_both: true,
                 clip: 100.0,
                 potential: 5.0,
                 threshold: 10.0,
@@ -345,6 +347,16 @@ impl Formation {
             basis,
             pairs,
         })
+    }
+
+    /// The appendix's value (B.1.3) of the setting whose default is that of
+    /// the runs behind Fig. 5.6: only R1 is tempered.
+    pub fn appendix_settings() -> Vec<RunSetting> {
+        vec![RunSetting::new(
+            "temper_r1_only",
+            "false",
+            "appendix B.1.3: every method tempered with α = 5; the figures' runs: R1 only, the default",
+        )]
     }
 
     /// The wind of φ's first four entries, generic.

@@ -89,6 +89,30 @@ impl Constants {
     }
 }
 
+/// A hyper-parameter whose default is the setting the thesis's figure was
+/// made with, where the thesis's appendix states another value: that value
+/// is `--set NAME=APPENDIX` away, and `failmode list --constants` names both.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunSetting {
+    /// The hyper-parameter's name (as `--set` takes it).
+    pub name: &'static str,
+    /// The appendix's value, as `--set` takes it.
+    pub appendix: String,
+    /// Where each value comes from, in a few words.
+    pub doc: &'static str,
+}
+
+impl RunSetting {
+    /// A run setting (builder style).
+    pub fn new(name: &'static str, appendix: impl Into<String>, doc: &'static str) -> RunSetting {
+        RunSetting {
+            name,
+            appendix: appendix.into(),
+            doc,
+        }
+    }
+}
+
 /// Everything about a system except its cost.
 #[derive(Clone, Debug)]
 pub struct Spec {
@@ -202,6 +226,12 @@ pub trait Scenario: Send + Sync {
     /// starts when no `--design` file is given; `None` if it has none.
     fn nominal_design(&self) -> Option<Vec<f64>> {
         None
+    }
+    /// The hyper-parameters whose defaults (the settings behind the thesis's
+    /// figure) differ from the thesis's appendix, with the appendix's
+    /// values; empty, the default, where there are none.
+    fn run_settings(&self) -> Vec<RunSetting> {
+        Vec::new()
     }
     /// The initial design population of `n` chains for a run seeded with
     /// `seed` (row-major), for systems whose design chains do not start at

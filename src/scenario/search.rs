@@ -18,7 +18,7 @@
 
 pub mod fast;
 
-use super::{Constants, Spec, System};
+use super::{Constants, RunSetting, Spec, System};
 use crate::ad::{Real, smooth};
 use crate::config::Hyper;
 use crate::prior::{self, Block};
@@ -209,11 +209,12 @@ impl Search {
                 steps: 50,
                 designs: 10,
                 failures: 10,
-                step_design: 1e-2,
-                step_exogenous: 1e-2,
-                temper: true,
+                step_design: 1e-3,
+                step_exogenous: 1e-3,
+                temper: false,
                 alpha: 5.0,
                 quench: p.quench,
+                quench_both: true,
                 potential: 100.0,
                 threshold: 0.0,
                 ..Hyper::default()
@@ -236,6 +237,28 @@ impl Search {
             basis,
             spec,
         })
+    }
+
+    /// The appendix's values (B.1.2) of the settings whose defaults are
+    /// those of the runs behind Fig. 5.6: step sizes 1e-3, no tempering.
+    pub fn appendix_settings() -> Vec<RunSetting> {
+        vec![
+            RunSetting::new(
+                "step_design",
+                "1e-2",
+                "appendix B.1.2; the figures' runs: 1e-3, the default",
+            ),
+            RunSetting::new(
+                "step_exogenous",
+                "1e-2",
+                "appendix B.1.2; the figures' runs: 1e-3, the default",
+            ),
+            RunSetting::new(
+                "temper",
+                "true",
+                "appendix B.1.2: tempering with α = 5; the figures' runs: none, the default",
+            ),
+        ]
     }
 
     /// Time step dt, s.

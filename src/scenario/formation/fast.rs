@@ -257,6 +257,9 @@ impl Scenario for Formation {
     fn spec(&self) -> &Spec {
         System::spec(self)
     }
+    fn run_settings(&self) -> Vec<crate::scenario::RunSetting> {
+        Formation::appendix_settings()
+    }
     fn cost(&self, theta: &[f64], phi: &[f64]) -> f64 {
         self.rollout(theta, phi, Wrt::None, &mut [])
     }

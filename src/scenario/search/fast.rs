@@ -721,6 +721,9 @@ impl Scenario for Search {
     fn spec(&self) -> &Spec {
         crate::scenario::System::spec(self)
     }
+    fn run_settings(&self) -> Vec<crate::scenario::RunSetting> {
+        Search::appendix_settings()
+    }
     fn cost(&self, theta: &[f64], phi: &[f64]) -> f64 {
         let mut g = [];
         self.cost_grad(theta, phi, Wrt::None, &mut g)
