@@ -117,7 +117,7 @@ const PLAIN: Capabilities = Capabilities {
 };
 
 macro_rules! power_entry {
-    ($i:expr) => {
+    ($i:expr, $table:expr) => {
         Entry {
             name: dispatch::PRESETS[$i].name,
             constants: Dispatch::constants,
@@ -132,7 +132,7 @@ macro_rules! power_entry {
                 fast_path: false,
                 pictures: Some(|run| crate::plot::power::plot(run, &build_dispatch)),
                 study: None,
-                thesis_rollout: None,
+                thesis_rollout: $table,
             },
         }
     };
@@ -266,9 +266,9 @@ pub fn entries() -> Vec<Entry> {
         search_entry!(0, table_5_1(0.00147, 0.00358)),
         search_entry!(1, None),
         search_entry!(2, table_5_1(0.00461, 0.0107)),
-        power_entry!(0),
-        power_entry!(1),
-        power_entry!(2),
+        power_entry!(0, table_5_1(0.00122, 0.00165)),
+        power_entry!(1, table_5_1(0.0107, 0.0136)),
+        power_entry!(2, None),
         formation_entry!(0, table_5_1(0.0326, 0.0543)),
         formation_entry!(1, table_5_1(0.628, 0.714)),
     ]

@@ -6,6 +6,7 @@
 //! and `simtime.md` (Table 5.1). The data come from [`crate::algo::compare`].
 
 use super::csv::fmt_num;
+use crate::algo::compare::orderings::orderings;
 use crate::algo::compare::simtime::SimTime;
 use crate::algo::compare::stress::{Overconfidence, RunStress};
 use crate::algo::compare::{Job, MethodSummary, aggregate};
@@ -114,7 +115,7 @@ pub fn convergence_csv(jobs: &[Job]) -> String {
 }
 
 /// `compare.md`: the setting, then per method the final test metrics as
-/// mean ± sd over seeds, and the thesis's claims checked against them.
+/// mean ± sd over seeds, and whether each of the thesis's orderings held.
 pub fn compare_md(info: &SweepInfo, algos: &[Algo], jobs: &[Job]) -> String {
     let (h, n_seeds) = (info.hyper, info.seeds);
     let rs = aggregate(algos, jobs);
@@ -145,7 +146,11 @@ pub fn compare_md(info: &SweepInfo, algos: &[Algo], jobs: &[Job]) -> String {
         h.step_design,
         h.step_exogenous,
         h.alpha,
-        if h.temper { "" } else { " (tempering off)" },
+        match (h.temper, h.temper_r1_only) {
+            (false, _) => " (tempering off)",
+            (true, false) => "",
+            (true, true) => " (R1 only; the other methods untempered)",
+        },
         h.quench,
         h.clip,
         h.potential,
@@ -185,30 +190,17 @@ pub fn compare_md(info: &SweepInfo, algos: &[Algo], jobs: &[Job]) -> String {
             pm(r.seconds, 1)
         );
     }
-    let best = |grad: bool| {
-        rs.iter()
-            .filter(|r| r.algo.uses_gradients() == grad)
-            .min_by(|x, y| {
-                x.failure_rate
-                    .0
-                    .total_cmp(&y.failure_rate.0)
-                    .then(x.p99.0.total_cmp(&y.p99.0))
-            })
-            .map(|r| r.algo.name())
-    };
-    let _ = writeln!(s);
-    if let Some(b) = best(true) {
+    let _ = writeln!(
+        s,
+        "\nThe thesis's orderings (section 5.3.3), on the means over seeds:\n"
+    );
+    for v in orderings(&rs) {
         let _ = writeln!(
             s,
-            "Lowest failure rate among gradient-based methods (ties broken by p99): **{b}** (the thesis, Fig. 5.6: r1)."
-        );
-    }
-    let of = |al: Algo| rs.iter().find(|r| r.algo == al);
-    if let (Some(r0), Some(l2c)) = (of(Algo::R0), of(Algo::L2c)) {
-        let _ = writeln!(
-            s,
-            "Gradient-free: r0 failure rate {:.4} and p99 {:.4} vs l2c {:.4} and {:.4} (the thesis: r0 beats l2c).",
-            r0.failure_rate.0, r0.p99.0, l2c.failure_rate.0, l2c.p99.0
+            "- {}: **{}** ({}).",
+            v.claim,
+            v.outcome.word(),
+            v.evidence
         );
     }
     let incomplete = jobs.iter().filter(|j| !j.result.complete).count();

@@ -2,7 +2,8 @@
 //! method — RADIUM's R1 (MALA) and R0 (RMH) and the baselines GD_r, GD_a and
 //! L2C — for every seed with the same hyper-parameters (Figs. 5.6 and 5.8:
 //! mean and standard deviation over seeds), the simulation times of Table 5.1
-//! ([`simtime`]), the chosen designs on a large i.i.d. test set (Fig. 5.11,
+//! ([`simtime`]), the thesis's orderings of section 5.3.3 checked on the
+//! results ([`orderings`]), the chosen designs on a large i.i.d. test set (Fig. 5.11,
 //! [`stress`]) and the counterexample-guided study of the satellite systems
 //! (section 4.4, Algorithm 4.3.1, [`satellite`]).
 //!
@@ -10,6 +11,7 @@
 //! it over seeds ([`aggregate`], [`per_round_p99`]); files and tables are
 //! [`crate::report::compare`]'s, pictures [`crate::plot`]'s.
 
+pub mod orderings;
 pub mod satellite;
 pub mod simtime;
 pub mod stress;
