@@ -87,9 +87,27 @@ fn worst_case_certificate_of_a_normal_cost_brackets_the_true_quantile() {
         .chain(&c.check.values)
         .copied()
         .fold(f64::MIN, f64::max);
+    let up = &c.summary.upper;
+    eprintln!(
+        "normal: {:?}, ξ* = {}, largest {largest}",
+        c.summary.bound, up.xi
+    );
     match c.summary.bound {
         Bound::Quantile(b) => assert!(b >= truth && b < truth + 0.6, "quantile {b}, true {truth}"),
-        Bound::UpperEnd(b) => assert!(b >= truth && b >= largest, "bound {b}, max {largest}"),
+        Bound::UpperEnd(b) => {
+            // The bound is μ* − σ*/ξ* at the upper levels; a normal maximum
+            // has no finite end, so it is finite only because ξ* < 0 (the
+            // finite-N shape of normal maxima is slightly negative; measured
+            // ξ* = −0.064, bound 9.03). It must also stay informative: a ξ*
+            // within 0.035 of 0 would put it beyond truth + 6 ≈ 9.4.
+            assert!(b >= truth && b >= largest, "bound {b}, max {largest}");
+            assert!((b - (up.mu - up.sigma / up.xi)).abs() < 1e-9 * b.abs());
+            assert!(up.xi > -0.2 && up.xi < 0.0, "ξ* {}", up.xi);
+            assert!(
+                b < truth + 6.0,
+                "bound {b}: uninformative (true quantile {truth})"
+            );
+        }
     }
     assert_eq!(c.fit.simulations, 40_000);
     assert_eq!(c.check.simulations, 40_000);
@@ -123,9 +141,18 @@ fn sensitivity_certificate_respects_the_lipschitz_constant() {
         "slope maxima should approach 2, got {largest}"
     );
     assert!(c.summary.point.xi < 0.0, "ξ {}", c.summary.point.xi);
+    eprintln!(
+        "sensitivity: {:?}, ξ* = {}, largest {largest}",
+        c.summary.bound, c.summary.upper.xi
+    );
+    // The slopes' supremum is the Lipschitz constant 2: the upper end must
+    // lie between the largest observed slope and 2 plus 2.5% (measured 2.0035).
     match c.summary.bound {
-        Bound::UpperEnd(b) => assert!(b >= largest, "bound {b} below an observed slope {largest}"),
-        Bound::Quantile(q) => assert!(q >= largest - 0.05, "quantile {q}"),
+        Bound::UpperEnd(b) => assert!(
+            b >= largest && b <= 2.05,
+            "bound {b}: outside [{largest}, 2.05] around the Lipschitz constant 2"
+        ),
+        Bound::Quantile(q) => panic!("a bounded tail must give an upper end, got the quantile {q}"),
     }
     assert_eq!(c.varied, vec!["phi0".to_string()]);
     assert_eq!(c.fit.simulations, 2 * 200 * 200);

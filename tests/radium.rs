@@ -8,13 +8,15 @@ use failmode::backend::cpu::Cpu;
 use failmode::config::{Algo, Hyper};
 use failmode::registry;
 
-/// With the defaults, RADIUM (R1) on search-3v5 on seeds 0–3,
-/// confirmed on 10⁴ further prior samples. The target is at most 1% on every
-/// seed; measured (BENCHMARKS.md): 0.10%, 0.72%, 0.05%, 0.36% confirmed, but
-/// 1.6% on seed 1's 1,000-sample test set, and an earlier build put seed 3 at
-/// 1.46%. So this test guards what is reliably reached: every seed at most 2%
-/// on both sets, the mean over the four seeds at most 1%, and every seed far
-/// below its starting failure rate.
+/// With the defaults (the settings of the thesis's Fig. 5.6 runs: step
+/// sizes 1e-3, no tempering, both populations quenched in the last 20
+/// rounds), RADIUM (R1) on search-3v5 on seeds 0–3, confirmed on 10⁴
+/// further prior samples. BENCHMARKS.md claims at most 1% on every seed, and
+/// this test asserts exactly that on both the 1,000-sample test set and the
+/// 10⁴ confirmation samples; measured: test set 0.20%, 0%, 0%, 0.30%,
+/// confirmed 0.14%, 0%, 0.01%, 0.36%. (The appendix's settings, step 1e-2
+/// with tempering, left seed 1 at 1.6% on its test set.) Every seed must
+/// also end far below its starting failure rate.
 #[test]
 fn radium_repairs_search_3v5_on_seeds_0_to_3() {
     let sc = registry::build("search-3v5", &[]).unwrap();
@@ -35,9 +37,9 @@ fn radium_repairs_search_3v5_on_seeds_0_to_3() {
         );
         assert!(res.complete && res.rounds.len() == 100);
         let fr = res.final_test.failure_rate;
-        assert!(fr <= 0.02, "seed {seed}: test FR {fr}");
+        assert!(fr <= 0.01, "seed {seed}: test FR {fr}");
         assert!(
-            c.failure_rate <= 0.02,
+            c.failure_rate <= 0.01,
             "seed {seed}: confirm FR {}",
             c.failure_rate
         );
@@ -45,7 +47,7 @@ fn radium_repairs_search_3v5_on_seeds_0_to_3() {
         confirmed.push(c.failure_rate);
     }
     let mean = confirmed.iter().sum::<f64>() / 4.0;
-    assert!(mean <= 0.01, "mean confirmed failure rate {mean}");
+    assert!(mean <= 0.005, "mean confirmed failure rate {mean}");
 }
 
 #[test]

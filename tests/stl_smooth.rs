@@ -31,7 +31,10 @@ fn column(s: &Value, k: &str) -> Vec<f64> {
 
 #[test]
 fn smooth_robustness_agrees_with_the_numpy_peer() {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/stl/smooth.json");
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/fixtures/stl/smooth.json"
+    );
     let doc: Value =
         serde_json::from_str(&std::fs::read_to_string(path).expect("fixture")).expect("JSON");
     let signals: Vec<(Vec<f64>, Vec<Vec<f64>>)> = doc["signals"]
@@ -106,7 +109,10 @@ fn smooth_robustness_agrees_with_the_numpy_peer() {
 /// was asked for (γ off by 10%) must fail the comparison on the exact cases.
 #[test]
 fn a_wrong_sharpness_fails_the_comparison() {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/stl/smooth.json");
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/fixtures/stl/smooth.json"
+    );
     let doc: Value =
         serde_json::from_str(&std::fs::read_to_string(path).expect("fixture")).expect("JSON");
     let names: Vec<String> = ["x", "y", "z"].iter().map(|s| s.to_string()).collect();
@@ -140,5 +146,8 @@ fn a_wrong_sharpness_fails_the_comparison() {
         }
     }
     // Formulas made of one predicate (no smoothing) cannot tell γ apart.
-    assert!(caught * 10 >= exact * 7, "only {caught} of {exact} cases caught");
+    assert!(
+        caught * 10 >= exact * 7,
+        "only {caught} of {exact} cases caught"
+    );
 }
