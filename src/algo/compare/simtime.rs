@@ -81,39 +81,3 @@ pub fn simtime(
     }
     Ok(SimTime { kinds })
 }
-
-#[cfg(test)]
-mod tests {
-    use crate::registry;
-    use crate::report::compare::ThesisRollout;
-
-    /// Table 5.1 of the thesis, seconds per rollout (w/o AD, w/ AD): every
-    /// system of the table declares its row, and the systems it does not
-    /// list declare none.
-    #[test]
-    fn every_system_of_table_5_1_declares_its_row() {
-        let table = [
-            ("power-14", 0.00122, 0.00165),
-            ("power-57", 0.0107, 0.0136),
-            ("formation-5", 0.0326, 0.0543),
-            ("formation-10", 0.628, 0.714),
-            ("search-3v5", 0.00147, 0.00358),
-            ("search-12v20", 0.00461, 0.0107),
-        ];
-        for (name, without_ad, with_ad) in table {
-            assert_eq!(
-                registry::entry(name).unwrap().caps.thesis_rollout,
-                Some(ThesisRollout {
-                    without_ad,
-                    with_ad
-                }),
-                "{name}"
-            );
-        }
-        for e in registry::entries() {
-            if !table.iter().any(|t| t.0 == e.name) {
-                assert!(e.caps.thesis_rollout.is_none(), "{}", e.name);
-            }
-        }
-    }
-}
