@@ -48,6 +48,9 @@ pub struct Verdict {
     pub evidence: String,
 }
 
+/// One of a method's final test metrics (mean over seeds).
+type Metric = fn(&MethodSummary) -> f64;
+
 /// A metric's value with non-finite values (NaN, +∞) ranked last.
 fn rank(x: f64) -> f64 {
     if x.is_nan() { f64::INFINITY } else { x }
@@ -77,7 +80,7 @@ fn gradients_first(rs: &[MethodSummary]) -> Verdict {
             evidence: "needs a method of each group".into(),
         };
     }
-    let metrics: [(&str, fn(&MethodSummary) -> f64); 3] = [
+    let metrics: [(&str, Metric); 3] = [
         ("failure rate", |r| r.failure_rate.0),
         ("mean", |r| r.mean.0),
         ("p99", |r| r.p99.0),
