@@ -117,7 +117,7 @@ const PLAIN: Capabilities = Capabilities {
 };
 
 macro_rules! power_entry {
-    ($i:expr) => {
+    ($i:expr, $table:expr) => {
         Entry {
             name: dispatch::PRESETS[$i].name,
             constants: Dispatch::constants,
@@ -132,7 +132,7 @@ macro_rules! power_entry {
                 fast_path: false,
                 pictures: Some(|run| crate::plot::power::plot(run, &build_dispatch)),
                 study: None,
-                thesis_rollout: None,
+                thesis_rollout: $table,
             },
         }
     };
@@ -266,9 +266,9 @@ pub fn entries() -> Vec<Entry> {
         search_entry!(0, table_5_1(0.00147, 0.00358)),
         search_entry!(1, None),
         search_entry!(2, table_5_1(0.00461, 0.0107)),
-        power_entry!(0),
-        power_entry!(1),
-        power_entry!(2),
+        power_entry!(0, table_5_1(0.00122, 0.00165)),
+        power_entry!(1, table_5_1(0.0107, 0.0136)),
+        power_entry!(2, None),
         formation_entry!(0, table_5_1(0.0326, 0.0543)),
         formation_entry!(1, table_5_1(0.628, 0.714)),
     ]
@@ -382,6 +382,36 @@ pub fn bind_in(name: &str, case: Option<&Path>, overrides: &[(String, f64)]) -> 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Table 5.1 of the thesis, seconds per rollout (w/o AD, w/ AD): every
+    /// system of the table declares its row, and the systems it does not
+    /// list declare none.
+    #[test]
+    fn every_system_of_table_5_1_declares_its_row() {
+        let table = [
+            ("power-14", 0.00122, 0.00165),
+            ("power-57", 0.0107, 0.0136),
+            ("formation-5", 0.0326, 0.0543),
+            ("formation-10", 0.628, 0.714),
+            ("search-3v5", 0.00147, 0.00358),
+            ("search-12v20", 0.00461, 0.0107),
+        ];
+        for (name, without_ad, with_ad) in table {
+            assert_eq!(
+                entry(name).unwrap().caps.thesis_rollout,
+                Some(ThesisRollout {
+                    without_ad,
+                    with_ad
+                }),
+                "{name}"
+            );
+        }
+        for e in entries() {
+            if !table.iter().any(|t| t.0 == e.name) {
+                assert!(e.caps.thesis_rollout.is_none(), "{}", e.name);
+            }
+        }
+    }
 
     #[test]
     fn every_entry_declares_its_capabilities_and_builds_its_kernels() {
