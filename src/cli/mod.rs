@@ -35,6 +35,7 @@ pub mod output;
 pub mod plot;
 pub mod powerflow;
 pub mod predict;
+pub mod render;
 pub mod run;
 pub mod sample;
 pub mod sample_prior;
@@ -88,6 +89,8 @@ pub enum Command {
     Compare(compare::CompareArgs),
     /// SVG pictures of a run (or of every run of a compare folder).
     Plot(plot::PlotArgs),
+    /// One camera frame of a vision system (depth and colour, PNG and CSV).
+    Render(render::RenderArgs),
 }
 
 /// Parses the command line, runs the subcommand and returns the exit code.
@@ -117,6 +120,7 @@ pub fn main() -> i32 {
         Command::Explain(a) => explain::run(a),
         Command::Compare(a) => compare::run(a),
         Command::Plot(a) => plot::run(a),
+        Command::Render(a) => render::run(a),
     };
     match res {
         Ok(()) => 0,

@@ -1,0 +1,94 @@
+//! The `f32` value path: marching, shading and shadows all in single
+//! precision on a scene lowered to `f32` once, no implicit step (its value
+//! is t_N anyway), and threads over frames and rows. Each pixel is computed
+//! alone, so the images do not depend on the number of threads. Tests check
+//! it against the `f64` reference (`tests/render_fast.rs`).
+
+use super::camera::Camera;
+use super::frame::RenderConfig;
+use super::image::{CHANNELS, Image};
+use super::march::march;
+use super::scene::Scene;
+use super::shade::{fog, shadow};
+use super::vec;
+use crate::ad::Real;
+use rayon::prelude::*;
+
+/// [depth, R, G, B] of one pixel in `f32`.
+#[inline]
+fn pixel(
+    scene: &Scene<f32>,
+    cam: &Camera<f32>,
+    cfg: &RenderConfig,
+    i: usize,
+    j: usize,
+) -> [f32; 4] {
+    let r = cam.ray(i, j, cfg.height, cfg.width);
+    let t = march(scene, cam.origin, r, cfg.march_steps, cfg.t_max);
+    let p = vec::axpy(cam.origin, t, r);
+    let zeta = t * vec::dot(r, cam.forward);
+    let depth = if (zeta as f64) < cfg.z_max { zeta } else { 0.0 };
+    let mut rgb = fog(p, scene.colour(p));
+    if let Some(l) = scene.light {
+        let eta = shadow(scene, p, l);
+        rgb = rgb.map(|c| eta * c);
+    }
+    [depth, rgb[0], rgb[1], rgb[2]]
+}
+
+/// Renders one frame in `f32`, rows over threads.
+pub fn render_f32(scene: &Scene<f64>, cam: &Camera<f64>, cfg: &RenderConfig) -> Image<f32> {
+    let s = scene.map(&|x: f64| x as f32);
+    let c = cam.map(&|x: f64| x as f32);
+    let (h, w) = (cfg.height, cfg.width);
+    let mut img = Image::filled(h, w, 0.0f32);
+    let rows: Vec<Vec<[f32; CHANNELS]>> = (0..h)
+        .into_par_iter()
+        .map(|i| (0..w).map(|j| pixel(&s, &c, cfg, i, j)).collect())
+        .collect();
+    fill(&mut img, &rows);
+    img
+}
+
+/// Renders a batch of frames in `f32`, frames over threads (each frame on
+/// one thread, which keeps its scene in that core's cache).
+pub fn render_batch_f32(
+    frames: &[(Scene<f64>, Camera<f64>)],
+    cfg: &RenderConfig,
+) -> Vec<Image<f32>> {
+    frames
+        .par_iter()
+        .map(|(scene, cam)| {
+            let s = scene.map(&|x: f64| x as f32);
+            let c = cam.map(&|x: f64| x as f32);
+            let rows: Vec<Vec<[f32; CHANNELS]>> = (0..cfg.height)
+                .map(|i| (0..cfg.width).map(|j| pixel(&s, &c, cfg, i, j)).collect())
+                .collect();
+            let mut img = Image::filled(cfg.height, cfg.width, 0.0f32);
+            fill(&mut img, &rows);
+            img
+        })
+        .collect()
+}
+
+fn fill(img: &mut Image<f32>, rows: &[Vec<[f32; CHANNELS]>]) {
+    for (i, row) in rows.iter().enumerate() {
+        for (j, px) in row.iter().enumerate() {
+            for (ch, v) in px.iter().enumerate() {
+                img.set(ch, i, j, *v);
+            }
+        }
+    }
+}
+
+/// The largest absolute difference between an `f32` image and a reference
+/// image of any scalar type, per channel.
+pub fn max_abs_diff<R: Real>(a: &Image<f32>, b: &Image<R>) -> [f64; CHANNELS] {
+    let mut m = [0.0f64; CHANNELS];
+    let n = a.height * a.width;
+    for (k, (x, y)) in a.data.iter().zip(&b.data).enumerate() {
+        let d = (*x as f64 - y.value()).abs();
+        m[k / n] = m[k / n].max(d);
+    }
+    m
+}
