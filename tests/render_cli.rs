@@ -1,0 +1,85 @@
+//! `failmode render`: the files it writes, what they hold, and its errors.
+
+#[path = "common/command.rs"]
+mod command;
+
+use command::{failmode, stderr, tmp};
+
+#[test]
+fn render_highway_writes_the_ego_cameras_frame() {
+    let d = tmp("render", "highway");
+    let o = failmode(&["render", "highway", "--out", d.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in ["depth.png", "colour.png", "depth.csv", "rgb.csv"] {
+        assert!(d.join(f).is_file(), "{f} missing");
+    }
+    let png = std::fs::read(d.join("colour.png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    assert_eq!(&png[12..16], b"IHDR");
+    assert_eq!(u32::from_be_bytes(png[16..20].try_into().unwrap()), 32);
+    let depth: Vec<Vec<f64>> = std::fs::read_to_string(d.join("depth.csv"))
+        .unwrap()
+        .lines()
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(depth.len(), 32);
+    assert!(depth.iter().all(|r| r.len() == 32));
+    // Sky above the horizon (rows 0–15 look up), road below it.
+    assert!(depth[..15].iter().flatten().all(|&z| z == 0.0));
+    assert!(depth[31].iter().all(|&z| z > 0.0 && z < 2.0));
+    // Car 1 is 10 m ahead in the ego's lane: its rear (the chassis'
+    // rounded face 2.15 + √(0.1² − 10⁻³) m behind its centre) fills the
+    // middle columns of the row just below the horizon.
+    let rear = 10.0 - 2.15 - (0.01f64 - 1e-3).sqrt();
+    assert!((depth[17][15] - rear).abs() < 1e-6, "car depth {}", depth[17][15]);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn render_reads_a_state_and_refuses_bad_input() {
+    let d = tmp("render", "inputs");
+    std::fs::create_dir_all(&d).unwrap();
+    let state = d.join("state.txt");
+    std::fs::write(&state, "-10, 0.5, 1 # x y z\n0.2\n").unwrap();
+    let out = d.join("frame");
+    let o = failmode(&[
+        "render",
+        "drone",
+        "--state",
+        state.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(out.join("depth.csv").is_file());
+
+    let o = failmode(&["render", "boat", "--out", d.join("x").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("unknown scene `boat`"), "{}", stderr(&o));
+    assert!(!d.join("x").exists(), "no folder for bad input");
+
+    let o = failmode(&[
+        "render",
+        "highway",
+        "--state",
+        state.to_str().unwrap(),
+        "--out",
+        d.join("y").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("has 4 numbers, but the highway state has 12"), "{}", stderr(&o));
+    assert!(!d.join("y").exists());
+
+    std::fs::write(&state, "1 2\nthree\n").unwrap();
+    let o = failmode(&[
+        "render",
+        "grasp-box",
+        "--exogenous",
+        state.to_str().unwrap(),
+        "--out",
+        d.join("z").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("line 2: `three` is not a finite number"), "{}", stderr(&o));
+    let _ = std::fs::remove_dir_all(&d);
+}
