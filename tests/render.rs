@@ -121,8 +121,8 @@ fn sphere_depth_and_derivatives_are_closed_form() {
             let q = vec::sub(vec::scale(t, ray), centre);
             let qr = vec::dot(q, ray);
             let dt = [q[0] / qr, q[1] / qr, r / qr];
-            for k in 0..3 {
-                let want = dt[k] * ray[0];
+            for (k, dtk) in dt.iter().enumerate() {
+                let want = dtk * ray[0];
                 assert!(
                     (d.d[k] - want).abs() < 1e-6,
                     "({i},{j}) lane {k}: {} vs {want}",

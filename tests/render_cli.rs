@@ -31,7 +31,11 @@ fn render_highway_writes_the_ego_cameras_frame() {
     // rounded face 2.15 + √(0.1² − 10⁻³) m behind its centre) fills the
     // middle columns of the row just below the horizon.
     let rear = 10.0 - 2.15 - (0.01f64 - 1e-3).sqrt();
-    assert!((depth[17][15] - rear).abs() < 1e-6, "car depth {}", depth[17][15]);
+    assert!(
+        (depth[17][15] - rear).abs() < 1e-6,
+        "car depth {}",
+        depth[17][15]
+    );
     let _ = std::fs::remove_dir_all(&d);
 }
 
@@ -55,7 +59,11 @@ fn render_reads_a_state_and_refuses_bad_input() {
 
     let o = failmode(&["render", "boat", "--out", d.join("x").to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("unknown scene `boat`"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("unknown scene `boat`"),
+        "{}",
+        stderr(&o)
+    );
     assert!(!d.join("x").exists(), "no folder for bad input");
 
     let o = failmode(&[
@@ -67,7 +75,11 @@ fn render_reads_a_state_and_refuses_bad_input() {
         d.join("y").to_str().unwrap(),
     ]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("has 4 numbers, but the highway state has 12"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("has 4 numbers, but the highway state has 12"),
+        "{}",
+        stderr(&o)
+    );
     assert!(!d.join("y").exists());
 
     std::fs::write(&state, "1 2\nthree\n").unwrap();
@@ -80,6 +92,10 @@ fn render_reads_a_state_and_refuses_bad_input() {
         d.join("z").to_str().unwrap(),
     ]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("line 2: `three` is not a finite number"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("line 2: `three` is not a finite number"),
+        "{}",
+        stderr(&o)
+    );
     let _ = std::fs::remove_dir_all(&d);
 }

@@ -29,27 +29,52 @@ fn fixtures() -> Vec<Fixture> {
         f(
             "highway_turned",
             Highway,
-            vec![-100.0, -2.0, 0.1, 10.0, -92.0, -3.5, 0.3, 7.0, -84.0, 2.0, -0.2, 8.0],
+            vec![
+                -100.0, -2.0, 0.1, 10.0, -92.0, -3.5, 0.3, 7.0, -84.0, 2.0, -0.2, 8.0,
+            ],
             None,
             32,
         ),
-        f("intersection_start", Intersection, Intersection.start_state(), None, 32),
+        f(
+            "intersection_start",
+            Intersection,
+            Intersection.start_state(),
+            None,
+            32,
+        ),
         f(
             "drone_windy",
             Drone,
             vec![-10.0, 0.5, 1.2, 0.1],
-            Some(vec![-7.0, -2.5, -6.0, 2.0, -4.5, 0.0, -3.0, -2.0, -2.0, 3.0, 0.3, -0.2]),
+            Some(vec![
+                -7.0, -2.5, -6.0, 2.0, -4.5, 0.0, -3.0, -2.0, -2.0, 3.0, 0.3, -0.2,
+            ]),
             32,
         ),
         // The grasp fixtures are 32 × 32 (the system's camera is 64 × 64) to
         // keep the committed files small.
-        f("grasp_box", GraspBox, vec![], Some(vec![0.05, -0.1, 1.2, -0.3]), 32),
-        f("grasp_mug", GraspMug, vec![], Some(vec![0.0, 0.1, 2.0, -0.8]), 32),
+        f(
+            "grasp_box",
+            GraspBox,
+            vec![],
+            Some(vec![0.05, -0.1, 1.2, -0.3]),
+            32,
+        ),
+        f(
+            "grasp_mug",
+            GraspMug,
+            vec![],
+            Some(vec![0.0, 0.1, 2.0, -0.8]),
+            32,
+        ),
     ]
 }
 
 fn read_fixture(name: &str, n: usize) -> Vec<[f64; CHANNELS]> {
-    let path = format!("{}/tests/fixtures/render/{name}.csv", env!("CARGO_MANIFEST_DIR"));
+    let path = format!(
+        "{}/tests/fixtures/render/{name}.csv",
+        env!("CARGO_MANIFEST_DIR")
+    );
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
     let mut lines = text.lines();
     assert_eq!(lines.next(), Some("depth,r,g,b"), "{path}: header");
@@ -91,7 +116,11 @@ fn frames_match_the_numpy_renderer() {
         }
         eprintln!("{}: largest |Rust − NumPy| per channel {worst:?}", f.name);
         assert!(worst[0] < 1e-8, "{}: depth differs by {}", f.name, worst[0]);
-        assert!(worst[1..].iter().all(|&w| w < 1e-9), "{}: colour differs by {worst:?}", f.name);
+        assert!(
+            worst[1..].iter().all(|&w| w < 1e-9),
+            "{}: colour differs by {worst:?}",
+            f.name
+        );
         // Something is in view: not every pixel is a miss.
         assert!(want.iter().filter(|p| p[0] > 0.0).count() > cfg.height * cfg.width / 10);
     }
@@ -106,6 +135,10 @@ fn the_f32_path_matches_the_f64_reference() {
         let worst = max_abs_diff(&fast, &reference);
         eprintln!("{}: f32 vs f64 worst per channel {worst:?}", f.name);
         assert!(worst[0] < 1e-4, "{}: f32 depth off by {}", f.name, worst[0]);
-        assert!(worst[1..].iter().all(|&w| w < 2e-3), "{}: f32 colour off by {worst:?}", f.name);
+        assert!(
+            worst[1..].iter().all(|&w| w < 2e-3),
+            "{}: f32 colour off by {worst:?}",
+            f.name
+        );
     }
 }

@@ -14,26 +14,46 @@ use super::vec;
 use crate::ad::Real;
 use rayon::prelude::*;
 
-/// [depth, R, G, B] of one pixel in `f32`.
+/// [depth, R, G, B] of one pixel, marched and shaded in the plain type `P`.
 #[inline]
-fn pixel(
-    scene: &Scene<f32>,
-    cam: &Camera<f32>,
+fn pixel<P: Real>(
+    scene: &Scene<P>,
+    cam: &Camera<P>,
     cfg: &RenderConfig,
     i: usize,
     j: usize,
-) -> [f32; 4] {
+) -> [P; 4] {
     let r = cam.ray(i, j, cfg.height, cfg.width);
     let t = march(scene, cam.origin, r, cfg.march_steps, cfg.t_max);
     let p = vec::axpy(cam.origin, t, r);
     let zeta = t * vec::dot(r, cam.forward);
-    let depth = if (zeta as f64) < cfg.z_max { zeta } else { 0.0 };
+    let depth = if zeta.value() < cfg.z_max {
+        zeta
+    } else {
+        P::zero()
+    };
     let mut rgb = fog(p, scene.colour(p));
     if let Some(l) = scene.light {
         let eta = shadow(scene, p, l);
         rgb = rgb.map(|c| eta * c);
     }
     [depth, rgb[0], rgb[1], rgb[2]]
+}
+
+/// Renders one frame on the calling thread with every step in `P` (no
+/// implicit step, so values only): `f32` for speed, or a counting scalar
+/// to measure the work of a frame.
+pub fn render_values<P: Real>(scene: &Scene<P>, cam: &Camera<P>, cfg: &RenderConfig) -> Image<P> {
+    let mut img = Image::filled(cfg.height, cfg.width, P::zero());
+    for i in 0..cfg.height {
+        for j in 0..cfg.width {
+            let px = pixel(scene, cam, cfg, i, j);
+            for (ch, v) in px.into_iter().enumerate() {
+                img.set(ch, i, j, v);
+            }
+        }
+    }
+    img
 }
 
 /// Renders one frame in `f32`, rows over threads.

@@ -69,7 +69,7 @@ pub fn implicit_step<R: Real>(
         d: [rv[k]],
     });
     let c = slopes.dist(pd).d[0];
-    let floored = !(c <= SLOPE_FLOOR);
+    let floored = c > SLOPE_FLOOR || c.is_nan();
     let c_floor = if floored { SLOPE_FLOOR } else { c };
     let tn = R::cst(t_n);
     let f_tilde = scene.dist(vec::axpy(o, tn, r));
