@@ -27,6 +27,7 @@ pub mod memory;
 pub(crate) mod naga_check;
 pub mod phase;
 pub mod power;
+pub mod render;
 pub mod search;
 pub mod shaders;
 pub mod system;
