@@ -183,6 +183,7 @@ fn main() {
             ));
         }
     }
+    let gpu = gpu_fps(&a);
     if a.json {
         let items: Vec<String> = rows
             .iter()
@@ -195,7 +196,15 @@ fn main() {
                 )
             })
             .collect();
-        println!("{{\"threads\":{threads},\"rows\":[{}]}}", items.join(","));
+        let g: Vec<String> = gpu
+            .iter()
+            .map(|(n, f)| format!("{{\"size\":{n},\"gpu_fps\":{f:.1}}}"))
+            .collect();
+        println!(
+            "{{\"threads\":{threads},\"rows\":[{}],\"gpu\":[{}]}}",
+            items.join(","),
+            g.join(",")
+        );
         return;
     }
     println!(
@@ -218,4 +227,42 @@ fn main() {
             d as f64 / 1e9
         );
     }
+    for (n, f) in gpu {
+        println!("GPU (f32 values, shadows on) {n}x{n}: {f:.1} frames/s");
+    }
+}
+
+/// Frames per second of the GPU kernel, value only, at 32 × 32 and 64 × 64
+/// (empty without the `gpu` feature or an adapter).
+#[cfg(feature = "gpu")]
+fn gpu_fps(a: &Args) -> Vec<(usize, f64)> {
+    use failmode::backend::gpu::GpuEngine;
+    use failmode::backend::gpu::device::Want;
+    use failmode::backend::gpu::render::render_gpu;
+    let Ok(Some(engine)) = GpuEngine::open(Want::Any, false) else {
+        return Vec::new();
+    };
+    let (name, _) = engine.gpu.describe();
+    println!("GPU adapter: {name}");
+    [32usize, 64]
+        .into_iter()
+        .map(|size| {
+            let cfg = RenderConfig {
+                height: size,
+                width: size,
+                ..highway::CONFIG
+            };
+            let f = fps(a.batch, a.secs, |states| {
+                let frames: Vec<_> = states.iter().map(|s| build::<f64>(s, true)).collect();
+                let imgs = render_gpu(&engine, &frames, &cfg).expect("GPU render");
+                imgs.iter().map(|i| i.data[0] as f64).sum()
+            });
+            (size, f)
+        })
+        .collect()
+}
+
+#[cfg(not(feature = "gpu"))]
+fn gpu_fps(_: &Args) -> Vec<(usize, f64)> {
+    Vec::new()
 }

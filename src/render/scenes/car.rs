@@ -53,6 +53,7 @@ pub const WHEELS: [[f64; 3]; 4] = [
 /// The cab's −0.25 m offset is along the world x axis, not the car's
 /// (kept from the reference scene).
 pub fn push_car<R: Real>(scene: &mut Scene<R>, pose: &CarPose<R>, rgb: [f64; 3]) {
+    let start = scene.shapes.len();
     let rot = vec::rot_z(pose.psi);
     let c = R::cst;
     scene.push_flat(
@@ -80,7 +81,14 @@ pub fn push_car<R: Real>(scene: &mut Scene<R>, pose: &CarPose<R>, rgb: [f64; 3])
             rgb255(45, 48, 71),
         );
     }
+    // Every part lies within 3 m of (x, y, 1) (the chassis' corners, rounding
+    // included, are 2.75 m away; the cab's, with its world-x offset, 2.8 m).
+    let end = scene.shapes.len();
+    scene.group(start, end, [pose.x, pose.y, R::one()], CAR_BALL);
 }
+
+/// Radius of the ball around (x, y, 1) that holds a car.
+pub const CAR_BALL: f64 = 3.0;
 
 /// Appends a wall: a rounded box of rounding 0.3 with the given centre and
 /// extent, in the walls' brown.
