@@ -1,3 +1,4 @@
+#![cfg(feature = "gpu")]
 //! The GPU renderer (shaders/render.wgsl) against the CPU `f64` reference
 //! on fresh random poses of every scene: the `f32` error of depth and colour.
 
