@@ -28,6 +28,7 @@ pub(crate) mod naga_check;
 pub mod nn;
 pub mod phase;
 pub mod power;
+pub mod render;
 pub mod search;
 pub mod shaders;
 pub mod system;
