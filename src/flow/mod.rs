@@ -14,6 +14,17 @@
 //! Every implementation ([`ConditionalFlow`]) is batched over rows and uses
 //! one context for the whole batch, which is how the objectives of chapter 6
 //! call it (one label per term).
+//!
+//! The implementations: [`nsf::Nsf`], the conditional neural spline flow
+//! (masked autoregressive conditioners [`made`], rational-quadratic splines
+//! [`rqs`], weights files [`store`]).
+
+pub mod made;
+pub mod nsf;
+pub mod rqs;
+pub mod store;
+
+pub use nsf::{Nsf, NsfConfig};
 
 /// A conditional density q_φ(x | c) on R^D with a context c ∈ R^K, and its
 /// reparameterised sampler, with vector–Jacobian products.
