@@ -1,0 +1,139 @@
+//! Speed of the conditional neural spline flow's evaluations: the flow work
+//! of one CALNF training step.
+//!
+//! Measures, for a seeded `Nsf` (hidden (64, 64), 3 transforms, 8 bins) on
+//! `--rows` rows with one context:
+//!
+//! - `log_prob` alone;
+//! - `log_prob` + `log_prob_vjp` (parameters and context): the density term
+//!   of a training step (two-moons: 1,000 rows, D = 2, K = 5);
+//! - `rsample_and_log_prob` + `rsample_vjp`: a reparameterised term (the KL
+//!   balance term, the pathwise ELBO of an inverse problem).
+//!
+//! Run: `cargo bench --bench flow -- [--dim 2] [--context 5] [--rows 1000]
+//! [--reps 30] [--threads N]`. Figures are medians over `--reps`
+//! repetitions after one warm-up, in milliseconds, wall-clock and process
+//! CPU time.
+
+use failmode::flow::{ConditionalFlow, Nsf, NsfConfig};
+use failmode::rng::Philox;
+use std::time::Instant;
+
+struct Args {
+    dim: usize,
+    context: usize,
+    rows: usize,
+    reps: usize,
+    threads: usize,
+}
+
+fn parse() -> Args {
+    let mut a = Args {
+        dim: 2,
+        context: 5,
+        rows: 1000,
+        reps: 30,
+        threads: 0,
+    };
+    let argv: Vec<String> = std::env::args().skip(1).collect();
+    let mut i = 0;
+    while i < argv.len() {
+        let val = |i: usize| -> usize {
+            argv.get(i + 1)
+                .and_then(|v| v.parse().ok())
+                .unwrap_or_else(|| panic!("{} needs a whole number", argv[i]))
+        };
+        match argv[i].as_str() {
+            "--dim" => a.dim = val(i),
+            "--context" => a.context = val(i),
+            "--rows" => a.rows = val(i),
+            "--reps" => a.reps = val(i),
+            "--threads" => a.threads = val(i),
+            "--bench" => {
+                i += 1;
+                continue;
+            }
+            other => panic!("unknown flag {other}"),
+        }
+        i += 2;
+    }
+    a
+}
+
+/// CPU seconds of the whole process (all threads) so far.
+fn cpu_seconds() -> f64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes one timespec through a valid pointer.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut ts) };
+    assert_eq!(rc, 0);
+    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
+}
+
+/// Medians over `reps` of (wall ms, process CPU ms) after one warm-up. On
+/// a loaded machine the CPU time is the better guide to a quiet wall time
+/// (one thread: about equal).
+fn median_ms(reps: usize, mut f: impl FnMut()) -> (f64, f64) {
+    f();
+    let mut wall = Vec::with_capacity(reps);
+    let mut cpu = Vec::with_capacity(reps);
+    for _ in 0..reps {
+        let (s, c) = (Instant::now(), cpu_seconds());
+        f();
+        wall.push(s.elapsed().as_secs_f64() * 1e3);
+        cpu.push((cpu_seconds() - c) * 1e3);
+    }
+    let med = |mut v: Vec<f64>| {
+        v.sort_by(|a, b| a.partial_cmp(b).unwrap());
+        v[v.len() / 2]
+    };
+    (med(wall), med(cpu))
+}
+
+fn main() {
+    let a = parse();
+    if a.threads > 0 {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(a.threads)
+            .build_global()
+            .unwrap();
+    }
+    let (d, k, n) = (a.dim, a.context, a.rows);
+    let flow = Nsf::new(NsfConfig::new(d, k), 0).unwrap();
+    let mut x = vec![0.0; n * d];
+    Philox::new(1, 0, 0, 1).normals(&mut x);
+    let mut c = vec![0.0; k];
+    c[0] = 1.0;
+    let w = vec![1.0 / n as f64; n];
+    let np = flow.params().len();
+    let mut lp = vec![0.0; n];
+    let t_lp = median_ms(a.reps, || flow.log_prob(&x, &c, &mut lp));
+    let t_lp_vjp = median_ms(a.reps, || {
+        flow.log_prob(&x, &c, &mut lp);
+        let mut dp = vec![0.0; np];
+        let mut dc = vec![0.0; k];
+        flow.log_prob_vjp(&x, &c, &w, &mut dp, None, Some(&mut dc));
+    });
+    let mut u = vec![0.0; n * d];
+    let mut lq = vec![0.0; n];
+    let ub = vec![0.0; n * d];
+    let t_rs = median_ms(a.reps, || {
+        flow.rsample_and_log_prob(&x, &c, &mut u, &mut lq);
+        let mut dp = vec![0.0; np];
+        let mut dc = vec![0.0; k];
+        flow.rsample_vjp(&x, &c, &ub, &w, &mut dp, Some(&mut dc));
+    });
+    println!(
+        "nsf D={d} K={k} rows={n} params={np} threads={} (median wall ms / CPU ms)",
+        rayon::current_num_threads()
+    );
+    for (name, (wall, cpu)) in [
+        ("log_prob", t_lp),
+        ("log_prob + log_prob_vjp", t_lp_vjp),
+        ("rsample_and_log_prob + rsample_vjp", t_rs),
+    ] {
+        println!("  {name:<36} {wall:>9.2} {cpu:>9.2}");
+    }
+}
