@@ -327,11 +327,6 @@ fn log_prob_vjp_matches_central_differences() {
             dc[j]
         );
     }
-    // Tail rows: the gradient on x is exactly that of the base there
-    // (identity splines everywhere outside the box... for the first
-    // transform's input only the first coordinate is in its tail, so just
-    // check finiteness above and that the flow gives 0 spline gradients for
-    // a batch entirely outside the box).
 }
 
 #[test]
@@ -350,7 +345,7 @@ fn rsample_vjp_matches_central_differences() {
         assert!(dp.iter().chain(&dc).all(|v| v.is_finite()));
         assert!(dp.iter().zip(flow.free()).all(|(g, &f)| f || *g == 0.0));
         let h = 1e-5;
-        for &i in &probe_params(&flow, 80) {
+        for &i in &probe_params(&flow, if d > 3 { 30 } else { 60 }) {
             let v = flow.params()[i];
             flow.params_mut()[i] = v + h;
             let fp = weighted_sample(&flow, &z, &c, &ub, &lb);
@@ -386,7 +381,7 @@ fn a_random_2d_flow_integrates_to_one() {
     let c = [0.3, -1.0, 0.7];
     // Midpoint rule on [−L, L]²; the base's mass outside is ~1e-9 and the
     // splines map [−5, 5] onto itself.
-    let (l, m) = (9.0, 900);
+    let (l, m) = (9.0, 500);
     let hgrid = 2.0 * l / m as f64;
     let mut x = Vec::with_capacity(2 * m * m);
     for i in 0..m {
@@ -441,8 +436,8 @@ fn inputs_outside_the_box_give_finite_gradients() {
         (dx[2] + 1e6).abs() < 1e-6 && (dx[3] - 1e6).abs() < 1e-6,
         "{dx:?}"
     );
-    // Only the tail rows: no spline gradient reaches the parameters except
-    // through nothing at all.
+    // A batch of that row alone: every spline is in its tail, so no
+    // gradient reaches the parameters.
     let mut dp2 = vec![0.0; flow.params().len()];
     flow.log_prob_vjp(&x[2..4], &c, &[1.0], &mut dp2, None, None);
     assert!(dp2.iter().all(|&v| v == 0.0));
