@@ -16,8 +16,11 @@
 //! [`write_pictures`]. Nothing here looks a system up by name: a new system
 //! with pictures adds its plotter module and names it in its registry entry.
 
+pub mod bars;
 pub mod behaviour;
+pub mod boxplot;
 pub mod certificate;
+pub mod certificates;
 pub mod chart;
 pub mod convergence;
 pub mod formation;
@@ -25,6 +28,7 @@ pub mod histogram;
 pub mod network;
 pub mod overconfidence;
 pub mod power;
+pub mod samplers;
 pub mod satellite;
 pub mod search;
 

@@ -4,13 +4,16 @@
 //! [`crate::plot`]'s.
 
 pub mod certificate;
+pub mod certificates;
 pub mod compare;
 pub mod csv;
 pub mod design;
+pub mod design_ablation;
 pub mod files;
 pub mod manifest;
 pub mod power;
 pub mod radium;
+pub mod samplers;
 pub mod satellite;
 
 pub use files::{OutDir, write_atomic};

@@ -5,12 +5,14 @@
 //! This module parses, calls [`crate::algo::compare::satellite`] and prints.
 //! It writes `compare.csv` (one row per method), `seeds.csv` (one row per
 //! method and seed), `trajectories.svg` (Fig. 4.4: the median-robustness
-//! design of the first method under its worst attack and its dataset) and
-//! `manifest.json`.
+//! design of the first method under its worst attack and its dataset),
+//! `boxplots.svg` (Figs. 4.2–4.3: robustness under attack and CPU time per
+//! method, one box each) and `manifest.json`.
 
 use super::{CompareArgs, study_defaults};
 use crate::algo::compare::satellite::{self, Adversary, Method, StudyOptions};
 use crate::error::{Error, Result};
+use crate::plot::boxplot::{self, BoxPanel};
 use crate::plot::satellite::trajectories_svg;
 use crate::report::OutDir;
 use crate::report::satellite as files;
@@ -36,6 +38,42 @@ fn build_study_system(
         }
     }
     build(c)
+}
+
+/// Figs. 4.2–4.3: per method, the robustness under attack over the seeds
+/// (ρ = 0 dashed: below it the design is falsified) and the CPU time of its
+/// optimisation.
+fn boxplots_svg(system: &str, methods: &[Method], outcomes: &[satellite::Outcome]) -> String {
+    let per = |f: &dyn Fn(&satellite::Outcome) -> f64| -> Vec<(String, Vec<f64>)> {
+        methods
+            .iter()
+            .map(|m| {
+                let name = m.name();
+                let v = outcomes
+                    .iter()
+                    .filter(|o| o.method == name)
+                    .map(f)
+                    .collect();
+                (name, v)
+            })
+            .collect()
+    };
+    let seeds = outcomes.iter().map(|o| o.seed).max().map_or(0, |s| s + 1);
+    boxplot::svg(
+        &format!("{system}: {seeds} seeds per method"),
+        &[
+            BoxPanel {
+                title: "robustness ρ under attack".into(),
+                reference: Some(0.0),
+                boxes: per(&|o| o.robustness),
+            },
+            BoxPanel {
+                title: "CPU time of the optimisation (s)".into(),
+                reference: None,
+                boxes: per(&|o| o.cpu_seconds),
+            },
+        ],
+    )
 }
 
 /// Runs the counterexample study of `compare` into `out_path`: `constants`
@@ -87,6 +125,10 @@ pub fn run(
     let compare_csv = files::compare_csv(&a.system, &opts.methods, &outcomes);
     out.write("compare.csv", &compare_csv)?;
     out.write("seeds.csv", files::seeds_csv(&outcomes))?;
+    out.write(
+        "boxplots.svg",
+        boxplots_svg(&a.system, &opts.methods, &outcomes),
+    )?;
     if let Some(pick) = satellite::median_outcome(&outcomes, &opts.methods[0]) {
         out.write("trajectories.svg", trajectories_svg(&sc.0, pick, &a.system))?;
     }

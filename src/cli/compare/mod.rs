@@ -16,7 +16,11 @@
 //! per rollout with and without gradients) and every run's folder under
 //! `runs/ALGO-seedS/` (which `failmode plot` draws).
 
+pub mod certificates;
 pub mod counterexample;
+pub mod design_ablation;
+pub mod samplers;
+pub mod studies;
 
 use super::common::Common;
 use super::flags::{RadiumFlags, ResumeFlags};
@@ -93,6 +97,9 @@ pub struct CompareArgs {
     /// Where to compute.
     #[command(flatten)]
     pub engine: crate::cli::common::EngineFlags,
+    /// The studies of chapters 3 and 5 that are not RADIUM sweeps (`--study`).
+    #[command(flatten)]
+    pub study: studies::StudyFlags,
 }
 
 /// Whole-sweep progress: a bar on a terminal, a line per finished run and per
@@ -185,6 +192,9 @@ pub fn run(a: &CompareArgs) -> Result<()> {
         .clone()
         .or_else(|| a.out.clone())
         .unwrap_or_default();
+    if let Some(name) = &a.study.study {
+        return studies::run(a, name, &out_path);
+    }
     let entry = registry::entry(&a.system)?;
     if let Some(Study::Counterexample(build)) = entry.caps.study {
         return counterexample::run(a, &out_path, entry.constants, build);
