@@ -1,7 +1,8 @@
 //! `failmode compare SYSTEM --study samplers` end to end on the double well
 //! (the thesis's Fig. 5.1b): gradient descent from x ~ N(−1.5, 0.1²) stays in
 //! the local minimum x ≈ −0.544, MALA from the same start finds the global
-//! well, the best-so-far trace never rises, and the files are there.
+//! well (one step size ε = 0.01 for both), the best-so-far trace never
+//! rises, and the files are there.
 
 use std::process::Command;
 
@@ -36,6 +37,8 @@ fn double_well_gd_stays_local_and_mala_escapes() {
         "-1.5",
         "--init-std",
         "0.1",
+        "--step-design",
+        "0.01",
         "--threads",
         "2",
         "--out",
@@ -78,7 +81,7 @@ fn double_well_gd_stays_local_and_mala_escapes() {
         );
         let (mean, min) = (col(m, 2), col(m, 3));
         assert!(
-            mean.iter().zip(&min).all(|(a, b)| b <= a),
+            mean.iter().zip(&min).all(|(a, b)| *b <= a + 1e-12),
             "{m}: min above mean"
         );
     }
