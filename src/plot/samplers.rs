@@ -102,7 +102,7 @@ pub fn landscape_svg(
             y1 = y1.max(y);
         }
     }
-    if !(y1 > y0) {
+    if y1.partial_cmp(&y0) != Some(std::cmp::Ordering::Greater) {
         y1 = y0 + 1.0;
     }
     let pad = 0.05 * (y1 - y0);

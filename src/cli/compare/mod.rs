@@ -99,7 +99,7 @@ pub struct CompareArgs {
     pub engine: crate::cli::common::EngineFlags,
     /// The studies of chapters 3 and 5 that are not RADIUM sweeps (`--study`).
     #[command(flatten)]
-    pub study: studies::StudyFlags,
+    pub study: Box<studies::StudyFlags>,
 }
 
 /// Whole-sweep progress: a bar on a terminal, a line per finished run and per
