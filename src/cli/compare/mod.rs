@@ -192,8 +192,11 @@ pub fn run(a: &CompareArgs) -> Result<()> {
         .clone()
         .or_else(|| a.out.clone())
         .unwrap_or_default();
-    if let Some(name) = &a.study.study {
-        return studies::run(a, name, &out_path);
+    match a.study.study.as_deref() {
+        Some("certificates") => return certificates::run(a, &out_path),
+        Some("design-ablation") => return design_ablation::run(a, &out_path),
+        Some(_) => return samplers::run(a, &out_path),
+        None => {}
     }
     let entry = registry::entry(&a.system)?;
     if let Some(Study::Counterexample(build)) = entry.caps.study {

@@ -1,5 +1,6 @@
-//! `failmode compare SYSTEM --study NAME`: the studies of chapters 3 and 5
-//! that are not RADIUM sweeps, each a thin runner of its own:
+//! `failmode compare SYSTEM --study NAME`: the flags and shared helpers of
+//! the studies of chapters 3 and 5 that are not RADIUM sweeps, each a thin
+//! runner of its own:
 //!
 //! * `certificates` ([`super::certificates`], Fig. 3.5b): the system's
 //!   nominal design and each `--design` certified on the same draws, one
@@ -17,7 +18,6 @@
 
 use super::CompareArgs;
 use crate::error::Result;
-use std::path::Path;
 
 /// The flags of the studies.
 #[derive(clap::Args, Debug, Default)]
@@ -68,15 +68,6 @@ pub struct StudyFlags {
     /// samplers: draw the one-dimensional landscape with θ in degrees.
     #[arg(long)]
     pub degrees: bool,
-}
-
-/// Runs the study `name` of `compare` into `out`.
-pub fn run(a: &CompareArgs, name: &str, out: &Path) -> Result<()> {
-    match name {
-        "certificates" => super::certificates::run(a, out),
-        "design-ablation" => super::design_ablation::run(a, out),
-        _ => super::samplers::run(a, out),
-    }
 }
 
 /// The seeds of a study: `--seed`, `--seed`+1, … (`--seeds`, default `n`).
