@@ -98,7 +98,7 @@ pub struct AblationOptions {
 pub struct AblationRun {
     /// The variant's name.
     pub variant: &'static str,
-    /// The seed.
+    /// Its run seed (keys the training and test samples).
     pub seed: u64,
     /// λ it optimised with.
     pub lambda: f64,
