@@ -12,6 +12,9 @@
 //! [`crate::report::compare`]'s, pictures [`crate::plot`]'s.
 
 pub mod orderings;
+pub mod certificates;
+pub mod design_ablation;
+pub mod samplers;
 pub mod satellite;
 pub mod simtime;
 pub mod stress;
