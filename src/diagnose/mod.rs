@@ -9,3 +9,9 @@
 //! a gradient with respect to the latents.
 
 pub mod latent;
+pub mod calnf;
+pub mod objective;
+pub mod optimiser;
+pub mod problem;
+pub mod stream;
+pub mod subsample;

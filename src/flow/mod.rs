@@ -69,3 +69,5 @@ pub trait ConditionalFlow: Send + Sync {
         d_c: Option<&mut [f64]>,
     );
 }
+
+pub mod cnf;
