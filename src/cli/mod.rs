@@ -25,12 +25,14 @@ pub mod bench;
 pub mod certify;
 pub mod common;
 pub mod compare;
+pub mod diagnose;
 pub mod eval;
 pub mod explain;
 pub mod flags;
 pub mod gev;
 pub mod list;
 pub mod optimize;
+pub mod posterior;
 pub mod output;
 pub mod plot;
 pub mod powerflow;
@@ -38,6 +40,7 @@ pub mod predict;
 pub mod run;
 pub mod sample;
 pub mod sample_prior;
+pub mod score;
 pub mod stl;
 pub mod stress;
 
@@ -88,6 +91,12 @@ pub enum Command {
     Compare(compare::CompareArgs),
     /// SVG pictures of a run (or of every run of a compare folder).
     Plot(plot::PlotArgs),
+    /// Diagnose observed anomalies with calibrated normalizing flows (thesis chapter 6).
+    Diagnose(Box<diagnose::DiagnoseArgs>),
+    /// Samples of a trained diagnosis flow at the nominal, calibrated or a subset label.
+    Posterior(posterior::PosteriorArgs),
+    /// Likelihood-ratio anomaly scores of points under a trained diagnosis flow.
+    Score(score::ScoreArgs),
 }
 
 /// Parses the command line, runs the subcommand and returns the exit code.
@@ -117,6 +126,9 @@ pub fn main() -> i32 {
         Command::Explain(a) => explain::run(a),
         Command::Compare(a) => compare::run(a),
         Command::Plot(a) => plot::run(a),
+        Command::Diagnose(a) => diagnose::run(a),
+        Command::Posterior(a) => posterior::run(a),
+        Command::Score(a) => score::run(a),
     };
     match res {
         Ok(()) => 0,

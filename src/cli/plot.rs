@@ -20,6 +20,13 @@ pub struct PlotArgs {
 
 /// Runs the command.
 pub fn run(a: &PlotArgs) -> Result<()> {
+    // A diagnosis folder (`failmode diagnose`) has its own pictures.
+    if super::diagnose::is_diagnose_folder(&a.dir) {
+        for f in super::diagnose::plot(&a.dir, a.out.as_deref())? {
+            outln!("wrote {}", f.display());
+        }
+        return Ok(());
+    }
     let dirs: Vec<PathBuf> = if a.dir.join("manifest.json").is_file() {
         vec![a.dir.clone()]
     } else if a.dir.join("runs").is_dir() {

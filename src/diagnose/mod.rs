@@ -15,3 +15,7 @@ pub mod optimiser;
 pub mod problem;
 pub mod stream;
 pub mod subsample;
+pub mod two_moons;
+pub mod conjugate;
+pub mod density;
+pub mod flows;

@@ -20,6 +20,7 @@ pub mod behaviour;
 pub mod certificate;
 pub mod chart;
 pub mod convergence;
+pub mod diagnose;
 pub mod formation;
 pub mod histogram;
 pub mod network;

@@ -7,6 +7,7 @@ pub mod certificate;
 pub mod compare;
 pub mod csv;
 pub mod design;
+pub mod diagnose;
 pub mod files;
 pub mod manifest;
 pub mod power;

@@ -1,0 +1,104 @@
+//! `failmode posterior DIR --label nominal|calibrated|subset:I --count N`:
+//! samples of a trained diagnosis flow q(· | c) (thesis §6.2) at the nominal
+//! label 0_K, the calibrated label c* or a subset's one-hot label e_I, as CSV
+//! with the problem's column names on standard output (or `--out FILE`).
+
+use crate::diagnose::flows::AnyFlow;
+use crate::error::{Error, Result};
+use crate::flow::ConditionalFlow;
+use crate::report::diagnose::{SeedManifest, samples_csv};
+use crate::rng::Philox;
+use std::path::PathBuf;
+
+/// Flags of `failmode posterior`.
+#[derive(clap::Args, Debug)]
+pub struct PosteriorArgs {
+    /// A diagnosis folder (`failmode diagnose --out`) or one of its seed folders.
+    pub dir: PathBuf,
+    /// nominal, calibrated or subset:I (0-based).
+    #[arg(long, default_value = "calibrated")]
+    pub label: String,
+    /// Number of samples.
+    #[arg(long, default_value_t = 1000)]
+    pub count: usize,
+    /// Which training seed of a sweep folder.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Seed of the base noise of the samples.
+    #[arg(long, default_value_t = 0)]
+    pub sample_seed: u64,
+    /// Write the CSV here instead of standard output.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// `count` samples of q(· | `label`), base noise from Philox (seed, chain =
+/// `chain`, step = sample, stream POSTERIOR), in chunks.
+pub fn draw(flow: &AnyFlow, label: &[f64], count: usize, seed: u64, chain: u32) -> Vec<f64> {
+    use rayon::prelude::*;
+    let d = flow.dim();
+    let mut u = vec![0.0; count * d];
+    u.par_chunks_mut(256 * d).enumerate().for_each(|(b, chunk)| {
+        let n = chunk.len() / d;
+        let mut z = vec![0.0; n * d];
+        for r in 0..n {
+            Philox::new(seed, chain, (b * 256 + r) as u32, crate::diagnose::stream::POSTERIOR)
+                .normals(&mut z[r * d..(r + 1) * d]);
+        }
+        let mut lq = vec![0.0; n];
+        flow.rsample_and_log_prob(&z, label, chunk, &mut lq);
+    });
+    u
+}
+
+/// The label a `--label` value names, with the chain its samples draw from.
+pub fn parse_label(text: &str, m: &SeedManifest, k: usize) -> Result<(Vec<f64>, u32)> {
+    match text {
+        "nominal" => Ok((vec![0.0; k], 0)),
+        "calibrated" => Ok((m.vector("eval_label"), 1)),
+        _ => {
+            let i = text
+                .strip_prefix("subset:")
+                .and_then(|i| i.parse::<usize>().ok())
+                .ok_or_else(|| {
+                    Error::input(format!(
+                        "--label {text}: expected nominal, calibrated or subset:I"
+                    ))
+                })?;
+            if i >= k {
+                return Err(Error::input(format!(
+                    "--label {text}: the run has {k} subset labels (0 … {})",
+                    k.saturating_sub(1)
+                )));
+            }
+            let mut e = vec![0.0; k];
+            e[i] = 1.0;
+            Ok((e, 2 + i as u32))
+        }
+    }
+}
+
+/// Runs the command.
+pub fn run(a: &PosteriorArgs) -> Result<()> {
+    let dir = super::diagnose::seed_folder(&a.dir, a.seed)?;
+    let m = SeedManifest::read(&dir)?;
+    let flow = super::diagnose::load_flow(&dir)?;
+    let k = flow.context_dim();
+    let (label, chain) = parse_label(&a.label, &m, k)?;
+    if label.len() != k {
+        return Err(Error::input(format!(
+            "{}: the manifest's label has {} entries, the flow {k}",
+            dir.display(),
+            label.len()
+        )));
+    }
+    let u = draw(&flow, &label, a.count, a.sample_seed, chain);
+    let csv = samples_csv(&m.names(), &u);
+    match &a.out {
+        Some(p) => crate::report::write_atomic(p, csv.as_bytes()),
+        None => {
+            out!("{csv}");
+            Ok(())
+        }
+    }
+}
