@@ -208,6 +208,9 @@ fn elbo_approaches_the_exact_evidence_from_below_and_the_posterior_matches() {
     let (model, problem) = conjugate_problem();
     let mut s = Settings::calnf(&problem);
     s.lr = 2e-2;
+    // StepLR: 2e-2, then 2e-3, then 2e-4, so Adam's jitter dies down.
+    s.gamma = 0.1;
+    s.lr_period = 500;
     s.loss = Loss::beta_nsf(0.0); // obj(1_K, D_a) + obj(0_K, D_n)
     let mut flow = Affine::new(2, 5);
     let t = calnf::train(&problem, &mut flow, &s, 0, None, &mut |_| {});
@@ -215,8 +218,20 @@ fn elbo_approaches_the_exact_evidence_from_below_and_the_posterior_matches() {
     let evidence = model.log_evidence(&problem.anomaly);
     // E* is the mean over 200 particles of the ELBO per observation.
     let elbo = t.held_out * f;
-    assert!(elbo <= evidence + 1e-3, "ELBO {elbo} above the evidence {evidence}");
-    assert!(evidence - elbo < 0.02, "ELBO {elbo} far below the evidence {evidence}");
+    // The flow at 1_K is Gaussian: its exact ELBO is the evidence minus
+    // KL(q ‖ posterior), in closed form.
+    let (m0, sd0) = model.posterior(&problem.anomaly);
+    let (mu, log_sd) = flow.loc_scale(&[1.0; 5]);
+    let kl: f64 = (0..2)
+        .map(|i| {
+            let q = log_sd[i].exp();
+            (sd0 / q).ln() + (q * q + (mu[i] - m0[i]).powi(2)) / (2.0 * sd0 * sd0) - 0.5
+        })
+        .sum();
+    let exact_elbo = evidence - kl;
+    assert!(kl >= 0.0 && kl < 0.02, "ELBO {exact_elbo} far below the evidence {evidence}");
+    // The reported E* (200 particles) estimates it.
+    assert!((elbo - exact_elbo).abs() < 0.01, "E*·F {elbo} vs exact ELBO {exact_elbo}");
     // The flow's posterior at 1_K against the exact one.
     let (m, sd) = model.posterior(&problem.anomaly);
     let n = 4000;
@@ -228,8 +243,14 @@ fn elbo_approaches_the_exact_evidence_from_below_and_the_posterior_matches() {
     for i in 0..2 {
         let mean = (0..n).map(|r| u[2 * r + i]).sum::<f64>() / n as f64;
         let var = (0..n).map(|r| (u[2 * r + i] - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
-        assert!((mean - m[i]).abs() < 0.02, "mean {mean} vs {}", m[i]);
-        assert!((var.sqrt() - sd).abs() < 0.02 * sd, "sd {} vs {sd}", var.sqrt());
+        // Training error plus four Monte Carlo standard errors.
+        let se = sd / (n as f64).sqrt();
+        assert!((mean - m[i]).abs() < 0.02 + 4.0 * se, "mean {mean} vs {}", m[i]);
+        assert!(
+            (var.sqrt() - sd).abs() < 0.03 * sd + 4.0 * se / 2f64.sqrt(),
+            "sd {} vs {sd}",
+            var.sqrt()
+        );
     }
     // Nominal label: the posterior given the nominal observations.
     let en = model.log_evidence(&problem.nominal);

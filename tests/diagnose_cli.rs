@@ -8,7 +8,7 @@ mod command;
 use command::{failmode, stderr, tmp};
 use std::path::Path;
 
-const SMALL: &[&str] = &["--flow", "cnf", "--hidden", "8", "--ode-steps", "2", "--steps", "6", "--samples", "20", "--threads", "1"];
+const SMALL: &[&str] = &["--flow", "cnf", "--hidden", "8", "--ode-steps", "2", "--steps", "6", "--samples", "20"];
 
 fn diagnose(out: &Path, extra: &[&str]) -> std::process::Output {
     let mut args = vec!["diagnose", "two-moons", "--out", out.to_str().unwrap()];
@@ -38,7 +38,7 @@ fn curve_without_seconds(dir: &Path) -> String {
 #[test]
 fn the_same_run_twice_writes_the_same_bytes() {
     let (a, b) = (tmp("diagnose", "det-a"), tmp("diagnose", "det-b"));
-    let oa = diagnose(&a, &[]);
+    let oa = diagnose(&a, &["--threads", "1"]);
     assert!(oa.status.success(), "{}", stderr(&oa));
     let ob = diagnose(&b, &["--threads", "2"]);
     assert!(ob.status.success(), "{}", stderr(&ob));

@@ -347,8 +347,9 @@ impl Cnf {
         a0
     }
 
-    /// The field and its exact divergence at time t: (g, tr ∂g/∂x) per row.
-    fn field(&self, t: f64, x: &[f64], c: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    /// The field and its exact divergence at time t: (g, tr ∂g/∂x) per row,
+    /// with the activations for a backward pass.
+    fn field_acts(&self, t: f64, x: &[f64], c: &[f64]) -> (Vec<f64>, Vec<f64>, Acts) {
         let d = self.dim;
         let n = x.len() / d;
         let acts = self.forward(self.inputs(t, x, c), n, true);
@@ -361,23 +362,27 @@ impl Cnf {
                 tr[r] += acts.out[(r * ch + 1 + j) * d + j];
             }
         }
+        (g, tr, acts)
+    }
+
+    /// The field and its exact divergence at time t.
+    fn field(&self, t: f64, x: &[f64], c: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        let (g, tr, _) = self.field_acts(t, x, c);
         (g, tr)
     }
 
-    /// Pulls (ḡ, τ̄) at (t, x) back: adds to `d_params` and `d_c`, returns x̄.
+    /// Pulls (ḡ, τ̄) back through the field evaluation `acts`: adds to
+    /// `d_params` and `d_c`, returns x̄.
     fn field_vjp(
         &self,
-        t: f64,
-        x: &[f64],
-        c: &[f64],
+        acts: &Acts,
         g_bar: &[f64],
         tr_bar: &[f64],
         d_params: &mut [f64],
         d_c: &mut [f64],
     ) -> Vec<f64> {
         let d = self.dim;
-        let n = x.len() / d;
-        let acts = self.forward(self.inputs(t, x, c), n, true);
+        let n = acts.n;
         let ch = acts.ch;
         let mut ob = vec![0.0; n * ch * d];
         for r in 0..n {
@@ -386,7 +391,7 @@ impl Cnf {
                 ob[(r * ch + 1 + j) * d + j] = tr_bar[r];
             }
         }
-        let a0b = self.backward(&acts, &ob, d_params);
+        let a0b = self.backward(acts, &ob, d_params);
         let i = EMBED + d + self.context;
         let mut xb = vec![0.0; n * d];
         for r in 0..n {
@@ -446,34 +451,35 @@ impl Cnf {
         for s in (0..self.steps).rev() {
             let t = t0 + h * s as f64;
             let x0 = &states[s];
-            // Recompute the stages.
-            let (k1, _) = self.field(t, x0, c);
+            // Recompute the stages, keeping their activations.
+            let (k1, _, a1) = self.field_acts(t, x0, c);
             let x2: Vec<f64> = x0.iter().zip(&k1).map(|(a, k)| a + 0.5 * h * k).collect();
-            let (k2, _) = self.field(t + 0.5 * h, &x2, c);
+            let (k2, _, a2) = self.field_acts(t + 0.5 * h, &x2, c);
             let x3: Vec<f64> = x0.iter().zip(&k2).map(|(a, k)| a + 0.5 * h * k).collect();
-            let (k3, _) = self.field(t + 0.5 * h, &x3, c);
+            let (k3, _, a3) = self.field_acts(t + 0.5 * h, &x3, c);
             let x4: Vec<f64> = x0.iter().zip(&k3).map(|(a, k)| a + h * k).collect();
+            let (_, _, a4) = self.field_acts(t + h, &x4, c);
             let k1b: Vec<f64> = xb.iter().map(|v| h / 6.0 * v).collect();
             let mut k2b: Vec<f64> = xb.iter().map(|v| h / 3.0 * v).collect();
             let mut k3b = k2b.clone();
             let k4b = k1b.clone();
             let mut k1b = k1b;
-            let x4b = self.field_vjp(t + h, &x4, c, &k4b, &tb1, d_params, d_c);
+            let x4b = self.field_vjp(&a4, &k4b, &tb1, d_params, d_c);
             for q in 0..xb.len() {
                 xb[q] += x4b[q];
                 k3b[q] += h * x4b[q];
             }
-            let x3b = self.field_vjp(t + 0.5 * h, &x3, c, &k3b, &tb2, d_params, d_c);
+            let x3b = self.field_vjp(&a3, &k3b, &tb2, d_params, d_c);
             for q in 0..xb.len() {
                 xb[q] += x3b[q];
                 k2b[q] += 0.5 * h * x3b[q];
             }
-            let x2b = self.field_vjp(t + 0.5 * h, &x2, c, &k2b, &tb2, d_params, d_c);
+            let x2b = self.field_vjp(&a2, &k2b, &tb2, d_params, d_c);
             for q in 0..xb.len() {
                 xb[q] += x2b[q];
                 k1b[q] += 0.5 * h * x2b[q];
             }
-            let x1b = self.field_vjp(t, x0, c, &k1b, &tb1, d_params, d_c);
+            let x1b = self.field_vjp(&a1, &k1b, &tb1, d_params, d_c);
             for q in 0..xb.len() {
                 xb[q] += x1b[q];
             }
