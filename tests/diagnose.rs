@@ -3,10 +3,13 @@
 //! conjugate-Gaussian problem whose evidence and posterior are exact, the
 //! two-moons ceiling against Monte Carlo, and determinism of training.
 
+// Oracles index several arrays in lockstep.
+#![allow(clippy::needless_range_loop)]
+
 use failmode::diagnose::calnf::{self, Loss, Settings};
 use failmode::diagnose::conjugate::Conjugate;
 use failmode::diagnose::latent::NoiseKey;
-use failmode::diagnose::objective::{Elbo, Objective};
+use failmode::diagnose::objective::Elbo;
 use failmode::diagnose::optimiser::{Adam, clip_grad_norm};
 use failmode::diagnose::problem::{Defaults, Problem};
 use failmode::diagnose::two_moons;
@@ -45,7 +48,14 @@ impl Affine {
         (mu, s)
     }
     /// Adds ∂/∂(μ, s) cotangents into the parameter and context gradients.
-    fn pull(&self, c: &[f64], mu_bar: &[f64], s_bar: &[f64], dp: &mut [f64], dc: Option<&mut [f64]>) {
+    fn pull(
+        &self,
+        c: &[f64],
+        mu_bar: &[f64],
+        s_bar: &[f64],
+        dp: &mut [f64],
+        dc: Option<&mut [f64]>,
+    ) {
         let (d, k) = (self.d, self.k);
         let off = d * (1 + k);
         let mut dc = dc;
@@ -56,7 +66,8 @@ impl Affine {
                 dp[d + i * k + j] += mu_bar[i] * c[j];
                 dp[off + d + i * k + j] += s_bar[i] * c[j];
                 if let Some(g) = dc.as_deref_mut() {
-                    g[j] += mu_bar[i] * self.p[d + i * k + j] + s_bar[i] * self.p[off + d + i * k + j];
+                    g[j] +=
+                        mu_bar[i] * self.p[d + i * k + j] + s_bar[i] * self.p[off + d + i * k + j];
                 }
             }
         }
@@ -89,7 +100,15 @@ impl ConditionalFlow for Affine {
                 .sum();
         }
     }
-    fn log_prob_vjp(&self, x: &[f64], c: &[f64], w: &[f64], dp: &mut [f64], d_x: Option<&mut [f64]>, d_c: Option<&mut [f64]>) {
+    fn log_prob_vjp(
+        &self,
+        x: &[f64],
+        c: &[f64],
+        w: &[f64],
+        dp: &mut [f64],
+        d_x: Option<&mut [f64]>,
+        d_c: Option<&mut [f64]>,
+    ) {
         let (mu, s) = self.loc_scale(c);
         let d = self.d;
         let mut mb = vec![0.0; d];
@@ -120,7 +139,15 @@ impl ConditionalFlow for Affine {
             }
         }
     }
-    fn rsample_vjp(&self, z: &[f64], c: &[f64], ub: &[f64], lqb: &[f64], dp: &mut [f64], d_c: Option<&mut [f64]>) {
+    fn rsample_vjp(
+        &self,
+        z: &[f64],
+        c: &[f64],
+        ub: &[f64],
+        lqb: &[f64],
+        dp: &mut [f64],
+        d_c: Option<&mut [f64]>,
+    ) {
         let (_, s) = self.loc_scale(c);
         let d = self.d;
         let mut mb = vec![0.0; d];
@@ -151,7 +178,12 @@ fn adam_matches_torch_steps_computed_independently() {
         a.step(&mut p, g);
         a.scheduler_step();
         for i in 0..3 {
-            assert!((p[i] - e[i]).abs() <= 2.0 * f64::EPSILON * e[i].abs(), "{} vs {}", p[i], e[i]);
+            assert!(
+                (p[i] - e[i]).abs() <= 2.0 * f64::EPSILON * e[i].abs(),
+                "{} vs {}",
+                p[i],
+                e[i]
+            );
         }
     }
     let mut g = [3.0, 4.0, 12.0];
@@ -229,9 +261,15 @@ fn elbo_approaches_the_exact_evidence_from_below_and_the_posterior_matches() {
         })
         .sum();
     let exact_elbo = evidence - kl;
-    assert!(kl >= 0.0 && kl < 0.02, "ELBO {exact_elbo} far below the evidence {evidence}");
+    assert!(
+        (0.0..0.02).contains(&kl),
+        "ELBO {exact_elbo} far below the evidence {evidence}"
+    );
     // The reported E* (200 particles) estimates it.
-    assert!((elbo - exact_elbo).abs() < 0.01, "E*·F {elbo} vs exact ELBO {exact_elbo}");
+    assert!(
+        (elbo - exact_elbo).abs() < 0.01,
+        "E*·F {elbo} vs exact ELBO {exact_elbo}"
+    );
     // The flow's posterior at 1_K against the exact one.
     let (m, sd) = model.posterior(&problem.anomaly);
     let n = 4000;
@@ -245,7 +283,11 @@ fn elbo_approaches_the_exact_evidence_from_below_and_the_posterior_matches() {
         let var = (0..n).map(|r| (u[2 * r + i] - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
         // Training error plus four Monte Carlo standard errors.
         let se = sd / (n as f64).sqrt();
-        assert!((mean - m[i]).abs() < 0.02 + 4.0 * se, "mean {mean} vs {}", m[i]);
+        assert!(
+            (mean - m[i]).abs() < 0.02 + 4.0 * se,
+            "mean {mean} vs {}",
+            m[i]
+        );
         assert!(
             (var.sqrt() - sd).abs() < 0.03 * sd + 4.0 * se / 2f64.sqrt(),
             "sd {} vs {sd}",
@@ -258,7 +300,12 @@ fn elbo_approaches_the_exact_evidence_from_below_and_the_posterior_matches() {
         &flow,
         &[0.0; 5],
         &problem.nominal,
-        NoiseKey { seed: 9, step: 0, term: 0, particle: 0 },
+        NoiseKey {
+            seed: 9,
+            step: 0,
+            term: 0,
+            particle: 0,
+        },
         None,
     ) * 6.0;
     assert!(v <= en + 5e-2 && en - v < 0.1, "{v} vs {en}");
@@ -272,7 +319,12 @@ fn elbo_gradient_matches_finite_differences() {
         *p = 0.1 * ((i * 7 % 11) as f64 - 5.0) / 5.0;
     }
     let c = [0.3, -0.2, 0.5, 0.1, 0.9];
-    let key = NoiseKey { seed: 3, step: 1, term: 2, particle: 0 };
+    let key = NoiseKey {
+        seed: 3,
+        step: 1,
+        term: 2,
+        particle: 0,
+    };
     let mut gp = vec![0.0; flow.p.len()];
     let mut gc = vec![0.0; 5];
     problem.objective.eval(
@@ -280,7 +332,11 @@ fn elbo_gradient_matches_finite_differences() {
         &c,
         &problem.anomaly,
         key,
-        Some(failmode::diagnose::objective::Grad { weight: 1.0, d_params: &mut gp, d_c: Some(&mut gc) }),
+        Some(failmode::diagnose::objective::Grad {
+            weight: 1.0,
+            d_params: &mut gp,
+            d_c: Some(&mut gc),
+        }),
     );
     let e = 1e-6;
     for q in 0..flow.p.len() {
@@ -291,17 +347,29 @@ fn elbo_gradient_matches_finite_differences() {
         let fd = (problem.objective.eval(&a, &c, &problem.anomaly, key, None)
             - problem.objective.eval(&b, &c, &problem.anomaly, key, None))
             / (2.0 * e);
-        assert!((fd - gp[q]).abs() < 1e-6 * (1.0 + fd.abs()), "φ[{q}] {fd} vs {}", gp[q]);
+        assert!(
+            (fd - gp[q]).abs() < 1e-6 * (1.0 + fd.abs()),
+            "φ[{q}] {fd} vs {}",
+            gp[q]
+        );
     }
     for j in 0..5 {
         let mut ca = c;
         ca[j] += e;
         let mut cb = c;
         cb[j] -= e;
-        let fd = (problem.objective.eval(&flow, &ca, &problem.anomaly, key, None)
-            - problem.objective.eval(&flow, &cb, &problem.anomaly, key, None))
+        let fd = (problem
+            .objective
+            .eval(&flow, &ca, &problem.anomaly, key, None)
+            - problem
+                .objective
+                .eval(&flow, &cb, &problem.anomaly, key, None))
             / (2.0 * e);
-        assert!((fd - gc[j]).abs() < 1e-6 * (1.0 + fd.abs()), "c[{j}] {fd} vs {}", gc[j]);
+        assert!(
+            (fd - gc[j]).abs() < 1e-6 * (1.0 + fd.abs()),
+            "c[{j}] {fd} vs {}",
+            gc[j]
+        );
     }
 }
 
@@ -325,7 +393,11 @@ fn kl_balance_gradient_matches_finite_differences() {
         let mut y = flow.clone();
         y.p[q] -= e;
         let fd = (kl(&x, None) - kl(&y, None)) / (2.0 * e);
-        assert!((fd - gp[q]).abs() < 1e-6 * (1.0 + fd.abs()), "φ[{q}] {fd} vs {}", gp[q]);
+        assert!(
+            (fd - gp[q]).abs() < 1e-6 * (1.0 + fd.abs()),
+            "φ[{q}] {fd} vs {}",
+            gp[q]
+        );
     }
 }
 
@@ -349,7 +421,11 @@ fn calnf_training_is_deterministic_and_the_label_moves() {
     assert_eq!(t1.held_out.to_bits(), t2.held_out.to_bits());
     assert_ne!(t1.label, vec![0.2; 5]);
     assert_eq!(t1.curve.len(), 40);
-    assert!(t1.curve.iter().all(|r| r.loss.is_finite() && r.kl.is_finite()));
+    assert!(
+        t1.curve
+            .iter()
+            .all(|r| r.loss.is_finite() && r.kl.is_finite())
+    );
     // Sub-steps: 40 (one per step) + 3 extra at steps 0, 20 and 39.
     assert_eq!(t1.skipped, 0);
 }
@@ -366,11 +442,22 @@ fn two_moons_ceiling_agrees_with_monte_carlo_over_the_held_out_anomalies() {
     let n = lp.len() as f64;
     let mean = lp.iter().sum::<f64>() / n;
     let se = (lp.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0) / n).sqrt();
-    assert!((mean - ceiling).abs() < 4.0 * se, "MC {mean} ± {se} vs quadrature {ceiling}");
+    assert!(
+        (mean - ceiling).abs() < 4.0 * se,
+        "MC {mean} ± {se} vs quadrature {ceiling}"
+    );
     // A thin ring: about log π + ½ log(2πe·0.01) nats, less at the ends.
     assert!(ceiling < -0.2 && ceiling > -0.5, "{ceiling}");
     // The sets: sizes and which half-moon.
-    assert_eq!((p.nominal.len(), p.anomaly.len(), p.anomaly_eval.len(), p.nominal_eval.len()), (1000, 20, 1000, 1000));
+    assert_eq!(
+        (
+            p.nominal.len(),
+            p.anomaly.len(),
+            p.anomaly_eval.len(),
+            p.nominal_eval.len()
+        ),
+        (1000, 20, 1000, 1000)
+    );
     let a = p.objective.points(&p.anomaly).expect("points");
     let mean_y: f64 = a.chunks(2).map(|r| r[1]).sum::<f64>() / 20.0;
     assert!(mean_y < 0.0, "anomalies sit on the lower half-moon");

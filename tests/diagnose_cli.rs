@@ -8,7 +8,18 @@ mod command;
 use command::{failmode, stderr, tmp};
 use std::path::Path;
 
-const SMALL: &[&str] = &["--flow", "cnf", "--hidden", "8", "--ode-steps", "2", "--steps", "6", "--samples", "20"];
+const SMALL: &[&str] = &[
+    "--flow",
+    "cnf",
+    "--hidden",
+    "8",
+    "--ode-steps",
+    "2",
+    "--steps",
+    "6",
+    "--samples",
+    "20",
+];
 
 fn diagnose(out: &Path, extra: &[&str]) -> std::process::Output {
     let mut args = vec!["diagnose", "two-moons", "--out", out.to_str().unwrap()];
@@ -42,18 +53,33 @@ fn the_same_run_twice_writes_the_same_bytes() {
     assert!(oa.status.success(), "{}", stderr(&oa));
     let ob = diagnose(&b, &["--threads", "2"]);
     assert!(ob.status.success(), "{}", stderr(&ob));
-    for f in ["flow.json", "label.csv", "posterior-nominal.csv", "posterior-calibrated.csv"] {
+    for f in [
+        "flow.json",
+        "label.csv",
+        "posterior-nominal.csv",
+        "posterior-calibrated.csv",
+    ] {
         assert_eq!(
             std::fs::read(a.join("seed-0").join(f)).unwrap(),
             std::fs::read(b.join("seed-0").join(f)).unwrap(),
             "{f}"
         );
     }
-    assert_eq!(curve_without_seconds(&a.join("seed-0")), curve_without_seconds(&b.join("seed-0")));
+    assert_eq!(
+        curve_without_seconds(&a.join("seed-0")),
+        curve_without_seconds(&b.join("seed-0"))
+    );
     let curve = std::fs::read_to_string(a.join("seed-0/curve.csv")).unwrap();
     assert_eq!(curve.lines().count(), 7);
     // posterior and score read the folder back.
-    let p = failmode(&["posterior", a.to_str().unwrap(), "--label", "subset:2", "--count", "5"]);
+    let p = failmode(&[
+        "posterior",
+        a.to_str().unwrap(),
+        "--label",
+        "subset:2",
+        "--count",
+        "5",
+    ]);
     assert!(p.status.success(), "{}", stderr(&p));
     let text = String::from_utf8_lossy(&p.stdout);
     assert_eq!(text.lines().next(), Some("x0,x1"));
@@ -63,10 +89,18 @@ fn the_same_run_twice_writes_the_same_bytes() {
     assert!(stderr(&bad).contains("subset:9"));
     let data = a.join("points.csv");
     std::fs::write(&data, "x0,x1\n0.5,-0.2\n-0.5,0.3\n").unwrap();
-    let s = failmode(&["score", a.to_str().unwrap(), "--data", data.to_str().unwrap()]);
+    let s = failmode(&[
+        "score",
+        a.to_str().unwrap(),
+        "--data",
+        data.to_str().unwrap(),
+    ]);
     assert!(s.status.success(), "{}", stderr(&s));
     let text = String::from_utf8_lossy(&s.stdout);
-    assert_eq!(text.lines().next(), Some("score,log_q_anomaly,log_q_nominal"));
+    assert_eq!(
+        text.lines().next(),
+        Some("score,log_q_anomaly,log_q_nominal")
+    );
     for l in text.lines().skip(1) {
         let v: Vec<f64> = l.split(',').map(|f| f.parse().unwrap()).collect();
         assert!((v[0] - (v[1] - v[2])).abs() < 1e-12);
@@ -110,21 +144,51 @@ fn bad_csv_is_an_input_error_naming_file_line_and_column() {
     std::fs::write(&ano, "a,b\n0.1,0.2\n0.3,oops\n").unwrap();
     let out = d.join("run");
     let o = failmode(&[
-        "diagnose", "density", "--nominal", nom.to_str().unwrap(), "--anomaly", ano.to_str().unwrap(),
-        "--out", out.to_str().unwrap(), "--flow", "cnf",
+        "diagnose",
+        "density",
+        "--nominal",
+        nom.to_str().unwrap(),
+        "--anomaly",
+        ano.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--flow",
+        "cnf",
     ]);
     assert_eq!(o.status.code(), Some(2));
     let e = stderr(&o);
-    assert!(e.contains("anomaly.csv:3") && e.contains("column 2") && e.contains("oops"), "{e}");
+    assert!(
+        e.contains("anomaly.csv:3") && e.contains("column 2") && e.contains("oops"),
+        "{e}"
+    );
     assert!(!out.exists(), "no folder for refused input");
     std::fs::write(&ano, "a,b,c\n0.1,0.2,0.3\n").unwrap();
     let o = failmode(&[
-        "diagnose", "density", "--nominal", nom.to_str().unwrap(), "--anomaly", ano.to_str().unwrap(),
-        "--out", out.to_str().unwrap(), "--flow", "cnf",
+        "diagnose",
+        "density",
+        "--nominal",
+        nom.to_str().unwrap(),
+        "--anomaly",
+        ano.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--flow",
+        "cnf",
     ]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("3 columns, expected 2"), "{}", stderr(&o));
-    let o = failmode(&["diagnose", "density", "--anomaly", ano.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(
+        stderr(&o).contains("3 columns, expected 2"),
+        "{}",
+        stderr(&o)
+    );
+    let o = failmode(&[
+        "diagnose",
+        "density",
+        "--anomaly",
+        ano.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--nominal"));
     let _ = std::fs::remove_dir_all(&d);
@@ -136,14 +200,28 @@ fn a_users_own_density_problem_trains() {
     std::fs::create_dir_all(&d).unwrap();
     let mut nom = String::from("speed,load\n");
     for i in 0..40 {
-        nom.push_str(&format!("{},{}\n", (i as f64 * 0.37).sin(), (i as f64 * 0.91).cos()));
+        nom.push_str(&format!(
+            "{},{}\n",
+            (i as f64 * 0.37).sin(),
+            (i as f64 * 0.91).cos()
+        ));
     }
     let ano = "speed,load\n2.0,2.1\n2.2,1.9\n1.9,2.0\n";
     std::fs::write(d.join("n.csv"), nom).unwrap();
     std::fs::write(d.join("a.csv"), ano).unwrap();
     let out = d.join("run");
-    let mut args = vec!["diagnose", "density", "--nominal", d.join("n.csv").to_str().unwrap().to_string().leak() as &str];
-    args.extend_from_slice(&["--anomaly", d.join("a.csv").to_str().unwrap().to_string().leak(), "--out", out.to_str().unwrap().to_string().leak()]);
+    let mut args = vec![
+        "diagnose",
+        "density",
+        "--nominal",
+        d.join("n.csv").to_str().unwrap().to_string().leak() as &str,
+    ];
+    args.extend_from_slice(&[
+        "--anomaly",
+        d.join("a.csv").to_str().unwrap().to_string().leak(),
+        "--out",
+        out.to_str().unwrap().to_string().leak(),
+    ]);
     args.extend_from_slice(SMALL);
     let o = failmode(&args);
     assert!(o.status.success(), "{}", stderr(&o));

@@ -15,9 +15,9 @@ use crate::diagnose::problem::Problem;
 use crate::diagnose::subsample::Subsample;
 use crate::diagnose::two_moons;
 use crate::error::{Error, Result};
+use crate::flow::ConditionalFlow;
 use crate::report::OutDir;
 use crate::report::csv::fmt_num;
-use crate::flow::ConditionalFlow;
 use crate::report::diagnose::{self as files, SeedManifest};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -167,8 +167,9 @@ pub fn build_problem(a: &DiagnoseArgs) -> Result<Problem> {
         "two-moons" => Ok(two_moons::problem(a.data_seed)),
         "density" => {
             let need = |f: &Option<PathBuf>, flag: &str| {
-                f.clone()
-                    .ok_or_else(|| Error::input(format!("diagnose density: {flag} FILE is required")))
+                f.clone().ok_or_else(|| {
+                    Error::input(format!("diagnose density: {flag} FILE is required"))
+                })
             };
             let (names, nominal) = read_points(&need(&a.nominal, "--nominal")?, None)?;
             let (_, anomaly) = read_points(&need(&a.anomaly, "--anomaly")?, Some(&names))?;
@@ -453,8 +454,14 @@ fn write_seed(
     let k = t.label.len();
     let nominal = super::posterior::draw(flow, &vec![0.0; k], samples, seed, 0);
     let calibrated = super::posterior::draw(flow, &t.eval_label, samples, seed, 1);
-    out.write("posterior-nominal.csv", files::samples_csv(&names, &nominal))?;
-    out.write("posterior-calibrated.csv", files::samples_csv(&names, &calibrated))?;
+    out.write(
+        "posterior-nominal.csv",
+        files::samples_csv(&names, &nominal),
+    )?;
+    out.write(
+        "posterior-calibrated.csv",
+        files::samples_csv(&names, &calibrated),
+    )?;
     // AUROC of the likelihood-ratio score where items are points.
     let auroc = match (
         problem.objective.points(&problem.anomaly_eval),
@@ -525,7 +532,10 @@ fn write_summary(out: &OutDir, seeds: u64) -> Result<()> {
         "seconds_mean": tm,
         "seconds_sd": crate::report::csv::json_num(tsd),
     });
-    out.write("summary.json", serde_json::to_string_pretty(&j).expect("json") + "\n")?;
+    out.write(
+        "summary.json",
+        serde_json::to_string_pretty(&j).expect("json") + "\n",
+    )?;
     outln!(
         "E* over {seeds} seed(s): {} ± {} nats/sample; {:.1} s per seed",
         fmt_num(m),
@@ -587,8 +597,14 @@ pub fn plot(dir: &Path, out: Option<&Path>) -> Result<Vec<PathBuf>> {
                 d.join("curve.csv").display()
             )));
         };
-        let name = d.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-        held.push((name.clone(), t.rows.iter().map(|r| (r[si], r[hi])).collect()));
+        let name = d
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        held.push((
+            name.clone(),
+            t.rows.iter().map(|r| (r[si], r[hi])).collect(),
+        ));
         loss.push((name, t.rows.iter().map(|r| (r[si], r[li])).collect()));
     }
     let mut written = Vec::new();

@@ -38,16 +38,23 @@ pub fn draw(flow: &AnyFlow, label: &[f64], count: usize, seed: u64, chain: u32) 
     use rayon::prelude::*;
     let d = flow.dim();
     let mut u = vec![0.0; count * d];
-    u.par_chunks_mut(256 * d).enumerate().for_each(|(b, chunk)| {
-        let n = chunk.len() / d;
-        let mut z = vec![0.0; n * d];
-        for r in 0..n {
-            Philox::new(seed, chain, (b * 256 + r) as u32, crate::diagnose::stream::POSTERIOR)
+    u.par_chunks_mut(256 * d)
+        .enumerate()
+        .for_each(|(b, chunk)| {
+            let n = chunk.len() / d;
+            let mut z = vec![0.0; n * d];
+            for r in 0..n {
+                Philox::new(
+                    seed,
+                    chain,
+                    (b * 256 + r) as u32,
+                    crate::diagnose::stream::POSTERIOR,
+                )
                 .normals(&mut z[r * d..(r + 1) * d]);
-        }
-        let mut lq = vec![0.0; n];
-        flow.rsample_and_log_prob(&z, label, chunk, &mut lq);
-    });
+            }
+            let mut lq = vec![0.0; n];
+            flow.rsample_and_log_prob(&z, label, chunk, &mut lq);
+        });
     u
 }
 

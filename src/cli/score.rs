@@ -33,12 +33,18 @@ pub fn run(a: &ScoreArgs) -> Result<()> {
     let m = SeedManifest::read(&dir)?;
     let names = m.names();
     let t = crate::report::csv::read(&a.data)?;
-    let header = !t.columns.iter().enumerate().all(|(i, c)| *c == format!("c{i}"));
+    let header = !t
+        .columns
+        .iter()
+        .enumerate()
+        .all(|(i, c)| *c == format!("c{i}"));
     if t.columns.len() != names.len() || (header && t.columns != names) {
         return Err(Error::input(format!(
             "{}:{}: columns {}, expected {} ({})",
             a.data.display(),
-            t.lines.first().map_or(1, |l| if header { l - 1 } else { *l }),
+            t.lines
+                .first()
+                .map_or(1, |l| if header { l - 1 } else { *l }),
             t.columns.join(", "),
             names.len(),
             names.join(", ")
@@ -58,7 +64,12 @@ pub fn run(a: &ScoreArgs) -> Result<()> {
     let ln = log_prob_rows(&flow, &x, &vec![0.0; label.len()]);
     let mut csv = String::from("score,log_q_anomaly,log_q_nominal\n");
     for i in 0..s.len() {
-        csv.push_str(&format!("{},{},{}\n", fmt_num(s[i]), fmt_num(la[i]), fmt_num(ln[i])));
+        csv.push_str(&format!(
+            "{},{},{}\n",
+            fmt_num(s[i]),
+            fmt_num(la[i]),
+            fmt_num(ln[i])
+        ));
     }
     match &a.out {
         Some(p) => crate::report::write_atomic(p, csv.as_bytes()),

@@ -6,8 +6,8 @@
 //!
 //! 1. one label sub-step: g = ∇_c obj(c, D_a), clipped to norm M, an Adam
 //!    step on c (the label's own optimiser);
-//! 2. the flow loss ℒ = (1/K) Σ_k obj(e_k, D_a^k) + obj(0_K, D_n) + obj(c, D_a)
-//!    + w_b·KL̂(q(· | e_a) ‖ q(· | e_b)) with one label pair (a, b) drawn per
+//! 2. the flow loss ℒ = (1/K) Σ_k obj(e_k, D_a^k) + obj(0_K, D_n) + obj(c, D_a) +
+//!    w_b·KL̂(q(· | e_a) ‖ q(· | e_b)) with one label pair (a, b) drawn per
 //!    step (a non-finite KL̂ is dropped for that step); c is held fixed; the
 //!    gradient ∇_φ ℒ is clipped to global norm M, then one Adam step and one
 //!    scheduler step (a non-finite ℒ skips the flow step and is counted);
@@ -238,7 +238,11 @@ pub fn train<F: ConditionalFlow>(
     let s = settings;
     let loss = &s.loss;
     let k = s.context_dim(problem);
-    assert_eq!(flow.context_dim(), k, "the flow's context must have K entries");
+    assert_eq!(
+        flow.context_dim(),
+        k,
+        "the flow's context must have K entries"
+    );
     let obj = problem.objective.as_ref();
     let subsets = subsample::draw(s.subsample, &problem.anomaly, s.labels, seed);
     let np = flow.params().len();
@@ -464,7 +468,15 @@ pub fn train<F: ConditionalFlow>(
         curve.push(rec);
     }
     let ev = eval_label(&c);
-    let held_out = mean_value(problem, flow, &ev, &problem.anomaly_eval, seed, s, term::EVAL);
+    let held_out = mean_value(
+        problem,
+        flow,
+        &ev,
+        &problem.anomaly_eval,
+        seed,
+        s,
+        term::EVAL,
+    );
     let nominal_held_out = mean_value(
         problem,
         flow,

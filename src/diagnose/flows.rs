@@ -117,7 +117,9 @@ impl AnyFlow {
                     *p = u64::from_str_radix(digits, 16)
                         .map(f64::from_bits)
                         .map_err(|_| {
-                            Error::input(format!("{origin}: params: value {j}: `{digits}` is not hexadecimal"))
+                            Error::input(format!(
+                                "{origin}: params: value {j}: `{digits}` is not hexadecimal"
+                            ))
                         })?;
                 }
                 Ok(AnyFlow::Cnf(f))

@@ -8,14 +8,14 @@
 //! model whose log-joint density of latents and data, sampled pathwise, has
 //! a gradient with respect to the latents.
 
-pub mod latent;
 pub mod calnf;
+pub mod conjugate;
+pub mod density;
+pub mod flows;
+pub mod latent;
 pub mod objective;
 pub mod optimiser;
 pub mod problem;
 pub mod stream;
 pub mod subsample;
 pub mod two_moons;
-pub mod conjugate;
-pub mod density;
-pub mod flows;

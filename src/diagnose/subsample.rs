@@ -41,9 +41,14 @@ impl Subsample {
     }
     /// The mode named `s` on the command line.
     pub fn parse(s: &str) -> Option<Subsample> {
-        [Subsample::Bootstrap, Subsample::Half, Subsample::PerPoint, Subsample::None]
-            .into_iter()
-            .find(|m| m.name() == s)
+        [
+            Subsample::Bootstrap,
+            Subsample::Half,
+            Subsample::PerPoint,
+            Subsample::None,
+        ]
+        .into_iter()
+        .find(|m| m.name() == s)
     }
     /// The number of subsets for `k` requested labels over `n_a` anomalies.
     pub fn subset_count(self, k: usize, n_a: usize) -> usize {
@@ -63,9 +68,7 @@ pub fn draw(mode: Subsample, items: &[usize], k: usize, seed: u64) -> Vec<Vec<us
         .map(|s| {
             let mut seq = Philox::new(seed, s as u32, 0, STREAM).sequence();
             match mode {
-                Subsample::Bootstrap => (0..n)
-                    .map(|_| items[index_below(&mut seq, n)])
-                    .collect(),
+                Subsample::Bootstrap => (0..n).map(|_| items[index_below(&mut seq, n)]).collect(),
                 Subsample::Half => {
                     // Partial Fisher–Yates: the first ⌊n/2⌋ of a random permutation.
                     let mut pool: Vec<usize> = items.to_vec();
@@ -98,7 +101,10 @@ mod tests {
         let items: Vec<usize> = (10..30).collect();
         let b = draw(Subsample::Bootstrap, &items, 5, 0);
         assert_eq!(b.len(), 5);
-        assert!(b.iter().all(|s| s.len() == 20 && s.iter().all(|i| items.contains(i))));
+        assert!(
+            b.iter()
+                .all(|s| s.len() == 20 && s.iter().all(|i| items.contains(i)))
+        );
         let h = draw(Subsample::Half, &items, 5, 0);
         for s in &h {
             let mut d = s.clone();

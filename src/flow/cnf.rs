@@ -167,11 +167,7 @@ impl Cnf {
     pub fn new(dim: usize, context: usize, hidden: usize, seed: u64, stream: u32) -> Cnf {
         let l = Layout::new(dim, context, hidden);
         let mut params = vec![0.0; l.len];
-        let blocks = [
-            (l.w1, l.b1, l.i),
-            (l.w2, l.b2, l.h),
-            (l.w3, l.b3, l.h),
-        ];
+        let blocks = [(l.w1, l.b1, l.i), (l.w2, l.b2, l.h), (l.w3, l.b3, l.h)];
         let ends = [l.w2, l.w3, l.len];
         for (layer, (&(w, _b, fan_in), &end)) in blocks.iter().zip(&ends).enumerate() {
             let bound = 1.0 / (fan_in as f64).sqrt();
@@ -667,7 +663,11 @@ mod tests {
             let mut b = f.clone();
             b.params_mut()[q] -= e;
             let fd = (val(&a, &x, &c) - val(&b, &x, &c)) / (2.0 * e);
-            assert!((fd - gp[q]).abs() < 1e-6 * (1.0 + fd.abs()), "φ[{q}]: {fd} vs {}", gp[q]);
+            assert!(
+                (fd - gp[q]).abs() < 1e-6 * (1.0 + fd.abs()),
+                "φ[{q}]: {fd} vs {}",
+                gp[q]
+            );
         }
         for q in 0..4 {
             let mut xa = x;
@@ -709,7 +709,11 @@ mod tests {
             let mut b = f.clone();
             b.params_mut()[q] -= e;
             let fd = (val(&a) - val(&b)) / (2.0 * e);
-            assert!((fd - gp[q]).abs() < 1e-6 * (1.0 + fd.abs()), "φ[{q}]: {fd} vs {}", gp[q]);
+            assert!(
+                (fd - gp[q]).abs() < 1e-6 * (1.0 + fd.abs()),
+                "φ[{q}]: {fd} vs {}",
+                gp[q]
+            );
         }
     }
 

@@ -26,7 +26,8 @@ pub const KIND: &str = "diagnose";
 /// The CSV of a training curve.
 pub fn curve_csv(t: &Training) -> String {
     let k = t.label.len();
-    let mut s = String::from("step,loss,subsets,nominal,anomaly,kl,penalty,grad_norm,held_out,seconds");
+    let mut s =
+        String::from("step,loss,subsets,nominal,anomaly,kl,penalty,grad_norm,held_out,seconds");
     for j in 0..k {
         s.push_str(&format!(",c{j}"));
     }
@@ -149,7 +150,11 @@ impl SeedManifest {
     pub fn names(&self) -> Vec<String> {
         self.json["names"]
             .as_array()
-            .map(|a| a.iter().filter_map(|v| v.as_str().map(String::from)).collect())
+            .map(|a| {
+                a.iter()
+                    .filter_map(|v| v.as_str().map(String::from))
+                    .collect()
+            })
             .unwrap_or_default()
     }
 }
