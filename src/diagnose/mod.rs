@@ -8,6 +8,7 @@
 //! model whose log-joint density of latents and data, sampled pathwise, has
 //! a gradient with respect to the latents.
 
+pub mod atc;
 pub mod calnf;
 pub mod conjugate;
 pub mod density;
