@@ -72,7 +72,7 @@ pub enum FlowKind {
 /// Flags of `failmode diagnose`.
 #[derive(clap::Args, Debug)]
 pub struct DiagnoseArgs {
-    /// The problem: two-moons, or density (with --nominal and --anomaly).
+    /// The problem: two-moons, atc-nyc, or density (with --nominal and --anomaly).
     pub problem: String,
     /// Output folder.
     #[arg(long)]
@@ -134,6 +134,9 @@ pub struct DiagnoseArgs {
     /// density: held-out nominal points (default: the nominal points).
     #[arg(long, value_name = "FILE")]
     pub nominal_eval: Option<PathBuf>,
+    /// atc-nyc: model cancellations (3 more latents).
+    #[arg(long)]
+    pub cancellations: bool,
     /// Worker threads (default: all cores). Results do not depend on it.
     #[arg(long)]
     pub threads: Option<usize>,
@@ -191,8 +194,33 @@ pub fn build_problem(a: &DiagnoseArgs) -> Result<Problem> {
                 ne.as_deref(),
             ))
         }
+        "atc-nyc" => {
+            let options = crate::diagnose::atc::AtcOptions {
+                cancellations: a.cancellations,
+                ..Default::default()
+            };
+            let model = crate::diagnose::atc::AtcNyc::new(options)?;
+            let sets = model.day_sets().clone();
+            Ok(Problem {
+                name: "atc-nyc".into(),
+                objective: Box::new(crate::diagnose::objective::Elbo {
+                    model: Box::new(model),
+                    particles: 1,
+                }),
+                nominal: sets.nominal,
+                anomaly: sets.anomaly,
+                anomaly_eval: sets.anomaly_eval,
+                nominal_eval: sets.nominal_eval,
+                defaults: crate::diagnose::problem::Defaults {
+                    steps: 300,
+                    label_every: 50,
+                    extra_label_steps: 5,
+                    eval_particles: 100,
+                },
+            })
+        }
         other => Err(Error::input(format!(
-            "diagnose: unknown problem '{other}'; problems: two-moons, density"
+            "diagnose: unknown problem '{other}'; problems: two-moons, atc-nyc, density"
         ))),
     }
 }
@@ -266,7 +294,8 @@ pub fn flow_spec(a: &DiagnoseArgs) -> Result<FlowSpec> {
     };
     match kind {
         FlowKind::Cnf => Ok(FlowSpec::Cnf {
-            hidden: a.hidden.unwrap_or(128),
+            // The thesis: (128, 128) on two-moons, (64, 64) on atc-nyc.
+            hidden: a.hidden.unwrap_or(if a.problem == "atc-nyc" { 64 } else { 128 }),
             steps: a.ode_steps.max(1),
         }),
         _ => FlowSpec::nsf(),
@@ -281,6 +310,7 @@ fn config_json(a: &DiagnoseArgs, s: &Settings, spec: &FlowSpec) -> serde_json::V
         "method": format!("{:?}", a.method).to_lowercase(),
         "ablations": format!("{:?}", a.ablations).to_lowercase(),
         "data_seed": a.data_seed,
+        "cancellations": a.cancellations,
         "data_files": [&a.nominal, &a.anomaly, &a.anomaly_eval, &a.nominal_eval],
         "flow": spec,
         "labels": s.labels,
