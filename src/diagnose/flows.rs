@@ -5,11 +5,21 @@
 use crate::error::{Error, Result};
 use crate::flow::ConditionalFlow;
 use crate::flow::cnf::Cnf;
+use crate::flow::nsf::{Nsf, NsfConfig};
 
 /// Which flow, with its shape.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case")]
 pub enum FlowSpec {
+    /// The neural spline flow: hidden widths, transforms, bins.
+    Nsf {
+        /// The conditioners' hidden widths.
+        hidden: Vec<usize>,
+        /// Autoregressive transforms.
+        transforms: usize,
+        /// Spline bins.
+        bins: usize,
+    },
     /// The continuous flow: hidden width, RK4 steps.
     Cnf {
         /// The width of both hidden layers.
@@ -22,20 +32,35 @@ pub enum FlowSpec {
 impl FlowSpec {
     /// The neural spline flow of thesis §6.3.2 with its defaults.
     pub fn nsf() -> Result<FlowSpec> {
-        Err(Error::input(
-            "the neural spline flow is not part of this build; use --flow cnf",
-        ))
+        let c = NsfConfig::new(1, 0);
+        Ok(FlowSpec::Nsf {
+            hidden: c.hidden,
+            transforms: c.transforms,
+            bins: c.bins,
+        })
     }
     /// The flow's name in manifests.
     pub fn name(&self) -> &'static str {
         match self {
             FlowSpec::Cnf { .. } => "cnf",
+            FlowSpec::Nsf { .. } => "nsf",
         }
     }
     /// A freshly initialised flow on R^`dim` with `context` label entries.
     pub fn build(&self, dim: usize, context: usize, seed: u64) -> Result<AnyFlow> {
-        match *self {
-            FlowSpec::Cnf { hidden, steps } => {
+        match self {
+            FlowSpec::Nsf {
+                hidden,
+                transforms,
+                bins,
+            } => {
+                let mut c = NsfConfig::new(dim, context);
+                c.hidden = hidden.clone();
+                c.transforms = *transforms;
+                c.bins = *bins;
+                Ok(AnyFlow::Nsf(Box::new(Nsf::new(c, seed)?)))
+            }
+            &FlowSpec::Cnf { hidden, steps } => {
                 let mut f = Cnf::new(dim, context, hidden, seed, super::stream::INIT);
                 f.steps = steps;
                 Ok(AnyFlow::Cnf(f))
@@ -47,6 +72,8 @@ impl FlowSpec {
 /// One of the flows.
 #[derive(Clone, Debug)]
 pub enum AnyFlow {
+    /// The neural spline flow.
+    Nsf(Box<Nsf>),
     /// The continuous flow.
     Cnf(Cnf),
 }
@@ -55,6 +82,7 @@ macro_rules! each {
     ($s:expr, $f:ident => $e:expr) => {
         match $s {
             AnyFlow::Cnf($f) => $e,
+            AnyFlow::Nsf($f) => $e,
         }
     };
 }
@@ -77,6 +105,7 @@ impl AnyFlow {
     /// The weights file's text.
     pub fn to_json(&self) -> String {
         match self {
+            AnyFlow::Nsf(f) => f.to_json(),
             AnyFlow::Cnf(f) => {
                 let file = CnfFile {
                     format: CNF_FORMAT.into(),
@@ -124,6 +153,9 @@ impl AnyFlow {
                 }
                 Ok(AnyFlow::Cnf(f))
             }
+            Some(crate::flow::store::FORMAT) => {
+                Ok(AnyFlow::Nsf(Box::new(Nsf::from_json(text, origin)?)))
+            }
             other => Err(Error::input(format!(
                 "{origin}: unknown flow format {other:?}"
             ))),
@@ -133,6 +165,7 @@ impl AnyFlow {
     pub fn cnf(&self) -> Option<&Cnf> {
         match self {
             AnyFlow::Cnf(f) => Some(f),
+            AnyFlow::Nsf(_) => None,
         }
     }
 }

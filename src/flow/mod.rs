@@ -19,6 +19,7 @@
 //! (masked autoregressive conditioners [`made`], rational-quadratic splines
 //! [`rqs`], weights files [`store`]).
 
+pub mod cnf;
 pub mod made;
 pub mod nsf;
 pub mod rqs;
@@ -80,5 +81,3 @@ pub trait ConditionalFlow: Send + Sync {
         d_c: Option<&mut [f64]>,
     );
 }
-
-pub mod cnf;
