@@ -295,7 +295,9 @@ pub fn flow_spec(a: &DiagnoseArgs) -> Result<FlowSpec> {
     match kind {
         FlowKind::Cnf => Ok(FlowSpec::Cnf {
             // The thesis: (128, 128) on two-moons, (64, 64) on atc-nyc.
-            hidden: a.hidden.unwrap_or(if a.problem == "atc-nyc" { 64 } else { 128 }),
+            hidden: a
+                .hidden
+                .unwrap_or(if a.problem == "atc-nyc" { 64 } else { 128 }),
             steps: a.ode_steps.max(1),
         }),
         _ => FlowSpec::nsf(),
@@ -482,8 +484,8 @@ fn write_seed(
     out.write("label.csv", files::label_csv(t))?;
     out.write("flow.json", flow.to_json())?;
     let k = t.label.len();
-    let nominal = super::posterior::draw(flow, &vec![0.0; k], samples, seed, 0);
-    let calibrated = super::posterior::draw(flow, &t.eval_label, samples, seed, 1);
+    let nominal = crate::diagnose::posterior::draw(flow, &vec![0.0; k], samples, seed, 0);
+    let calibrated = crate::diagnose::posterior::draw(flow, &t.eval_label, samples, seed, 1);
     out.write(
         "posterior-nominal.csv",
         files::samples_csv(&names, &nominal),
@@ -580,27 +582,6 @@ pub fn is_diagnose_folder(dir: &Path) -> bool {
     SeedManifest::read(dir).is_ok() || SeedManifest::read(&dir.join("seed-0")).is_ok()
 }
 
-/// The seed folder of `dir`: `dir` itself when it is one, else `dir/seed-S`.
-pub fn seed_folder(dir: &Path, seed: u64) -> Result<PathBuf> {
-    if SeedManifest::read(dir).is_ok() {
-        return Ok(dir.to_path_buf());
-    }
-    let d = dir.join(format!("seed-{seed}"));
-    SeedManifest::read(&d).map(|_| d.clone()).map_err(|_| {
-        Error::input(format!(
-            "{}: not a diagnosis folder (no manifest.json of `failmode diagnose` there or in seed-{seed}/)",
-            dir.display()
-        ))
-    })
-}
-
-/// Loads the flow of a seed folder.
-pub fn load_flow(dir: &Path) -> Result<AnyFlow> {
-    let path = dir.join("flow.json");
-    let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
-    AnyFlow::from_json(&text, &path.display().to_string())
-}
-
 /// `failmode plot DIR` of a diagnosis folder: `curves.svg` (held-out value
 /// and loss per step, one line per seed) and, for 2-D problems, `labels.svg`
 /// (the label grid of thesis Fig. 6.2) of seed 0. Returns the files written.
@@ -649,7 +630,7 @@ pub fn plot(dir: &Path, out: Option<&Path>) -> Result<Vec<PathBuf>> {
     // The label grid of a 2-D problem.
     let first = &seeds[0];
     let m = SeedManifest::read(first)?;
-    let flow = load_flow(first)?;
+    let flow = files::load_flow(first)?;
     if flow.dim() == 2 {
         let k = flow.context_dim();
         let n = 60;

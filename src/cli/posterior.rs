@@ -3,11 +3,10 @@
 //! label 0_K, the calibrated label c* or a subset's one-hot label e_I, as CSV
 //! with the problem's column names on standard output (or `--out FILE`).
 
-use crate::diagnose::flows::AnyFlow;
+use crate::diagnose::posterior::draw;
 use crate::error::{Error, Result};
 use crate::flow::ConditionalFlow;
 use crate::report::diagnose::{SeedManifest, samples_csv};
-use crate::rng::Philox;
 use std::path::PathBuf;
 
 /// Flags of `failmode posterior`.
@@ -30,32 +29,6 @@ pub struct PosteriorArgs {
     /// Write the CSV here instead of standard output.
     #[arg(long)]
     pub out: Option<PathBuf>,
-}
-
-/// `count` samples of q(· | `label`), base noise from Philox (seed, chain =
-/// `chain`, step = sample, stream POSTERIOR), in chunks.
-pub fn draw(flow: &AnyFlow, label: &[f64], count: usize, seed: u64, chain: u32) -> Vec<f64> {
-    use rayon::prelude::*;
-    let d = flow.dim();
-    let mut u = vec![0.0; count * d];
-    u.par_chunks_mut(256 * d)
-        .enumerate()
-        .for_each(|(b, chunk)| {
-            let n = chunk.len() / d;
-            let mut z = vec![0.0; n * d];
-            for r in 0..n {
-                Philox::new(
-                    seed,
-                    chain,
-                    (b * 256 + r) as u32,
-                    crate::diagnose::stream::POSTERIOR,
-                )
-                .normals(&mut z[r * d..(r + 1) * d]);
-            }
-            let mut lq = vec![0.0; n];
-            flow.rsample_and_log_prob(&z, label, chunk, &mut lq);
-        });
-    u
 }
 
 /// The label a `--label` value names, with the chain its samples draw from.
@@ -87,9 +60,9 @@ pub fn parse_label(text: &str, m: &SeedManifest, k: usize) -> Result<(Vec<f64>, 
 
 /// Runs the command.
 pub fn run(a: &PosteriorArgs) -> Result<()> {
-    let dir = super::diagnose::seed_folder(&a.dir, a.seed)?;
+    let dir = crate::report::diagnose::seed_folder(&a.dir, a.seed)?;
     let m = SeedManifest::read(&dir)?;
-    let flow = super::diagnose::load_flow(&dir)?;
+    let flow = crate::report::diagnose::load_flow(&dir)?;
     let k = flow.context_dim();
     let (label, chain) = parse_label(&a.label, &m, k)?;
     if label.len() != k {

@@ -29,7 +29,7 @@ pub struct ScoreArgs {
 
 /// Runs the command.
 pub fn run(a: &ScoreArgs) -> Result<()> {
-    let dir = super::diagnose::seed_folder(&a.dir, a.seed)?;
+    let dir = crate::report::diagnose::seed_folder(&a.dir, a.seed)?;
     let m = SeedManifest::read(&dir)?;
     let names = m.names();
     let t = crate::report::csv::read(&a.data)?;
@@ -51,7 +51,7 @@ pub fn run(a: &ScoreArgs) -> Result<()> {
         )));
     }
     let x: Vec<f64> = t.rows.iter().flatten().copied().collect();
-    let flow = super::diagnose::load_flow(&dir)?;
+    let flow = crate::report::diagnose::load_flow(&dir)?;
     let label = m.vector("eval_label");
     if label.len() != flow.context_dim() {
         return Err(Error::input(format!(

@@ -16,6 +16,7 @@ pub mod flows;
 pub mod latent;
 pub mod objective;
 pub mod optimiser;
+pub mod posterior;
 pub mod problem;
 pub mod stream;
 pub mod subsample;

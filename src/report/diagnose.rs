@@ -18,7 +18,7 @@
 use crate::diagnose::calnf::Training;
 use crate::error::{Error, Result};
 use crate::report::csv::{fmt_num, json_num};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// The `kind` of a diagnosis manifest.
 pub const KIND: &str = "diagnose";
@@ -173,4 +173,25 @@ pub fn mean_sd(v: &[f64]) -> (f64, f64) {
         (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
     };
     (m, sd)
+}
+
+/// The seed folder of `dir`: `dir` itself when it is one, else `dir/seed-S`.
+pub fn seed_folder(dir: &Path, seed: u64) -> Result<PathBuf> {
+    if SeedManifest::read(dir).is_ok() {
+        return Ok(dir.to_path_buf());
+    }
+    let d = dir.join(format!("seed-{seed}"));
+    SeedManifest::read(&d).map(|_| d.clone()).map_err(|_| {
+        Error::input(format!(
+            "{}: not a diagnosis folder (no manifest.json of `failmode diagnose` there or in seed-{seed}/)",
+            dir.display()
+        ))
+    })
+}
+
+/// Loads the flow of a seed folder.
+pub fn load_flow(dir: &Path) -> Result<crate::diagnose::flows::AnyFlow> {
+    let path = dir.join("flow.json");
+    let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
+    crate::diagnose::flows::AnyFlow::from_json(&text, &path.display().to_string())
 }
