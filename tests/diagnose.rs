@@ -433,6 +433,7 @@ fn calnf_training_is_deterministic_and_the_label_moves() {
 #[test]
 fn two_moons_ceiling_agrees_with_monte_carlo_over_the_held_out_anomalies() {
     let ceiling = two_moons::ceiling(200);
+    eprintln!("two-moons ceiling E_p[log p] = {ceiling} nats per sample");
     let p = two_moons::problem(0);
     let x = p.objective.points(&p.anomaly_eval).expect("points");
     let lp: Vec<f64> = x

@@ -12,8 +12,8 @@ for b in 0.01 0.1 1; do run "beta-nsf-$b" --method beta-nsf --beta "$b"; done
 run no-calibration --method no-calibration
 run no-nominal --method no-nominal
 run no-subsample --method no-subsample
-run cumulative-2 --method no-calibration --ablations cumulative
-run cumulative-3 --method no-nominal --ablations cumulative
-run cumulative-4 --method no-subsample --ablations cumulative
+run cumulative-no-calibration --method no-calibration --ablations cumulative
+run cumulative-no-nominal --method no-nominal --ablations cumulative
+run cumulative-no-subsample --method no-subsample --ablations cumulative
 # The slowest: the continuous flow, 32 RK4 steps, hidden (128, 128).
 for l in 0.01 0.1 1; do run "w2-$l" --method w2 --lambda "$l"; done
