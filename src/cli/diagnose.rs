@@ -429,7 +429,7 @@ pub fn run(a: &DiagnoseArgs) -> Result<()> {
         let t = pool.install(|| train_seed(&problem, &s, &spec, seed, bar.as_ref()))?;
         write_seed(&seed_out, &problem, &config, &t, seed, a.samples)?;
         outln!(
-            "seed {seed}: E* = {} nats/sample (E_S-1 = {}), {:.1} s",
+            "seed {seed}: E* = {} nats per observation (E_S-1 = {}), {:.1} s",
             fmt_num(t.0.held_out),
             fmt_num(t.0.held_out_last_step),
             t.0.seconds
@@ -569,7 +569,7 @@ fn write_summary(out: &OutDir, seeds: u64) -> Result<()> {
         serde_json::to_string_pretty(&j).expect("json") + "\n",
     )?;
     outln!(
-        "E* over {seeds} seed(s): {} ± {} nats/sample; {:.1} s per seed",
+        "E* over {seeds} seed(s): {} ± {} nats per observation; {:.1} s per seed",
         fmt_num(m),
         fmt_num(sd),
         tm
