@@ -25,6 +25,7 @@ pub mod bench;
 pub mod certify;
 pub mod common;
 pub mod compare;
+pub mod diagnose;
 pub mod eval;
 pub mod explain;
 pub mod flags;
@@ -33,12 +34,14 @@ pub mod list;
 pub mod optimize;
 pub mod output;
 pub mod plot;
+pub mod posterior;
 pub mod powerflow;
 pub mod predict;
 pub mod render;
 pub mod run;
 pub mod sample;
 pub mod sample_prior;
+pub mod score;
 pub mod stl;
 pub mod stress;
 
@@ -91,6 +94,12 @@ pub enum Command {
     Plot(plot::PlotArgs),
     /// One camera frame of a vision system (depth and colour, PNG and CSV).
     Render(render::RenderArgs),
+    /// Diagnose observed anomalies with calibrated normalizing flows (thesis chapter 6).
+    Diagnose(Box<diagnose::DiagnoseArgs>),
+    /// Samples of a trained diagnosis flow at the nominal, calibrated or a subset label.
+    Posterior(posterior::PosteriorArgs),
+    /// Likelihood-ratio anomaly scores of points under a trained diagnosis flow.
+    Score(score::ScoreArgs),
 }
 
 /// Parses the command line, runs the subcommand and returns the exit code.
@@ -121,6 +130,9 @@ pub fn main() -> i32 {
         Command::Compare(a) => compare::run(a),
         Command::Plot(a) => plot::run(a),
         Command::Render(a) => render::run(a),
+        Command::Diagnose(a) => diagnose::run(a),
+        Command::Posterior(a) => posterior::run(a),
+        Command::Score(a) => score::run(a),
     };
     match res {
         Ok(()) => 0,

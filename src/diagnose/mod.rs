@@ -9,4 +9,15 @@
 //! a gradient with respect to the latents.
 
 pub mod atc;
+pub mod calnf;
+pub mod conjugate;
+pub mod density;
+pub mod flows;
 pub mod latent;
+pub mod objective;
+pub mod optimiser;
+pub mod posterior;
+pub mod problem;
+pub mod stream;
+pub mod subsample;
+pub mod two_moons;

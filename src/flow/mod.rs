@@ -19,6 +19,7 @@
 //! (masked autoregressive conditioners [`made`], rational-quadratic splines
 //! [`rqs`], weights files [`store`]).
 
+pub mod cnf;
 pub mod made;
 pub mod nsf;
 pub mod rqs;

@@ -23,6 +23,7 @@ pub mod certificate;
 pub mod certificates;
 pub mod chart;
 pub mod convergence;
+pub mod diagnose;
 pub mod formation;
 pub mod histogram;
 pub mod network;

@@ -9,6 +9,7 @@ pub mod compare;
 pub mod csv;
 pub mod design;
 pub mod design_ablation;
+pub mod diagnose;
 pub mod files;
 pub mod manifest;
 pub mod power;
