@@ -11,9 +11,9 @@
 //! it over seeds ([`aggregate`], [`per_round_p99`]); files and tables are
 //! [`crate::report::compare`]'s, pictures [`crate::plot`]'s.
 
-pub mod orderings;
 pub mod certificates;
 pub mod design_ablation;
+pub mod orderings;
 pub mod samplers;
 pub mod satellite;
 pub mod simtime;
