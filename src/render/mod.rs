@@ -5,7 +5,7 @@
 //! (thesis §5.3.1, appendix B.1.4–B.1.6); docs/reference/semantics.md#renderer
 //! states its definitions and docs/render.md shows how to use it.
 //!
-//! - [`vec`]: three-vectors and rotations over `Real`;
+//! - [`mod@vec`]: three-vectors and rotations over `Real`;
 //! - [`sdf`]: primitives, operators and colours;
 //! - [`scene`]: an ordered list of shapes, their soft union and colour;
 //! - [`camera`]: look-at and level cameras, one ray per pixel;
