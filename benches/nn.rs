@@ -61,6 +61,7 @@ fn random(n: usize, stream: u32) -> Vec<f32> {
 
 /// Prints one table row: backend, pass, FLOP per frame, (wall, CPU) seconds
 /// per call.
+#[cfg(feature = "gpu")]
 type Row<'a> = dyn Fn(&str, &str, f64, (f64, f64)) + 'a;
 
 /// The same frames on the GPU (any adapter): inputs, θ and ȳ resident on
