@@ -568,10 +568,15 @@ fn write_summary(out: &OutDir, seeds: u64) -> Result<()> {
         "summary.json",
         serde_json::to_string_pretty(&j).expect("json") + "\n",
     )?;
+    // One seed has no spread to report (its sample sd is undefined).
+    let spread = if seeds >= 2 {
+        format!(" ± {}", fmt_num(sd))
+    } else {
+        String::new()
+    };
     outln!(
-        "E* over {seeds} seed(s): {} ± {} nats per observation; {:.1} s per seed",
+        "E* over {seeds} seed(s): {}{spread} nats per observation; {:.1} s per seed",
         fmt_num(m),
-        fmt_num(sd),
         tm
     );
     Ok(())
