@@ -175,7 +175,7 @@ pub fn mean_sd(v: &[f64]) -> (f64, f64) {
     (m, sd)
 }
 
-/// The seed folder of `dir`: `dir` itself when it is one, else `dir/seed-S`.
+/// The folder of one training seed in `dir`: `dir` itself when it is one, else `dir/seed-S`.
 pub fn seed_folder(dir: &Path, seed: u64) -> Result<PathBuf> {
     if SeedManifest::read(dir).is_ok() {
         return Ok(dir.to_path_buf());
