@@ -23,6 +23,7 @@ pub mod budget;
 pub mod cli;
 pub mod config;
 pub mod diagnose;
+pub mod dist;
 pub mod error;
 pub mod eval;
 pub mod flow;

@@ -1,5 +1,7 @@
 //! The `failmode` command; see `failmode --help` and README.md.
 
 fn main() {
-    std::process::exit(failmode::cli::main());
+    let code = failmode::cli::main();
+    failmode::dist::finalize();
+    std::process::exit(code);
 }

@@ -21,7 +21,7 @@ use std::path::Path;
 /// or below.
 const LAYERS: &[&[&str]] = &[
     // L0: pure building blocks and statistics.
-    &["error", "rng", "ad", "optim", "stats", "budget"],
+    &["error", "rng", "ad", "optim", "stats", "budget", "dist"],
     // L1
     &["config", "prior", "flow", "nn"],
     // L2: systems and their languages.
