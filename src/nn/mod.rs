@@ -30,6 +30,7 @@ pub mod layout;
 pub mod linear;
 pub mod network;
 pub mod policies;
+pub mod weights;
 
 pub use layer::Layer;
 pub use layout::{Block, Layout};
