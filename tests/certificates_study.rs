@@ -4,20 +4,15 @@
 //! is below the initial one's, every design has its fresh maxima and its own
 //! certificate folder, and one CDF plot names both.
 
-use std::process::Command;
-
-fn failmode(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_failmode"))
-        .args(args)
-        .output()
-        .expect("failmode runs")
-}
+#[path = "common/command.rs"]
+mod command;
+use command::failmode_ok;
 
 #[test]
 fn optimised_agv_certificate_is_below_the_initial_one() {
     let base = std::env::temp_dir().join(format!("failmode-certs-{}", std::process::id()));
     let opt = base.join("opt");
-    let out = failmode(&[
+    failmode_ok(&[
         "optimize",
         "agv",
         "--samples",
@@ -30,14 +25,9 @@ fn optimised_agv_certificate_is_below_the_initial_one() {
         opt.to_str().unwrap(),
         "--overwrite",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let dir = base.join("certs");
     let design = format!("optimised={}", opt.join("design.csv").display());
-    let out = failmode(&[
+    failmode_ok(&[
         "compare",
         "agv",
         "--study",
@@ -56,11 +46,6 @@ fn optimised_agv_certificate_is_below_the_initial_one() {
         dir.to_str().unwrap(),
         "--overwrite",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let csv = std::fs::read_to_string(dir.join("certificates.csv")).unwrap();
     let lines: Vec<&str> = csv.lines().collect();
     assert_eq!(lines.len(), 3, "{csv}");

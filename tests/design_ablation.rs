@@ -4,19 +4,14 @@
 //! without variance regularisation optimised with λ = 0, and one bar per
 //! seed and variant in each panel of the picture.
 
-use std::process::Command;
-
-fn failmode(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_failmode"))
-        .args(args)
-        .output()
-        .expect("failmode runs")
-}
+#[path = "common/command.rs"]
+mod command;
+use command::failmode_ok;
 
 #[test]
 fn ablation_has_one_bar_per_seed_and_variant() {
     let dir = std::env::temp_dir().join(format!("failmode-ablation-{}", std::process::id()));
-    let out = failmode(&[
+    failmode_ok(&[
         "compare",
         "agv",
         "--study",
@@ -35,11 +30,6 @@ fn ablation_has_one_bar_per_seed_and_variant() {
         dir.to_str().unwrap(),
         "--overwrite",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let csv = std::fs::read_to_string(dir.join("ablation.csv")).unwrap();
     let lines: Vec<&str> = csv.lines().collect();
     assert_eq!(lines.len(), 1 + 2 * 3, "{csv}");

@@ -4,14 +4,9 @@
 //! well (one step size ε = 0.01 for both), the best-so-far trace never
 //! rises, and the files are there.
 
-use std::process::Command;
-
-fn failmode(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_failmode"))
-        .args(args)
-        .output()
-        .expect("failmode runs")
-}
+#[path = "common/command.rs"]
+mod command;
+use command::{failmode, failmode_ok};
 
 fn u(x: f64) -> f64 {
     x.powi(4) - 0.5 * x.powi(3) - x * x
@@ -20,7 +15,7 @@ fn u(x: f64) -> f64 {
 #[test]
 fn double_well_gd_stays_local_and_mala_escapes() {
     let dir = std::env::temp_dir().join(format!("failmode-samplers-{}", std::process::id()));
-    let out = failmode(&[
+    failmode_ok(&[
         "compare",
         "double-well",
         "--study",
@@ -45,11 +40,6 @@ fn double_well_gd_stays_local_and_mala_escapes() {
         dir.to_str().unwrap(),
         "--overwrite",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     for f in [
         "traces.csv",
         "samplers.md",
