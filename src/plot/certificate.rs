@@ -54,9 +54,7 @@ pub fn cdf_svg(c: &Certificate) -> Result<String> {
             .y_desc("P(max ≤ z)")
             .draw()
             .map_err(|x| e(&x))?;
-        let grid: Vec<f64> = (0..=400)
-            .map(|i| x0 + (x1 - x0) * i as f64 / 400.0)
-            .collect();
+        let grid = super::chart::grid(x0, x1, 400);
         let (hi, lo) = (fmt_pct(100.0 * s.level), fmt_pct(100.0 * (1.0 - s.level)));
         let curves = [
             (s.point, BLACK, "GEV at posterior medians".to_string()),
@@ -76,13 +74,7 @@ pub fn cdf_svg(c: &Certificate) -> Result<String> {
                 });
         }
         // The empirical CDF as a step line.
-        let n = fresh.len() as f64;
-        let mut steps = vec![(x0, 0.0)];
-        for (i, &z) in fresh.iter().enumerate() {
-            steps.push((z, i as f64 / n));
-            steps.push((z, (i + 1) as f64 / n));
-        }
-        steps.push((x1, 1.0));
+        let steps = super::chart::ecdf_steps(&fresh, x0, x1);
         let green = RGBColor(0, 140, 60);
         chart
             .draw_series(LineSeries::new(steps, green.stroke_width(1)))

@@ -67,9 +67,7 @@ pub fn overlay_svg(system: &str, cs: &[Certified]) -> Result<String> {
             .y_desc("P(max ≤ z)")
             .draw()
             .map_err(|x| e(&x))?;
-        let grid: Vec<f64> = (0..=400)
-            .map(|i| x0 + (x1 - x0) * i as f64 / 400.0)
-            .collect();
+        let grid = super::chart::grid(x0, x1, 400);
         for (k, c) in cs.iter().enumerate() {
             let col = colour(k);
             let s = &c.certificate.summary;
@@ -86,13 +84,7 @@ pub fn overlay_svg(system: &str, cs: &[Certified]) -> Result<String> {
                 });
             let mut fresh = c.certificate.check.values.clone();
             fresh.sort_by(f64::total_cmp);
-            let n = fresh.len() as f64;
-            let mut steps = vec![(x0, 0.0)];
-            for (i, &z) in fresh.iter().enumerate() {
-                steps.push((z, i as f64 / n));
-                steps.push((z, (i + 1) as f64 / n));
-            }
-            steps.push((x1, 1.0));
+            let steps = super::chart::ecdf_steps(&fresh, x0, x1);
             chart
                 .draw_series(LineSeries::new(steps, col.mix(0.8).stroke_width(1)))
                 .map_err(|x| e(&x))?

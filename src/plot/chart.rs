@@ -28,3 +28,25 @@ pub const CONTEXT: RGBColor = RGBColor(150, 150, 150);
 
 /// Width and height of a single chart, px.
 pub const SIZE: (u32, u32) = (800, 560);
+
+/// The empirical CDF of `sorted` (ascending) as the corners of a step line
+/// from (x0, 0) to (x1, 1), for drawing beside a fitted CDF.
+pub fn ecdf_steps(sorted: &[f64], x0: f64, x1: f64) -> Vec<(f64, f64)> {
+    let n = sorted.len() as f64;
+    let mut steps = Vec::with_capacity(2 * sorted.len() + 2);
+    steps.push((x0, 0.0));
+    for (i, &z) in sorted.iter().enumerate() {
+        steps.push((z, i as f64 / n));
+        steps.push((z, (i + 1) as f64 / n));
+    }
+    steps.push((x1, 1.0));
+    steps
+}
+
+/// `n + 1` evenly spaced points from `x0` to `x1`, where a smooth curve is
+/// evaluated.
+pub fn grid(x0: f64, x1: f64, n: usize) -> Vec<f64> {
+    (0..=n)
+        .map(|i| x0 + (x1 - x0) * i as f64 / n as f64)
+        .collect()
+}
