@@ -61,7 +61,6 @@ pub fn plot(preset: &formation::Preset, run: &RunFolder) -> Result<Pictures> {
         .min_by(|&a, &b| lam[a].total_cmp(&lam[b]))
         .unwrap_or(0);
     let at = &pos[tmin + 1];
-    let wind = f.wind(phi);
     let s = f.strengths(phi);
     let (w, h) = (f.width, f.height);
     let mut out = String::new();
@@ -97,7 +96,7 @@ pub fn plot(preset: &formation::Preset, run: &RunFolder) -> Result<Pictures> {
                     -w / 2.0 + w * (a as f64 + 0.5) / nx as f64,
                     -h / 2.0 + h * (b as f64 + 0.5) / ny as f64,
                 ];
-                let fo = f.wind_at(&wind, p);
+                let fo = f.wind_force_at(p, phi);
                 let q = [p[0] + arrow * 0.5 * fo[0], p[1] + arrow * 0.5 * fo[1]];
                 shafts.push((p, q));
             }
@@ -120,7 +119,7 @@ pub fn plot(preset: &formation::Preset, run: &RunFolder) -> Result<Pictures> {
         }
         chart
             .draw_series(std::iter::once(Cross::new(
-                (wind.centre[0], wind.centre[1]),
+                (phi[2], phi[3]),
                 7,
                 wind_col.stroke_width(2),
             )))

@@ -3,23 +3,29 @@
 //!
 //! n drones (double integrators of mass m = 0.2 kg) each track a quadratic
 //! Bezier path (3 control points, the design θ, 6n numbers) with the PD law
-//! u = −k_p(p − p_ref(t)) − k_d v, k_p = 10, k_d = 5, pushed by a wind force
-//! F(p) = F_max·tanh(‖w‖)·w/‖w‖ₛ·exp(−‖p − c‖²/2), F_max = 0.5 N, and are
+//! u = −k_p(p − p_ref(t)) − k_d v, k_p = 10, k_d = 5, pushed by the wind
+//! force of [`wind`] (the directional plume, F_max = 1.0 N), and are
 //! integrated by semi-implicit Euler (velocity first, then position) for 30 s
 //! at dt = 0.05 s. The exogenous φ is the wind (w, c ∈ R², prior N(0, I)) and
 //! one connection strength y_ij per unordered pair (prior N(Φ⁻¹(0.98), 1), so a
 //! link is weak with probability 2%; s_ij = σ(4y_ij)).
 //!
-//! Cost (B.1.3): J = 50‖COM_T − COM_goal‖ + 5·softmax_{b=20, t} 1/(λ₂(q_t) + 0.01),
+//! Cost (the form of the authors' code, which made the thesis's figures;
+//! [`CostForm::Reference`]), with b = 20:
+//! J = softmax_{b, t} 1/(λ₂(q_t) + 0.01) + 10·√(½‖COM_T − COM_goal‖² + 0.01)
+//!   + 0.1/m̃, m̃ = softplus(b·m)/b, m = softmin_{b, t, i≠j} √(‖p_i − p_j‖² + 10⁻³),
 //! where λ₂ is the second-smallest eigenvalue of the Laplacian L = D − A with
 //! a_ij = s_ij σ(20(R² − d_ij²)), R = 0.5 m ([`eigen`]). J > J* = 10 is a
-//! failure: the swarm misses the goal or loses connectivity.
+//! failure: the swarm misses the goal, loses connectivity or collides. The
+//! formula printed in B.1.3, J = 50‖COM_T − COM_goal‖ + 5·softmax_{b, t}
+//! 1/(λ₂ + 0.01) ([`CostForm::Printed`], constant `cost_form = 0`), cannot go
+//! below J* at the start spacing and is kept for comparison.
 //!
 //! Choices where the thesis is silent (after the reference; docs/reference/systems.md#formation): the reference
 //! point of step k is p_ref(s_k), s_k = k/steps, k = 0..steps−1, and the states
-//! after each step, q_1 … q_steps, enter the soft maximum (the start, q_0, does
-//! not; it is the same for every design); COM_T is the mean of q_steps. Design
-//! chains start ([`Scenario::initial_designs`](crate::scenario::Scenario::initial_designs)) with control point c of drone
+//! after each step, q_1 … q_steps, enter the soft maximum and minimum (the
+//! start, q_0, does not; it is the same for every design); COM_T is the mean
+//! of q_steps. Design chains start ([`Scenario::initial_designs`](crate::scenario::Scenario::initial_designs)) with control point c of drone
 //! i at start_i + (c/2)(COM_goal − COM_start) + N(0, 0.1²) per coordinate.
 //!
 //! [`System::cost`] is the generic reference; module [`fast`] is the fast
@@ -31,12 +37,14 @@
 pub mod eigen;
 pub mod fast;
 pub mod tridiag;
+pub mod wind;
 
 use super::{Constants, RunSetting, Spec, System};
 use crate::ad::{Real, smooth};
 use crate::config::Hyper;
 use crate::prior::{self, Block};
 use crate::rng::{Philox, Stream};
+pub use wind::WindForm;
 
 /// Control points per drone path.
 pub const N_CP: usize = 3;
@@ -70,6 +78,17 @@ pub const PRESETS: &[Preset] = &[
     },
 ];
 
+/// Which cost the system evaluates.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CostForm {
+    /// The authors' code's cost (constant `cost_form = 1`, the default):
+    /// connectivity, a smoothed RMS centre-of-mass error and a collision term.
+    Reference,
+    /// The formula printed in appendix B.1.3 (`cost_form = 0`):
+    /// 50‖COM_T − COM_goal‖ + 5·softmax_t 1/(λ₂ + ε).
+    Printed,
+}
+
 /// The formation system.
 #[derive(Clone, Debug)]
 pub struct Formation {
@@ -94,10 +113,22 @@ pub struct Formation {
     pub dt: f64,
     /// Largest wind force F_max, N.
     pub wind_force: f64,
-    /// Weight of the centre-of-mass error.
+    /// The wind field's form.
+    pub wind_form: WindForm,
+    /// The cost's form (the weights below are those of the form in use).
+    pub cost_form: CostForm,
+    /// Weight w of the centre-of-mass term w·√(κ‖COM_T − COM_goal‖² + δ).
     pub com_weight: f64,
+    /// κ of the centre-of-mass term (½: the mean over the two coordinates).
+    pub com_scale: f64,
+    /// δ of the centre-of-mass term.
+    pub com_eps: f64,
     /// Weight of the connectivity term.
     pub connectivity_weight: f64,
+    /// Weight c of the collision term c/m̃ (0 in the printed form).
+    pub collision_weight: f64,
+    /// ε in the smoothed distance √(‖p_i − p_j‖² + ε), m².
+    pub collision_eps: f64,
     /// ε in 1/(λ₂ + ε).
     pub connectivity_eps: f64,
     /// Sharpness b of the soft maximum over time.
@@ -116,15 +147,6 @@ pub struct Formation {
     pub basis: Vec<[f64; N_CP]>,
     /// Unordered pairs (i, j), i < j, in the order of φ's link strengths.
     pub pairs: Vec<(usize, usize)>,
-}
-
-/// The wind of one φ: amplitude vector F_max·tanh(‖w‖)·w/‖w‖ₛ and centre c.
-#[derive(Clone, Copy, Debug)]
-pub struct Wind<R> {
-    /// Force at the centre, N.
-    pub amp: [R; 2],
-    /// Centre of the Gaussian kernel, m.
-    pub centre: [R; 2],
 }
 
 /// Standard normal CDF by Simpson's rule on [0, x] (error < 1e-12 here).
@@ -165,9 +187,26 @@ impl Formation {
             .with("kd", 5.0, "PD derivative gain, N·s/m")
             .with("duration", 30.0, "duration T, s")
             .with("dt", 0.05, "time step, s")
-            .with("wind_force", 0.5, "largest wind force F_max, N")
-            .with("com_weight", 50.0, "weight of ‖COM_T − COM_goal‖")
-            .with("connectivity_weight", 5.0, "weight of max_t 1/(λ₂ + ε)")
+            .with(
+                "wind_force",
+                1.0,
+                "largest wind force F_max, N (1.0: the figures' runs; appendix B.1.3: 0.5)",
+            )
+            .with(
+                "wind_form",
+                1.0,
+                "1: the directional plume of the authors' code (the figures' runs); 0: B.1.3's saturated Gaussian kernel F_max·tanh(‖w‖)·ŵ·exp(−‖p − c‖²/2)",
+            )
+            .with(
+                "cost_form",
+                1.0,
+                "1: the authors' code's cost (connectivity + RMS COM error + collision; the figures' runs); 0: the formula printed in B.1.3, 50‖COM_T − COM_goal‖ + 5·softmax 1/(λ₂ + ε), which ignores the four weights below",
+            )
+            .with("com_weight", 10.0, "w in w·√(½‖COM_T − COM_goal‖² + δ)")
+            .with("com_eps", 0.01, "δ in the COM term, m²")
+            .with("connectivity_weight", 1.0, "weight of softmax_t 1/(λ₂ + ε)")
+            .with("collision_weight", 0.1, "c in the collision term c/m̃")
+            .with("collision_eps", 1e-3, "ε in √(‖p_i − p_j‖² + ε), m²")
             .with("connectivity_eps", 0.01, "ε in 1/(λ₂ + ε)")
             .with("sharpness", 20.0, "sharpness b of the soft max over time")
             .with(
@@ -221,6 +260,38 @@ impl Formation {
                 p.name
             )));
         }
+        let form = |name: &str, v: f64| {
+            if v == 0.0 || v == 1.0 {
+                Ok(v == 1.0)
+            } else {
+                Err(crate::Error::input(format!(
+                    "{}: constant {name} = {v} must be 0 or 1",
+                    p.name
+                )))
+            }
+        };
+        let wind_form = if form("wind_form", c.get("wind_form"))? {
+            WindForm::Plume
+        } else {
+            WindForm::Gaussian
+        };
+        let cost_form = if form("cost_form", c.get("cost_form"))? {
+            CostForm::Reference
+        } else {
+            CostForm::Printed
+        };
+        // The printed form, 50‖e‖ + 5·softmax, as w·√(κ‖e‖² + δ) with κ = 1, δ = 0.
+        let (com_weight, com_scale, com_eps, connectivity_weight, collision_weight) =
+            match cost_form {
+                CostForm::Reference => (
+                    c.get("com_weight"),
+                    0.5,
+                    c.get("com_eps"),
+                    c.get("connectivity_weight"),
+                    c.get("collision_weight"),
+                ),
+                CostForm::Printed => (50.0, 1.0, 0.0, 5.0, 0.0),
+            };
         let steps = (duration / dt).round() as usize;
         if steps == 0 || steps > 1_000_000 {
             return Err(crate::Error::input(format!(
@@ -298,7 +369,7 @@ impl Formation {
             name: p.name.into(),
             summary: format!(
                 "{n} drones (Bezier paths, design) in wind with uncertain links (exogenous); \
-                 cost: COM error + connectivity λ₂"
+                 cost: connectivity λ₂ + COM error + collision"
             ),
             design_names,
             exogenous_names,
@@ -335,8 +406,14 @@ impl Formation {
             steps,
             dt: duration / steps as f64,
             wind_force: c.get("wind_force"),
-            com_weight: c.get("com_weight"),
-            connectivity_weight: c.get("connectivity_weight"),
+            wind_form,
+            cost_form,
+            com_weight,
+            com_scale,
+            com_eps,
+            connectivity_weight,
+            collision_weight,
+            collision_eps: c.get("collision_eps"),
             connectivity_eps: c.get("connectivity_eps"),
             sharpness: c.get("sharpness"),
             adjacency_sharpness: c.get("adjacency_sharpness"),
@@ -349,38 +426,41 @@ impl Formation {
         })
     }
 
-    /// The appendix's value (B.1.3) of the setting whose default is that of
-    /// the runs behind Fig. 5.6: only R1 is tempered.
+    /// The appendix's values (B.1.3) of the settings whose defaults are
+    /// those of the runs behind Fig. 5.6: only R1 tempered, the authors'
+    /// code's cost and wind field, and 1.0 N of wind.
     pub fn appendix_settings() -> Vec<RunSetting> {
-        vec![RunSetting::new(
-            "temper_r1_only",
-            "false",
-            "appendix B.1.3: every method tempered with α = 5; the figures' runs: R1 only, the default",
-        )]
+        vec![
+            RunSetting::new(
+                "temper_r1_only",
+                "false",
+                "appendix B.1.3: every method tempered with α = 5; the figures' runs: R1 only, the default",
+            ),
+            RunSetting::new(
+                "cost_form",
+                "0",
+                "appendix B.1.3's printed cost 50‖COM_T − COM_goal‖ + 5·softmax 1/(λ₂ + ε), which cannot reach J* = 10; the figures' runs: the authors' code's cost (1), the default",
+            ),
+            RunSetting::new(
+                "wind_form",
+                "0",
+                "appendix B.1.3's Gaussian wind kernel; the figures' runs: the authors' code's directional plume (1), the default",
+            ),
+            RunSetting::new(
+                "wind_force",
+                "0.5",
+                "appendix B.1.3: 0.5 N of wind; the figures' runs: 1.0 N, the default",
+            ),
+        ]
     }
 
-    /// The wind of φ's first four entries, generic.
-    pub fn wind<R: Real>(&self, phi: &[R]) -> Wind<R> {
-        let (wx, wy) = (phi[0], phi[1]);
-        let n2 = wx * wx + wy * wy;
-        let norm = n2.sqrt();
-        let snorm = (n2 + R::cst(1e-6)).sqrt();
-        let k = R::cst(self.wind_force) * norm.tanh() / snorm;
-        Wind {
-            amp: [k * wx, k * wy],
-            centre: [phi[2], phi[3]],
-        }
-    }
-
-    /// Wind force at position `p` (f64), N.
-    pub fn wind_at(&self, wind: &Wind<f64>, p: [f64; 2]) -> [f64; 2] {
-        let e = [p[0] - wind.centre[0], p[1] - wind.centre[1]];
-        let g = (-0.5 * (e[0] * e[0] + e[1] * e[1])).exp();
-        [wind.amp[0] * g, wind.amp[1] * g]
+    /// Wind force at position `p` from φ's first four entries, generic.
+    pub fn wind_force_at<R: Real>(&self, p: [R; 2], phi: &[R]) -> [R; 2] {
+        wind::force(self.wind_form, self.wind_force, p, &phi[..WIND_DIM])
     }
 
     /// Positions q_1 … q_steps of one drone from its 6 parameters, generic.
-    pub fn drone_path<R: Real>(&self, ctrl: &[R], start: [f64; 2], wind: &Wind<R>) -> Vec<[R; 2]> {
+    pub fn drone_path<R: Real>(&self, ctrl: &[R], start: [f64; 2], phi: &[R]) -> Vec<[R; 2]> {
         let (dt, m) = (R::cst(self.dt), R::cst(self.mass));
         let (kp, kd) = (R::cst(self.kp), R::cst(self.kd));
         let mut p = [R::cst(start[0]), R::cst(start[1])];
@@ -392,11 +472,10 @@ impl Formation {
                 r[0] += R::cst(b[c]) * ctrl[2 * c];
                 r[1] += R::cst(b[c]) * ctrl[2 * c + 1];
             }
-            let e = [p[0] - wind.centre[0], p[1] - wind.centre[1]];
-            let g = (R::cst(-0.5) * (e[0] * e[0] + e[1] * e[1])).exp();
+            let f = self.wind_force_at(p, phi);
             for k in 0..2 {
                 let u = -kp * (p[k] - r[k]) - kd * v[k];
-                v[k] += dt * (u + wind.amp[k] * g) / m;
+                v[k] += dt * (u + f[k]) / m;
                 p[k] += dt * v[k];
             }
             out.push(p);
@@ -433,13 +512,12 @@ impl Formation {
     /// The trace of one rollout in `f64`: positions `[t][drone]` for
     /// t = 0 … steps (the start included) and λ₂(q_t) for t = 1 … steps.
     pub fn trace(&self, theta: &[f64], phi: &[f64]) -> (Vec<Vec<[f64; 2]>>, Vec<f64>) {
-        let wind = self.wind(phi);
         let paths: Vec<Vec<[f64; 2]>> = (0..self.drones)
             .map(|i| {
                 self.drone_path(
                     &theta[i * PER_DRONE..(i + 1) * PER_DRONE],
                     self.starts[i],
-                    &wind,
+                    phi,
                 )
             })
             .collect();
@@ -490,19 +568,20 @@ impl System for Formation {
     }
     fn cost<R: Real>(&self, theta: &[R], phi: &[R]) -> R {
         let n = self.drones;
-        let wind = self.wind(phi);
         let paths: Vec<Vec<[R; 2]>> = (0..n)
             .map(|i| {
                 self.drone_path(
                     &theta[i * PER_DRONE..(i + 1) * PER_DRONE],
                     self.starts[i],
-                    &wind,
+                    phi,
                 )
             })
             .collect();
         let s = self.strengths(phi);
         let eps = R::cst(self.connectivity_eps);
         let mut inv = Vec::with_capacity(self.steps);
+        let collide = self.collision_weight != 0.0;
+        let mut dist = Vec::new();
         let mut q = vec![[R::zero(); 2]; n];
         for t in 0..self.steps {
             for i in 0..n {
@@ -510,6 +589,16 @@ impl System for Formation {
             }
             let lam = eigen::lambda2(&self.laplacian(&q, &s), n);
             inv.push(R::one() / (lam + eps));
+            if collide {
+                // Ordered pairs i ≠ j: each unordered pair twice.
+                for &(i, j) in &self.pairs {
+                    let dx = q[i][0] - q[j][0];
+                    let dy = q[i][1] - q[j][1];
+                    let d = (dx * dx + dy * dy + R::cst(self.collision_eps)).sqrt();
+                    dist.push(d);
+                    dist.push(d);
+                }
+            }
         }
         let inv_n = R::cst(1.0 / n as f64);
         let mut com = [R::zero(), R::zero()];
@@ -520,8 +609,16 @@ impl System for Formation {
         }
         let dx = com[0] - R::cst(self.goal[0]);
         let dy = com[1] - R::cst(self.goal[1]);
-        R::cst(self.com_weight) * (dx * dx + dy * dy).sqrt()
-            + R::cst(self.connectivity_weight) * smooth::softmax(&inv, self.sharpness)
+        let b = self.sharpness;
+        let mut cost = R::cst(self.com_weight)
+            * (R::cst(self.com_scale) * (dx * dx + dy * dy) + R::cst(self.com_eps)).sqrt()
+            + R::cst(self.connectivity_weight) * smooth::softmax(&inv, b);
+        if collide {
+            let m = smooth::softmin(&dist, b);
+            let soft = smooth::softplus(m * R::cst(b)) * R::cst(1.0 / b);
+            cost += R::cst(self.collision_weight) / soft;
+        }
+        cost
     }
 }
 
@@ -554,8 +651,7 @@ mod tests {
         let f = build(0);
         let s = f.starts[2];
         let ctrl = [s[0], s[1], s[0], s[1], s[0], s[1]];
-        let wind = f.wind(&[0.0, 0.0, 0.0, 0.0]);
-        let p = f.drone_path(&ctrl, s, &wind);
+        let p = f.drone_path(&ctrl, s, &[0.0, 0.0, 0.0, 0.0]);
         assert!(
             p.iter()
                 .all(|q| (q[0] - s[0]).abs() < 1e-15 && (q[1] - s[1]).abs() < 1e-15)
@@ -564,18 +660,19 @@ mod tests {
 
     #[test]
     fn steady_wind_offsets_a_hovering_drone_by_force_over_gain() {
-        // Constant reference, wind centred on the drone: at equilibrium
-        // k_p·Δp = F, so Δp = F/k_p. The Gaussian kernel changes as the drone
-        // moves, so solve the fixed point Δ = a·exp(−Δ²/2)/k_p numerically.
+        // Constant reference at the plume's centre, wind w = (1, 0): at
+        // equilibrium k_p·Δ = F_max·k(Δ)·1 with k = exp(−20r² − a²/‖w‖)
+        // downwind, a = Δu, r = Δ(1 − u²), u = 1/(1 + 10⁻³); solve the
+        // fixed point numerically.
         let f = build(0);
         let s = [0.0, 0.0];
         let ctrl = [0.0; 6];
-        let big = 50.0; // tanh(50) = 1: force F_max along +x
-        let wind = f.wind(&[big, 0.0, 0.0, 0.0]);
-        let p = f.drone_path(&ctrl, s, &wind);
+        let p = f.drone_path(&ctrl, s, &[1.0, 0.0, 0.0, 0.0]);
         let mut d: f64 = 0.0;
-        for _ in 0..100 {
-            d = f.wind_force * (-0.5 * d * d).exp() / f.kp;
+        for _ in 0..200 {
+            let u = 1.0 / (1.0 + wind::DIRECTION_EPS);
+            let (a, r) = (d * u, d * (1.0 - u * u));
+            d = f.wind_force * (-wind::ACROSS * r * r - a * a).exp() / f.kp;
         }
         let last = p[p.len() - 1];
         assert!(

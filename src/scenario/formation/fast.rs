@@ -15,13 +15,19 @@
 //!    (dλ₂ = v₂ᵀ dL v₂).
 //! 3. **Online soft maximum.** softmax_b over t of x_t = 1/(λ₂ + ε) and its
 //!    gradient Σ_t w_t ∇x_t are accumulated with a running maximum (rescaled
-//!    when it grows), so no trajectory is stored.
+//!    when it grows), so no trajectory is stored; likewise the soft minimum
+//!    of the pair distances of the collision term (its running maximum is
+//!    that of −b·d).
+//! 4. **Wind.** The force and its Jacobians in the position and the four
+//!    wind parameters come from [`super::wind::force_jac`]; a tangent lane
+//!    moves the force by ∂F/∂p·ṗ (+ ∂F/∂φ_l for a wind lane).
 //!
 //! Parity with the generic reference, values and gradients, is tested.
 
 use super::tridiag::Lambda2Solver;
-use super::{Formation, N_CP, PER_DRONE, WIND_DIM, Wind};
-use crate::ad::{Dual, smooth};
+use super::wind;
+use super::{Formation, N_CP, PER_DRONE, WIND_DIM};
+use crate::ad::smooth;
 use crate::scenario::{Scenario, Spec, System, Wrt};
 
 /// Terms of the soft maximum with b(x_t − max) below this are skipped when
@@ -52,16 +58,8 @@ impl Formation {
         let design = wrt == Wrt::Design;
         let exo = wrt == Wrt::Exogenous;
         let want = design || exo;
-        // Wind amplitude and its Jacobian with respect to (w_x, w_y).
-        let wd: Wind<Dual<2>> = self.wind(&[
-            Dual::variable(phi[0], 0),
-            Dual::variable(phi[1], 1),
-            Dual::constant(phi[2]),
-            Dual::constant(phi[3]),
-        ]);
-        let amp = [wd.amp[0].v, wd.amp[1].v];
-        let damp = [wd.amp[0].d, wd.amp[1].d];
-        let centre = [phi[2], phi[3]];
+        let wphi = &phi[..WIND_DIM];
+        let (form, fmax) = (self.wind_form, self.wind_force);
         let s: Vec<f64> = self.strengths(phi);
         let (dt, inv_m, kp, kd) = (self.dt, 1.0 / self.mass, self.kp, self.kd);
         let r2 = self.radius * self.radius;
@@ -94,6 +92,13 @@ impl Formation {
         let mut acc = vec![0.0; gdim];
         let mut gpos = vec![[0.0f64; 2]; n];
         let (mut mx, mut z) = (f64::NEG_INFINITY, 0.0f64);
+        // Collision term: soft minimum over (t, pair) of the smoothed
+        // distances, as a running maximum of −b·d and its sum, with the
+        // weighted gradient of d.
+        let collide = self.collision_weight != 0.0;
+        let ceps = self.collision_eps;
+        let (mut cmx, mut cz) = (f64::NEG_INFINITY, 0.0f64);
+        let mut cacc = vec![0.0; if collide { gdim } else { 0 }];
 
         for bk in &self.basis {
             // 1. Dynamics with tangents (semi-implicit Euler).
@@ -104,24 +109,21 @@ impl Formation {
                     r[0] += bk[j] * c[2 * j];
                     r[1] += bk[j] * c[2 * j + 1];
                 }
-                let e = [d.p[0] - centre[0], d.p[1] - centre[1]];
-                let g = (-0.5 * (e[0] * e[0] + e[1] * e[1])).exp();
-                let f = [amp[0] * g, amp[1] * g];
-                if want {
-                    let mut edp = [0.0; D];
-                    for l in 0..D {
-                        edp[l] = e[0] * d.dp[0][l] + e[1] * d.dp[1][l];
+                let f = if want {
+                    let j = wind::force_jac(form, fmax, d.p, wphi);
+                    // ∂F/∂p·ṗ from the tangents before this step's update.
+                    let mut jdp = [[0.0; D]; 2];
+                    for k in 0..2 {
+                        for l in 0..D {
+                            jdp[k][l] = j.dp[k][0] * d.dp[0][l] + j.dp[k][1] * d.dp[1][l];
+                        }
                     }
                     for k in 0..2 {
                         for l in 0..D {
-                            let mut df = -f[k] * edp[l];
+                            let mut df = jdp[k][l];
                             let mut dr = 0.0;
                             if exo {
-                                if l < 2 {
-                                    df += damp[k][l] * g;
-                                } else {
-                                    df += f[k] * e[l - 2];
-                                }
+                                df += j.dwind[k][l];
                             } else if l % 2 == k {
                                 dr = bk[l / 2];
                             }
@@ -130,7 +132,10 @@ impl Formation {
                             d.dp[k][l] += dt * d.dv[k][l];
                         }
                     }
-                }
+                    j.f
+                } else {
+                    wind::force(form, fmax, d.p, wphi)
+                };
                 for k in 0..2 {
                     let a = (-kp * (d.p[k] - r[k]) - kd * d.v[k] + f[k]) * inv_m;
                     d.v[k] += dt * a;
@@ -154,6 +159,41 @@ impl Formation {
             let bx = b * x;
             if !bx.is_finite() {
                 return f64::NAN;
+            }
+            // Collision term: soft minimum of the pair distances.
+            if collide {
+                for &(i, j) in &self.pairs {
+                    let dx = drones[i].p[0] - drones[j].p[0];
+                    let dy = drones[i].p[1] - drones[j].p[1];
+                    let dist = (dx * dx + dy * dy + ceps).sqrt();
+                    let y = -b * dist;
+                    let w = if y > cmx {
+                        let scale = (cmx - y).exp();
+                        cz = cz * scale + 1.0;
+                        cacc.iter_mut().for_each(|a| *a *= scale);
+                        cmx = y;
+                        1.0
+                    } else {
+                        let w = (y - cmx).exp();
+                        cz += w;
+                        w
+                    };
+                    if want && y - cmx > PRUNE {
+                        // ∂d/∂p_i = (p_i − p_j)/d = −∂d/∂p_j.
+                        let u = [w * dx / dist, w * dy / dist];
+                        let (di, dj) = (&drones[i], &drones[j]);
+                        for l in 0..D {
+                            let gi = u[0] * di.dp[0][l] + u[1] * di.dp[1][l];
+                            let gj = u[0] * dj.dp[0][l] + u[1] * dj.dp[1][l];
+                            if design {
+                                cacc[i * PER_DRONE + l] += gi;
+                                cacc[j * PER_DRONE + l] -= gj;
+                            } else {
+                                cacc[l] += gi - gj;
+                            }
+                        }
+                    }
+                }
             }
             // 3. Online soft maximum (value and gradient).
             let w = if bx > mx {
@@ -214,17 +254,34 @@ impl Formation {
             drones.iter().map(|d| d.p[1]).sum::<f64>() * inv_n,
         ];
         let err = [com[0] - self.goal[0], com[1] - self.goal[1]];
-        let dist = (err[0] * err[0] + err[1] * err[1]).sqrt();
-        let cost = self.com_weight * dist + self.connectivity_weight * (mx + z.ln()) / b;
+        let rms = (self.com_scale * (err[0] * err[0] + err[1] * err[1]) + self.com_eps).sqrt();
+        let mut cost = self.com_weight * rms + self.connectivity_weight * (mx + z.ln()) / b;
+        // Collision: m = −(cmx + ln(2·cz))/b over ordered pairs, m̃ = softplus(b m)/b.
+        let mut slope = 0.0;
+        if collide {
+            let m = -(cmx + (2.0 * cz).ln()) / b;
+            let soft = smooth::softplus(b * m) / b;
+            cost += self.collision_weight / soft;
+            slope = -self.collision_weight / (soft * soft) * smooth::sigmoid(b * m);
+        }
         if want {
             let cw = self.connectivity_weight / z;
             for (g, a) in grad.iter_mut().zip(&acc) {
                 *g = cw * a;
             }
-            let u = [
-                self.com_weight * err[0] / dist * inv_n,
-                self.com_weight * err[1] / dist * inv_n,
-            ];
+            if collide {
+                // ∂m/∂d_{t,e} = (softmin weight), normalised by cz.
+                let cs = slope / cz;
+                for (g, a) in grad.iter_mut().zip(&cacc) {
+                    *g += cs * a;
+                }
+            }
+            let sc = if rms > 0.0 {
+                self.com_weight * self.com_scale / rms * inv_n
+            } else {
+                0.0
+            };
+            let u = [sc * err[0], sc * err[1]];
             for (i, d) in drones.iter().enumerate() {
                 for l in 0..D {
                     let g = u[0] * d.dp[0][l] + u[1] * d.dp[1][l];
