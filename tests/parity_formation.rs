@@ -81,6 +81,10 @@ const FORWARD: Tolerance = Tolerance::new(1e-12, 1e-10).of_row(1e-12);
 /// it); 10⁻⁵·(1 + |g|) covers both.
 const CENTRAL: Tolerance = Tolerance::new(1e-5, 1e-5);
 
+/// Central differences where every drone flies onto one point (see the
+/// test): rounding and truncation of a collision term of ~10⁴.
+const DEGENERATE: Tolerance = Tolerance::new(1e-5, 1e-4);
+
 #[test]
 fn fast_path_matches_reference_and_finite_differences() {
     // formation-5: every design regime against the prior, far-out and
@@ -119,14 +123,25 @@ fn fast_path_matches_reference_and_finite_differences() {
         for (q, &j) in fd_pairs.iter().enumerate() {
             let k = q % ph.len();
             let what = format!("{name} θ {} φ {}", th.labels[j], ph.labels[k]);
+            // Tiny and one-point designs fly every drone onto one point:
+            // the collision term's soft minimum over ~10⁴ nearly equal
+            // distances then gives J ~ 10⁴, with a rounding noise of tens of
+            // ulps (which h = 10⁻⁶ turns into ~3·10⁻⁵ of a derivative; h =
+            // 10⁻⁵ cuts it tenfold for Tiny) and large third derivatives
+            // (truncation ~10⁻⁵ relative at h = 10⁻⁶ for one point): there
+            // the relative bound is 10⁻⁴.
+            let label = &th.labels[j];
+            let h = if label.starts_with("Tiny") { 1e-5 } else { 1e-6 };
+            let degenerate = label.starts_with("Tiny") || label.starts_with("one point");
+            let central = if degenerate { DEGENERATE } else { CENTRAL };
             check_reference(
                 &what,
                 &reference,
                 th.row(j),
                 ph.row(k),
-                1e-6,
+                h,
                 FORWARD,
-                CENTRAL,
+                central,
             );
         }
         // tanh(‖w‖)·w/‖w‖ₛ is C¹ but not C² at w = 0 (‖w‖ is not smoothed):
@@ -225,4 +240,71 @@ fn a_nan_link_state_gives_the_reference_cost() {
 #[ignore = "known disagreement: non-finite gradients of the fast path differ from the reference's"]
 fn non_finite_inputs_give_the_reference_gradients() {
     non_finite(&[0, 29], &[0, 3], Results::CostsAndGradients);
+}
+
+/// Reads a CSV of float rows (no header).
+fn read_rows(path: &str) -> Vec<Vec<f64>> {
+    std::fs::read_to_string(path)
+        .unwrap_or_else(|e| panic!("{path}: {e}"))
+        .lines()
+        .filter(|l| !l.trim().is_empty())
+        .map(|l| l.split(',').map(|x| x.trim().parse().unwrap()).collect())
+        .collect()
+}
+
+#[test]
+fn costs_match_the_numpy_peer() {
+    // tests/fixtures/formation: formation-5 rows written by the independent
+    // NumPy implementation (benches/peers/formation_numpy), in f64 with 17
+    // significant digits: the straight-line design (rows 0–5) and straight
+    // lines with N(0, 0.1²) noise (rows 6–11) against prior draws of φ. The
+    // peer's λ₂ comes from LAPACK and its sums run in another order: the
+    // costs agree to rounding amplified by 1/(λ₂ + ε)² ≤ 10⁴, i.e. ~10⁻¹¹
+    // relative; 10⁻⁹ leaves room.
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/formation");
+    let th = read_rows(&format!("{dir}/formation_5_theta.csv"));
+    let ph = read_rows(&format!("{dir}/formation_5_phi.csv"));
+    let want: Vec<f64> = std::fs::read_to_string(format!("{dir}/formation_5_cost.txt"))
+        .unwrap()
+        .lines()
+        .map(|l| l.trim().parse().unwrap())
+        .collect();
+    assert_eq!((th.len(), ph.len(), want.len()), (12, 12, 12));
+    let sys = preset(0);
+    // The noise-free rows are the design chains' start without its noise.
+    let clean: Vec<f64> = {
+        let n = sys.drones;
+        let mut x = vec![0.0; n * PER_DRONE];
+        let com0 = sys.starts.iter().map(|s| s[0]).sum::<f64>() / n as f64;
+        let shift = [sys.goal[0] - com0, sys.goal[1]];
+        for i in 0..n {
+            for c in 0..3 {
+                for k in 0..2 {
+                    x[i * PER_DRONE + 2 * c + k] = sys.starts[i][k] + 0.5 * c as f64 * shift[k];
+                }
+            }
+        }
+        x
+    };
+    let mut failures = 0;
+    for k in 0..12 {
+        if k < 6 {
+            for (a, b) in th[k].iter().zip(&clean) {
+                assert!((a - b).abs() < 1e-15, "row {k}: θ is not the straight line");
+            }
+        }
+        let generic = System::cost(&sys, &th[k], &ph[k]);
+        let fast = Scenario::cost(&sys, &th[k], &ph[k]);
+        for (what, got) in [("generic", generic), ("fast", fast)] {
+            assert!(
+                (got - want[k]).abs() <= 1e-9 * want[k].abs(),
+                "row {k} {what}: {got} vs the peer's {}",
+                want[k]
+            );
+        }
+        failures += usize::from(fast > System::spec(&sys).defaults.threshold);
+    }
+    // The fixture spans both sides of J* = 10: 2 of the 6 straight-line
+    // rows fail, and all 6 noisy ones.
+    assert_eq!(failures, 8);
 }

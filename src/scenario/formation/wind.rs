@@ -11,8 +11,11 @@
 //!   k = exp(−20 d⊥² − β a²/‖w‖) with β = 1 downwind (a ≥ 0) and β = 20
 //!   upwind (a < 0), and F = F_max·k·w: a narrow jet that reaches further
 //!   the stronger the wind. At w = 0 the force is 0.
-//! * **Gaussian** (the earlier form): F = F_max·tanh(‖w‖)·w/‖w‖ₛ ·
-//!   exp(−‖p − c‖²/2), ‖w‖ₛ = √(‖w‖² + 10⁻⁶).
+//! * **Gaussian** (appendix B.1.3's "Gaussian kernel with saturation"):
+//!   F = F_max·tanh(‖w‖)·w/‖w‖ₛ · exp(−‖p − c‖²/2), ‖w‖ₛ = √(‖w‖² + 10⁻⁶).
+//!
+//! Both are F = s(p)·w with a scalar field s; the GPU kernel
+//! (shaders/formation.wgsl) evaluates the same fields in `f32`.
 
 use crate::ad::Real;
 
@@ -21,7 +24,7 @@ use crate::ad::Real;
 pub enum WindForm {
     /// The directional plume of the authors' code (constant `wind_form = 1`).
     Plume,
-    /// The isotropic Gaussian bump (constant `wind_form = 0`).
+    /// The appendix's saturated Gaussian kernel (constant `wind_form = 0`).
     Gaussian,
 }
 
