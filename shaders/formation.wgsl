@@ -1,10 +1,21 @@
 // Formation control (thesis 5.3.1, B.1.3; docs/reference/systems.md#formation), shared
 // piece: one rollout J(theta, phi) with its gradient by forward tangents, in
 // f32, structured like the CPU fast path src/scenario/formation/fast.rs
-// (tangents by drone, online soft max), with lambda_2 by the warm-started
-// Jacobi of src/scenario/formation/eigen.rs (eigen.wgsl).
+// (tangents by drone, online soft max and min), with lambda_2 by the
+// warm-started Jacobi of src/scenario/formation/eigen.rs (eigen.wgsl).
 //
-//   J = COM_W |COM_T - goal| + CONN_W softmax_{b = SHARP, t} 1/(lambda_2(q_t) + EPS_C)
+//   J = CONN_W softmax_{b = SHARP, t} 1/(lambda_2(q_t) + EPS_C)
+//     + COM_W sqrt(COM_SCALE |COM_T - goal|^2 + COM_EPS)
+//     + COLL_W / mt,  mt = softplus(b m) / b,
+//   m = softmin_{b, t, i != j} sqrt(|p_i - p_j|^2 + COLL_EPS)
+//
+// (the authors' code's cost; the formula printed in B.1.3 is COM_SCALE = 1,
+// COM_EPS = 0, COLLIDE = false). The wind force on a drone at p is
+// F = s(p) w with a scalar field s (src/scenario/formation/wind.rs):
+// WIND_FORM = 1, the directional plume s = WIND_F exp(-W_ACROSS d_perp^2
+// - beta a^2/|w|), a = (p - c).w_hat, w_hat = w/(|w| + W_DIR_EPS), beta = 1
+// downwind and W_UPWIND upwind; WIND_FORM = 0, the Gaussian bump
+// s = WIND_F tanh(|w|)/|w|_s exp(-|p - c|^2/2).
 //
 // * Tangents by drone. A drone's trajectory depends only on its own 6
 //   control coordinates and on the 4 wind parameters, never on the link
@@ -16,13 +27,16 @@
 //   Rayleigh quotient sum_e a_e (v_i - v_j)^2 / |v|^2 (a sum of positive
 //   terms: relative f32 accuracy even when lambda_2 -> 0), and
 //   d lambda_2 = v_2^T dL v_2.
-// * The soft maximum over time and its gradient accumulated online with a
-//   running maximum (rescaled when it grows): nothing is stored per step.
+// * The soft maximum over time and the soft minimum over (time, pair) with
+//   their gradients accumulated online with running maxima (rescaled when
+//   they grow): nothing is stored per step.
 //
 // The prelude defines NDR, NE = NDR(NDR-1)/2, STEPS, DT, INV_M, KP, KD, R2,
-// KA, SHARP, EPS_C, COM_W, CONN_W, LINK_G, WIND_F, WIDTH, HEIGHT, RADIUS,
-// GOAL_X, GOAL_Y, WRT, NL (lanes, >= 1), DIM_TH = 6 NDR, DIM_PH = 4 + NE,
-// DIM_G (the gradient's length, >= 1). Needs dual.wgsl and eigen.wgsl.
+// KA, SHARP, EPS_C, COM_W, COM_SCALE, COM_EPS, CONN_W, COLL_W, COLL_EPS,
+// COLLIDE, LINK_G, WIND_F, WIND_FORM, W_DIR_EPS, W_ACROSS, W_UPWIND, WIDTH,
+// HEIGHT, RADIUS, GOAL_X, GOAL_Y, WRT, NL (lanes, >= 1), DIM_TH = 6 NDR,
+// DIM_PH = 4 + NE, DIM_G (the gradient's length, >= 1). Needs dual.wgsl and
+// eigen.wgsl.
 // Loops over drones run to eg_n() (the job's uniform, = NDR) and over
 // tangent lanes to fm_nl() (= NL) so that compilers keep them as loops
 // (compile time on llvmpipe, eigen.wgsl).
@@ -53,6 +67,8 @@ var<private> fm_dv: array<vec2<f32>, NDR * NL>;
 var<private> fm_s: array<f32, NE>;
 var<private> fm_sig: array<f32, NE>;
 var<private> fm_gpos: array<vec2<f32>, NDR>;
+// Gradient of the collision term's soft-min sum (scaled by its running max).
+var<private> fm_cg: array<f32, DIM_G>;
 
 // The lane loop bound from the job's uniform (`params.loop_l` = NL).
 fn fm_nl() -> u32 {
@@ -65,39 +81,101 @@ fn fm_start(i: u32) -> vec2<f32> {
     return vec2<f32>(-0.5 * WIDTH + RADIUS, y);
 }
 
-// Wind amplitude and its Jacobian in (w_x, w_y), from fm_ph.
-var<private> fm_amp: vec2<f32>;
-var<private> fm_damp0: vec2<f32>;
-var<private> fm_damp1: vec2<f32>;
+// The wind from fm_ph: its vector and centre, and what the force field
+// needs of w alone (Gaussian: WIND_F tanh(|w|)/|w|_s and its gradient in w;
+// plume: |w|, |w| + W_DIR_EPS and w_hat).
+var<private> fm_w: vec2<f32>;
 var<private> fm_cen: vec2<f32>;
+var<private> fm_kf: f32;
+var<private> fm_dkf: vec2<f32>;
+var<private> fm_wn: f32;
+var<private> fm_wq: f32;
+var<private> fm_u: vec2<f32>;
 // Online soft maximum: running maximum of b x_t, sum of exp(b x_t - max),
 // and whether a term was not finite.
 var<private> fm_mx: f32;
 var<private> fm_z: f32;
 var<private> fm_bad: bool;
+// Online soft minimum of the collision term: running maximum of -b d and
+// sum of exp(-b d - max) over unordered pairs.
+var<private> fm_cmx: f32;
+var<private> fm_cz: f32;
 
 // Floats of the rollout state between dispatches (formation_chunk.wgsl).
-const SW: u32 = 4u * NDR + 4u * NDR * NL + NN + 3u + DIM_G;
+const SW: u32 = 4u * NDR + 4u * NDR * NL + NN + 5u + 2u * DIM_G;
 
 // Wind and link strengths from fm_ph (every dispatch).
 fn fm_setup() {
     let w = vec2<f32>(fm_ph[0], fm_ph[1]);
+    fm_w = w;
     fm_cen = vec2<f32>(fm_ph[2], fm_ph[3]);
     let n2 = dot(w, w);
     let nrm = sqrt(n2);
-    let sn = sqrt(n2 + 1e-6);
-    let th = tanh_pos(nrm);
-    let kf = WIND_F * th / sn;
-    fm_amp = kf * w;
-    var dk = vec2<f32>(0.0, 0.0);
-    if (nrm > 0.0) {
-        dk = WIND_F * ((1.0 - th * th) / (nrm * sn) - th / (sn * sn * sn)) * w;
+    if (WIND_FORM == 0u) {
+        let sn = sqrt(n2 + 1e-6);
+        let th = tanh_pos(nrm);
+        fm_kf = WIND_F * th / sn;
+        var dk = vec2<f32>(0.0, 0.0);
+        if (nrm > 0.0) {
+            dk = WIND_F * ((1.0 - th * th) / (nrm * sn) - th / (sn * sn * sn)) * w;
+        }
+        fm_dkf = dk;
+    } else {
+        fm_wn = nrm;
+        fm_wq = nrm + W_DIR_EPS;
+        fm_u = w / fm_wq;
     }
-    fm_damp0 = dk.x * w + vec2<f32>(kf, 0.0);
-    fm_damp1 = dk.y * w + vec2<f32>(0.0, kf);
     for (var e = 0u; e < NE; e++) {
         fm_s[e] = sigmoid(LINK_G * fm_ph[WIND_DIM + e]);
     }
+}
+
+// The wind's scalar field s at p (F = s w) with its gradients in p (de)
+// and, holding p and c, in w (dw); the gradients only when WRT != 0.
+struct FmWind {
+    s: f32,
+    de: vec2<f32>,
+    dw: vec2<f32>,
+}
+
+fn fm_wind(p: vec2<f32>) -> FmWind {
+    var out = FmWind(0.0, vec2<f32>(0.0, 0.0), vec2<f32>(0.0, 0.0));
+    let e = p - fm_cen;
+    if (WIND_FORM == 0u) {
+        let g = exp(-0.5 * dot(e, e));
+        out.s = fm_kf * g;
+        if (WRT != 0u) {
+            out.de = -out.s * e;
+            out.dw = fm_dkf * g;
+        }
+        return out;
+    }
+    if (fm_wn == 0.0) {
+        return out;
+    }
+    let n = fm_wn;
+    let u = fm_u;
+    let a = dot(e, u);
+    let r = e - a * u;
+    let beta = select(W_UPWIND, 1.0, a >= 0.0);
+    let s = WIND_F * exp(-W_ACROSS * dot(r, r) - beta * a * a / n);
+    out.s = s;
+    if (WRT != 0u) {
+        let ru = dot(r, u);
+        // E = -W_ACROSS d^2 - beta a^2/n; d(d^2)/de = 2(r - u (u.r)), da/de = u.
+        out.de = s * (-2.0 * W_ACROSS * (r - u * ru) - 2.0 * beta * a * u / n);
+        // du/dw = I/q - w w^T/(n q^2) (symmetric): da/dw = (du/dw) e,
+        // d(d^2)/dw = -2 (r.u) da/dw - 2 a (du/dw) r,
+        // d(a^2/n)/dw = 2 a da/dw / n - a^2 w / n^3.
+        let q = fm_wq;
+        let w = fm_w;
+        let da = e / q - w * (dot(w, e) / (n * q * q));
+        let rdu = r / q - w * (dot(w, r) / (n * q * q));
+        let dd2 = -2.0 * ru * da - 2.0 * a * rdu;
+        let da2n = 2.0 * a * da / n - a * a * w / (n * n * n);
+        out.dw = s * (-W_ACROSS * dd2 - beta * da2n);
+    }
+    return out;
 }
 
 // The state at t = 0.
@@ -117,14 +195,16 @@ fn fm_init() {
     fm_mx = -3.0e38;
     fm_z = 0.0;
     fm_bad = false;
+    fm_cmx = -3.0e38;
+    fm_cz = 0.0;
+    for (var k = 0u; k < DIM_G; k++) {
+        fm_cg[k] = 0.0;
+    }
 }
 
 // Time step `step` (0-based): dynamics, Laplacian and lambda_2, soft max.
 fn fm_step(step: u32) {
-    let amp = fm_amp;
-    let cen = fm_cen;
-    let damp0 = fm_damp0;
-    let damp1 = fm_damp1;
+    let w = fm_w;
     var mx = fm_mx;
     var z = fm_z;
     // 1. Dynamics with tangents (semi-implicit Euler), reference
@@ -139,23 +219,22 @@ fn fm_step(step: u32) {
             + bw.z * vec2<f32>(fm_th[b + 4u], fm_th[b + 5u]);
         let p = fm_p[i];
         let v = fm_v[i];
-        let e = p - cen;
-        let g = exp(-0.5 * dot(e, e));
-        let f = amp * g;
+        let wf = fm_wind(p);
+        let f = wf.s * w;
         if (WRT != 0u) {
             for (var l = 0u; l < fm_nl(); l++) {
                 let idx = i * NL + l;
                 let dpl = fm_dp[idx];
                 let dvl = fm_dv[idx];
-                var df = -f * dot(e, dpl);
+                // dF = w (ds/dp . dp) (+ dF/d(wind_l) for a wind lane).
+                var df = w * dot(wf.de, dpl);
                 var dr = vec2<f32>(0.0, 0.0);
                 if (WRT == 2u) {
-                    if (l == 0u) {
-                        df += damp0 * g;
-                    } else if (l == 1u) {
-                        df += damp1 * g;
+                    if (l < 2u) {
+                        let unit = select(vec2<f32>(0.0, 1.0), vec2<f32>(1.0, 0.0), l == 0u);
+                        df += w * wf.dw[l] + wf.s * unit;
                     } else {
-                        df += f * e[l - 2u];
+                        df -= w * wf.de[l - 2u];
                     }
                 } else {
                     let bl = bw[l / 2u];
@@ -278,8 +357,56 @@ fn fm_step(step: u32) {
             }
         }
     }
+    if (COLLIDE) {
+        fm_collision();
+    }
     fm_mx = mx;
     fm_z = z;
+}
+
+// The collision term's soft minimum over this step's pairs (value and
+// gradient), as a running maximum of -b d.
+fn fm_collision() {
+    var cmx = fm_cmx;
+    var cz = fm_cz;
+    for (var i = 0u; i < eg_n(); i++) {
+        for (var j = i + 1u; j < eg_n(); j++) {
+            let dd = fm_p[i] - fm_p[j];
+            let dist = sqrt(dot(dd, dd) + COLL_EPS);
+            let y = -SHARP * dist;
+            var wt: f32;
+            if (y > cmx) {
+                let sc = exp(cmx - y);
+                cz = cz * sc + 1.0;
+                if (WRT != 0u) {
+                    for (var k = 0u; k < DIM_G; k++) {
+                        fm_cg[k] *= sc;
+                    }
+                }
+                cmx = y;
+                wt = 1.0;
+            } else {
+                wt = exp(y - cmx);
+                cz += wt;
+            }
+            if (WRT != 0u && y - cmx > PRUNE) {
+                // d dist / d p_i = (p_i - p_j) / dist = -d dist / d p_j.
+                let u = wt * dd / dist;
+                for (var l = 0u; l < fm_nl(); l++) {
+                    let gi = dot(u, fm_dp[i * NL + l]);
+                    let gj = dot(u, fm_dp[j * NL + l]);
+                    if (WRT == 1u) {
+                        fm_cg[i * PER_DRONE + l] += gi;
+                        fm_cg[j * PER_DRONE + l] -= gj;
+                    } else {
+                        fm_cg[l] += gi - gj;
+                    }
+                }
+            }
+        }
+    }
+    fm_cmx = cmx;
+    fm_cz = cz;
 }
 
 // J and (for WRT != 0) the finished gradient in fm_g, after the last step.
@@ -292,19 +419,30 @@ fn fm_finish() -> f32 {
     }
     com = com / f32(NDR);
     let err = com - vec2<f32>(GOAL_X, GOAL_Y);
-    let dist = sqrt(dot(err, err));
-    var cost = COM_W * dist + CONN_W * (mx + log(z)) / SHARP;
+    let rms = sqrt(COM_SCALE * dot(err, err) + COM_EPS);
+    var cost = COM_W * rms + CONN_W * (mx + log(z)) / SHARP;
+    // Collision: m = -(cmx + ln(2 cz))/b over ordered pairs (each unordered
+    // pair twice), mt = softplus(b m)/b.
+    var slope = 0.0;
+    if (COLLIDE) {
+        let m = -(fm_cmx + log(2.0 * fm_cz)) / SHARP;
+        let soft = softplus(SHARP * m) / SHARP;
+        cost += COLL_W / soft;
+        slope = -COLL_W / (soft * soft) * sigmoid(SHARP * m);
+    }
     if (fm_bad || !is_finite(cost)) {
         cost = nan_f32();
     }
     if (WRT != 0u) {
         let cw = CONN_W / z;
+        // d m / d dist_e = (soft-min weight of e) / cz.
+        let cs = select(0.0, slope / fm_cz, COLLIDE);
         for (var k = 0u; k < DIM_G; k++) {
-            fm_g[k] *= cw;
+            fm_g[k] = cw * fm_g[k] + cs * fm_cg[k];
         }
         var u = vec2<f32>(0.0, 0.0);
-        if (dist > 0.0) {
-            u = COM_W * err / (dist * f32(NDR));
+        if (rms > 0.0) {
+            u = COM_W * COM_SCALE * err / (rms * f32(NDR));
         }
         for (var i = 0u; i < eg_n(); i++) {
             for (var l = 0u; l < fm_nl(); l++) {

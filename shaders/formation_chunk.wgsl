@@ -8,7 +8,7 @@
 // matrix products) ends early with plausible but wrong values. The host
 // therefore splits the time loop into windows [t0, t1) and keeps the rollout
 // state (SW floats per pair: positions, velocities, tangents, eigenvectors,
-// soft-max accumulators, gradient) in binding 5 (in) and binding 6 (out);
+// soft-max and soft-min accumulators, gradients) in binding 5 (in) and binding 6 (out);
 // a dispatch that covers all steps at once uses neither.
 //
 // Detection: the job ends with a probe loop of `probe` iterations (a uniform,
@@ -70,9 +70,12 @@ fn fm_load(base: u32) {
     fm_mx = state_in[o];
     fm_z = state_in[o + 1u];
     fm_bad = state_in[o + 2u] != 0.0;
-    o += 3u;
+    fm_cmx = state_in[o + 3u];
+    fm_cz = state_in[o + 4u];
+    o += 5u;
     for (var k = 0u; k < DIM_G; k++) {
         fm_g[k] = state_in[o + k];
+        fm_cg[k] = state_in[o + DIM_G + k];
     }
 }
 
@@ -99,9 +102,12 @@ fn fm_save(base: u32) {
     state_out[o] = fm_mx;
     state_out[o + 1u] = fm_z;
     state_out[o + 2u] = select(0.0, 1.0, fm_bad);
-    o += 3u;
+    state_out[o + 3u] = fm_cmx;
+    state_out[o + 4u] = fm_cz;
+    o += 5u;
     for (var k = 0u; k < DIM_G; k++) {
         state_out[o + k] = fm_g[k];
+        state_out[o + DIM_G + k] = fm_cg[k];
     }
 }
 

@@ -506,33 +506,51 @@ fn check_larger_preset(name: &str, chains: usize, roles: &[Role]) {
 /// (atol_J ≈ 2.3·10⁻⁴). λ₂ = Σ a_e (v_i − v_j)² / |v|² is a sum of positive
 /// terms, so its relative error is that of the adjacencies a_e = s σ(k(R² −
 /// d²)), whose logarithmic slope in a distance is 2k·d·(1 − σ) ≤ 2k·R where
-/// σ is not negligible; with both ends moved by δp: rtol_J = 4·k·R·δp
-/// (≈ 1.8·10⁻⁴), and 1/(λ₂ + ε) errs relatively by at most as much.
-fn formation_tolerances(sc: &dyn Scenario) -> (f64, f64) {
+/// σ is not negligible; with both ends moved by δp: 4·k·R·δp (≈ 1.8·10⁻⁴),
+/// and 1/(λ₂ + ε) errs relatively by at most as much. The collision term
+/// C = c/m̃, m̃ = softplus(b·m)/b, errs relatively by σ(bm)/m̃·δm ≤ b·δm
+/// with δm ≤ 2δp (a distance moves by at most both ends' errors): 2b·δp.
+/// rtol_J is the larger of the two.
+fn formation_tolerances(f: &Formation) -> (f64, f64) {
     let u = 2f64.powi(-24);
-    let c = &sc.spec().constants;
-    let (m, kp, kd, dt) = (c.get("mass"), c.get("kp"), c.get("kd"), c.get("dt"));
-    let disc = kd * kd - 4.0 * m * kp;
+    let disc = f.kd * f.kd - 4.0 * f.mass * f.kp;
     let slow = if disc > 0.0 {
-        (-kd + disc.sqrt()) / (2.0 * m)
+        (-f.kd + disc.sqrt()) / (2.0 * f.mass)
     } else {
-        -kd / (2.0 * m)
+        -f.kd / (2.0 * f.mass)
     };
-    let tau = 1.0 / (1.0 - (slow * dt).exp());
-    let dp = 8.0 * u * 0.5 * (c.get("width") + c.get("height")) * tau.sqrt();
-    let atol = c.get("com_weight") * dp;
-    let rtol = 4.0 * c.get("adjacency_sharpness") * c.get("comm_radius") * dp;
+    let tau = 1.0 / (1.0 - (slow * f.dt).exp());
+    let dp = 8.0 * u * 0.5 * (f.width + f.height) * tau.sqrt();
+    let atol = f.com_weight * dp;
+    let lambda = 4.0 * f.adjacency_sharpness * f.radius;
+    let collision = 2.0 * f.sharpness;
+    let rtol = lambda.max(collision) * dp;
     (atol, rtol)
 }
 
 /// GPU against CPU formation costs and gradients on fresh random (θ, φ):
 /// half the designs from the design-chain initialisation (connected swarms),
 /// half from the prior (scattered paths, mostly disconnected), samples from
-/// the exogenous prior.
-fn check_formation(g: &GpuEngine, name: &str, wrt: Wrt, n: usize, m: usize, seed: u64) {
-    let built = registry::bind(name, &[]).unwrap();
+/// the exogenous prior; the preset `preset` with the constants `set`.
+fn check_formation(
+    g: &GpuEngine,
+    preset: usize,
+    set: &[(&str, f64)],
+    wrt: Wrt,
+    (n, m): (usize, usize),
+    seed: u64,
+) {
+    let p = &formation::PRESETS[preset];
+    let name = p.name;
+    let set: Vec<(String, f64)> = set.iter().map(|&(k, v)| (k.to_string(), v)).collect();
+    let built = registry::bind(name, &set).unwrap();
     let g = &g.bind(built.gpu.clone());
     let sc = built.scenario.as_ref();
+    let mut constants = Formation::constants();
+    for (k, v) in &set {
+        constants.set(k, *v).unwrap();
+    }
+    let f = Formation::new(p, constants).unwrap();
     let d = sc.spec().design_dim();
     let mut th = sc.initial_designs(seed, n).unwrap();
     let prior = draws(sc, true, n, seed);
@@ -540,9 +558,8 @@ fn check_formation(g: &GpuEngine, name: &str, wrt: Wrt, n: usize, m: usize, seed
         th[j * d..(j + 1) * d].copy_from_slice(&prior[j * d..(j + 1) * d]);
     }
     let ph = draws(sc, false, m, seed + 1);
-    let (atol, rtol) = formation_tolerances(sc);
-    let cw = sc.spec().constants.get("connectivity_weight");
-    let b = sc.spec().constants.get("sharpness");
+    let (atol, rtol) = formation_tolerances(&f);
+    let (cw, b) = (f.connectivity_weight, f.sharpness);
     let t0 = std::time::Instant::now();
     let cpu = Cpu.cost_matrix(sc, &th, &ph, wrt).unwrap();
     let gpu = g.cost_matrix(sc, &th, &ph, wrt).unwrap();
@@ -589,25 +606,35 @@ fn check_formation(g: &GpuEngine, name: &str, wrt: Wrt, n: usize, m: usize, seed
 #[test]
 fn formation_5_costs_match_the_cpu() {
     let Some(g) = gpu() else { return };
-    check_formation(g, "formation-5", Wrt::None, 4, 8, 61);
+    check_formation(g, 0, &[], Wrt::None, (4, 8), 61);
 }
 
 #[test]
 fn formation_5_design_gradients_match_the_cpu() {
     let Some(g) = gpu() else { return };
-    check_formation(g, "formation-5", Wrt::Design, 4, 4, 62);
+    check_formation(g, 0, &[], Wrt::Design, (4, 4), 62);
 }
 
 #[test]
 fn formation_5_exogenous_gradients_match_the_cpu() {
     let Some(g) = gpu() else { return };
-    check_formation(g, "formation-5", Wrt::Exogenous, 4, 4, 63);
+    check_formation(g, 0, &[], Wrt::Exogenous, (4, 4), 63);
+}
+
+#[test]
+fn formation_5_appendix_cost_and_wind_match_the_cpu() {
+    // The cost printed in B.1.3 and its Gaussian wind at 0.5 N (the
+    // kernels' other branches), both gradients.
+    let Some(g) = gpu() else { return };
+    let appendix = [("cost_form", 0.0), ("wind_form", 0.0), ("wind_force", 0.5)];
+    check_formation(g, 0, &appendix, Wrt::Design, (2, 3), 65);
+    check_formation(g, 0, &appendix, Wrt::Exogenous, (2, 3), 66);
 }
 
 #[test]
 fn formation_10_gradients_match_the_cpu() {
     let Some(g) = gpu() else { return };
-    check_formation(g, "formation-10", Wrt::Exogenous, 2, 3, 64);
+    check_formation(g, 1, &[], Wrt::Exogenous, (2, 3), 64);
 }
 
 fn check_formation_phase(role: Role) {

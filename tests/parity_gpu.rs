@@ -148,8 +148,10 @@ fn search_kernels_match_the_generic_reference() {
 /// errs by COM_W·δp (atol_J). λ₂ is a sum of positive terms a_e(v_i − v_j)²,
 /// so its relative error is that of the adjacencies a_e = s σ(k(R² − d²)),
 /// whose logarithmic slope in a distance is at most 2k·R where σ is not
-/// negligible; with both ends moved by δp: rtol_J = 4·k·R·δp, and
-/// 1/(λ₂ + ε) errs relatively by at most as much.
+/// negligible; with both ends moved by δp: 4·k·R·δp, and 1/(λ₂ + ε) errs
+/// relatively by at most as much. The collision term C = c/m̃, m̃ =
+/// softplus(b·m)/b, errs relatively by σ(bm)/m̃·δm ≤ b·δm with δm ≤ 2δp:
+/// 2b·δp. rtol_J is the larger of the two.
 fn formation_tolerances(sys: &Formation) -> (f64, f64) {
     let disc = sys.kd * sys.kd - 4.0 * sys.mass * sys.kp;
     let slow = if disc > 0.0 {
@@ -160,7 +162,7 @@ fn formation_tolerances(sys: &Formation) -> (f64, f64) {
     let tau = 1.0 / (1.0 - (slow * sys.dt).exp());
     let dp = 8.0 * U * 0.5 * (sys.width + sys.height) * tau.sqrt();
     let atol = sys.com_weight * dp;
-    let rtol = 4.0 * sys.adjacency_sharpness * sys.radius * dp;
+    let rtol = (4.0 * sys.adjacency_sharpness * sys.radius).max(2.0 * sys.sharpness) * dp;
     (atol, rtol)
 }
 

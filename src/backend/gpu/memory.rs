@@ -239,11 +239,11 @@ mod tests {
             4_000_000 + 4_000_000 + 120 + 56_000_000 + 4_000_000
         );
         // In windows (llvmpipe), two state buffers of SW floats per pair:
-        // formation-5 values only, SW = 4·5 + 4·5·1 + 25 + 3 + 1 = 69.
-        let w = formation_matrix(1, 1000, 0, 30, 14, 69);
+        // formation-5 values only, SW = 4·5 + 4·5·1 + 25 + 5 + 2·1 = 72.
+        let w = formation_matrix(1, 1000, 0, 30, 14, 72);
         assert_eq!(
             w.total() - formation_matrix(1, 1000, 0, 30, 14, 0).total(),
-            2 * 4 * 1000 * 69
+            2 * 4 * 1000 * 72
         );
         let small = wgpu::Limits {
             max_storage_buffer_binding_size: 1 << 20,

@@ -12,6 +12,7 @@
 //! its pair piece (`search_pair.wgsl`, `formation_pair.wgsl`).
 
 use crate::scenario::Wrt;
+use crate::scenario::formation::wind::{self, WindForm};
 use crate::scenario::formation::{Formation, PER_DRONE, WIND_DIM};
 use crate::scenario::search::Search;
 
@@ -211,10 +212,20 @@ pub struct FormationConsts {
     pub sharpness: f64,
     /// ε of 1/(λ₂ + ε).
     pub eps: f64,
-    /// COM weight.
+    /// COM weight w of w·√(κ‖COM_T − goal‖² + δ).
     pub com_weight: f64,
+    /// κ of the COM term.
+    pub com_scale: f64,
+    /// δ of the COM term.
+    pub com_eps: f64,
     /// Connectivity weight.
     pub connectivity_weight: f64,
+    /// Weight c of the collision term c/m̃ (0: no collision term).
+    pub collision_weight: f64,
+    /// ε of the smoothed pair distance √(‖p_i − p_j‖² + ε).
+    pub collision_eps: f64,
+    /// The wind field's form.
+    pub wind_form: WindForm,
     /// Link gain g.
     pub link_gain: f64,
     /// F_max.
@@ -244,7 +255,12 @@ impl FormationConsts {
             sharpness: f.sharpness,
             eps: f.connectivity_eps,
             com_weight: f.com_weight,
+            com_scale: f.com_scale,
+            com_eps: f.com_eps,
             connectivity_weight: f.connectivity_weight,
+            collision_weight: f.collision_weight,
+            collision_eps: f.collision_eps,
+            wind_form: f.wind_form,
             link_gain: f.link_gain,
             wind_force: f.wind_force,
             width: f.width,
@@ -279,10 +295,11 @@ impl FormationConsts {
     }
     /// Floats of one pair's rollout state between windows (`SW` of
     /// formation.wgsl): positions and velocities, their tangents, the
-    /// eigenvectors, the soft-max accumulators and the gradient.
+    /// eigenvectors, the soft-max and soft-min accumulators and their
+    /// gradients.
     pub fn state_floats(&self) -> usize {
         let n = self.drones;
-        4 * n + 4 * n * self.lanes() + n * n + 3 + self.dim_grad().max(1)
+        4 * n + 4 * n * self.lanes() + n * n + 5 + 2 * self.dim_grad().max(1)
     }
     /// The WGSL prelude of constants.
     pub fn prelude(&self) -> String {
@@ -298,6 +315,9 @@ impl FormationConsts {
              const DT: f32 = {};\nconst INV_M: f32 = {};\nconst KP: f32 = {};\n\
              const KD: f32 = {};\nconst R2: f32 = {};\nconst KA: f32 = {};\n\
              const SHARP: f32 = {};\nconst EPS_C: f32 = {};\nconst COM_W: f32 = {};\n\
+             const COM_SCALE: f32 = {};\nconst COM_EPS: f32 = {};\nconst COLL_W: f32 = {};\n\
+             const COLL_EPS: f32 = {};\nconst COLLIDE: bool = {};\nconst WIND_FORM: u32 = {}u;\n\
+             const W_DIR_EPS: f32 = {};\nconst W_ACROSS: f32 = {};\nconst W_UPWIND: f32 = {};\n\
              const CONN_W: f32 = {};\nconst LINK_G: f32 = {};\nconst WIND_F: f32 = {};\n\
              const WIDTH: f32 = {};\nconst HEIGHT: f32 = {};\nconst RADIUS: f32 = {};\n\
              const GOAL_X: f32 = {};\nconst GOAL_Y: f32 = {};\nconst WRT: u32 = {wrt}u;\n\
@@ -315,6 +335,18 @@ impl FormationConsts {
             f(self.sharpness),
             f(self.eps),
             f(self.com_weight),
+            f(self.com_scale),
+            f(self.com_eps),
+            f(self.collision_weight),
+            f(self.collision_eps),
+            self.collision_weight != 0.0,
+            match self.wind_form {
+                WindForm::Gaussian => 0,
+                WindForm::Plume => 1,
+            },
+            f(wind::DIRECTION_EPS),
+            f(wind::ACROSS),
+            f(wind::UPWIND),
             f(self.connectivity_weight),
             f(self.link_gain),
             f(self.wind_force),
