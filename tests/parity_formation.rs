@@ -131,18 +131,14 @@ fn fast_path_matches_reference_and_finite_differences() {
             // (truncation ~10⁻⁵ relative at h = 10⁻⁶ for one point): there
             // the relative bound is 10⁻⁴.
             let label = &th.labels[j];
-            let h = if label.starts_with("Tiny") { 1e-5 } else { 1e-6 };
+            let h = if label.starts_with("Tiny") {
+                1e-5
+            } else {
+                1e-6
+            };
             let degenerate = label.starts_with("Tiny") || label.starts_with("one point");
             let central = if degenerate { DEGENERATE } else { CENTRAL };
-            check_reference(
-                &what,
-                &reference,
-                th.row(j),
-                ph.row(k),
-                h,
-                FORWARD,
-                central,
-            );
+            check_reference(&what, &reference, th.row(j), ph.row(k), h, FORWARD, central);
         }
         // tanh(‖w‖)·w/‖w‖ₛ is C¹ but not C² at w = 0 (‖w‖ is not smoothed):
         // with |w| ~ 10⁻⁶ (the tiny regime) a step of 10⁻⁶ straddles that

@@ -58,9 +58,8 @@ pub fn force<R: Real>(form: WindForm, f_max: f64, p: [R; 2], wind: &[R]) -> [R; 
             let a = e[0] * u[0] + e[1] * u[1];
             let r = [e[0] - a * u[0], e[1] - a * u[1]];
             let beta = if a.value() >= 0.0 { 1.0 } else { UPWIND };
-            let k = (R::cst(-ACROSS) * (r[0] * r[0] + r[1] * r[1])
-                - R::cst(beta) * a * a / norm)
-                .exp();
+            let k =
+                (R::cst(-ACROSS) * (r[0] * r[0] + r[1] * r[1]) - R::cst(beta) * a * a / norm).exp();
             let s = R::cst(f_max) * k;
             [s * w[0], s * w[1]]
         }
@@ -101,11 +100,7 @@ pub fn force_jac(form: WindForm, f_max: f64, p: [f64; 2], wind: &[f64]) -> Force
             } else {
                 0.0
             };
-            (
-                s,
-                [-s * e[0], -s * e[1]],
-                [dk * w[0] * g, dk * w[1] * g],
-            )
+            (s, [-s * e[0], -s * e[1]], [dk * w[0] * g, dk * w[1] * g])
         }
         WindForm::Plume => {
             if n2 == 0.0 {
@@ -178,11 +173,17 @@ mod tests {
                     assert!((f[k].v - j.f[k]).abs() < 1e-15);
                     for m in 0..2 {
                         let (a, b) = (j.dp[k][m], f[k].d[m]);
-                        assert!((a - b).abs() < 1e-12 * (1.0 + b.abs()), "{form:?} dp {a} {b}");
+                        assert!(
+                            (a - b).abs() < 1e-12 * (1.0 + b.abs()),
+                            "{form:?} dp {a} {b}"
+                        );
                     }
                     for l in 0..4 {
                         let (a, b) = (j.dwind[k][l], f[k].d[2 + l]);
-                        assert!((a - b).abs() < 1e-12 * (1.0 + b.abs()), "{form:?} dw{l} {a} {b}");
+                        assert!(
+                            (a - b).abs() < 1e-12 * (1.0 + b.abs()),
+                            "{form:?} dw{l} {a} {b}"
+                        );
                     }
                 }
             }
