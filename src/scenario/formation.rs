@@ -12,8 +12,8 @@
 //!
 //! Cost (the form of the authors' code, which made the thesis's figures;
 //! [`CostForm::Reference`]), with b = 20:
-//! J = softmax_{b, t} 1/(λ₂(q_t) + 0.01) + 10·√(½‖COM_T − COM_goal‖² + 0.01)
-//!   + 0.1/m̃, m̃ = softplus(b·m)/b, m = softmin_{b, t, i≠j} √(‖p_i − p_j‖² + 10⁻³),
+//! J = softmax_{b, t} 1/(λ₂(q_t) + 0.01) + 10·√(½‖COM_T − COM_goal‖² + 0.01) +
+//! 0.1/m̃, with m̃ = softplus(b·m)/b and m = softmin_{b, t, i≠j} √(‖p_i − p_j‖² + 10⁻³),
 //! where λ₂ is the second-smallest eigenvalue of the Laplacian L = D − A with
 //! a_ij = s_ij σ(20(R² − d_ij²)), R = 0.5 m ([`eigen`]). J > J* = 10 is a
 //! failure: the swarm misses the goal, loses connectivity or collides. The
