@@ -140,7 +140,8 @@ fn fast_path_matches_reference_and_finite_differences() {
             let central = if degenerate { DEGENERATE } else { CENTRAL };
             check_reference(&what, &reference, th.row(j), ph.row(k), h, FORWARD, central);
         }
-        // tanh(‖w‖)·w/‖w‖ₛ is C¹ but not C² at w = 0 (‖w‖ is not smoothed):
+        // The wind force is C¹ but not C² at w = 0 (‖w‖ is not smoothed; the
+        // plume's (e·w)²/(‖w‖(‖w‖ + δ)²) and the Gaussian's tanh(‖w‖)/‖w‖ₛ):
         // with |w| ~ 10⁻⁶ (the tiny regime) a step of 10⁻⁶ straddles that
         // point, so the tiny samples take a step of 10⁻⁹ (rounding ~10⁻⁵).
         if i == 0 {
@@ -155,6 +156,50 @@ fn fast_path_matches_reference_and_finite_differences() {
                 CENTRAL,
             );
         }
+    }
+}
+
+#[test]
+fn appendix_cost_and_wind_match_reference_and_finite_differences() {
+    // The cost printed in B.1.3 with its Gaussian wind at 0.5 N (no
+    // collision term, COM error unsmoothed): the fast path's other branches.
+    let mut c = Formation::constants();
+    for (k, v) in [("cost_form", 0.0), ("wind_form", 0.0), ("wind_force", 0.5)] {
+        c.set(k, v).unwrap();
+    }
+    let sys = Formation::new(&PRESETS[0], c).unwrap();
+    assert_eq!(sys.collision_weight, 0.0);
+    let reference = GenericReference(&sys);
+    let regimes = [
+        Regime::Prior,
+        Regime::Far,
+        Regime::Mixed { block: PER_DRONE },
+    ];
+    let th = designs(&sys, &regimes, 64);
+    let ph = samples(&sys, &regimes, 65);
+    check_matrix(
+        "formation-5 (appendix) cost matrix",
+        &reference,
+        &th,
+        &ph,
+        &FAST,
+        None,
+        matrix_of(&sys),
+    );
+    for (j, k) in [(0usize, 0usize), (3, 1)] {
+        let what = format!(
+            "formation-5 (appendix) θ {} φ {}",
+            th.labels[j], ph.labels[k]
+        );
+        check_reference(
+            &what,
+            &reference,
+            th.row(j),
+            ph.row(k),
+            1e-6,
+            FORWARD,
+            CENTRAL,
+        );
     }
 }
 
