@@ -743,4 +743,61 @@ mod tests {
         let cut: f64 = f.cost(&th, &ph);
         assert!(cut > base + 1.0, "{cut} vs {base}");
     }
+
+    #[test]
+    fn the_appendix_settings_select_the_printed_cost_and_gaussian_wind() {
+        // Every appendix value names a constant or hyper-parameter, and the
+        // three formation constants among them select the printed form.
+        let mut c = Formation::constants();
+        for r in Formation::appendix_settings() {
+            if c.has(r.name) {
+                c.set(r.name, r.appendix.parse().unwrap()).unwrap();
+            } else {
+                assert!(
+                    Hyper::default().set(r.name, &r.appendix).unwrap(),
+                    "{}",
+                    r.name
+                );
+            }
+        }
+        let f = Formation::new(&PRESETS[0], c).unwrap();
+        assert_eq!(f.cost_form, CostForm::Printed);
+        assert_eq!(f.wind_form, WindForm::Gaussian);
+        assert_eq!(f.wind_force, 0.5);
+        let d = build(0);
+        assert_eq!(
+            (d.cost_form, d.wind_form, d.wind_force),
+            (CostForm::Reference, WindForm::Plume, 1.0)
+        );
+    }
+
+    #[test]
+    fn the_printed_cost_cannot_reach_the_threshold_where_the_reference_cost_does() {
+        // The noise-free straight line, calm wind, every link at its prior
+        // mean: the printed cost's connectivity term alone exceeds J* = 10
+        // (neighbours start exactly R apart), the reference cost is below.
+        let line = |f: &Formation| {
+            let mut th = vec![0.0; f.drones * PER_DRONE];
+            for i in 0..f.drones {
+                for c in 0..N_CP {
+                    th[i * PER_DRONE + 2 * c] =
+                        f.starts[i][0] + 0.5 * c as f64 * (f.goal[0] - f.starts[0][0]);
+                    th[i * PER_DRONE + 2 * c + 1] = f.starts[i][1];
+                }
+            }
+            th
+        };
+        let mu = -normal_quantile(0.02);
+        let reference = build(0);
+        let mut ph = vec![0.0; reference.spec().exogenous_dim()];
+        ph[WIND_DIM..].iter_mut().for_each(|y| *y = mu);
+        let j_ref: f64 = reference.cost(&line(&reference), &ph);
+        let mut c = Formation::constants();
+        c.set("cost_form", 0.0).unwrap();
+        let printed = Formation::new(&PRESETS[0], c).unwrap();
+        let j_printed: f64 = printed.cost(&line(&printed), &ph);
+        let threshold = reference.spec().defaults.threshold;
+        assert!(j_ref < threshold, "reference cost {j_ref}");
+        assert!(j_printed > 2.0 * threshold, "printed cost {j_printed}");
+    }
 }
