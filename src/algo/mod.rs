@@ -16,3 +16,4 @@ pub mod radium;
 pub mod reinforce;
 pub mod run;
 pub mod schedule;
+pub mod split;

@@ -16,18 +16,31 @@ use crate::sample::Chains;
 use crate::scenario::{Scenario, Wrt};
 
 use super::options::RunOptions;
+use std::ops::Range;
 
 /// Draws `count` samples of a prior, member k from `Philox(seed, k, 0, stream)`.
 pub fn draw_prior(prior: &dyn Prior, count: usize, seed: u64, stream: Stream) -> Result<Vec<f64>> {
+    draw_prior_rows(prior, 0..count, seed, stream)
+}
+
+/// Members `rows` of the draw [`draw_prior`] makes (member k from
+/// `Philox(seed, k, 0, stream)`), for a rank that holds only its shard.
+pub fn draw_prior_rows(
+    prior: &dyn Prior,
+    rows: Range<usize>,
+    seed: u64,
+    stream: Stream,
+) -> Result<Vec<f64>> {
     let d = prior.dim();
     if d > 0 && !prior.can_sample() {
         return Err(Error::input(
             "this system's prior cannot be sampled (flat): give initial states",
         ));
     }
+    let count = rows.len();
     let mut out = vec![0.0; count * d];
     for (k, row) in out.chunks_mut(d.max(1)).enumerate().take(count) {
-        let mut seq = Philox::at(seed, k, 0, stream).sequence();
+        let mut seq = Philox::at(seed, rows.start + k, 0, stream).sequence();
         prior.sample(&mut seq, &mut row[..d]);
     }
     Ok(out)
@@ -57,6 +70,17 @@ pub fn initial_populations(
     hyper: &Hyper,
     opts: &RunOptions,
 ) -> Result<(Chains, Chains, Vec<f64>)> {
+    initial_populations_in(sc, hyper, opts, 0..hyper.failures)
+}
+
+/// [`initial_populations`] with only the failure chains `failures` (global
+/// indices) drawn: the shard of one rank when the failures are split.
+pub fn initial_populations_in(
+    sc: &dyn Scenario,
+    hyper: &Hyper,
+    opts: &RunOptions,
+    failures: Range<usize>,
+) -> Result<(Chains, Chains, Vec<f64>)> {
     let spec = sc.spec();
     let (dt, dp) = (spec.design_dim(), spec.exogenous_dim());
     let seed = opts.seed;
@@ -77,12 +101,7 @@ pub fn initial_populations(
             None => draw_prior(&spec.design_prior, hyper.designs, seed, Stream::InitDesign)?,
         },
     };
-    let failures = draw_prior(
-        &spec.exogenous_prior,
-        hyper.failures,
-        seed,
-        Stream::InitExogenous,
-    )?;
+    let failures = draw_prior_rows(&spec.exogenous_prior, failures, seed, Stream::InitExogenous)?;
     Ok((
         Chains::new(x0, dt),
         Chains::new(failures, dp),

@@ -14,6 +14,8 @@
 //! drives): it applies a replaced design prior (p_θ0(θ; θ₀), section 5.4.2)
 //! and runs the method's schedule. The types and helpers a run uses are
 //! re-exported here for the callers that name them through this module.
+//! [`run_on`] is the same run with its failure population split across the
+//! ranks of a communicator (`mpirun -n R failmode run …`), to the same bits.
 
 pub use super::options::RunOptions;
 pub use super::outcome::{Control, RadiumResult, RoundMetrics};
@@ -21,10 +23,11 @@ pub use super::populations::{argmax, costs_of, draw_prior, initial_populations, 
 pub use super::run::final_metrics;
 pub use super::schedule::COLLAPSE_RATE;
 
-use super::run::run_schedule;
+use super::run::run_schedule_on;
 use super::schedule::Schedule;
 use crate::backend::Engine;
 use crate::config::Hyper;
+use crate::dist::{Comm, Solo};
 use crate::error::{Error, Result};
 use crate::scenario::Scenario;
 use crate::scenario::design_prior::WithDesignPrior;
@@ -33,6 +36,21 @@ use crate::scenario::design_prior::WithDesignPrior;
 /// baseline) on its schedule. `observe` is called after each round and may
 /// stop the run.
 pub fn run(
+    sc: &dyn Scenario,
+    engine: &dyn Engine,
+    hyper: &Hyper,
+    opts: &RunOptions,
+    observe: &mut dyn FnMut(&RoundMetrics) -> Control,
+) -> Result<RadiumResult> {
+    run_on(&Solo, sc, engine, hyper, opts, observe)
+}
+
+/// [`run`] with the failure population split across the ranks of `comm`
+/// (the design population replicated; [`super::split`]): every rank calls
+/// it with the same arguments and gets the single-process result, bit for
+/// bit, whatever the number of ranks.
+pub fn run_on(
+    comm: &dyn Comm,
     sc: &dyn Scenario,
     engine: &dyn Engine,
     hyper: &Hyper,
@@ -67,5 +85,5 @@ pub fn run(
             )
         }));
     }
-    run_schedule(sc, engine, hyper, opts, &Schedule::of(hyper), observe)
+    run_schedule_on(comm, sc, engine, hyper, opts, &Schedule::of(hyper), observe)
 }

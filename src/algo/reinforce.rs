@@ -57,6 +57,9 @@ pub struct ReinforceSteps {
     pub step_offset: usize,
     /// Philox stream word of the perturbations.
     pub stream: u32,
+    /// Global index of the first chain (its Philox chain word), for a rank
+    /// that holds a shard of the population.
+    pub chain_offset: usize,
 }
 
 /// Advances every chain `cfg.steps` REINFORCE steps on `t`; on return
@@ -79,7 +82,13 @@ pub fn advance<T: Target + ?Sized>(
         let step = cfg.step_offset + k;
         for c in 0..n {
             let xi = &mut noise[c * s * d..(c + 1) * s * d];
-            Philox::new(cfg.seed, c as u32, step as u32, cfg.stream).normals(xi);
+            Philox::new(
+                cfg.seed,
+                (cfg.chain_offset + c) as u32,
+                step as u32,
+                cfg.stream,
+            )
+            .normals(xi);
             let x = &chains.x[c * d..(c + 1) * d];
             for q in 0..s {
                 for i in 0..d {
@@ -161,6 +170,7 @@ mod tests {
             seed: 3,
             step_offset: 0,
             stream: 9,
+            chain_offset: 0,
         }
     }
 

@@ -22,20 +22,27 @@
 //! The result is the design with the highest repair log-density in the last
 //! round and the failures of one more prediction round against that design
 //! alone (section 5.4.1).
+//!
+//! [`run_schedule_on`] runs the same loop with the failure population split
+//! across ranks ([`super::split`]), to the same bits.
 
 use super::checkpoint::{self, Bits, Checkpoint, PopulationRecord, RoundRecord, SummaryRecord};
 use super::metrics::{CostSummary, summarize};
 use super::options::RunOptions;
 use super::outcome::{Control, RadiumResult, RoundMetrics};
-use super::populations::{argmax, costs_of, draw_prior, initial_populations, mean};
+use super::populations::{argmax, costs_of, draw_prior_rows, initial_populations_in, mean};
 use super::reinforce::{self, Reinforce, ReinforceSteps};
 use super::schedule::{COLLAPSE_RATE, Schedule};
+use super::split::{Split, SplitEvaluate, costs_split, from_root};
+use crate::backend::cpu::streams;
 use crate::backend::{Engine, Phase};
 use crate::config::Hyper;
+use crate::dist::{self, Comm, Solo};
 use crate::error::{Error, Result};
+use crate::eval::Evaluate;
 use crate::rng::Stream;
 use crate::sample::targets::{Potential, Role};
-use crate::sample::{Chains, Kernel, Stats};
+use crate::sample::{self, Chains, Kernel, Stats, StepConfig};
 use crate::scenario::Scenario;
 use std::time::Instant;
 
@@ -54,6 +61,20 @@ pub fn advance(
     if phase.kernel != Kernel::Reinforce {
         return engine.advance(sc, phase, chains);
     }
+    advance_host(engine, sc, phase, chains, 0)
+}
+
+/// Advances one population for one phase with the CPU's sampler code (or
+/// REINFORCE) and every step's costs from `engine`; chain c draws from
+/// Philox as chain `chain_offset + c`. The phases of a run whose failures
+/// are split across ranks.
+fn advance_host(
+    engine: &dyn Evaluate,
+    sc: &dyn Scenario,
+    phase: &Phase,
+    chains: &mut Chains,
+    chain_offset: usize,
+) -> Result<Stats> {
     let target = Potential {
         scenario: sc,
         engine,
@@ -63,6 +84,22 @@ pub fn advance(
         potential: phase.potential,
         threshold: phase.threshold,
     };
+    if phase.kernel != Kernel::Reinforce {
+        sample::refresh(&target, chains, phase.kernel, phase.clip)?;
+        let (propose, accept) = streams(phase.role);
+        let cfg = StepConfig {
+            kernel: phase.kernel,
+            steps: phase.steps,
+            step_size: phase.step_size,
+            clip: phase.clip,
+            seed: phase.seed,
+            step_offset: phase.step_offset,
+            propose,
+            accept,
+            chain_offset,
+        };
+        return sample::run(&target, chains, &cfg);
+    }
     let stream = match phase.role {
         Role::Exogenous => PERTURB_EXOGENOUS,
         _ => Stream::Perturb as u32,
@@ -78,8 +115,77 @@ pub fn advance(
             seed: phase.seed,
             step_offset: phase.step_offset,
             stream,
+            chain_offset,
         },
     )
+}
+
+/// The repair phase: the designs (replicated) against the whole failure
+/// population, through the fixed-order all-reduce when it is split.
+fn repair(
+    split: Split,
+    engine: &dyn Engine,
+    sc: &dyn Scenario,
+    phase: &Phase,
+    designs: &mut Chains,
+) -> Result<Stats> {
+    if split.solo() {
+        return advance(engine, sc, phase, designs);
+    }
+    let ev = SplitEvaluate {
+        inner: engine,
+        split,
+    };
+    advance_host(&ev, sc, phase, designs, 0)
+}
+
+/// A prediction phase: each rank's failures against the replicated
+/// designs, drawing by global chain index; the counts of all ranks.
+fn predict(
+    split: Split,
+    engine: &dyn Engine,
+    sc: &dyn Scenario,
+    phase: &Phase,
+    failures: &mut Chains,
+) -> Result<Stats> {
+    if split.solo() {
+        return advance(engine, sc, phase, failures);
+    }
+    let local = advance_host(engine, sc, phase, failures, split.range().start)?;
+    Ok(split.sum_stats(local))
+}
+
+/// Costs of one design against this rank's failures, for every failure in
+/// global order.
+fn failure_costs_of(
+    split: Split,
+    engine: &dyn Engine,
+    sc: &dyn Scenario,
+    design: &[f64],
+    local: &[f64],
+) -> Result<Vec<f64>> {
+    if split.solo() {
+        return costs_of(engine, sc, design, local);
+    }
+    let mine = if local.is_empty() {
+        Vec::new()
+    } else {
+        costs_of(engine, sc, design, local)?
+    };
+    Ok(split.all_values(&mine))
+}
+
+/// Rank 0's answer to "go on?", on every rank.
+fn agree(comm: &dyn Comm, ctl: Control) -> Control {
+    if comm.size() == 1 {
+        return ctl;
+    }
+    let mine = [u8::from(ctl == Control::Stop)];
+    if comm.broadcast_bytes(&mine).first() == Some(&1) {
+        Control::Stop
+    } else {
+        Control::Continue
+    }
 }
 
 /// The phase of one population in a round, with the run's hyper-parameters.
@@ -126,8 +232,40 @@ pub fn final_metrics(
     tests: &[f64],
     warnings: &mut Vec<String>,
 ) -> Result<(Vec<f64>, CostSummary, Option<CostSummary>)> {
-    let failure_costs = costs_of(engine, sc, theta_star, failures)?;
-    let final_test = summarize(&costs_of(engine, sc, theta_star, tests)?, hyper.threshold);
+    final_metrics_split(
+        Split::new(&Solo, failures.len() / sc.spec().exogenous_dim().max(1)),
+        engine,
+        sc,
+        hyper,
+        opts,
+        theta_star,
+        failures,
+        tests,
+        warnings,
+    )
+}
+
+/// [`final_metrics`] with this rank's shard `failures` of a split failure
+/// population: the test set and the confirmation sample are sharded too, and
+/// every cost comes back in global order before it is summarised.
+#[allow(clippy::too_many_arguments)]
+fn final_metrics_split(
+    split: Split,
+    engine: &dyn Engine,
+    sc: &dyn Scenario,
+    hyper: &Hyper,
+    opts: &RunOptions,
+    theta_star: &[f64],
+    failures: &[f64],
+    tests: &[f64],
+    warnings: &mut Vec<String>,
+) -> Result<(Vec<f64>, CostSummary, Option<CostSummary>)> {
+    let comm = split.comm;
+    let failure_costs = failure_costs_of(split, engine, sc, theta_star, failures)?;
+    let final_test = summarize(
+        &costs_split(comm, engine, sc, theta_star, tests)?,
+        hyper.threshold,
+    );
     if final_test.nonfinite > 0 {
         warnings.push(format!(
             "{} of {} test samples gave a non-finite cost (counted as failures)",
@@ -136,11 +274,14 @@ pub fn final_metrics(
     }
     let confirm = if opts.confirm > 0 {
         let prior = &sc.spec().exogenous_prior;
-        let more = draw_prior(prior, opts.confirm, opts.seed, Stream::Prior)?;
-        Some(summarize(
-            &costs_of(engine, sc, theta_star, &more)?,
-            hyper.threshold,
-        ))
+        let rows = dist::shard(opts.confirm, comm.rank(), comm.size());
+        let more = draw_prior_rows(prior, rows, opts.seed, Stream::Prior)?;
+        let local = if more.is_empty() && !split.solo() {
+            Vec::new()
+        } else {
+            costs_of(engine, sc, theta_star, &more)?
+        };
+        Some(summarize(&split.all_values(&local), hyper.threshold))
     } else {
         None
     };
@@ -160,13 +301,14 @@ struct State {
 impl State {
     /// The initial populations of the thesis, before any round.
     fn start(
+        split: Split,
         sc: &dyn Scenario,
         engine: &dyn Engine,
         hyper: &Hyper,
         opts: &RunOptions,
     ) -> Result<(State, Vec<f64>)> {
         let spec = sc.spec();
-        let (designs, failures, tests) = initial_populations(sc, hyper, opts)?;
+        let (designs, failures, tests) = initial_populations_in(sc, hyper, opts, split.range())?;
         // Before any round: the best initial design by prior density.
         let initial_best = argmax(
             &(0..designs.n)
@@ -174,7 +316,7 @@ impl State {
                 .collect::<Vec<_>>(),
         );
         let initial_test = summarize(
-            &costs_of(engine, sc, designs.state(initial_best), &tests)?,
+            &costs_split(split.comm, engine, sc, designs.state(initial_best), &tests)?,
             hyper.threshold,
         );
         let state = State {
@@ -189,7 +331,15 @@ impl State {
     }
 
     /// The state recorded in `c`, checked against this run's configuration.
-    fn resume(c: &Checkpoint, sc: &dyn Scenario, hyper: &Hyper, seed: u64) -> Result<State> {
+    /// Its failures are this rank's shard of the recorded population, so a
+    /// run checkpointed under any number of ranks resumes under any other.
+    fn resume(
+        split: Split,
+        c: &Checkpoint,
+        sc: &dyn Scenario,
+        hyper: &Hyper,
+        seed: u64,
+    ) -> Result<State> {
         c.fits(hyper, seed)?;
         let spec = sc.spec();
         let designs = c.designs.chains("design")?;
@@ -210,7 +360,7 @@ impl State {
         }
         Ok(State {
             designs,
-            failures,
+            failures: split.take(&failures),
             initial_best: c.initial_best,
             initial_test: c.initial_test.summary(),
             rounds: c.round_metrics()?,
@@ -218,8 +368,11 @@ impl State {
         })
     }
 
+    /// The checkpoint of this state, whose failures are `failures` (the
+    /// whole population, gathered on rank 0).
     fn checkpoint(
         &self,
+        failures: &Chains,
         hyper: &Hyper,
         seed: u64,
         config: &serde_json::Value,
@@ -233,7 +386,7 @@ impl State {
             rounds_done: self.rounds.len(),
             step_offset: self.rounds.len() * hyper.steps,
             designs: PopulationRecord::of(&self.designs),
-            failures: PopulationRecord::of(&self.failures),
+            failures: PopulationRecord::of(failures),
             initial_best: self.initial_best,
             initial_test: SummaryRecord::of(&self.initial_test),
             rounds: self.rounds.iter().map(RoundRecord::of).collect(),
@@ -255,16 +408,38 @@ pub fn run_schedule(
     schedule: &Schedule,
     observe: &mut dyn FnMut(&RoundMetrics) -> Control,
 ) -> Result<RadiumResult> {
+    run_schedule_on(&Solo, sc, engine, hyper, opts, schedule, observe)
+}
+
+/// [`run_schedule`] with the failure population split across the ranks of
+/// `comm` ([`super::split`]); every rank calls it with the same arguments.
+/// Every rank returns the same result, whole, bit for bit the result of the
+/// single process; `observe` is called on every rank and rank 0's answer
+/// counts; only rank 0 writes the checkpoint. Across several ranks the
+/// engine must be the CPU's.
+pub fn run_schedule_on(
+    comm: &dyn Comm,
+    sc: &dyn Scenario,
+    engine: &dyn Engine,
+    hyper: &Hyper,
+    opts: &RunOptions,
+    schedule: &Schedule,
+    observe: &mut dyn FnMut(&RoundMetrics) -> Control,
+) -> Result<RadiumResult> {
     let start = Instant::now();
     let seed = opts.seed;
+    let split = Split::new(comm, hyper.failures);
+    if !split.solo() && engine.info().kind != "cpu" {
+        return Err(Error::input(GPU_ACROSS_RANKS));
+    }
     let (mut st, tests, earlier) = match &opts.resume {
         Some(c) => (
-            State::resume(c, sc, hyper, seed)?,
+            State::resume(split, c, sc, hyper, seed)?,
             super::populations::test_set(sc, hyper.test_size, seed)?,
             c.seconds.0,
         ),
         None => {
-            let (st, tests) = State::start(sc, engine, hyper, opts)?;
+            let (st, tests) = State::start(split, sc, engine, hyper, opts)?;
             (st, tests, 0.0)
         }
     };
@@ -275,7 +450,8 @@ pub fn run_schedule(
         let tau = hyper.tau(i);
         let (design_kernel, exogenous_kernel) = schedule.kernels(i, hyper.rounds);
         let offset = (i - 1) * hyper.steps;
-        let design_stats = advance(
+        let design_stats = repair(
+            split,
             engine,
             sc,
             &make_phase(
@@ -292,7 +468,8 @@ pub fn run_schedule(
         let best = argmax(&st.designs.logp);
         let mean_logp_design = mean(&st.designs.logp);
         let exogenous_stats = match exogenous_kernel {
-            Some(k) => advance(
+            Some(k) => predict(
+                split,
                 engine,
                 sc,
                 &make_phase(hyper, seed, Role::Exogenous, k, tau, &st.designs.x, offset),
@@ -317,11 +494,11 @@ pub fn run_schedule(
             }
         }
         let test = summarize(
-            &costs_of(engine, sc, st.designs.state(best), &tests)?,
+            &costs_split(comm, engine, sc, st.designs.state(best), &tests)?,
             hyper.threshold,
         );
         let predicted = summarize(
-            &costs_of(engine, sc, st.designs.state(best), &st.failures.x)?,
+            &failure_costs_of(split, engine, sc, st.designs.state(best), &st.failures.x)?,
             hyper.threshold,
         );
         let m = RoundMetrics {
@@ -333,7 +510,7 @@ pub fn run_schedule(
             exogenous_stats,
             mean_logp_design,
             mean_logp_exogenous: if schedule.exogenous.is_some() {
-                mean(&st.failures.logp)
+                mean(&split.all_values(&st.failures.logp))
             } else {
                 f64::NAN
             },
@@ -342,15 +519,20 @@ pub fn run_schedule(
             predicted,
             seconds: t0.elapsed().as_secs_f64(),
         };
-        let ctl = observe(&m);
+        let ctl = agree(comm, observe(&m));
         st.rounds.push(m);
         let stop = ctl == Control::Stop && i < hyper.rounds;
         if let Some(plan) = &opts.checkpoint
             && plan.every > 0
             && (i % plan.every == 0 || stop)
         {
-            st.checkpoint(hyper, seed, &plan.config, elapsed(&start))
-                .save(&plan.path)?;
+            let whole = split.at_root(&st.failures);
+            let seconds = elapsed(&start);
+            from_root(comm, || {
+                let failures = whole.as_ref().expect("rank 0 holds the gathered failures");
+                st.checkpoint(failures, hyper, seed, &plan.config, seconds)
+                    .save(&plan.path)
+            })?;
         }
         if stop {
             complete = false;
@@ -367,7 +549,8 @@ pub fn run_schedule(
     let theta_star = st.designs.state(chosen).to_vec();
     let last = st.rounds.len();
     if let Some(k) = schedule.final_kernel() {
-        advance(
+        predict(
+            split,
             engine,
             sc,
             &make_phase(
@@ -382,7 +565,8 @@ pub fn run_schedule(
             &mut st.failures,
         )?;
     }
-    let (failure_costs, final_test, confirm) = final_metrics(
+    let (failure_costs, final_test, confirm) = final_metrics_split(
+        split,
         engine,
         sc,
         hyper,
@@ -394,7 +578,7 @@ pub fn run_schedule(
     )?;
     Ok(RadiumResult {
         designs: st.designs,
-        failures: st.failures,
+        failures: split.all(&st.failures),
         chosen,
         failure_costs,
         rounds: st.rounds,
@@ -406,3 +590,9 @@ pub fn run_schedule(
         seconds: elapsed(&start),
     })
 }
+
+/// Why a run split across ranks refuses the GPU engine.
+pub const GPU_ACROSS_RANKS: &str = "`run` across several MPI ranks computes on the CPU \
+     (--backend cpu): the GPU engine fuses a whole phase into one dispatch, which the repair \
+     phase's all-reduce at every step would break, and its f32 results would then differ from \
+     the one-rank run's; run one rank per GPU with `compare`, or one process per GPU";

@@ -14,8 +14,11 @@ use super::common::Common;
 use super::flags::{RadiumFlags, ResumeFlags};
 use crate::algo::checkpoint::{self, Checkpoint, CheckpointPlan};
 use crate::algo::radium::{self, Control, RadiumResult, RoundMetrics, RunOptions};
+use crate::algo::run::GPU_ACROSS_RANKS;
+use crate::algo::split::from_root;
 use crate::backend::Engine;
 use crate::config::Hyper;
+use crate::dist::{self, Comm};
 use crate::error::{Error, Result};
 use crate::prior;
 use crate::report::OutDir;
@@ -384,21 +387,32 @@ pub fn print_summary(sys: &str, hyper: &Hyper, seed: u64, res: &RadiumResult, ou
     );
 }
 
-/// Runs the command.
+/// Runs the command on this process's ranks ([`dist::world`]: the MPI world
+/// under `mpirun`, else the process alone).
 pub fn run(a: &RunArgs) -> Result<()> {
+    run_with(dist::world(), a)
+}
+
+/// Runs the command on the ranks of `comm`, every rank with the same `a`:
+/// the failure population split across them, rank 0 alone reading the
+/// checkpoint (and handing it to the others), printing and writing the run
+/// folder, whose files are those of the single process, timings aside.
+pub fn run_with(comm: &dyn Comm, a: &RunArgs) -> Result<()> {
     let Some(dir) = &a.resume.resume else {
-        return execute(a, None);
+        return execute(comm, a, None);
     };
     let path = dir.join(checkpoint::FILE_NAME);
-    if !path.is_file() {
-        return Err(Error::input(format!(
-            "--resume {}: no {} there (the run completed, ran with --checkpoint-every 0, \
-             or stopped before its first round)",
-            dir.display(),
-            checkpoint::FILE_NAME
-        )));
-    }
-    let ck = Checkpoint::load(&path)?;
+    let ck = from_root(comm, || {
+        if !path.is_file() {
+            return Err(Error::input(format!(
+                "--resume {}: no {} there (the run completed, ran with --checkpoint-every 0, \
+                 or stopped before its first round)",
+                dir.display(),
+                checkpoint::FILE_NAME
+            )));
+        }
+        Checkpoint::load(&path)
+    })?;
     let rec: RunRecord = serde_json::from_value(ck.config.clone()).map_err(|e| {
         Error::input(format!(
             "{}: not the checkpoint of a `failmode run` ({e})",
@@ -421,11 +435,13 @@ pub fn run(a: &RunArgs) -> Result<()> {
             dir.display()
         )));
     }
-    execute(&rec.args(a, dir), Some(ck))
+    execute(comm, &rec.args(a, dir), Some(ck))
 }
 
-/// Runs the command line `a`, continuing from `resume` when given.
-fn execute(a: &RunArgs, resume: Option<Checkpoint>) -> Result<()> {
+/// Runs the command line `a` on the ranks of `comm`, continuing from
+/// `resume` when given.
+fn execute(comm: &dyn Comm, a: &RunArgs, resume: Option<Checkpoint>) -> Result<()> {
+    let root = dist::is_root(comm);
     let rec = RunRecord::of(a);
     let system = rec.system.as_str();
     let mut r = a.common.resolve(system)?;
@@ -460,10 +476,24 @@ fn execute(a: &RunArgs, resume: Option<Checkpoint>) -> Result<()> {
             a.common.seed
         ))
     });
-    let engine = r.engine(&a.engine)?;
+    let engine = if comm.size() > 1 {
+        // Split across ranks the run computes on the CPU; `auto` means it.
+        if a.engine.backend.name() == "gpu" {
+            return Err(Error::input(format!("--backend gpu: {GPU_ACROSS_RANKS}")));
+        }
+        r.engine(&crate::cli::common::EngineFlags {
+            backend: crate::cli::common::BackendKind::Cpu,
+        })?
+    } else {
+        r.engine(&a.engine)?
+    };
     super::common::check_run_memory(sc, &r.hyper, a.confirm, engine.as_ref())?;
-    let out = OutDir::prepare(&out_path, a.overwrite)?;
-    let ck_path = out.file(checkpoint::FILE_NAME);
+    let mut out_dir = None;
+    from_root(comm, || {
+        out_dir = Some(OutDir::prepare(&out_path, a.overwrite)?);
+        Ok(())
+    })?;
+    let ck_path = out_path.join(checkpoint::FILE_NAME);
     if a.resume.checkpoint_every > 0 {
         opts.checkpoint = Some(CheckpointPlan {
             path: ck_path.clone(),
@@ -476,18 +506,26 @@ fn execute(a: &RunArgs, resume: Option<Checkpoint>) -> Result<()> {
     let hyper = r.hyper.clone();
     let (res, threads, info) = a.common.with_pool(|| -> Result<_> {
         let engine: &dyn Engine = engine.as_ref();
-        let progress = Progress::new(hyper.rounds, system);
-        let res = radium::run(sc, engine, &hyper, &opts, &mut |m| {
-            progress.round(m);
+        let progress = root.then(|| Progress::new(hyper.rounds, system));
+        let res = radium::run_on(comm, sc, engine, &hyper, &opts, &mut |m| {
+            if let Some(p) = &progress {
+                p.round(m);
+            }
             if stop.load(Ordering::SeqCst) {
                 Control::Stop
             } else {
                 Control::Continue
             }
         });
-        progress.finish();
+        if let Some(p) = &progress {
+            p.finish();
+        }
         Ok((res?, rayon::current_num_threads(), engine.info()))
     })??;
+    let Some(out) = out_dir else {
+        // Every other rank is done: rank 0 writes the folder.
+        return Ok(());
+    };
     let ctx = RunContext {
         command: "run",
         spec: sc.spec(),
