@@ -14,7 +14,7 @@
 //! NaN, ±∞ and −0 survive and a resumed run is the uninterrupted run.
 
 use super::metrics::CostSummary;
-use super::outcome::RoundMetrics;
+use super::outcome::{RadiumResult, RoundMetrics};
 use crate::config::Hyper;
 use crate::error::{Error, Result};
 use crate::sample::{Chains, Kernel, Stats};
@@ -251,6 +251,73 @@ impl RoundRecord {
             best_design: self.best_design,
             test: self.test.summary(),
             predicted: self.predicted.summary(),
+            seconds: self.seconds.0,
+        })
+    }
+}
+
+/// A finished run's [`RadiumResult`], losslessly: how a run computed on
+/// one rank reaches rank 0, which writes its folder.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ResultRecord {
+    /// Final design population.
+    pub designs: PopulationRecord,
+    /// Final failure population.
+    pub failures: PopulationRecord,
+    /// Index of the chosen design.
+    pub chosen: usize,
+    /// Costs of the final failures against the chosen design.
+    pub failure_costs: Vec<Bits>,
+    /// Per-round metrics.
+    pub rounds: Vec<RoundRecord>,
+    /// Test-set metrics before the first round.
+    pub initial_test: SummaryRecord,
+    /// Test-set metrics of the chosen design.
+    pub final_test: SummaryRecord,
+    /// Metrics on the confirmation sample.
+    pub confirm: Option<SummaryRecord>,
+    /// Warnings.
+    pub warnings: Vec<String>,
+    /// False when stopped before the last round.
+    pub complete: bool,
+    /// Seconds of the whole run.
+    pub seconds: Bits,
+}
+
+impl ResultRecord {
+    /// Records `r`.
+    pub fn of(r: &RadiumResult) -> ResultRecord {
+        ResultRecord {
+            designs: PopulationRecord::of(&r.designs),
+            failures: PopulationRecord::of(&r.failures),
+            chosen: r.chosen,
+            failure_costs: bits(&r.failure_costs),
+            rounds: r.rounds.iter().map(RoundRecord::of).collect(),
+            initial_test: SummaryRecord::of(&r.initial_test),
+            final_test: SummaryRecord::of(&r.final_test),
+            confirm: r.confirm.as_ref().map(SummaryRecord::of),
+            warnings: r.warnings.clone(),
+            complete: r.complete,
+            seconds: Bits(r.seconds),
+        }
+    }
+    /// The result back.
+    pub fn result(&self) -> Result<RadiumResult> {
+        Ok(RadiumResult {
+            designs: self.designs.chains("design")?,
+            failures: self.failures.chains("failure")?,
+            chosen: self.chosen,
+            failure_costs: floats(&self.failure_costs),
+            rounds: self
+                .rounds
+                .iter()
+                .map(RoundRecord::metrics)
+                .collect::<Result<_>>()?,
+            initial_test: self.initial_test.summary(),
+            final_test: self.final_test.summary(),
+            confirm: self.confirm.as_ref().map(SummaryRecord::summary),
+            warnings: self.warnings.clone(),
+            complete: self.complete,
             seconds: self.seconds.0,
         })
     }

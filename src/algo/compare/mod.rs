@@ -7,7 +7,9 @@
 //! [`stress`]) and the counterexample-guided study of the satellite systems
 //! (section 4.4, Algorithm 4.3.1, [`satellite`]).
 //!
-//! This module plans a sweep ([`plan`]), runs it ([`sweep`]) and aggregates
+//! This module plans a sweep ([`plan`]), runs it ([`sweep`], or across
+//! ranks with runs handed out one at a time: [`sweep_tickets`],
+//! [`tickets`]) and aggregates
 //! it over seeds ([`aggregate`], [`per_round_p99`]); files and tables are
 //! [`crate::report::compare`]'s, pictures [`crate::plot`]'s.
 
@@ -18,6 +20,7 @@ pub mod samplers;
 pub mod satellite;
 pub mod simtime;
 pub mod stress;
+pub mod tickets;
 
 use crate::algo::radium::{self, Control, RadiumResult, RunOptions};
 use crate::backend::Engine;
@@ -98,6 +101,36 @@ pub fn sweep(
     let order: Vec<Algo> = plan.iter().map(|p| p.0).collect();
     jobs.sort_by_key(|j| (order.iter().position(|&x| x == j.algo).unwrap_or(0), j.seed));
     Ok(jobs)
+}
+
+/// Does the runs `0..n` of a grid as `tickets` hands them out, on the
+/// current thread pool (one worker per thread; a worker that finishes a run
+/// asks for the next), and returns this worker group's runs by index.
+/// Results do not depend on who ran what: each run is a function of its
+/// index alone. A run that fails stops its worker; the first error is
+/// returned once the others have finished.
+pub fn sweep_tickets<T: Send>(
+    tickets: &dyn tickets::Tickets,
+    run: &(dyn Fn(usize) -> Result<T> + Sync),
+) -> Result<Vec<(usize, T)>> {
+    let workers = rayon::current_num_threads().max(1);
+    let parts = (0..workers)
+        .into_par_iter()
+        .with_max_len(1)
+        .map(|_| -> Result<Vec<(usize, T)>> {
+            let mut mine = Vec::new();
+            while let Some(k) = tickets.next() {
+                mine.push((k, run(k)?));
+            }
+            Ok(mine)
+        })
+        .collect::<Vec<_>>();
+    let mut all = Vec::new();
+    for p in parts {
+        all.extend(p?);
+    }
+    all.sort_by_key(|p| p.0);
+    Ok(all)
 }
 
 /// One method's results over its seeds, each as (mean, sd).

@@ -25,11 +25,14 @@ pub mod studies;
 use super::common::Common;
 use super::flags::{RadiumFlags, ResumeFlags};
 use super::run::interrupt_flag;
-use crate::algo::checkpoint;
+use crate::algo::checkpoint::{self, Checkpoint, CheckpointPlan, ResultRecord};
+use crate::algo::compare::tickets::Dispatch;
 use crate::algo::compare::{self, Job, Progress, satellite, simtime, stress};
-use crate::algo::radium::RunOptions;
+use crate::algo::radium::{self, Control, RunOptions};
+use crate::algo::split::from_root;
 use crate::backend::Engine;
 use crate::config::{Algo, Hyper};
+use crate::dist::{self, Comm};
 use crate::error::{Error, Result};
 use crate::plot::{convergence, overconfidence};
 use crate::registry::{self, Study};
@@ -48,6 +51,9 @@ use std::time::Instant;
 pub struct CompareArgs {
     /// The system (see `failmode list`).
     pub system: String,
+    /// Further systems: the sweep runs every system × method × seed, and
+    /// each system's comparison folder is `--out`/SYSTEM.
+    pub more_systems: Vec<String>,
     /// Number of seeds: `--seed`, `--seed`+1, … (default 4; 50 for satellite systems).
     #[arg(long)]
     pub seeds: Option<usize>,
@@ -105,6 +111,8 @@ pub struct CompareArgs {
 /// Whole-sweep progress: a bar on a terminal, a line per finished run and per
 /// tenth of the rounds otherwise; Ctrl-C stops every run after its round.
 struct Sweep {
+    /// False on the ranks other than 0, which report nothing.
+    speaks: bool,
     bar: Option<indicatif::ProgressBar>,
     total: usize,
     rounds_done: AtomicUsize,
@@ -113,9 +121,8 @@ struct Sweep {
 }
 
 impl Sweep {
-    fn new(label: &str, runs: usize, rounds: usize, stop: Arc<AtomicBool>) -> Sweep {
-        let total = runs * rounds;
-        let bar = std::io::stderr().is_terminal().then(|| {
+    fn new(label: &str, runs: usize, total: usize, stop: Arc<AtomicBool>, speaks: bool) -> Sweep {
+        let bar = (speaks && std::io::stderr().is_terminal()).then(|| {
             let b = indicatif::ProgressBar::new(total as u64);
             b.set_style(
                 indicatif::ProgressStyle::with_template(
@@ -129,6 +136,7 @@ impl Sweep {
             b
         });
         Sweep {
+            speaks,
             bar,
             total,
             rounds_done: AtomicUsize::new(0),
@@ -146,6 +154,9 @@ impl Sweep {
 impl Progress for Sweep {
     fn round(&self) {
         let k = self.rounds_done.fetch_add(1, Ordering::SeqCst) + 1;
+        if !self.speaks {
+            return;
+        }
         match &self.bar {
             Some(b) => b.set_position(k as u64),
             None => {
@@ -161,6 +172,9 @@ impl Progress for Sweep {
         }
     }
     fn run_done(&self, j: &Job, k: usize, runs: usize) {
+        if !self.speaks {
+            return;
+        }
         let r = &j.result;
         let line = format!(
             "[{k}/{runs}] {} seed {}: failure rate {:.3}, mean {:.4}, p99 {:.4} ({:.1} s)",
@@ -184,14 +198,77 @@ impl Progress for Sweep {
     }
 }
 
-/// Runs the command.
+/// Runs the command on this process's ranks ([`dist::world`]: the MPI world
+/// under `mpirun`, else the process alone).
 pub fn run(a: &CompareArgs) -> Result<()> {
+    run_with(dist::world(), &Dispatch::for_world(), a)
+}
+
+/// The systems a command line names, in order.
+fn systems_of(a: &CompareArgs) -> Vec<String> {
+    std::iter::once(a.system.clone())
+        .chain(a.more_systems.iter().cloned())
+        .collect()
+}
+
+/// One system's part of a sweep.
+struct Bench {
+    system: String,
+    entry: registry::Entry,
+    r: super::common::Resolved,
+    base: Hyper,
+    engine: Box<dyn Engine>,
+    out_path: PathBuf,
+    plan: Vec<(Algo, u64)>,
+}
+
+impl Bench {
+    fn run_dir(&self, algo: Algo, seed: u64) -> PathBuf {
+        self.out_path
+            .join(format!("runs/{}-seed{seed}", algo.name()))
+    }
+    fn checkpoint_config(&self) -> serde_json::Value {
+        serde_json::json!({ "compare": self.out_path.display().to_string() })
+    }
+}
+
+/// Runs the command on the ranks of `comm`, every rank with the same `a`
+/// and `dispatch`: the grid systems × methods × seeds is handed out one run
+/// at a time ([`Dispatch`]), each run computed whole on the rank that takes
+/// it; rank 0 gathers the runs and writes every folder as the single
+/// process does. The studies and the counterexample studies run on rank 0
+/// alone.
+pub fn run_with(comm: &dyn Comm, dispatch: &Dispatch, a: &CompareArgs) -> Result<()> {
+    let root = dist::is_root(comm);
     let out_path = a
         .resume
         .resume
         .clone()
         .or_else(|| a.out.clone())
         .unwrap_or_default();
+    let systems = systems_of(a);
+    let sweep_only = |what: &str| -> Result<()> {
+        if systems.len() > 1 {
+            return Err(Error::input(format!(
+                "compare {}: {what} takes one system; several systems are for sweeps of the RADIUM methods",
+                systems.join(" ")
+            )));
+        }
+        Ok(())
+    };
+    let counterexample = |name: &str| {
+        registry::entry(name).is_ok_and(|e| matches!(e.caps.study, Some(Study::Counterexample(_))))
+    };
+    if a.study.study.is_some() || counterexample(&a.system) {
+        sweep_only(if a.study.study.is_some() {
+            "--study"
+        } else {
+            "a counterexample study"
+        })?;
+        if !root {
+            return Ok(());
+        }
+    }
     match a.study.study.as_deref() {
         Some("certificates") => return certificates::run(a, &out_path),
         Some("design-ablation") => return design_ablation::run(a, &out_path),
@@ -216,101 +293,276 @@ pub fn run(a: &CompareArgs) -> Result<()> {
     if algos.is_empty() {
         return Err(Error::input("--algos: give at least one method"));
     }
-    let mut r = a.common.resolve(&a.system)?;
-    a.radium.apply(&mut r.hyper)?;
-    let base = r.hyper.clone();
-    let sc = r.scenario.as_ref();
-    let engine = r.engine(&a.engine)?;
-    super::common::check_run_memory(sc, &base, 0, engine.as_ref())?;
-    let out = OutDir::prepare(&out_path, a.overwrite || a.resume.resume.is_some())?;
-    let run_dir = |algo: Algo, seed: u64| out.file(&format!("runs/{}-seed{seed}", algo.name()));
     let seeds: Vec<u64> = (0..n_seeds as u64).map(|k| a.common.seed + k).collect();
-    let plan = compare::plan(&algos, &seeds);
-    // Every checkpoint is checked before any run starts (or overwrites one).
-    let checkpoints = plan
+    let mut benches = Vec::new();
+    for (i, system) in systems.iter().enumerate() {
+        if systems[..i].contains(system) {
+            return Err(Error::input(format!("compare: {system} is named twice")));
+        }
+        let entry = registry::entry(system)?;
+        if counterexample(system) {
+            return Err(Error::input(format!(
+                "compare {}: {system} runs a counterexample study, which takes one system",
+                systems.join(" ")
+            )));
+        }
+        let mut r = a.common.resolve(system)?;
+        a.radium.apply(&mut r.hyper)?;
+        let base = r.hyper.clone();
+        let engine = r.engine(&a.engine)?;
+        super::common::check_run_memory(r.scenario.as_ref(), &base, 0, engine.as_ref())?;
+        benches.push(Bench {
+            system: system.clone(),
+            entry,
+            r,
+            base,
+            engine,
+            out_path: if systems.len() == 1 {
+                out_path.clone()
+            } else {
+                out_path.join(system)
+            },
+            plan: compare::plan(&algos, &seeds),
+        });
+    }
+    // Rank 0 prepares the folders and checks every checkpoint before any
+    // run starts (or overwrites one), and hands the checkpoints out.
+    let mut outs = Vec::new();
+    let found: Vec<Vec<Option<Checkpoint>>> = from_root(comm, || {
+        let mut found = Vec::new();
+        for b in &benches {
+            outs.push(OutDir::prepare(
+                &b.out_path,
+                a.overwrite || a.resume.resume.is_some(),
+            )?);
+            found.push(
+                b.plan
+                    .iter()
+                    .map(|&(algo, seed)| {
+                        checkpoint::prepare(
+                            &b.run_dir(algo, seed),
+                            a.resume.checkpoint_every,
+                            b.checkpoint_config(),
+                            a.resume.resume.is_some(),
+                            &Hyper {
+                                algo,
+                                ..b.base.clone()
+                            },
+                            seed,
+                        )
+                        .map(|(_, c)| c)
+                    })
+                    .collect::<Result<Vec<_>>>()?,
+            );
+        }
+        Ok(found)
+    })?;
+    let grid: Vec<(usize, usize)> = benches
         .iter()
-        .map(|&(algo, seed)| {
-            checkpoint::prepare(
-                &run_dir(algo, seed),
-                a.resume.checkpoint_every,
-                serde_json::json!({ "compare": out_path.display().to_string() }),
-                a.resume.resume.is_some(),
-                &Hyper {
-                    algo,
-                    ..base.clone()
-                },
-                seed,
-            )
-            .map(Some)
-        })
-        .collect::<Result<Vec<_>>>()?;
-    let checkpoints = Mutex::new(checkpoints);
+        .enumerate()
+        .flat_map(|(s, b)| (0..b.plan.len()).map(move |k| (s, k)))
+        .collect();
+    let starts: Mutex<Vec<Option<Checkpoint>>> = Mutex::new(found.into_iter().flatten().collect());
     let stop = interrupt_flag();
     let started = Instant::now();
-    let (jobs, threads, info, sim) = a.common.with_pool(|| -> Result<_> {
-        let engine: &dyn Engine = engine.as_ref();
-        let sweep = Sweep::new(&a.system, plan.len(), base.rounds, stop.clone());
-        let options = |algo: Algo, seed: u64| -> Result<RunOptions> {
-            let k = plan
-                .iter()
-                .position(|&p| p == (algo, seed))
-                .expect("the sweep runs its own plan");
-            let (checkpoint, resume) = checkpoints.lock().expect("no poisoned lock")[k]
-                .take()
-                .expect("each run of the plan starts once");
-            Ok(RunOptions {
+    let label = systems.join(" ");
+    let total_rounds = benches.iter().map(|b| b.plan.len() * b.base.rounds).sum();
+    let (runs, threads) = a.common.with_pool(|| -> Result<_> {
+        let sweep = Sweep::new(&label, grid.len(), total_rounds, stop.clone(), root);
+        let run_one = |g: usize| -> Result<Job> {
+            let (s, k) = grid[g];
+            let b = &benches[s];
+            let (algo, seed) = b.plan[k];
+            let mut h = b.base.clone();
+            h.algo = algo;
+            let checkpoint = (a.resume.checkpoint_every > 0).then(|| CheckpointPlan {
+                path: b.run_dir(algo, seed).join(checkpoint::FILE_NAME),
+                every: a.resume.checkpoint_every,
+                config: b.checkpoint_config(),
+            });
+            let resume = starts.lock().expect("no poisoned lock")[g].take();
+            let opts = RunOptions {
                 seed,
                 checkpoint,
                 resume,
                 ..RunOptions::default()
+            };
+            let result = radium::run(
+                b.r.scenario.as_ref(),
+                b.engine.as_ref(),
+                &h,
+                &opts,
+                &mut |_| {
+                    sweep.round();
+                    if sweep.stop() {
+                        Control::Stop
+                    } else {
+                        Control::Continue
+                    }
+                },
+            )?;
+            Ok(Job { algo, seed, result })
+        };
+        let done = AtomicUsize::new(0);
+        let runs = dispatch.hand_out(comm, grid.len(), |tickets| {
+            compare::sweep_tickets(tickets, &|g| {
+                let job = run_one(g)?;
+                let k = done.fetch_add(1, Ordering::SeqCst) + 1;
+                sweep.run_done(&job, k, grid.len());
+                Ok(job)
             })
-        };
-        let jobs = compare::sweep(sc, engine, &base, &plan, &options, &sweep)?;
+        });
         sweep.finish();
-        let sim = if a.simtime_trials > 0 {
-            Some(simtime::simtime(
-                sc,
-                engine,
-                a.simtime_trials,
-                a.common.seed,
-            )?)
-        } else {
-            None
-        };
-        Ok((jobs, rayon::current_num_threads(), engine.info(), sim))
+        Ok((runs, rayon::current_num_threads()))
     })??;
+    let Some(mut jobs) = gather_jobs(comm, grid.len(), runs)? else {
+        return Ok(());
+    };
     let wall = started.elapsed().as_secs_f64();
+    for (s, b) in benches.iter().enumerate() {
+        let n = b.plan.len();
+        let these: Vec<Job> = jobs.drain(..n).collect();
+        write_sweep(a, b, &outs[s], &algos, these, threads, wall, n_seeds)?;
+    }
+    Ok(())
+}
+
+/// Rank 0 receives every rank's runs and returns all of them in grid order
+/// (`None` on the other ranks); a run that failed on any rank is the error
+/// of every rank.
+fn gather_jobs(
+    comm: &dyn Comm,
+    total: usize,
+    mine: Result<Vec<(usize, Job)>>,
+) -> Result<Option<Vec<Job>>> {
+    #[derive(serde::Serialize, serde::Deserialize)]
+    struct Sent {
+        runs: Vec<(usize, String, u64, ResultRecord)>,
+        error: Option<(i32, String)>,
+    }
+    if comm.size() == 1 {
+        return Ok(Some(mine?.into_iter().map(|(_, j)| j).collect()));
+    }
+    let (sent, own_error) = match mine {
+        Ok(runs) => (
+            Sent {
+                runs: runs
+                    .iter()
+                    .map(|(k, j)| {
+                        (
+                            *k,
+                            j.algo.name().to_string(),
+                            j.seed,
+                            ResultRecord::of(&j.result),
+                        )
+                    })
+                    .collect(),
+                error: None,
+            },
+            None,
+        ),
+        Err(e) => (
+            Sent {
+                runs: Vec::new(),
+                error: Some((e.exit_code(), e.to_string())),
+            },
+            Some(e),
+        ),
+    };
+    let bytes = serde_json::to_vec(&sent).expect("runs serialise");
+    let parts = comm.gather_bytes(&bytes);
+    if let Some(e) = own_error {
+        return Err(e);
+    }
+    let Some(parts) = parts else {
+        return Ok(None);
+    };
+    let mut slots: Vec<Option<Job>> = (0..total).map(|_| None).collect();
+    for (rank, p) in parts.iter().enumerate() {
+        let got: Sent = serde_json::from_slice(p)
+            .map_err(|e| Error::runtime(format!("rank {rank} sent unreadable runs: {e}")))?;
+        if let Some((code, msg)) = got.error {
+            let msg = format!("rank {rank}: {msg}");
+            return Err(if code == 2 {
+                Error::input(msg)
+            } else {
+                Error::runtime(msg)
+            });
+        }
+        for (k, algo, seed, rec) in got.runs {
+            slots[k] = Some(Job {
+                algo: Algo::parse(&algo)?,
+                seed,
+                result: rec.result()?,
+            });
+        }
+    }
+    slots
+        .into_iter()
+        .enumerate()
+        .map(|(k, j)| {
+            j.ok_or_else(|| Error::runtime(format!("run {k} of the grid came back from no rank")))
+        })
+        .collect::<Result<Vec<_>>>()
+        .map(Some)
+}
+
+/// Writes one system's comparison folder from its runs (in plan order), as
+/// the single-process `compare` always has.
+#[allow(clippy::too_many_arguments)]
+fn write_sweep(
+    a: &CompareArgs,
+    b: &Bench,
+    out: &OutDir,
+    algos: &[Algo],
+    jobs: Vec<Job>,
+    threads: usize,
+    wall: f64,
+    n_seeds: usize,
+) -> Result<()> {
+    let sc = b.r.scenario.as_ref();
+    let engine = &b.engine;
+    let base = &b.base;
+    let system = b.system.as_str();
+    let info = engine.info();
+    let sim = if a.simtime_trials > 0 {
+        Some(a.common.with_pool(|| {
+            simtime::simtime(sc, engine.as_ref(), a.simtime_trials, a.common.seed)
+        })??)
+    } else {
+        None
+    };
     for j in &jobs {
         let mut h = base.clone();
         h.algo = j.algo;
-        let dir = OutDir::prepare(&run_dir(j.algo, j.seed), true)?;
+        let dir = OutDir::prepare(&b.run_dir(j.algo, j.seed), true)?;
         let ctx = RunContext {
             command: "compare",
             spec: sc.spec(),
             hyper: &h,
-            overrides: &r.overrides,
+            overrides: &b.r.overrides,
             seed: j.seed,
             engine: info.clone(),
             threads,
-            extra: serde_json::json!({ "compare": out_path.display().to_string() }),
+            extra: b.checkpoint_config(),
         };
         write_run(&dir, &ctx, &j.result)?;
         if j.result.complete {
             checkpoint::remove(&dir.file(checkpoint::FILE_NAME))?;
         }
     }
-    out.write("compare.csv", files::compare_csv(&a.system, &base, &jobs))?;
+    out.write("compare.csv", files::compare_csv(system, base, &jobs))?;
     out.write("convergence.csv", files::convergence_csv(&jobs))?;
     out.write(
         "convergence.svg",
-        convergence::sweep_svg(&a.system, &base, &algos, &jobs)?,
+        convergence::sweep_svg(system, base, algos, &jobs)?,
     )?;
     let stress = if a.stress_samples > 0 {
         let st = a.common.with_pool(|| {
             stress::overconfidence(
                 sc,
                 engine.as_ref(),
-                &algos,
+                algos,
                 &jobs,
                 a.stress_samples,
                 base.threshold,
@@ -322,7 +574,7 @@ pub fn run(a: &CompareArgs) -> Result<()> {
             overconfidence::svg(
                 &format!(
                     "{}: predicted failures vs {} test samples per run",
-                    a.system, a.stress_samples
+                    system, a.stress_samples
                 ),
                 &overconfidence::columns(&st),
                 base.threshold,
@@ -333,14 +585,14 @@ pub fn run(a: &CompareArgs) -> Result<()> {
         None
     };
     let sweep = SweepInfo {
-        system: &a.system,
-        hyper: &base,
+        system,
+        hyper: base,
         first_seed: a.common.seed,
         seeds: n_seeds,
         threads,
         wall,
     };
-    let mut md = files::compare_md(&sweep, &algos, &jobs);
+    let mut md = files::compare_md(&sweep, algos, &jobs);
     if let Some(st) = &stress {
         md.push_str(&files::overconfidence_md(
             st,
@@ -350,10 +602,10 @@ pub fn run(a: &CompareArgs) -> Result<()> {
     }
     out.write("compare.md", &md)?;
     if let Some(sim) = &sim {
-        let thesis = entry.caps.thesis_rollout;
+        let thesis = b.entry.caps.thesis_rollout;
         out.write(
             "simtime.md",
-            files::simtime_md(&a.system, sim, threads, thesis),
+            files::simtime_md(system, sim, threads, thesis),
         )?;
     }
     out!("{md}");
