@@ -5,7 +5,7 @@
 //! folder (rounds.csv, designs.csv, failures.csv, the manifest sans timings)
 //! is byte-identical; a run stopped under 3 ranks resumes under 2 (and under
 //! 1) to the uninterrupted run's files; and the bytes a repair step moves
-//! are the formula of docs/guides/cluster.md.
+//! follow the formula of benchmarks/mpi.md for every method.
 
 use clap::Parser;
 use failmode::algo::checkpoint::{Checkpoint, CheckpointPlan, FILE_NAME};
@@ -234,43 +234,63 @@ fn a_run_stopped_under_3_ranks_resumes_under_2_and_1_to_the_same_files() {
     let _ = std::fs::remove_dir_all(&whole);
 }
 
-/// One repair step of MALA moves n·m·(1 + dim θ) numbers of 8 bytes to
-/// every rank (each rank its own block to the others): the all-gather of
-/// the cost matrix with its gradients. Counted over a round of R1 with K
-/// steps and the metrics, against the formula.
+/// Bytes one rank receives from the others in one evaluation of the repair
+/// phase's cost matrix, for `rows` design rows against the `m1` failures of
+/// the other rank, with gradients of dimension `grad` (0 without).
+fn block(rows: usize, m1: usize, grad: usize) -> usize {
+    rows * m1 * (1 + grad) * 8
+}
+
+/// The bytes of one round of every method follow the formula of
+/// benchmarks/mpi.md: a repair phase of K steps all-gathers K + 1 cost
+/// matrices (the refresh and one per step; REINFORCE: K matrices of its 8
+/// perturbations per design, and the two evaluations before and after),
+/// with ∂J/∂θ for MALA and the quench, without for RMH and REINFORCE; the
+/// rest is per round: the prediction counts, the test-set and failure
+/// costs, the failures' mean log-density, and the final population.
+/// Counted through `Counted` on 2 ranks, one round, against the formula.
 #[test]
 fn the_bytes_of_a_round_follow_the_formula() {
     let sc = registry::build("search-3v5", &[]).unwrap();
     let (dt, dp) = (sc.spec().design_dim(), sc.spec().exogenous_dim());
-    let mut h = small(Algo::R1);
-    h.rounds = 1;
-    h.quench = 0;
-    let (n, m, k, t) = (h.designs, h.failures, h.steps, h.test_size);
-    let opts = RunOptions {
-        seed: 1,
-        ..RunOptions::default()
-    };
-    let ranks = 2;
-    let received = LocalRanks::run(ranks, |c| {
-        let counted = Counted::new(c);
-        run_on(&counted, &h, &opts);
-        counted.totals()
-    });
-    // Bytes rank 0 receives from rank 1 (its shard: m1 failures, t1 tests).
-    let m1 = failmode::dist::shard(m, 1, ranks).len();
-    let t1 = failmode::dist::shard(t, 1, ranks).len();
-    let repair = (k + 1) * n * m1 * (1 + dt) * 8; // refresh + K proposals
-    let stats = 2 * 3 * 8; // the prediction counts: this round's and the final one's
-    let tests = 3 * t1 * 8; // initial, round and final test-set costs
-    let predicted = 2 * m1 * 8; // the round's and the final failures' costs
-    let mean_logp = m1 * 8;
-    let result = m1 * (2 * dp + 1) * 8; // the final population, gathered
-    let control = 1; // rank 0's go-on, broadcast
-    let expected = repair + stats + tests + predicted + mean_logp + result + control;
-    assert_eq!(
-        received[0].1 as usize,
-        expected - control,
-        "rank 0 receives"
-    );
-    assert!(received[1].1 as usize > 0);
+    for algo in [Algo::R1, Algo::R0, Algo::GdR, Algo::GdA, Algo::L2c] {
+        let mut h = small(algo);
+        h.rounds = 1;
+        h.quench = 0;
+        let (n, m, k, t) = (h.designs, h.failures, h.steps, h.test_size);
+        let opts = RunOptions {
+            seed: 1,
+            ..RunOptions::default()
+        };
+        let ranks = 2;
+        let counted = LocalRanks::run(ranks, |c| {
+            let counted = Counted::new(c);
+            run_on(&counted, &h, &opts);
+            counted.totals()
+        });
+        // Bytes rank 0 receives from rank 1 (its shard: m1 failures, t1 tests).
+        let m1 = failmode::dist::shard(m, 1, ranks).len();
+        let t1 = failmode::dist::shard(t, 1, ranks).len();
+        let repair = match algo {
+            Algo::R1 | Algo::GdR | Algo::GdA => (k + 1) * block(n, m1, dt),
+            Algo::R0 => (k + 1) * block(n, m1, 0),
+            Algo::L2c => k * block(8 * n, m1, 0) + 2 * block(n, m1, 0),
+        };
+        let predicts = algo != Algo::GdR;
+        // The prediction counts (3 words) of this round's and the final phase.
+        let stats = if predicts { 2 * 3 * 8 } else { 0 };
+        let tests = 3 * t1 * 8; // initial, round and final test-set costs
+        let predicted = 2 * m1 * 8; // the round's and the final failures' costs
+        let mean_logp = if predicts { m1 * 8 } else { 0 };
+        let result = m1 * (2 * dp + 1) * 8; // the final population, gathered
+        let expected = repair + stats + tests + predicted + mean_logp + result;
+        assert_eq!(
+            counted[0].1 as usize,
+            expected,
+            "{}: bytes rank 0 receives",
+            algo.name()
+        );
+        // Rank 1 receives rank 0's blocks, and rank 0's go-on byte.
+        assert!(counted[1].1 as usize > 0);
+    }
 }

@@ -17,11 +17,11 @@
 //!   are sharded by index and all-gathered before they are summarised, so
 //!   every sum and sort sees the values in global order.
 //!
-//! Per repair-step evaluation every rank receives n·m·(1 + d) numbers of 8
-//! bytes (d = dim θ with gradients, 0 without): see `docs/guides/cluster.md`
-//! for the volume of a whole step and when it stops paying. [`Counted`]
-//! counts the bytes through any [`Comm`], which is how that formula is
-//! checked.
+//! Per repair-step evaluation a rank holding m_r failures receives the
+//! other ranks' n·(m − m_r)·(1 + d) numbers of 8 bytes (d = dim θ with
+//! gradients, 0 without): `benchmarks/mpi.md` gives the volume of a whole
+//! round and when the exchange stops paying. [`Counted`] counts the bytes
+//! through any [`Comm`], which is how that formula is checked.
 
 use crate::dist::{self, Comm, shard};
 use crate::error::{Error, Result};

@@ -524,7 +524,8 @@ fn write_sweep(
     let engine = &b.engine;
     let base = &b.base;
     let system = b.system.as_str();
-    let info = engine.info();
+    // The engine as the runs saw it: inside the pool of --threads.
+    let info = a.common.with_pool(|| engine.info())?;
     let sim = if a.simtime_trials > 0 {
         Some(a.common.with_pool(|| {
             simtime::simtime(sc, engine.as_ref(), a.simtime_trials, a.common.seed)

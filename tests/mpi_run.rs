@@ -1,0 +1,331 @@
+//! `run` and `compare` under a real MPI launcher: the built binary started
+//! as `mpirun -n 2|3 failmode …` writes the result files of the single
+//! process (no `mpirun`), byte for byte, timings aside.
+//!
+//! * `run` with its failure population split over 2 and 3 ranks (uneven
+//!   shards: 7 failure chains);
+//! * a `run` under 3 ranks killed after a checkpoint (`mpirun` sent SIGTERM,
+//!   as a batch scheduler ends a job), resumed with `--resume` under 2 ranks;
+//! * `compare` over two systems, its grid handed out across 2 and 3 ranks.
+//!
+//! Built only with the `mpi` feature, and it needs `mpirun` (Open MPI) on
+//! the path. The jobs run one at a time, so that their ranks do not compete
+//! for the cores with another test's ranks.
+
+#![cfg(feature = "mpi")]
+
+use failmode::report::manifest::{Extra, Manifest, Timings};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+const BIN: &str = env!("CARGO_BIN_EXE_failmode");
+
+/// One MPI job at a time across the tests of this file.
+static ONE_JOB: Mutex<()> = Mutex::new(());
+
+fn one_job() -> std::sync::MutexGuard<'static, ()> {
+    ONE_JOB.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// A fresh scratch folder for one test.
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("failmode-mpi-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// `failmode ARGS` without a launcher: the single process.
+fn solo(args: &[&str]) -> Command {
+    let mut c = Command::new(BIN);
+    c.args(args);
+    c
+}
+
+/// `mpirun -n RANKS failmode ARGS`, allowed to run as root and on more
+/// ranks than cores (as CI containers need), idle ranks yielding the core.
+fn mpirun(ranks: usize, args: &[&str]) -> Command {
+    let mut c = Command::new("mpirun");
+    c.args(["--allow-run-as-root", "--oversubscribe", "-n"])
+        .arg(ranks.to_string())
+        .arg(BIN)
+        .args(args)
+        .env("OMPI_MCA_mpi_yield_when_idle", "1")
+        // Containers often forbid the cross-memory attach of the shared
+        // memory transport; copying through the shared segment always works.
+        .env("OMPI_MCA_btl_vader_single_copy_mechanism", "none");
+    c
+}
+
+fn ok(mut c: Command) -> Output {
+    let o = c.output().expect("the command starts");
+    assert!(
+        o.status.success(),
+        "{c:?} failed ({}):\n{}\n{}",
+        o.status,
+        String::from_utf8_lossy(&o.stderr),
+        String::from_utf8_lossy(&o.stdout)
+    );
+    o
+}
+
+fn with_out(args: &[&str], out: &Path) -> Vec<String> {
+    args.iter()
+        .map(|s| s.to_string())
+        .chain(["--out".to_string(), out.display().to_string()])
+        .collect()
+}
+
+fn strs(v: &[String]) -> Vec<&str> {
+    v.iter().map(String::as_str).collect()
+}
+
+/// A manifest's text without its timings and without a compare's folder
+/// name.
+fn sans_timings(dir: &Path) -> String {
+    let mut m = Manifest::read(dir).unwrap();
+    m.timings = Timings {
+        total_seconds: 0.0,
+        round_seconds: Vec::new(),
+    };
+    if let Extra::Compare { compare } = &mut m.extra {
+        compare.clear();
+    }
+    m.to_json()
+}
+
+/// Every result file of two run folders agrees, timings aside, and
+/// neither keeps a checkpoint.
+fn assert_same_run(a: &Path, b: &Path) {
+    for f in ["rounds.csv", "designs.csv", "failures.csv"] {
+        let x = std::fs::read(a.join(f)).unwrap();
+        let y = std::fs::read(b.join(f)).unwrap();
+        assert!(
+            x == y,
+            "{f} differs between {} and {}",
+            a.display(),
+            b.display()
+        );
+    }
+    assert_eq!(sans_timings(a), sans_timings(b));
+    assert!(!a.join("checkpoint.json").exists());
+    assert!(!b.join("checkpoint.json").exists());
+}
+
+/// A run whose 7 failure chains split unevenly over 2 and 3 ranks, with a
+/// confirmation sample and a test set that are split too.
+const RUN: &[&str] = &[
+    "run",
+    "search-3v5",
+    "--seed",
+    "5",
+    "--designs",
+    "4",
+    "--failures",
+    "7",
+    "--rounds",
+    "4",
+    "--steps",
+    "3",
+    "--quench",
+    "1",
+    "--confirm",
+    "50",
+    "--set",
+    "test_size=23",
+    "--threads",
+    "1",
+    "--backend",
+    "cpu",
+];
+
+#[test]
+fn run_under_2_and_3_mpi_ranks_writes_the_single_process_files() {
+    let _job = one_job();
+    let tmp = scratch("run");
+    let whole = tmp.join("solo");
+    ok(solo(&strs(&with_out(RUN, &whole))));
+    for ranks in [2, 3] {
+        let dir = tmp.join(format!("n{ranks}"));
+        let o = ok(mpirun(ranks, &strs(&with_out(RUN, &dir))));
+        assert_same_run(&whole, &dir);
+        // Only rank 0 prints the summary.
+        let said = String::from_utf8_lossy(&o.stdout);
+        assert_eq!(
+            said.matches("search-3v5: RADIUM").count(),
+            1,
+            "one summary, from rank 0:\n{said}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&tmp);
+}
+
+/// Long enough (many rounds) to be killed between checkpoints.
+const LONG: &[&str] = &[
+    "run",
+    "search-3v5",
+    "--seed",
+    "8",
+    "--designs",
+    "6",
+    "--failures",
+    "11",
+    "--rounds",
+    "60",
+    "--steps",
+    "10",
+    "--quench",
+    "3",
+    "--set",
+    "test_size=40",
+    "--threads",
+    "1",
+    "--backend",
+    "cpu",
+];
+
+/// Rounds done according to a checkpoint file (0 when absent or not yet
+/// readable).
+fn rounds_done(path: &Path) -> usize {
+    failmode::algo::checkpoint::Checkpoint::load(path)
+        .map(|c| c.rounds_done)
+        .unwrap_or(0)
+}
+
+/// Waits until the checkpoint at `path` records at least one round while
+/// `child` still runs.
+fn wait_for_checkpoint(child: &mut Child, path: &Path) {
+    let start = Instant::now();
+    loop {
+        if rounds_done(path) >= 1 {
+            return;
+        }
+        if let Some(status) = child.try_wait().unwrap() {
+            panic!("the job ended ({status}) before its first checkpoint");
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "no checkpoint after 120 s"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+#[test]
+fn a_run_killed_under_3_ranks_resumes_under_2_to_the_single_process_files() {
+    let _job = one_job();
+    let tmp = scratch("resume");
+    let (whole, killed) = (tmp.join("solo"), tmp.join("killed"));
+    ok(solo(&strs(&with_out(LONG, &whole))));
+
+    let mut job = mpirun(3, &strs(&with_out(LONG, &killed)));
+    let mut child = job
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("mpirun starts");
+    let ck = killed.join("checkpoint.json");
+    wait_for_checkpoint(&mut child, &ck);
+    // SIGTERM to mpirun ends every rank, as `scancel` ends a Slurm job.
+    // SAFETY: kill(2) on the id of a child this test started and has not reaped.
+    assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGTERM) }, 0);
+    let status = child.wait().unwrap();
+    assert!(!status.success(), "the killed job reports failure");
+    let done = rounds_done(&ck);
+    assert!(
+        (1..60).contains(&done),
+        "killed after {done} of 60 rounds: the run must be caught before its end"
+    );
+    assert!(!killed.join("rounds.csv").exists());
+
+    let resume = ["run", "--resume", killed.to_str().unwrap()];
+    ok(mpirun(2, &resume));
+    assert_same_run(&whole, &killed);
+    let m = Manifest::read(&killed).unwrap();
+    assert!(m.complete);
+    assert_eq!(m.rounds_done, 60);
+    let _ = std::fs::remove_dir_all(&tmp);
+}
+
+/// Two systems × two methods × two seeds: eight runs for the ranks to share.
+const COMPARE: &[&str] = &[
+    "compare",
+    "search-3v5",
+    "search-6v10",
+    "--seeds",
+    "2",
+    "--algos",
+    "r1,gd-a",
+    "--rounds",
+    "2",
+    "--steps",
+    "2",
+    "--designs",
+    "3",
+    "--failures",
+    "4",
+    "--quench",
+    "1",
+    "--set",
+    "test_size=20",
+    "--simtime-trials",
+    "0",
+    "--threads",
+    "1",
+    "--backend",
+    "cpu",
+];
+
+/// compare.csv without its last column (seconds per run).
+fn table_sans_seconds(dir: &Path) -> String {
+    std::fs::read_to_string(dir.join("compare.csv"))
+        .unwrap()
+        .lines()
+        .map(|l| l.rsplit_once(',').unwrap().0.to_string() + "\n")
+        .collect()
+}
+
+fn assert_same_comparison(a: &Path, b: &Path) {
+    assert_eq!(table_sans_seconds(a), table_sans_seconds(b));
+    for f in ["convergence.csv", "convergence.svg"] {
+        assert!(
+            std::fs::read(a.join(f)).unwrap() == std::fs::read(b.join(f)).unwrap(),
+            "{f} differs: {} vs {}",
+            a.display(),
+            b.display()
+        );
+    }
+    let names: Vec<_> = std::fs::read_dir(a.join("runs"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(names.len(), 4, "two methods × two seeds");
+    for name in names {
+        let (x, y) = (a.join("runs").join(&name), b.join("runs").join(&name));
+        for f in ["rounds.csv", "designs.csv", "failures.csv"] {
+            assert!(
+                std::fs::read(x.join(f)).unwrap() == std::fs::read(y.join(f)).unwrap(),
+                "{f} of {name:?} differs"
+            );
+        }
+        assert_eq!(sans_timings(&x), sans_timings(&y));
+    }
+}
+
+#[test]
+fn compare_of_two_systems_under_2_and_3_mpi_ranks_writes_the_single_process_folders() {
+    let _job = one_job();
+    let tmp = scratch("compare");
+    let whole = tmp.join("solo");
+    ok(solo(&strs(&with_out(COMPARE, &whole))));
+    for ranks in [2, 3] {
+        let dir = tmp.join(format!("n{ranks}"));
+        ok(mpirun(ranks, &strs(&with_out(COMPARE, &dir))));
+        for system in ["search-3v5", "search-6v10"] {
+            assert_same_comparison(&whole.join(system), &dir.join(system));
+        }
+    }
+    let _ = std::fs::remove_dir_all(&tmp);
+}
