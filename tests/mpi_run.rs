@@ -3,7 +3,7 @@
 //! process (no `mpirun`), byte for byte, timings aside.
 //!
 //! * `run` with its failure population split over 2 and 3 ranks (uneven
-//!   shards: 7 failure chains);
+//!   shards: 7 failure chains), RADIUM and the baselines;
 //! * a `run` under 3 ranks killed after a checkpoint (`mpirun` sent SIGTERM,
 //!   as a batch scheduler ends a job), resumed with `--resume` under 2 ranks;
 //! * `compare` over two systems, its grid handed out across 2 and 3 ranks.
@@ -158,6 +158,25 @@ fn run_under_2_and_3_mpi_ranks_writes_the_single_process_files() {
             1,
             "one summary, from rank 0:\n{said}"
         );
+    }
+    let _ = std::fs::remove_dir_all(&tmp);
+}
+
+/// The baselines split their failure population the same way: GD_a
+/// (quench steps on both populations) and L2C (REINFORCE) over 3 ranks,
+/// GD_r (failures that never move) over 2.
+#[test]
+fn baselines_under_mpi_ranks_write_the_single_process_files() {
+    let _job = one_job();
+    let tmp = scratch("baselines");
+    for (algo, ranks) in [("gd-a", 3), ("l2c", 3), ("gd-r", 2)] {
+        let mut args: Vec<&str> = RUN.to_vec();
+        args.extend(["--algo", algo]);
+        let whole = tmp.join(format!("{algo}-solo"));
+        ok(solo(&strs(&with_out(&args, &whole))));
+        let dir = tmp.join(format!("{algo}-n{ranks}"));
+        ok(mpirun(ranks, &strs(&with_out(&args, &dir))));
+        assert_same_run(&whole, &dir);
     }
     let _ = std::fs::remove_dir_all(&tmp);
 }

@@ -79,7 +79,8 @@ if awk -v l="$load" 'BEGIN { exit !(l > 0.5) }'; then
 fi
 
 # Designs to stress and to predict against: the chosen design of a short
-# run of each system (fixed seed), made once.
+# run of each system (fixed seed, made once). Its failure rate does not
+# matter here: every sample is evaluated whatever its cost.
 design_of() {
     local sys=$1 dir="$OUT/runs/design-$1"
     if [ ! -f "$dir/designs.csv" ]; then
@@ -131,12 +132,13 @@ run_point() {
 
 # The result files of two folders of one command, timings aside: every CSV
 # (a "seconds" column dropped) and every JSON file (keys "seconds",
-# "samples_per_second" and "threads" dropped, at any depth).
+# "samples_per_second", "threads" and "device" dropped at any depth: the
+# device string names the thread count, which mpirun's core binding changes).
 same_result() {
     python3 - "$1" "$2" <<'PY'
 import csv, json, os, sys
 a, b = sys.argv[1], sys.argv[2]
-TIMING = {"seconds", "samples_per_second", "threads"}
+TIMING = {"seconds", "samples_per_second", "threads", "device"}
 def clean(v):
     if isinstance(v, dict):
         return {k: clean(x) for k, x in v.items() if k not in TIMING}
@@ -163,10 +165,15 @@ for rep in $(seq 1 "$REPEATS"); do
         for r in $RANKS; do
             d=$(run_point $cmd strong mpirun "$r" "$total" "$rep")
             if same_result "$base" "$d"; then
-                echo "$cmd strong r$r repeat $rep: same result files as the single process" >>"$OUT/identity.txt"
+                verdict="same result files as the single process"
             else
-                echo "$cmd strong r$r repeat $rep: DIFFERS from the single process" >>"$OUT/identity.txt"
+                verdict="DIFFERS from the single process"
             fi
+            # A sharded command prints its summary from rank 0 alone; one
+            # summary per rank means every rank did all the work.
+            said=$(grep -c "results in" "$d.log" || true)
+            [ "$said" -gt 1 ] && verdict="$verdict; NOT SHARDED ($said ranks printed a summary)"
+            echo "$cmd strong r$r repeat $rep: $verdict" >>"$OUT/identity.txt"
         done
         run_point $cmd weak none 1 "$per" "$rep" >/dev/null
         for r in $RANKS; do
