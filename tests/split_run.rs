@@ -3,9 +3,9 @@
 //! chains over 2, 3 and 4 ranks (uneven shards, and at R = 4 ranks of one
 //! chain), the result is the single process's bit for bit; the command's
 //! folder (rounds.csv, designs.csv, failures.csv, the manifest sans timings)
-//! is byte-identical; a run stopped under 3 ranks resumes under 2 (and under
-//! 1) to the uninterrupted run's files; and the bytes a repair step moves
-//! follow the formula of benchmarks/mpi.md for every method.
+//! is byte-identical; a run stopped under 3 ranks resumes under 2 ranks (and
+//! under one) to the uninterrupted run's files; and the bytes a repair step
+//! moves follow the formula of benchmarks/mpi.md for every method.
 
 use clap::Parser;
 use failmode::algo::checkpoint::{Checkpoint, CheckpointPlan, FILE_NAME};
