@@ -24,6 +24,7 @@ use crate::scenario::formation::{self, Formation};
 use crate::scenario::manipulation::Manipulation;
 use crate::scenario::satellite::{Satellite, SatelliteScenario};
 use crate::scenario::search::{self, Search};
+use crate::scenario::vision::{drone, highway, intersection};
 use crate::scenario::{Constants, Generic, Scenario};
 use std::path::Path;
 
@@ -182,6 +183,25 @@ macro_rules! formation_entry {
     };
 }
 
+macro_rules! vision_entry {
+    ($module:ident, $plant:ident, $i:expr, $table:expr) => {
+        Entry {
+            name: $module::PRESETS[$i].name,
+            constants: || $module::$plant::constants(&$module::PRESETS[$i]),
+            build: |c| {
+                Ok(Box::new($module::$plant::scenario(
+                    &$module::PRESETS[$i],
+                    c,
+                )?))
+            },
+            caps: Capabilities {
+                thesis_rollout: $table,
+                ..PLAIN
+            },
+        }
+    };
+}
+
 /// The built-in systems.
 pub fn entries() -> Vec<Entry> {
     vec![
@@ -271,6 +291,12 @@ pub fn entries() -> Vec<Entry> {
         power_entry!(2, None),
         formation_entry!(0, table_5_1(0.0326, 0.0543)),
         formation_entry!(1, table_5_1(0.628, 0.714)),
+        vision_entry!(highway, Highway, 0, table_5_1(0.70, 1.72)),
+        vision_entry!(highway, Highway, 1, None),
+        vision_entry!(intersection, Intersection, 0, table_5_1(2.22, 6.65)),
+        vision_entry!(intersection, Intersection, 1, None),
+        vision_entry!(drone, Drone, 0, table_5_1(0.39, 1.77)),
+        vision_entry!(drone, Drone, 1, None),
     ]
 }
 
@@ -395,6 +421,9 @@ mod tests {
             ("formation-10", 0.628, 0.714),
             ("search-3v5", 0.00147, 0.00358),
             ("search-12v20", 0.00461, 0.0107),
+            ("highway", 0.70, 1.72),
+            ("intersection", 2.22, 6.65),
+            ("drone", 0.39, 1.77),
         ];
         for (name, without_ad, with_ad) in table {
             assert_eq!(

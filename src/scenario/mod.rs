@@ -19,6 +19,7 @@ pub mod formation;
 pub mod manipulation;
 pub mod satellite;
 pub mod search;
+pub mod vision;
 
 use crate::ad::{Real, Tape, Var};
 use crate::config::Hyper;
