@@ -62,16 +62,20 @@ pub struct EngineFlags {
 }
 
 /// Refuses a RADIUM run (`run`, `compare`) whose populations, test set,
-/// confirmation draws or round records cannot fit in the memory available,
-/// naming the flag at fault ([`crate::budget`]), before any work.
+/// confirmation draws, round records or rollouts in flight cannot fit in the
+/// memory available, naming the flag at fault ([`crate::budget`]), before
+/// any work. A system that states its bytes per rollout
+/// ([`Scenario::rollout_bytes`]) holds one rollout per worker thread, at
+/// most as many as the largest batch of pairs it evaluates.
 pub fn check_run_memory(
     sc: &dyn Scenario,
     hyper: &Hyper,
     confirm: usize,
     engine: &dyn Engine,
+    workers: usize,
 ) -> Result<()> {
     let spec = sc.spec();
-    crate::budget::RunShape {
+    let mut estimate = crate::budget::RunShape {
         rounds: hyper.rounds,
         designs: hyper.designs,
         failures: hyper.failures,
@@ -87,8 +91,17 @@ pub fn check_run_memory(
         "--failures",
         "--set test_size",
         "--confirm",
-    ])
-    .check()
+    ]);
+    if let Some(bytes) = sc.rollout_bytes() {
+        let batch = hyper
+            .designs
+            .saturating_mul(hyper.failures)
+            .max(hyper.test_size)
+            .max(confirm);
+        let in_flight = workers.min(batch).max(1) as u64;
+        estimate = estimate.part("--threads", workers, &[in_flight, bytes]);
+    }
+    estimate.check()
 }
 
 /// A system with its resolved hyper-parameters.
@@ -210,6 +223,11 @@ impl Common {
             return Err(Error::input("--threads 0: must be positive"));
         }
         Ok(())
+    }
+
+    /// The worker threads `--threads` asks for (all cores by default).
+    pub fn workers(&self) -> usize {
+        self.threads.unwrap_or_else(rayon::current_num_threads)
     }
 
     /// Runs `f` on a thread pool of `--threads` workers (all cores by default).

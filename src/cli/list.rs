@@ -1,4 +1,5 @@
-//! `failmode list`: every system with its dimensions, threshold and defaults.
+//! `failmode list`: every system with its dimensions, threshold and defaults,
+//! and the bytes of one rollout where a system states them.
 
 use crate::error::Result;
 use crate::registry;
@@ -14,7 +15,7 @@ pub struct ListArgs {
 /// Prints the table of systems.
 pub fn run(args: &ListArgs) -> Result<()> {
     outln!(
-        "{:<16} {:>6} {:>6} {:>8}  {:<56}  summary",
+        "{:<18} {:>6} {:>6} {:>8}  {:<56}  summary",
         "system",
         "dim θ",
         "dim φ",
@@ -42,7 +43,7 @@ pub fn run(args: &ListArgs) -> Result<()> {
             tempering
         );
         outln!(
-            "{:<16} {:>6} {:>6} {:>8}  {:<56}  {}",
+            "{:<18} {:>6} {:>6} {:>8}  {:<56}  {}",
             sp.name,
             sp.design_dim(),
             sp.exogenous_dim(),
@@ -50,6 +51,12 @@ pub fn run(args: &ListArgs) -> Result<()> {
             defaults,
             sp.summary
         );
+        if let Some(bytes) = s.rollout_bytes() {
+            outln!(
+                "    memory: {bytes} bytes ({}) per rollout with gradients, one per worker thread",
+                crate::budget::human(bytes)
+            );
+        }
         if args.constants {
             for c in &sp.constants.0 {
                 outln!("    --set {}={}  ({})", c.name, c.value, c.doc);

@@ -461,7 +461,7 @@ fn execute(a: &RunArgs, resume: Option<Checkpoint>) -> Result<()> {
         ))
     });
     let engine = r.engine(&a.engine)?;
-    super::common::check_run_memory(sc, &r.hyper, a.confirm, engine.as_ref())?;
+    super::common::check_run_memory(sc, &r.hyper, a.confirm, engine.as_ref(), a.common.workers())?;
     let out = OutDir::prepare(&out_path, a.overwrite)?;
     let ck_path = out.file(checkpoint::FILE_NAME);
     if a.resume.checkpoint_every > 0 {

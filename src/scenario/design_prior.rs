@@ -57,4 +57,7 @@ impl Scenario for WithDesignPrior<'_> {
     fn nominal_design(&self) -> Option<Vec<f64>> {
         self.inner.nominal_design()
     }
+    fn rollout_bytes(&self) -> Option<u64> {
+        self.inner.rollout_bytes()
+    }
 }

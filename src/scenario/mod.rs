@@ -241,6 +241,13 @@ pub trait Scenario: Send + Sync {
     fn initial_designs(&self, _seed: u64, _n: usize) -> Option<Vec<f64>> {
         None
     }
+    /// Bytes one evaluation with gradients holds while it runs, where the
+    /// system states them (the vision systems' rollouts, whose kept frames
+    /// dominate); `None`, the default, for systems whose evaluations are
+    /// small beside their populations. Each worker thread holds one.
+    fn rollout_bytes(&self) -> Option<u64> {
+        None
+    }
 }
 
 /// The default batched evaluation: every pair on its own, in parallel.

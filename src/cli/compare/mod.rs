@@ -221,7 +221,7 @@ pub fn run(a: &CompareArgs) -> Result<()> {
     let base = r.hyper.clone();
     let sc = r.scenario.as_ref();
     let engine = r.engine(&a.engine)?;
-    super::common::check_run_memory(sc, &base, 0, engine.as_ref())?;
+    super::common::check_run_memory(sc, &base, 0, engine.as_ref(), a.common.workers())?;
     let out = OutDir::prepare(&out_path, a.overwrite || a.resume.resume.is_some())?;
     let run_dir = |algo: Algo, seed: u64| out.file(&format!("runs/{}-seed{seed}", algo.name()));
     let seeds: Vec<u64> = (0..n_seeds as u64).map(|k| a.common.seed + k).collect();

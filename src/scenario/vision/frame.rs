@@ -148,8 +148,15 @@ pub trait FrameOf {
     fn frame<R: Real>(&self, z: &[R]) -> (Scene<R>, Camera<R>);
 }
 
+/// The forward lanes [`linearise`] shades a frame on for a pose of `nz`
+/// numbers: the smallest of 4, 8, 12 or 16 that holds them.
+pub fn lanes(nz: usize) -> usize {
+    nz.div_ceil(4).clamp(1, 4) * 4
+}
+
 /// A frame's values and Jacobian with respect to z, from its kept hit
-/// distances, on the smallest lane count of 4, 8, 12 or 16 that holds z.
+/// distances, on the smallest lane count of 4, 8, 12 or 16 that holds z
+/// ([`lanes`]).
 pub fn linearise<F: FrameOf>(f: &F, z: &[f64], cfg: &RenderConfig, hits: &[f64]) -> Linearised {
     match z.len() {
         0..=4 => linearise_lanes::<4, _>(&|x: &[Dual<4>]| f.frame(x), z, cfg, hits),

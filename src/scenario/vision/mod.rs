@@ -15,11 +15,12 @@
 //! **Memory per rollout with gradients** ([`rollout::footprint`]): the kept
 //! record is (T + 1)·dim s + T·(dim u + 1 + H·W) `f64` plus T flags (the
 //! per-pixel hit distances dominate), and one step's working set is the
-//! network's activations and their adjoints (2 × its trace), θ̄, and one
-//! frame with its Jacobian (4·H·W·(1 + nz)). At the defaults: highway
-//! 0.49 MB + 2.7 MB, intersection 0.57 MB + 2.8 MB, drone 0.57 MB + 3.3 MB;
-//! independent of T except for the record. No activation is kept across
-//! steps: the sweep recomputes each step's from its frame.
+//! network's activations and their adjoints, θ̄ twice, and one frame with
+//! its Jacobian and its forward lanes; independent of T except for the
+//! record. No activation is kept across steps: the sweep recomputes each
+//! step's from its frame. `failmode list` prints the bytes of every vision
+//! system ([`Scenario::rollout_bytes`]) and `failmode run` refuses up front
+//! a population whose rollouts in flight do not fit in memory.
 //!
 //! - [`frame`]: hit distances kept, shading redone in `f64` or on lanes;
 //! - [`rollout`]: the loop, its BPTT gradient and its forward tangent;
@@ -350,6 +351,9 @@ impl<P: Plant> Scenario for VisionScenario<P> {
     }
     fn initial_designs(&self, _seed: u64, n: usize) -> Option<Vec<f64>> {
         Some(self.theta0.repeat(n))
+    }
+    fn rollout_bytes(&self) -> Option<u64> {
+        Some(self.footprint().total() as u64)
     }
 }
 

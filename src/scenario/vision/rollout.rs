@@ -52,8 +52,9 @@ pub struct Footprint {
     /// The record kept over the whole rollout: states, actions, rewards,
     /// flags and hit distances (T·H·W of `f64`).
     pub record: usize,
-    /// One step of the sweep: the network's activations and their adjoints,
-    /// θ̄, and the frame's image with its Jacobian.
+    /// One step of the sweep, an upper bound: the network's activations and
+    /// their adjoints, the image's adjoint, θ̄ and the step's own θ̄, the
+    /// frame's image with its Jacobian, and the frame shaded on forward lanes.
     pub step: usize,
 }
 
@@ -64,7 +65,16 @@ impl Footprint {
     }
 }
 
-/// The footprint of a plant with policy `net`, every step active.
+/// The footprint of a plant with policy `net`, every step active, from the
+/// sizes the sweep allocates: with T steps, dim s, dim u, H·W pixels, a
+/// pose of nz numbers shaded on N ≥ nz lanes ([`frame::lanes`]), the
+/// network's trace length A and dim θ,
+///
+/// - record = 8·((T + 1)·dim s + T·(dim u + 1) + T·H·W) + T (the flags)
+///   + 72·(T + 1) (the headers of the per-step rows);
+/// - step = 8·(2A + 4·H·W + 2·dim θ + 4·H·W·(1 + nz) + 4·H·W·(1 + N)).
+///
+/// The weights θ themselves belong to the population and are not counted.
 pub fn footprint<P: Plant>(plant: &P, net: &Network) -> Footprint {
     let f = std::mem::size_of::<f64>();
     let t = plant.horizon();
@@ -74,8 +84,15 @@ pub fn footprint<P: Plant>(plant: &P, net: &Network) -> Footprint {
     let nz = plant
         .frame_params(&plant.start(), &vec![0.0; plant.exogenous_dim()])
         .len();
-    let record = f * ((t + 1) * ds + t * net.output_len() + t + t * px) + t;
-    let step = f * (2 * net.item_len() + net.dim() + 4 * px * (1 + nz));
+    let ch = crate::render::image::CHANNELS;
+    let rows = 3 * std::mem::size_of::<Vec<f64>>() * (t + 1);
+    let record = f * ((t + 1) * ds + t * (net.output_len() + 1) + t * px) + t + rows;
+    let step = f
+        * (2 * net.item_len()
+            + ch * px
+            + 2 * net.dim()
+            + ch * px * (1 + nz)
+            + ch * px * (1 + frame::lanes(nz)));
     Footprint { record, step }
 }
 
@@ -84,8 +101,10 @@ pub fn forward<P: Plant>(plant: &P, net: &Network, theta: &[f64], phi: &[f64]) -
     let cfg = plant.render_config();
     let t = plant.horizon();
     let mut s = plant.start();
+    let mut states = Vec::with_capacity(t + 1);
+    states.push(s.clone());
     let mut rec = Record {
-        states: vec![s.clone()],
+        states,
         actions: Vec::with_capacity(t),
         rewards: Vec::with_capacity(t),
         active: Vec::with_capacity(t),
