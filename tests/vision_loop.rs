@@ -425,45 +425,63 @@ fn registry_builds_the_six_presets_with_their_defaults() {
     let _ = Constants::default();
 }
 
-/// `failmode run highway-quick` writes a complete run folder.
+/// `failmode run highway-quick` at tiny settings (one round of one step, 4
+/// test draws) predicts and repairs end to end and writes a complete run
+/// folder; with 1 and 2 threads it writes the same bytes.
 #[test]
 fn run_highway_quick_end_to_end() {
-    let dir = command::tmp("vision", "run");
-    let o = command::failmode(&[
-        "run",
-        "highway-quick",
-        "--seed",
-        "0",
-        "--rounds",
-        "1",
-        "--steps",
-        "1",
-        "--set",
-        "test_size=4",
-        "--confirm",
-        "0",
-        "--threads",
-        "2",
-        "--out",
-        dir.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", command::stderr(&o));
-    for f in ["rounds.csv", "designs.csv", "failures.csv", "manifest.json"] {
-        assert!(dir.join(f).exists(), "{f}");
-    }
-    let m = failmode::report::manifest::Manifest::read(&dir).unwrap();
-    assert!(m.complete);
-    let rounds = std::fs::read_to_string(dir.join("rounds.csv")).unwrap();
+    let run = |threads: &str| {
+        let dir = command::tmp("vision", &format!("run-{threads}"));
+        let o = command::failmode(&[
+            "run",
+            "highway-quick",
+            "--seed",
+            "0",
+            "--rounds",
+            "1",
+            "--steps",
+            "1",
+            "--set",
+            "test_size=4",
+            "--confirm",
+            "0",
+            "--threads",
+            threads,
+            "--out",
+            dir.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", command::stderr(&o));
+        for f in ["rounds.csv", "designs.csv", "failures.csv", "manifest.json"] {
+            assert!(dir.join(f).exists(), "{f}");
+        }
+        let m = failmode::report::manifest::Manifest::read(&dir).unwrap();
+        assert!(m.complete);
+        let files: Vec<String> = ["rounds.csv", "designs.csv", "failures.csv"]
+            .iter()
+            .map(|f| std::fs::read_to_string(dir.join(f)).unwrap())
+            .collect();
+        let _ = std::fs::remove_dir_all(&dir);
+        files
+    };
+    let one = run("1");
+    let (rounds, designs, failures) = (&one[0], &one[1], &one[2]);
     assert_eq!(rounds.lines().count(), 2, "{rounds}");
-    let designs = std::fs::read_to_string(dir.join("designs.csv")).unwrap();
+    assert!(rounds.starts_with("round,tau,design_kernel"), "{rounds}");
     assert_eq!(
         designs.lines().count(),
         3,
         "header and the two design chains"
     );
-    let failures = std::fs::read_to_string(dir.join("failures.csv")).unwrap();
-    assert!(failures.lines().count() >= 2, "{failures}");
-    let _ = std::fs::remove_dir_all(&dir);
+    assert_eq!(failures.lines().count(), 3, "header and the two failures");
+    for line in failures.lines().skip(1) {
+        let cost: f64 = line.split(',').nth(1).unwrap().parse().unwrap();
+        assert!(cost.is_finite(), "{line}");
+    }
+    assert_eq!(
+        one,
+        run("2"),
+        "the same seed gives the same bits on 2 threads"
+    );
 }
 
 /// A population whose rollouts in flight cannot fit is refused before any

@@ -60,6 +60,7 @@ fn measure<S: Scenario>(name: &str, sc: &S, theta: &[f64], phi: &[f64], stated: 
             let j = sc.cost_grad(theta, phi, failmode::scenario::Wrt::Design, &mut g);
             assert!(j.is_finite(), "{name}: {j}");
         });
+        eprintln!("{name}: peak {peak} bytes, {stated} stated");
         assert!(
             peak <= stated,
             "{name}: peak {peak} bytes above the stated {stated}"
