@@ -487,7 +487,7 @@ fn execute(comm: &dyn Comm, a: &RunArgs, resume: Option<Checkpoint>) -> Result<(
     } else {
         r.engine(&a.engine)?
     };
-    super::common::check_run_memory(sc, &r.hyper, a.confirm, engine.as_ref())?;
+    super::common::check_run_memory(sc, &r.hyper, a.confirm, engine.as_ref(), a.common.workers())?;
     let mut out_dir = None;
     from_root(comm, || {
         out_dir = Some(OutDir::prepare(&out_path, a.overwrite)?);

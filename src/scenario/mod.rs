@@ -19,6 +19,7 @@ pub mod formation;
 pub mod manipulation;
 pub mod satellite;
 pub mod search;
+pub mod vision;
 
 use crate::ad::{Real, Tape, Var};
 use crate::config::Hyper;
@@ -238,6 +239,13 @@ pub trait Scenario: Send + Sync {
     /// prior draws (formation: straight lines plus noise). `None`, the
     /// default, means: draw them from the design prior.
     fn initial_designs(&self, _seed: u64, _n: usize) -> Option<Vec<f64>> {
+        None
+    }
+    /// Bytes one evaluation with gradients holds while it runs, where the
+    /// system states them (the vision systems' rollouts, whose kept frames
+    /// dominate); `None`, the default, for systems whose evaluations are
+    /// small beside their populations. Each worker thread holds one.
+    fn rollout_bytes(&self) -> Option<u64> {
         None
     }
 }

@@ -310,7 +310,13 @@ pub fn run_with(comm: &dyn Comm, dispatch: &Dispatch, a: &CompareArgs) -> Result
         a.radium.apply(&mut r.hyper)?;
         let base = r.hyper.clone();
         let engine = r.engine(&a.engine)?;
-        super::common::check_run_memory(r.scenario.as_ref(), &base, 0, engine.as_ref())?;
+        super::common::check_run_memory(
+            r.scenario.as_ref(),
+            &base,
+            0,
+            engine.as_ref(),
+            a.common.workers(),
+        )?;
         benches.push(Bench {
             system: system.clone(),
             entry,
