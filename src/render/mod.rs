@@ -14,11 +14,18 @@
 //! - [`image`]: the `[channel][row][col]` layout;
 //! - [`frame`]: one frame, generic over `Real`, and its threaded form;
 //! - [`fast`]: the `f32` value path over batches of frames;
+//! - [`flat`]: the scene lowered to flat `f32` records, and the truncated
+//!   soft minimum of the fast paths;
+//! - [`fast_grad`]: the fast gradient path (`f32` marches, `Dual<N>` only
+//!   where a derivative flows, soft shadows repeated only up to their
+//!   binding step);
 //! - [`scenes`]: the highway, intersection, drone and grasp scenes;
 //! - [`png`]: a minimal PNG writer for looking at frames.
 
 pub mod camera;
 pub mod fast;
+pub mod fast_grad;
+pub mod flat;
 pub mod frame;
 pub mod image;
 pub mod march;

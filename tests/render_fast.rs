@@ -1,0 +1,267 @@
+//! The fast paths against the generic `f64` reference, on fresh random
+//! poses of every scene: the flat `f32` value path (depth and colour), and
+//! the fast gradient path (values and every `Dual` lane) against the
+//! reference's `Dual` frame, whose soft shadows are differentiated through
+//! all 40 steps; both independent of the thread count.
+
+use failmode::ad::Dual;
+use failmode::render::fast::{max_abs_diff, render_batch_f32, render_f32, render_values};
+use failmode::render::fast_grad::{frame_vjp, render_grad, render_grad_par};
+use failmode::render::image::{CHANNELS, Image};
+use failmode::render::{RenderConfig, SceneKind, render_par};
+use failmode::rng::Philox;
+
+/// `n` uniforms in [−1, 1) from a Philox stream.
+fn uniforms(n: usize, stream: u32) -> Vec<f64> {
+    let mut u = vec![0.0; n];
+    Philox::new(17, 0, 0, stream).uniforms(&mut u);
+    u.iter().map(|x| 2.0 * x - 1.0).collect()
+}
+
+/// A random state and φ of a scene near its start and nominal values.
+fn random_pose(kind: SceneKind, k: u32) -> (Vec<f64>, Vec<f64>) {
+    let mut s = kind.start_state();
+    let mut phi = kind.nominal_exogenous();
+    let u = uniforms(s.len() + phi.len(), 100 + k);
+    match kind {
+        SceneKind::Highway | SceneKind::Intersection => {
+            for (i, x) in s.iter_mut().enumerate() {
+                *x += match i % 4 {
+                    0 | 1 => 2.0 * u[i],
+                    2 => 0.2 * u[i],
+                    _ => 0.0,
+                };
+            }
+        }
+        SceneKind::Drone => {
+            for (i, x) in s.iter_mut().enumerate() {
+                *x += 0.3 * u[i];
+            }
+        }
+        SceneKind::GraspBox | SceneKind::GraspMug => {
+            phi[0] += 0.05 * u[0];
+            phi[1] += 0.05 * u[1];
+            phi[2] += 0.3 * u[2];
+        }
+    }
+    (s, phi)
+}
+
+/// Pixels whose depth is off by more than 10⁻⁴ m or a colour channel by
+/// more than 2·10⁻³.
+fn outliers(a: &Image<f32>, b: &Image<f64>) -> usize {
+    let n = a.height * a.width;
+    (0..n)
+        .filter(|&k| {
+            (0..CHANNELS).any(|c| {
+                let tol = if c == 0 { 1e-4 } else { 2e-3 };
+                (a.data[c * n + k] as f64 - b.data[c * n + k]).abs() >= tol
+            })
+        })
+        .count()
+}
+
+fn small(kind: SceneKind) -> RenderConfig {
+    let c = kind.config();
+    RenderConfig {
+        height: c.height.min(32),
+        width: c.width.min(32),
+        ..c
+    }
+}
+
+#[test]
+fn flat_f32_frames_match_the_f64_reference() {
+    for kind in SceneKind::ALL {
+        let cfg = kind.config();
+        for k in 0..3 {
+            let (s, phi) = random_pose(kind, k);
+            let (scene, cam) = kind.build::<f64>(&s, &phi);
+            let reference = render_par(&scene, &cam, &cfg).image;
+            let fast = render_f32(&scene, &cam, &cfg);
+            // The generic renderer in f32 (no truncation): what f32 alone costs.
+            let plain = render_values(&scene.map(&|x| x as f32), &cam.map(&|x| x as f32), &cfg);
+            let worst = max_abs_diff(&fast, &reference);
+            let (off, off_plain) = (outliers(&fast, &reference), outliers(&plain, &reference));
+            eprintln!(
+                "{} #{k}: f32 vs f64 worst per channel {worst:?}; pixels beyond 1e-4 m / 2e-3: \
+                 flat {off}, generic f32 {off_plain}",
+                kind.name()
+            );
+            // A pixel at a silhouette may see another surface in f32 (plain
+            // f32 marching does too); the flat path may have at most one
+            // such pixel more than plain f32 marching, at most 1 % of the
+            // frame, and a frame without them must be within tolerance.
+            let n = cfg.height * cfg.width;
+            assert!(off <= off_plain + 1, "{}: {off} pixels off", kind.name());
+            assert!(100 * off <= n, "{}: {off} pixels off", kind.name());
+            if off == 0 {
+                assert!(
+                    worst[0] < 1e-4,
+                    "{}: depth off by {}",
+                    kind.name(),
+                    worst[0]
+                );
+                assert!(
+                    worst[1..].iter().all(|&w| w < 2e-3),
+                    "{}: colour off by {worst:?}",
+                    kind.name()
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn fast_paths_do_not_depend_on_the_thread_count() {
+    let kind = SceneKind::Highway;
+    let (s, phi) = random_pose(kind, 7);
+    let (scene, cam) = kind.build::<f64>(&s, &phi);
+    let cfg = kind.config();
+    let sd: Vec<Dual<3>> = s
+        .iter()
+        .enumerate()
+        .map(|(k, &x)| {
+            if k < 3 {
+                Dual::variable(x, k)
+            } else {
+                Dual::constant(x)
+            }
+        })
+        .collect();
+    let pd: Vec<Dual<3>> = phi.iter().map(|&x| Dual::constant(x)).collect();
+    let (sc_d, cam_d) = kind.build(&sd, &pd);
+    let one = render_f32(&scene, &cam, &cfg);
+    let (g1, st1) = render_grad(&sc_d, &cam_d, &cfg);
+    for threads in [1, 2, 3] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let (many, batch, (gp, stp)) = pool.install(|| {
+            (
+                render_f32(&scene, &cam, &cfg),
+                render_batch_f32(&[(scene.clone(), cam), (scene.clone(), cam)], &cfg),
+                render_grad_par(&sc_d, &cam_d, &cfg),
+            )
+        });
+        assert_eq!(one, many, "{threads} threads");
+        assert!(batch.iter().all(|b| *b == one));
+        assert_eq!(g1.image, gp.image, "{threads} threads (gradient)");
+        assert_eq!(st1, stp);
+    }
+}
+
+/// Values and tangents of the fast gradient path against the reference
+/// `Dual<N>` frame (marched in f64, shadows through all 40 steps).
+fn compare_gradients<const N: usize>(
+    kind: SceneKind,
+    lanes: &[usize],
+    k: u32,
+) -> (usize, usize, f64) {
+    let (s, phi) = random_pose(kind, k);
+    let ns = s.len();
+    let x: Vec<Dual<N>> = s
+        .iter()
+        .chain(&phi)
+        .enumerate()
+        .map(|(i, &v)| match lanes.iter().position(|&l| l == i) {
+            Some(lane) => Dual::variable(v, lane),
+            None => Dual::constant(v),
+        })
+        .collect();
+    let (scene, cam) = kind.build(&x[..ns], &x[ns..]);
+    let cfg = small(kind);
+    let reference = render_par(&scene, &cam, &cfg);
+    let (fast, stats) = render_grad_par(&scene, &cam, &cfg);
+    let n = cfg.height * cfg.width;
+    // A silhouette pixel may see another surface after an f32 march.
+    let mut apart = vec![false; n];
+    for (i, (a, b)) in fast
+        .image
+        .data
+        .iter()
+        .zip(&reference.image.data)
+        .enumerate()
+    {
+        apart[i % n] |= (a.v - b.v).abs() >= 2e-3;
+    }
+    let far = apart.iter().filter(|&&a| a).count();
+    let (mut bad, mut total, mut worst) = (0, 0, 0.0f64);
+    for (i, (a, b)) in fast
+        .image
+        .data
+        .iter()
+        .zip(&reference.image.data)
+        .enumerate()
+    {
+        if apart[i % n] {
+            continue;
+        }
+        for l in 0..N {
+            let err = (a.d[l] - b.d[l]).abs() / (1.0 + b.d[l].abs());
+            assert!(a.d[l].is_finite(), "{}: a non-finite tangent", kind.name());
+            worst = worst.max(err);
+            bad += (err > 1e-3) as usize;
+            total += 1;
+        }
+    }
+    assert!(
+        100 * far <= n,
+        "{}: {far} pixels off by more than 2e-3",
+        kind.name()
+    );
+    eprintln!(
+        "{} #{k}: {far} values off; {bad} of {total} tangents off by more than 1e-3 relative, worst {worst:.3e}; \
+         {:.2} shadow steps per pixel in Dual",
+        kind.name(),
+        stats.shadow_steps as f64 / (cfg.height * cfg.width) as f64
+    );
+    // The frame's vector–Jacobian product agrees too.
+    let ybar: Vec<f64> = (0..fast.image.data.len())
+        .map(|i| {
+            if apart[i % n] {
+                0.0
+            } else {
+                ((i as f64) * 0.37).cos()
+            }
+        })
+        .collect();
+    let (gf, gr) = (
+        frame_vjp(&fast.image, &ybar),
+        frame_vjp(&reference.image, &ybar),
+    );
+    for l in 0..N {
+        assert!(
+            (gf[l] - gr[l]).abs() < 2e-2 * (1.0 + gr[l].abs()),
+            "{}: VJP lane {l}: {} vs {}",
+            kind.name(),
+            gf[l],
+            gr[l]
+        );
+    }
+    (bad, total, worst)
+}
+
+#[test]
+fn fast_gradients_match_the_full_reference_derivative() {
+    let (mut bad, mut total) = (0, 0);
+    for k in 0..2 {
+        // Highway: (x, y, ψ) of the ego and both cars.
+        let r = compare_gradients::<9>(SceneKind::Highway, &[0, 1, 2, 4, 5, 6, 8, 9, 10], k);
+        bad += r.0;
+        total += r.1;
+        // Drone: its state (x, y, z, ψ).
+        let r = compare_gradients::<4>(SceneKind::Drone, &[0, 1, 2, 3], k);
+        bad += r.0;
+        total += r.1;
+        // Grasp mug: φ (position, heading, …).
+        let r = compare_gradients::<4>(SceneKind::GraspMug, &[0, 1, 2, 3], k);
+        bad += r.0;
+        total += r.1;
+    }
+    assert!(
+        (bad as f64) < 0.005 * total as f64,
+        "{bad} of {total} tangents off by more than 1e-3 relative"
+    );
+}
