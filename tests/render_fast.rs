@@ -2,12 +2,14 @@
 //! poses of every scene: the flat `f32` value path (depth and colour), and
 //! the fast gradient path (values and every `Dual` lane) against the
 //! reference's `Dual` frame, whose soft shadows are differentiated through
-//! all 40 steps; both independent of the thread count.
+//! all 40 steps, and against central differences of the `f64` reference;
+//! both independent of the thread count.
 
 use failmode::ad::Dual;
 use failmode::render::fast::{max_abs_diff, render_batch_f32, render_f32, render_values};
 use failmode::render::fast_grad::{frame_vjp, render_grad, render_grad_par};
 use failmode::render::image::{CHANNELS, Image};
+use failmode::render::march::march;
 use failmode::render::{RenderConfig, SceneKind, render_par};
 use failmode::rng::Philox;
 
@@ -263,5 +265,94 @@ fn fast_gradients_match_the_full_reference_derivative() {
     assert!(
         (bad as f64) < 0.005 * total as f64,
         "{bad} of {total} tangents off by more than 1e-3 relative"
+    );
+}
+
+/// The fast gradient path's tangents of every channel against central
+/// differences of the `f64` reference renderer, on pixels whose ray has
+/// converged to a surface and where the difference quotients with steps h
+/// and 2h agree (so the pixel is smooth there: no silhouette, no switch of
+/// a shadow's binding step). Returns (tangents off by more than 2·10⁻³
+/// relative, tangents compared).
+fn compare_differences<const N: usize>(kind: SceneKind, lanes: &[usize], k: u32) -> (usize, usize) {
+    let (s, phi) = random_pose(kind, 40 + k);
+    let ns = s.len();
+    let x0: Vec<f64> = s.iter().chain(&phi).copied().collect();
+    let xd: Vec<Dual<N>> = x0
+        .iter()
+        .enumerate()
+        .map(|(i, &v)| match lanes.iter().position(|&l| l == i) {
+            Some(lane) => Dual::variable(v, lane),
+            None => Dual::constant(v),
+        })
+        .collect();
+    let cfg = small(kind);
+    let (scene, cam) = kind.build(&xd[..ns], &xd[ns..]);
+    let (fast, _) = render_grad_par(&scene, &cam, &cfg);
+    let at = |x: &[f64]| {
+        let (sc, c) = kind.build::<f64>(&x[..ns], &x[ns..]);
+        render_par(&sc, &c, &cfg).image.data
+    };
+    // Rays whose march has converged to the surface (|f(p)| < 10⁻⁹): the
+    // implicit step differentiates the root of f along the ray, which is
+    // the derivative of the marched t_N only there.
+    let values = scene.values();
+    let cam_v = cam.map(&|x: Dual<N>| x.v);
+    let npx = cfg.height * cfg.width;
+    let converged: Vec<bool> = (0..npx)
+        .map(|q| {
+            let r = cam_v.ray(q / cfg.width, q % cfg.width, cfg.height, cfg.width);
+            let t = march(&values, cam_v.origin, r, cfg.march_steps, cfg.t_max);
+            let p = [0, 1, 2].map(|a| cam_v.origin[a] + t * r[a]);
+            t < cfg.t_max && values.dist(p).abs() < 1e-9
+        })
+        .collect();
+    let h = 1e-5;
+    let (mut compared, mut bad) = (0, 0);
+    for (lane, &i) in lanes.iter().enumerate() {
+        let shifted = |by: f64| {
+            let mut x = x0.clone();
+            x[i] += by;
+            at(&x)
+        };
+        let (p1, m1, p2, m2) = (shifted(h), shifted(-h), shifted(2.0 * h), shifted(-2.0 * h));
+        for px in 0..p1.len() {
+            if !converged[px % npx] {
+                continue;
+            }
+            let fd1 = (p1[px] - m1[px]) / (2.0 * h);
+            let fd2 = (p2[px] - m2[px]) / (4.0 * h);
+            if (fd1 - fd2).abs() > 1e-4 * (1.0 + fd1.abs()) {
+                continue;
+            }
+            let tan = fast.image.data[px].d[lane];
+            let err = (tan - fd1).abs() / (1.0 + fd1.abs());
+            bad += (err > 2e-3) as usize;
+            compared += 1;
+        }
+    }
+    eprintln!(
+        "{} #{k}: {bad} of {compared} tangents off the central differences by more than 2e-3",
+        kind.name()
+    );
+    (bad, compared)
+}
+
+#[test]
+fn fast_gradients_match_central_differences() {
+    let (mut bad, mut total) = (0, 0);
+    for k in 0..2 {
+        let r = compare_differences::<9>(SceneKind::Highway, &[0, 1, 2, 4, 5, 6, 8, 9, 10], k);
+        assert!(r.1 > 15_000, "highway: only {} smooth comparisons", r.1);
+        bad += r.0;
+        total += r.1;
+        let r = compare_differences::<4>(SceneKind::Drone, &[0, 1, 2, 3], k);
+        assert!(r.1 > 6_000, "drone: only {} smooth comparisons", r.1);
+        bad += r.0;
+        total += r.1;
+    }
+    assert!(
+        (bad as f64) < 0.002 * total as f64,
+        "{bad} of {total} tangents off the central differences"
     );
 }

@@ -4,6 +4,8 @@
 //! system's default hyper-parameters. Every batch is fresh random input drawn
 //! from the priors, every pair is evaluated, nothing is cached between
 //! repetitions; figures are medians over repetitions after one warm-up.
+//! `failmode bench render` and `failmode bench nn` time the camera and the
+//! policies of the vision systems instead ([`super::bench_vision`]).
 
 use super::common::Common;
 use crate::backend::{Engine, Phase};
@@ -18,12 +20,14 @@ use std::time::Instant;
 /// Flags of `failmode bench`.
 #[derive(clap::Args, Debug)]
 pub struct BenchArgs {
-    /// The system.
+    /// The system, or `render` (the driving-policy camera, alone and with
+    /// the policy) or `nn` (the vision policies alone).
     #[arg(default_value = "search-3v5")]
     pub system: String,
-    /// Independent (θ, φ) pairs per batch.
-    #[arg(long, default_value_t = 1000)]
-    pub batch: usize,
+    /// Independent (θ, φ) pairs per batch (default 1000), or frames per
+    /// batch for `render` and `nn` (default 32).
+    #[arg(long)]
+    pub batch: Option<usize>,
     /// Repetitions per figure (median reported).
     #[arg(long, default_value_t = 10)]
     pub reps: usize,
@@ -164,7 +168,13 @@ pub fn time_round(sc: &dyn Scenario, engine: &dyn Engine, reps: usize, seed: u64
 
 /// Runs the command.
 pub fn run(a: &BenchArgs) -> Result<()> {
-    if a.batch == 0 || a.reps == 0 || a.round_reps == 0 {
+    match a.system.as_str() {
+        "render" => return super::bench_vision::render_mode(a),
+        "nn" => return super::bench_vision::nn_mode(a),
+        _ => {}
+    }
+    let batch = a.batch.unwrap_or(1000);
+    if batch == 0 || a.reps == 0 || a.round_reps == 0 {
         return Err(Error::input(
             "--batch, --reps and --round-reps must be positive",
         ));
@@ -181,9 +191,9 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         let on_gpu = engine.info().kind == "gpu";
         let time = |wrt| {
             if on_gpu {
-                time_engine(sc, engine.as_ref(), a.batch, a.reps, seed, wrt)
+                time_engine(sc, engine.as_ref(), batch, a.reps, seed, wrt)
             } else {
-                time_pairs(sc, a.batch, a.reps, seed, wrt)
+                time_pairs(sc, batch, a.reps, seed, wrt)
             }
         };
         let t_cost = time(Wrt::None)?;
@@ -194,13 +204,13 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         } else {
             f64::NAN
         };
-        let b = a.batch as f64;
+        let b = batch as f64;
         Ok(serde_json::json!({
             "system": sc.spec().name,
             "backend": engine.info(),
             "precision": if on_gpu { "f32" } else { "f64" },
             "batching": if on_gpu { "one counterpart member x batch" } else { "independent pairs" },
-            "batch": a.batch,
+            "batch": batch,
             "threads": threads,
             "batch_seconds": t_cost,
             "cost_evals_per_s": b / t_cost,
@@ -223,7 +233,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             out["backend"]["kind"].as_str().unwrap_or(""),
             out["backend"]["device"].as_str().unwrap_or(""),
             out["threads"],
-            a.batch,
+            batch,
             out["batching"].as_str().unwrap_or(""),
             out["precision"].as_str().unwrap_or("")
         );

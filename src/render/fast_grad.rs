@@ -10,7 +10,7 @@
 //! whose h_k/t_k is η's final value, and only steps 0..=k are repeated in
 //! `Dual<N>`.
 //!
-//! That truncation is exact, not an approximation: η = min(1, m₀, …, m₃₉)
+//! The truncation of the shadow is exact, not an approximation: η = min(1, m₀, …, m₃₉)
 //! with m_j = max(0.2, h_j/t_j) has, under the tie rules of min and max,
 //! the derivative of the last m_j that lowered it, and h_k/t_k depends on
 //! steps 0..k (through t_k = clip(t_{k−1} + h_{k−1})) and on nothing after.
@@ -20,6 +20,11 @@
 //! one an `f64` march chooses; tests bound the difference to the full
 //! `Dual<N>` reference (`tests/render_fast.rs`). Soft-minimum terms below
 //! e^−20 are dropped as in the value path.
+//!
+//! Every distance in `Dual<N>` evaluates only the shapes whose soft-minimum
+//! term survives the truncation at e^−20, found first on the plain `f64`
+//! values ([`super::flat::dist_cut`]): near most points one or two of the
+//! scene's shapes.
 
 use super::camera::Camera;
 use super::flat::{FlatScene, ShadowArgmin, colour_cut, dist_cut, shadow_step};
@@ -79,16 +84,16 @@ impl<'a, const N: usize> Prepared<'a, N> {
         let ov = o.map(|x| x.v);
         let rv = r.map(|x| x.v);
         let p = vec::axpy(ov, t_n, rv);
-        let f = dist_cut(&self.values, p);
+        let f = dist_cut(&self.values, &self.values, p);
         let pd = [0, 1, 2].map(|k| Dual::<1> {
             v: p[k],
             d: [rv[k]],
         });
-        let c = dist_cut(&self.slopes, pd).d[0];
+        let c = dist_cut(&self.slopes, &self.values, pd).d[0];
         let floored = c > SLOPE_FLOOR || c.is_nan();
         let c_floor = if floored { SLOPE_FLOOR } else { c };
         let tn = Dual::constant(t_n);
-        let f_tilde = dist_cut(self.scene, vec::axpy(o, tn, r));
+        let f_tilde = dist_cut(self.scene, &self.values, vec::axpy(o, tn, r));
         (tn - (f_tilde - Dual::cst(f)) / Dual::cst(c_floor), floored)
     }
 
@@ -110,7 +115,7 @@ impl<'a, const N: usize> Prepared<'a, N> {
         } else {
             Dual::zero()
         };
-        let mut rgb = fog(p, colour_cut(self.scene, p));
+        let mut rgb = fog(p, colour_cut(self.scene, &self.values, p));
         if let Some(l) = self.scene.light {
             let (eta32, at) = self.flat.shadow(p.map(|x| x.v as f32));
             let eta = match at {
@@ -119,7 +124,7 @@ impl<'a, const N: usize> Prepared<'a, N> {
                     stats.shadow_steps += k + 1;
                     Dual {
                         v: eta32 as f64,
-                        d: shadow_step(self.scene, p, l, k).d,
+                        d: shadow_step(self.scene, &self.values, p, l, k).d,
                     }
                 }
             };

@@ -18,7 +18,9 @@
 //! stored as the rows of Rᵀ, so a distance is a few fused loops and no
 //! recursion; any other shape (a subtraction, a union, a posed shape) keeps
 //! its generic `f32` form. [`dist_cut`] and [`colour_cut`] are the same
-//! truncation over any [`Real`], for the derivative passes.
+//! truncation over any [`Real`], for the derivative passes: which terms
+//! survive is decided on the scene's `f64` values, and only those shapes are
+//! evaluated in the derivative type.
 
 use super::scene::Scene;
 use super::sdf::{Colour, MAX_PARTS, Sdf};
@@ -320,6 +322,11 @@ impl FlatScene {
                     ShadowArgmin::Constant
                 };
             }
+            if eta <= amb {
+                // The ambient floor: no later step can lower η, and its
+                // derivative is zero.
+                break;
+            }
             let next = (t + h).max(-hi).min(hi);
             if next == t {
                 // A fixed point (t clipped at 200 with h ≥ 0, say): every
@@ -353,56 +360,83 @@ pub fn fog32(p: [f32; 3], c: [f32; 3]) -> [f32; 3] {
     [0, 1, 2].map(|k| w * FOG_RGB[k] as f32 + keep * c[k])
 }
 
+/// The shapes whose terms survive the truncation at `p`, found on the
+/// scene's plain values: their indices in `keep` (how many is returned)
+/// and the plain distances in `ds`. `relative`: the soft minimum's test
+/// s·(dᵢ − min d) < 20; otherwise the colour weights' −s·dᵢ ≥ −20.
+fn survivors(
+    values: &Scene<f64>,
+    p: [f64; 3],
+    relative: bool,
+    keep: &mut [usize; MAX_PARTS],
+) -> usize {
+    let mut ds = [0.0f64; MAX_PARTS];
+    let n = dists_cut(values, p, &mut ds, relative);
+    let level = if relative {
+        ds[..n].iter().copied().fold(f64::INFINITY, f64::min)
+    } else {
+        0.0
+    };
+    let s = values.sharpness;
+    let mut count = 0;
+    for (k, &d) in ds[..n].iter().enumerate() {
+        if s * (d - level) < CUT {
+            keep[count] = k;
+            count += 1;
+        }
+    }
+    count
+}
+
 /// The scene's distance at `p` in any [`Real`], with the truncation of the
-/// module doc (the derivative passes of the fast gradient path).
-pub fn dist_cut<R: Real>(scene: &Scene<R>, p: V3<R>) -> R {
+/// module doc (the derivative passes of the fast gradient path). Which
+/// terms survive is decided on `values` (the scene's plain values), so only
+/// the surviving shapes are evaluated in `R`; the result is the truncated
+/// soft minimum over every shape, whose dropped terms are below e^−20.
+pub fn dist_cut<R: Real>(scene: &Scene<R>, values: &Scene<f64>, p: V3<R>) -> R {
+    let mut keep = [0usize; MAX_PARTS];
+    let n = survivors(values, p.map(|x| x.value()), true, &mut keep);
     let mut ds = [R::zero(); MAX_PARTS];
-    let n = dists_cut(scene, p, &mut ds, true);
+    for (d, &k) in ds.iter_mut().zip(&keep[..n]) {
+        *d = scene.shapes[k].sdf.dist(p);
+    }
     let mut m = ds[0];
     for &d in &ds[1..n] {
         m = m.min(d);
     }
-    let s = scene.sharpness;
-    let mut sum = R::zero();
-    let mut terms = 0;
-    for &d in &ds[..n] {
-        if s * (d.value() - m.value()) < CUT {
-            sum += ((d - m) * R::cst(-s)).exp();
-            terms += 1;
-        }
-    }
-    if terms == 1 {
+    if n == 1 {
         // Only the nearest shape: e^0 = 1 and ln 1 = 0, derivative that of m.
         return m;
+    }
+    let s = scene.sharpness;
+    let mut sum = R::zero();
+    for &d in &ds[..n] {
+        sum += ((d - m) * R::cst(-s)).exp();
     }
     m - R::cst(1.0 / s) * sum.ln()
 }
 
-/// The unnormalised colour in any [`Real`], terms below e^−20 dropped.
-pub fn colour_cut<R: Real>(scene: &Scene<R>, p: V3<R>) -> V3<R> {
-    let mut ds = [R::zero(); MAX_PARTS];
-    let n = dists_cut(scene, p, &mut ds, false);
+/// The unnormalised colour in any [`Real`], terms below e^−20 dropped
+/// (decided on `values`, as in [`dist_cut`]).
+pub fn colour_cut<R: Real>(scene: &Scene<R>, values: &Scene<f64>, p: V3<R>) -> V3<R> {
+    let mut keep = [0usize; MAX_PARTS];
+    let n = survivors(values, p.map(|x| x.value()), false, &mut keep);
     let s = scene.sharpness;
     let mut c = [R::zero(); 3];
-    for (d, shape) in ds[..n].iter().zip(&scene.shapes) {
-        if -s * d.value() < -CUT {
-            continue;
-        }
-        let w = crate::ad::smooth::softplus(*d * R::cst(-s));
+    for &k in &keep[..n] {
+        let shape = &scene.shapes[k];
+        let w = crate::ad::smooth::softplus(shape.sdf.dist(p) * R::cst(-s));
         let ci = shape.colour.at(p);
-        for k in 0..3 {
-            c[k] += w * ci[k];
+        for i in 0..3 {
+            c[i] += w * ci[i];
         }
     }
     c
 }
 
-fn dists_cut<R: Real>(
-    scene: &Scene<R>,
-    p: V3<R>,
-    out: &mut [R; MAX_PARTS],
-    relative: bool,
-) -> usize {
+/// Every shape's plain distance at `p` (skipped groups get 10³⁰), the
+/// group test of [`FlatScene`] in `f64`; returns the number of shapes.
+fn dists_cut(scene: &Scene<f64>, p: [f64; 3], out: &mut [f64; MAX_PARTS], relative: bool) -> usize {
     let n = scene.shapes.len();
     let mut grouped = [false; MAX_PARTS];
     for g in &scene.groups {
@@ -412,17 +446,17 @@ fn dists_cut<R: Real>(
     for (k, sh) in scene.shapes.iter().enumerate() {
         if !grouped[k] {
             out[k] = sh.sdf.dist(p);
-            m = m.min(out[k].value());
+            m = m.min(out[k]);
         }
     }
     let level = if relative { m } else { 0.0 };
     let reach = CUT / scene.sharpness + MARGIN;
     for g in &scene.groups {
-        let c = [0, 1, 2].map(|k| p[k].value() - g.centre[k].value());
+        let c = [0, 1, 2].map(|k| p[k] - g.centre[k]);
         let lower = ((c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt() - g.radius)
             * std::f64::consts::FRAC_1_SQRT_2;
         if lower - level > reach {
-            out[g.start..g.end].fill(R::cst(FAR as f64));
+            out[g.start..g.end].fill(FAR as f64);
         } else {
             for k in g.start..g.end {
                 out[k] = scene.shapes[k].sdf.dist(p);
@@ -434,13 +468,19 @@ fn dists_cut<R: Real>(
 
 /// The first `k + 1` soft-shadow steps in `R` from the hit point `p`:
 /// h_k/t_k, whose derivative is η's when [`FlatScene::shadow`] names step k.
-pub fn shadow_step<R: Real>(scene: &Scene<R>, p: V3<R>, l: [f64; 3], k: usize) -> R {
+pub fn shadow_step<R: Real>(
+    scene: &Scene<R>,
+    values: &Scene<f64>,
+    p: V3<R>,
+    l: [f64; 3],
+    k: usize,
+) -> R {
     let dir = vec::cst3(light_dir(l));
     let (lo, hi) = (R::cst(-SHADOW_T_MAX), R::cst(SHADOW_T_MAX));
     let mut t = R::cst(0.01);
     for _ in 0..k {
-        let h = dist_cut(scene, vec::axpy(p, t, dir));
+        let h = dist_cut(scene, values, vec::axpy(p, t, dir));
         t = (t + h).max(lo).min(hi);
     }
-    dist_cut(scene, vec::axpy(p, t, dir)) / t
+    dist_cut(scene, values, vec::axpy(p, t, dir)) / t
 }

@@ -1,0 +1,316 @@
+//! `failmode bench render` and `failmode bench nn`: frames per second of the
+//! camera and the policies of the vision-in-the-loop systems (thesis
+//! §5.3.1), value only and with gradients.
+//!
+//! `render` times the driving-policy camera (the highway scene, 32 × 32
+//! RGB-D with soft shadows) on batches of fresh random states (every car
+//! moved by up to ±3 m and turned by up to ±0.2 rad), frames over threads:
+//! the `f32` value path and the fast gradient path (`Dual<9>`: every
+//! pixel's derivatives in the (x, y, ψ) of the ego and both cars), each
+//! beside the generic renderer it is checked against, then the renderer with
+//! the driving policy: value (frame, policy forward) and gradient (frame
+//! with tangents, policy forward and VJP of a random ȳ, and the image
+//! adjoint contracted with the frame's tangents, so both ∂/∂θ and ∂/∂pose
+//! are formed). `nn` times the driving, drone and grasp networks alone
+//! (`f32`, forward and forward + VJP) on random inputs. Figures are medians
+//! over `--reps` batches after one warm-up batch.
+
+use super::bench::BenchArgs;
+use crate::ad::Dual;
+use crate::error::{Error, Result};
+use crate::nn::Network;
+use crate::nn::policies::{driving, drone, grasp};
+use crate::render::fast::{render_one_f32, render_values};
+use crate::render::fast_grad::{frame_vjp, render_grad};
+use crate::render::scenes::highway::{self, HighwayPose};
+use crate::render::{Camera, Scene, render};
+use crate::rng::Philox;
+use crate::stats::empirical::median;
+use rayon::prelude::*;
+use std::time::Instant;
+
+/// Frames per call when `--batch` is not given.
+const DEFAULT_FRAMES: usize = 32;
+/// The pose coordinates that get a tangent lane: (x, y, ψ) of each car.
+const LANES: [usize; 9] = [0, 1, 2, 4, 5, 6, 8, 9, 10];
+
+/// `n` random highway states near the start (the module doc), batch `rep`.
+fn states(seed: u64, rep: usize, n: usize) -> Vec<Vec<f64>> {
+    (0..n)
+        .map(|k| {
+            let mut u = [0.0; 12];
+            Philox::new(seed, k as u32, rep as u32, 0x7e4d).uniforms(&mut u);
+            let mut s = highway::START.to_vec();
+            for car in 0..3 {
+                let w = |i: usize| 2.0 * u[3 * car + i] - 1.0;
+                s[4 * car] += 3.0 * w(0);
+                s[4 * car + 1] += if car == 0 { 1.0 } else { 3.0 } * w(1);
+                s[4 * car + 2] += 0.2 * w(2);
+            }
+            s
+        })
+        .collect()
+}
+
+fn dual_state(s: &[f64]) -> Vec<Dual<9>> {
+    s.iter()
+        .enumerate()
+        .map(|(k, &x)| match LANES.iter().position(|&l| l == k) {
+            Some(lane) => Dual::variable(x, lane),
+            None => Dual::constant(x),
+        })
+        .collect()
+}
+
+fn build<R: crate::ad::Real>(s: &[R]) -> (Scene<R>, Camera<R>) {
+    let pose = HighwayPose::from_state(s);
+    (highway::scene(&pose), highway::camera(&pose))
+}
+
+/// Frames per second of `f` over `reps` fresh batches of `batch` states
+/// (median seconds per batch, after one warm-up batch).
+fn fps(batch: usize, reps: usize, seed: u64, f: impl Fn(&[Vec<f64>]) -> f64) -> f64 {
+    let mut times = Vec::with_capacity(reps);
+    for rep in 0..=reps {
+        let s = states(seed, rep, batch);
+        let t = Instant::now();
+        let sink = f(&s);
+        let dt = t.elapsed().as_secs_f64();
+        std::hint::black_box(sink);
+        if rep > 0 {
+            times.push(dt);
+        }
+    }
+    batch as f64 / median(&times)
+}
+
+/// The renderer with the driving policy, gradients included (module doc):
+/// returns a sum so that nothing is optimised away.
+fn policy_gradient(net: &Network, theta: &[f32], states: &[Vec<f64>]) -> f64 {
+    let cfg = highway::CONFIG;
+    let frames: Vec<_> = states
+        .par_iter()
+        .map(|s| {
+            let (sc, cam) = build(&dual_state(s));
+            render_grad(&sc, &cam, &cfg).0
+        })
+        .collect();
+    let x: Vec<f32> = frames
+        .iter()
+        .flat_map(|f| f.image.data.iter().map(|p| p.v as f32))
+        .collect();
+    let v: Vec<f32> = states.iter().map(|s| s[3] as f32).collect();
+    let tr = net.forward(theta, &[&x, &v]);
+    let ybar: Vec<f32> = (0..net.output_len() * states.len())
+        .map(|k| ((k as f32) * 0.37).cos())
+        .collect();
+    let pb = net.vjp(theta, &tr, &ybar);
+    let n = frames[0].image.data.len();
+    let pose: f64 = frames
+        .par_iter()
+        .enumerate()
+        .map(|(b, f)| {
+            frame_vjp(&f.image, &pb.inputs[0][b * n..][..n])
+                .iter()
+                .sum::<f64>()
+        })
+        .sum();
+    pose + pb.theta.iter().map(|&t| t as f64).sum::<f64>()
+}
+
+/// `failmode bench render`.
+pub fn render_mode(a: &BenchArgs) -> Result<()> {
+    let batch = a.batch.unwrap_or(DEFAULT_FRAMES);
+    check(batch, a.reps)?;
+    let (reps, seed) = (a.reps, a.common.seed);
+    let out = a.common.with_pool(|| {
+        let cfg = highway::CONFIG;
+        let net = driving();
+        let theta: Vec<f32> = net.init(seed, 80).iter().map(|&t| t as f32).collect();
+        let values = fps(batch, reps, seed, |st| {
+            st.par_iter()
+                .map(|s| {
+                    let (sc, cam) = build::<f64>(s);
+                    render_one_f32(&sc, &cam, &cfg).data[0] as f64
+                })
+                .sum()
+        });
+        let generic_values = fps(batch, reps, seed, |st| {
+            st.par_iter()
+                .map(|s| {
+                    let (sc, cam) = build::<f64>(s);
+                    let (sc, cam) = (sc.map(&|x| x as f32), cam.map(&|x| x as f32));
+                    render_values(&sc, &cam, &cfg).data[0] as f64
+                })
+                .sum()
+        });
+        let grads = fps(batch, reps, seed, |st| {
+            st.par_iter()
+                .map(|s| {
+                    let (sc, cam) = build(&dual_state(s));
+                    render_grad(&sc, &cam, &cfg).0.image.data[0].d[0]
+                })
+                .sum()
+        });
+        let generic_grads = fps(batch, reps, seed, |st| {
+            st.par_iter()
+                .map(|s| {
+                    let (sc, cam) = build(&dual_state(s));
+                    render(&sc, &cam, &cfg).image.data[0].d[0]
+                })
+                .sum()
+        });
+        let with_policy = fps(batch, reps, seed, |st| {
+            let x: Vec<f32> = st
+                .par_iter()
+                .map(|s| {
+                    let (sc, cam) = build::<f64>(s);
+                    render_one_f32(&sc, &cam, &cfg).data
+                })
+                .collect::<Vec<_>>()
+                .concat();
+            let v: Vec<f32> = st.iter().map(|s| s[3] as f32).collect();
+            let tr = net.forward(&theta, &[&x, &v]);
+            net.outputs(&tr).iter().map(|&y| y as f64).sum()
+        });
+        let with_policy_grads = fps(batch, reps, seed, |st| policy_gradient(&net, &theta, st));
+        serde_json::json!({
+            "bench": "render",
+            "camera": "highway (driving policy), 32x32 RGB-D, soft shadows",
+            "threads": rayon::current_num_threads(),
+            "batch": batch,
+            "reps": reps,
+            "renderer_value_fps": values,
+            "renderer_value_generic_f32_fps": generic_values,
+            "renderer_grad_fps": grads,
+            "renderer_grad_generic_fps": generic_grads,
+            "with_policy_value_fps": with_policy,
+            "with_policy_grad_fps": with_policy_grads,
+        })
+    })?;
+    if a.json {
+        outln!(
+            "{}",
+            serde_json::to_string_pretty(&out).expect("serialises")
+        );
+        return Ok(());
+    }
+    let f = |k: &str| out[k].as_f64().unwrap_or(f64::NAN);
+    outln!(
+        "{} ({} threads, batches of {batch}, median of {reps}):",
+        out["camera"].as_str().unwrap_or(""),
+        out["threads"]
+    );
+    outln!("  frames/s                  value (f32)   with gradients (Dual<9>)");
+    outln!(
+        "  renderer, fast path     {:>12.1} {:>14.1}",
+        f("renderer_value_fps"),
+        f("renderer_grad_fps")
+    );
+    outln!(
+        "  renderer, generic       {:>12.1} {:>14.1}",
+        f("renderer_value_generic_f32_fps"),
+        f("renderer_grad_generic_fps")
+    );
+    outln!(
+        "  renderer + policy       {:>12.1} {:>14.1}",
+        f("with_policy_value_fps"),
+        f("with_policy_grad_fps")
+    );
+    Ok(())
+}
+
+/// `failmode bench nn`.
+pub fn nn_mode(a: &BenchArgs) -> Result<()> {
+    let batch = a.batch.unwrap_or(DEFAULT_FRAMES);
+    check(batch, a.reps)?;
+    let (reps, seed) = (a.reps, a.common.seed);
+    let out = a.common.with_pool(|| {
+        let mut rows = Vec::new();
+        for (name, net) in [
+            ("driving", driving()),
+            ("drone", drone()),
+            ("grasp", grasp()),
+        ] {
+            let theta: Vec<f32> = net.init(seed, 80).iter().map(|&t| t as f32).collect();
+            let random = |n: usize, stream: u32, rep: usize| -> Vec<f32> {
+                let mut u = vec![0.0; n];
+                Philox::new(seed, rep as u32, 0, 0x4e4e + stream).uniforms(&mut u);
+                u.iter().map(|&x| x as f32).collect()
+            };
+            let time = |backward: bool| {
+                let mut times = Vec::with_capacity(reps);
+                for rep in 0..=reps {
+                    let xs: Vec<Vec<f32>> = net
+                        .input_lens()
+                        .iter()
+                        .enumerate()
+                        .map(|(i, &n)| random(n * batch, i as u32, rep))
+                        .collect();
+                    let refs: Vec<&[f32]> = xs.iter().map(|v| &v[..]).collect();
+                    let ybar = random(net.output_len() * batch, 99, rep);
+                    let t = Instant::now();
+                    let tr = net.forward(&theta, &refs);
+                    if backward {
+                        std::hint::black_box(net.vjp(&theta, &tr, &ybar));
+                    }
+                    std::hint::black_box(&tr);
+                    if rep > 0 {
+                        times.push(t.elapsed().as_secs_f64());
+                    }
+                }
+                batch as f64 / median(&times)
+            };
+            let (fwd, both) = (time(false), time(true));
+            let macs = net.macs() as f64;
+            rows.push(serde_json::json!({
+                "policy": name,
+                "dim_theta": net.dim(),
+                "forward_gflop_per_frame": 2.0 * macs / 1e9,
+                "forward_fps": fwd,
+                "forward_backward_gflop_per_frame": 6.0 * macs / 1e9,
+                "forward_backward_fps": both,
+            }));
+        }
+        serde_json::json!({
+            "bench": "nn",
+            "precision": "f32",
+            "threads": rayon::current_num_threads(),
+            "batch": batch,
+            "reps": reps,
+            "policies": rows,
+        })
+    })?;
+    if a.json {
+        outln!(
+            "{}",
+            serde_json::to_string_pretty(&out).expect("serialises")
+        );
+        return Ok(());
+    }
+    outln!(
+        "policies, f32 ({} threads, batches of {batch}, median of {reps}):",
+        out["threads"]
+    );
+    outln!("  policy     dim θ   forward frames/s (GFLOP/s)   forward + VJP frames/s (GFLOP/s)");
+    for r in out["policies"].as_array().into_iter().flatten() {
+        let f = |k: &str| r[k].as_f64().unwrap_or(f64::NAN);
+        outln!(
+            "  {:<8} {:>7}   {:>10.1} ({:>6.2})            {:>10.1} ({:>6.2})",
+            r["policy"].as_str().unwrap_or(""),
+            r["dim_theta"],
+            f("forward_fps"),
+            f("forward_fps") * f("forward_gflop_per_frame"),
+            f("forward_backward_fps"),
+            f("forward_backward_fps") * f("forward_backward_gflop_per_frame"),
+        );
+    }
+    Ok(())
+}
+
+fn check(batch: usize, reps: usize) -> Result<()> {
+    if batch == 0 || reps == 0 {
+        return Err(Error::input("--batch and --reps must be positive"));
+    }
+    Ok(())
+}
