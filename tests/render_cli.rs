@@ -99,3 +99,34 @@ fn render_reads_a_state_and_refuses_bad_input() {
     );
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn bench_render_and_nn_report_every_figure() {
+    let o = failmode(&["bench", "render", "--batch", "1", "--reps", "1", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let b: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for k in [
+        "renderer_value_fps",
+        "renderer_value_generic_f32_fps",
+        "renderer_grad_fps",
+        "renderer_grad_generic_fps",
+        "with_policy_value_fps",
+        "with_policy_grad_fps",
+    ] {
+        let x = b[k].as_f64().unwrap_or(f64::NAN);
+        assert!(x.is_finite() && x > 0.0, "bench render: {k} = {x}");
+    }
+    let o = failmode(&["bench", "nn", "--batch", "1", "--reps", "1", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let b: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let rows = b["policies"].as_array().expect("policies");
+    assert_eq!(rows.len(), 3);
+    for r in rows {
+        for k in ["forward_fps", "forward_backward_fps"] {
+            assert!(r[k].as_f64().is_some_and(|x| x > 0.0), "bench nn: {k}");
+        }
+    }
+    let o = failmode(&["bench", "render", "--batch", "0"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--batch"), "{}", stderr(&o));
+}

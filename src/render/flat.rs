@@ -50,6 +50,14 @@ enum Prim {
         half: [f32; 3],
         rho: f32,
     },
+    /// A rounded box whose rotation is the identity (the walls): q = p − c,
+    /// the same numbers as [`Prim::RoundedBox`] without the products by 0
+    /// and 1.
+    AxisBox {
+        c: [f32; 3],
+        half: [f32; 3],
+        rho: f32,
+    },
     /// A capped cylinder along local z.
     Cylinder {
         c: [f32; 3],
@@ -72,6 +80,20 @@ fn local(axes: &[[f32; 3]; 3], c: [f32; 3], p: [f32; 3]) -> [f32; 3] {
     [dot(axes[0], d), dot(axes[1], d), dot(axes[2], d)]
 }
 
+/// The identity rotation in `f32`.
+const IDENTITY: [[f32; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+
+/// A rounded box's distance at the local point `q`.
+#[inline(always)]
+fn rounded_box(q: [f32; 3], half: &[f32; 3], rho: f32) -> f32 {
+    let eps = SMOOTH_EPS as f32;
+    let qp = [0, 1, 2].map(|k| q[k].abs() - half[k]);
+    let o = qp.map(|x| x.max(0.0));
+    let outside = (dot(o, o) + eps).sqrt();
+    let inside = qp[0].max(qp[1]).max(qp[2]).min(0.0);
+    outside + inside - rho
+}
+
 fn columns(rot: &[[f32; 3]; 3]) -> [[f32; 3]; 3] {
     [0, 1, 2].map(|j| [rot[0][j], rot[1][j], rot[2][j]])
 }
@@ -86,6 +108,16 @@ impl Prim {
             Sdf::Sphere { centre, radius } => Prim::Sphere {
                 c: *centre,
                 r: *radius,
+            },
+            Sdf::RoundedBox {
+                centre,
+                extent,
+                rot,
+                rounding,
+            } if *rot == IDENTITY => Prim::AxisBox {
+                c: *centre,
+                half: extent.map(|e| 0.5 * e),
+                rho: *rounding,
             },
             Sdf::RoundedBox {
                 centre,
@@ -122,13 +154,9 @@ impl Prim {
                 let d = [p[0] - c[0], p[1] - c[1], p[2] - c[2]];
                 (dot(d, d) + eps).sqrt() - r
             }
-            Prim::RoundedBox { c, axes, half, rho } => {
-                let q = local(axes, *c, p);
-                let qp = [0, 1, 2].map(|k| q[k].abs() - half[k]);
-                let o = qp.map(|x| x.max(0.0));
-                let outside = (dot(o, o) + eps).sqrt();
-                let inside = qp[0].max(qp[1]).max(qp[2]).min(0.0);
-                outside + inside - rho
+            Prim::RoundedBox { c, axes, half, rho } => rounded_box(local(axes, *c, p), half, *rho),
+            Prim::AxisBox { c, half, rho } => {
+                rounded_box([p[0] - c[0], p[1] - c[1], p[2] - c[2]], half, *rho)
             }
             Prim::Cylinder { c, axes, r, half_h } => {
                 let q = local(axes, *c, p);
@@ -225,9 +253,11 @@ impl FlatScene {
         let level = if relative { m } else { 0.0 };
         for b in &self.balls {
             let c = [p[0] - b.c[0], p[1] - b.c[1], p[2] - b.c[2]];
-            // Every distance here is at least (Euclidean distance)/√2.
-            let lower = (dot(c, c).sqrt() - b.radius) * std::f32::consts::FRAC_1_SQRT_2;
-            if lower - level > self.reach {
+            // Every distance here is at least (Euclidean distance)/√2, so
+            // the group is skipped when (‖c‖ − radius)/√2 − level > reach,
+            // tested on squares.
+            let beyond = (level + self.reach) * std::f32::consts::SQRT_2 + b.radius;
+            if beyond >= 0.0 && dot(c, c) > beyond * beyond {
                 out[b.start..b.end].fill(FAR);
             } else {
                 for k in b.start..b.end {
@@ -361,22 +391,24 @@ pub fn fog32(p: [f32; 3], c: [f32; 3]) -> [f32; 3] {
 }
 
 /// The shapes whose terms survive the truncation at `p`, found on the
-/// scene's plain values: their indices in `keep` (how many is returned)
-/// and the plain distances in `ds`. `relative`: the soft minimum's test
-/// s·(dᵢ − min d) < 20; otherwise the colour weights' −s·dᵢ ≥ −20.
+/// scene's plain values: their indices in `keep`, and (how many, the
+/// nearest shape). `relative`: the soft minimum's test s·(dᵢ − min d) < 20;
+/// otherwise the colour weights' −s·dᵢ > −20.
 fn survivors(
     values: &Scene<f64>,
     p: [f64; 3],
     relative: bool,
     keep: &mut [usize; MAX_PARTS],
-) -> usize {
+) -> (usize, usize) {
     let mut ds = [0.0f64; MAX_PARTS];
     let n = dists_cut(values, p, &mut ds, relative);
-    let level = if relative {
-        ds[..n].iter().copied().fold(f64::INFINITY, f64::min)
-    } else {
-        0.0
-    };
+    let mut nearest = 0;
+    for k in 1..n {
+        if ds[k] < ds[nearest] {
+            nearest = k;
+        }
+    }
+    let level = if relative { ds[nearest] } else { 0.0 };
     let s = values.sharpness;
     let mut count = 0;
     for (k, &d) in ds[..n].iter().enumerate() {
@@ -385,7 +417,7 @@ fn survivors(
             count += 1;
         }
     }
-    count
+    (count, nearest)
 }
 
 /// The scene's distance at `p` in any [`Real`], with the truncation of the
@@ -395,23 +427,18 @@ fn survivors(
 /// soft minimum over every shape, whose dropped terms are below e^−20.
 pub fn dist_cut<R: Real>(scene: &Scene<R>, values: &Scene<f64>, p: V3<R>) -> R {
     let mut keep = [0usize; MAX_PARTS];
-    let n = survivors(values, p.map(|x| x.value()), true, &mut keep);
-    let mut ds = [R::zero(); MAX_PARTS];
-    for (d, &k) in ds.iter_mut().zip(&keep[..n]) {
-        *d = scene.shapes[k].sdf.dist(p);
-    }
-    let mut m = ds[0];
-    for &d in &ds[1..n] {
-        m = m.min(d);
-    }
+    let (n, nearest) = survivors(values, p.map(|x| x.value()), true, &mut keep);
+    let m = scene.shapes[nearest].sdf.dist(p);
     if n == 1 {
         // Only the nearest shape: e^0 = 1 and ln 1 = 0, derivative that of m.
         return m;
     }
     let s = scene.sharpness;
-    let mut sum = R::zero();
-    for &d in &ds[..n] {
-        sum += ((d - m) * R::cst(-s)).exp();
+    let mut sum = R::one();
+    for &k in &keep[..n] {
+        if k != nearest {
+            sum += ((scene.shapes[k].sdf.dist(p) - m) * R::cst(-s)).exp();
+        }
     }
     m - R::cst(1.0 / s) * sum.ln()
 }
@@ -420,7 +447,7 @@ pub fn dist_cut<R: Real>(scene: &Scene<R>, values: &Scene<f64>, p: V3<R>) -> R {
 /// (decided on `values`, as in [`dist_cut`]).
 pub fn colour_cut<R: Real>(scene: &Scene<R>, values: &Scene<f64>, p: V3<R>) -> V3<R> {
     let mut keep = [0usize; MAX_PARTS];
-    let n = survivors(values, p.map(|x| x.value()), false, &mut keep);
+    let (n, _) = survivors(values, p.map(|x| x.value()), false, &mut keep);
     let s = scene.sharpness;
     let mut c = [R::zero(); 3];
     for &k in &keep[..n] {
