@@ -238,6 +238,17 @@ impl FlatScene {
         }
     }
 
+    /// Whether a group's shapes all lie more than 20/s beyond `level` at
+    /// `p`. Every distance here is at least (Euclidean distance)/√2, so the
+    /// group is skipped when (‖p − c‖ − radius)/√2 − level > reach, tested
+    /// on squares.
+    #[inline(always)]
+    fn beyond(&self, b: &Ball, p: [f32; 3], level: f32) -> bool {
+        let c = [p[0] - b.c[0], p[1] - b.c[1], p[2] - b.c[2]];
+        let bound = (level + self.reach) * std::f32::consts::SQRT_2 + b.radius;
+        bound >= 0.0 && dot(c, c) > bound * bound
+    }
+
     /// Every shape's distance at `p` into `out` (skipped groups get 10³⁰)
     /// and the smallest. A group is skipped when its ball's lower bound
     /// lies more than 20/s beyond `level` (the nearest free shape for the
@@ -252,12 +263,7 @@ impl FlatScene {
         }
         let level = if relative { m } else { 0.0 };
         for b in &self.balls {
-            let c = [p[0] - b.c[0], p[1] - b.c[1], p[2] - b.c[2]];
-            // Every distance here is at least (Euclidean distance)/√2, so
-            // the group is skipped when (‖c‖ − radius)/√2 − level > reach,
-            // tested on squares.
-            let beyond = (level + self.reach) * std::f32::consts::SQRT_2 + b.radius;
-            if beyond >= 0.0 && dot(c, c) > beyond * beyond {
+            if self.beyond(b, p, level) {
                 out[b.start..b.end].fill(FAR);
             } else {
                 for k in b.start..b.end {
@@ -270,13 +276,34 @@ impl FlatScene {
         m
     }
 
-    /// The scene's distance, softmin_s truncated at e^−20.
+    /// The scene's distance, softmin_s truncated at e^−20. The distances of
+    /// the shapes evaluated (free shapes, then the groups not skipped) are
+    /// kept side by side, so the sum runs over those alone.
     #[inline]
     pub fn dist(&self, p: [f32; 3]) -> f32 {
         let mut ds = [0.0f32; MAX_PARTS];
-        let m = self.dists(p, &mut ds, true);
+        let mut n = 0;
+        let mut m = f32::INFINITY;
+        for &k in &self.free {
+            let d = self.prims[k].dist(p);
+            ds[n] = d;
+            n += 1;
+            m = m.min(d);
+        }
+        let level = m;
+        for b in &self.balls {
+            if self.beyond(b, p, level) {
+                continue;
+            }
+            for prim in &self.prims[b.start..b.end] {
+                let d = prim.dist(p);
+                ds[n] = d;
+                n += 1;
+                m = m.min(d);
+            }
+        }
         let mut sum = 0.0f32;
-        for &d in &ds[..self.prims.len()] {
+        for &d in &ds[..n] {
             let x = self.s * (d - m);
             if x < CUT as f32 {
                 sum += (-x).exp();
