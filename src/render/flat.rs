@@ -80,6 +80,20 @@ fn local(axes: &[[f32; 3]; 3], c: [f32; 3], p: [f32; 3]) -> [f32; 3] {
     [dot(axes[0], d), dot(axes[1], d), dot(axes[2], d)]
 }
 
+/// min(a, b) as one comparison: `f32::min` unless `a` is NaN (then NaN,
+/// where `f32::min` would return `b`). Callers put the operand that may be
+/// NaN second, except inside a shape, where a NaN pose gives NaN.
+#[inline(always)]
+fn min2(a: f32, b: f32) -> f32 {
+    if b < a { b } else { a }
+}
+
+/// max(a, b) as one comparison, the counterpart of [`min2`].
+#[inline(always)]
+fn max2(a: f32, b: f32) -> f32 {
+    if b > a { b } else { a }
+}
+
 /// The identity rotation in `f32`.
 const IDENTITY: [[f32; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
 
@@ -88,9 +102,9 @@ const IDENTITY: [[f32; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.
 fn rounded_box(q: [f32; 3], half: &[f32; 3], rho: f32) -> f32 {
     let eps = SMOOTH_EPS as f32;
     let qp = [0, 1, 2].map(|k| q[k].abs() - half[k]);
-    let o = qp.map(|x| x.max(0.0));
+    let o = qp.map(|x| max2(0.0, x));
     let outside = (dot(o, o) + eps).sqrt();
-    let inside = qp[0].max(qp[1]).max(qp[2]).min(0.0);
+    let inside = min2(0.0, max2(max2(qp[0], qp[1]), qp[2]));
     outside + inside - rho
 }
 
@@ -162,7 +176,7 @@ impl Prim {
                 let q = local(axes, *c, p);
                 let radial = (q[0] * q[0] + q[1] * q[1] + eps).sqrt() - r;
                 let axial = q[2].abs() - half_h;
-                radial.max(axial)
+                max2(radial, axial)
             }
             Prim::Other(s) => s.dist(p),
         }
@@ -259,7 +273,7 @@ impl FlatScene {
         for &k in &self.free {
             let d = self.prims[k].dist(p);
             out[k] = d;
-            m = m.min(d);
+            m = min2(m, d);
         }
         let level = if relative { m } else { 0.0 };
         for b in &self.balls {
@@ -269,7 +283,7 @@ impl FlatScene {
                 for k in b.start..b.end {
                     let d = self.prims[k].dist(p);
                     out[k] = d;
-                    m = m.min(d);
+                    m = min2(m, d);
                 }
             }
         }
@@ -288,7 +302,7 @@ impl FlatScene {
             let d = self.prims[k].dist(p);
             ds[n] = d;
             n += 1;
-            m = m.min(d);
+            m = min2(m, d);
         }
         let level = m;
         for b in &self.balls {
@@ -299,7 +313,7 @@ impl FlatScene {
                 let d = prim.dist(p);
                 ds[n] = d;
                 n += 1;
-                m = m.min(d);
+                m = min2(m, d);
             }
         }
         let mut sum = 0.0f32;
@@ -345,7 +359,7 @@ impl FlatScene {
         let mut t = 0.01f32;
         for _ in 0..steps {
             let p = [o[0] + t * r[0], o[1] + t * r[1], o[2] + t * r[2]];
-            let next = (t + self.dist(p)).max(0.0).min(t_max);
+            let next = min2(t_max, max2(0.0, t + self.dist(p)));
             if next == t {
                 break;
             }
@@ -384,7 +398,7 @@ impl FlatScene {
                 // derivative is zero.
                 break;
             }
-            let next = (t + h).max(-hi).min(hi);
+            let next = min2(hi, max2(-hi, t + h));
             if next == t {
                 // A fixed point (t clipped at 200 with h ≥ 0, say): every
                 // later step repeats this one and cannot lower η.
