@@ -3,10 +3,14 @@
 //! reference) and with gradients (one `Dual<9>` pass: the derivatives of
 //! every pixel with respect to the ego's and both cars' (x, y, ψ), the whole
 //! frame Jacobian, from which any vector–Jacobian product is a cheap
-//! contraction), with and without soft shadows to show where the time goes;
-//! and the floating-point operations per frame, counted exactly by running
-//! the generic renderer on a counting scalar (exp, ln, sqrt, sin, cos count
-//! as one each).
+//! contraction) by the generic renderer and by the fast gradient path
+//! (`render::fast_grad`), with and without soft shadows to show where the
+//! time goes; the floating-point operations per frame, counted exactly by
+//! running the generic renderer on a counting scalar (exp, ln, sqrt, sin,
+//! cos count as one each); then the renderer with the driving policy
+//! (highway) and the grasp policy (grasp box), value only and with
+//! gradients. `--only PART --count N` renders N frames of one part on one
+//! thread and stops, for instruction counts (`valgrind --tool=callgrind`).
 //!
 //! Run: `cargo bench --bench render -- [--batch 64] [--secs 2] [--json]`.
 //! Each figure renders fresh random poses (the highway start with every car
@@ -31,7 +35,7 @@ struct Args {
     json: bool,
     /// `--only PART --count N`: render N highway frames (32 × 32, shadows)
     /// of one part on this thread and stop, for instruction counts
-    /// (`perf stat -e instructions`), which a loaded machine does not move.
+    /// (`valgrind --tool=callgrind`), which a loaded machine does not move.
     only: Option<String>,
     count: usize,
 }
@@ -443,7 +447,6 @@ fn combined(a: &Args) {
             + pb.theta[0] as f64
     });
     println!("| grasp-box → grasp | 64x64 | {value:.1} | {grad:.1} |");
-    let _ = batch;
 }
 
 /// Frames per second of the GPU kernel, value only, at 32 × 32 and 64 × 64
