@@ -356,3 +356,35 @@ fn fast_gradients_match_central_differences() {
         "{bad} of {total} tangents off the central differences"
     );
 }
+
+/// A NaN in the pose (a rejected proposal upstream) gives a frame with NaN
+/// in it, not a panic, on both fast paths.
+#[test]
+fn a_nan_pose_renders_without_panicking() {
+    let kind = SceneKind::Highway;
+    let mut s = kind.start_state();
+    s[4] = f64::NAN;
+    let phi = kind.nominal_exogenous();
+    let cfg = kind.config();
+    let (scene, cam) = kind.build::<f64>(&s, &phi);
+    let img = render_f32(&scene, &cam, &cfg);
+    assert!(
+        img.data.iter().any(|x| x.is_nan()),
+        "the f32 frame hides the NaN"
+    );
+    let sd: Vec<Dual<1>> = s
+        .iter()
+        .enumerate()
+        .map(|(k, &x)| {
+            if k == 5 {
+                Dual::variable(x, 0)
+            } else {
+                Dual::constant(x)
+            }
+        })
+        .collect();
+    let pd: Vec<Dual<1>> = phi.iter().map(|&x| Dual::constant(x)).collect();
+    let (sc, c) = kind.build(&sd, &pd);
+    let (f, _) = render_grad(&sc, &c, &cfg);
+    assert!(f.image.data.iter().any(|p| p.v.is_nan() || p.d[0].is_nan()));
+}
