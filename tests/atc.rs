@@ -569,69 +569,6 @@ fn log_joint_is_deterministic_and_keyed() {
     assert!(!m.log_joint(&bad, &items, key(0), &mut g1).is_finite());
 }
 
-/// Timing of one log-joint with its gradient (run with `--ignored
-/// --nocapture`; figures on a shared machine are "under load").
-#[test]
-#[ignore]
-fn timing_of_one_evaluation() {
-    use failmode::ad::{Tape, Var};
-    use std::time::Instant;
-    for opts in [
-        AtcOptions::default(),
-        AtcOptions {
-            cancellations: true,
-            ..Default::default()
-        },
-        AtcOptions {
-            objective: ObjectiveKind::Reference,
-            ..Default::default()
-        },
-    ] {
-        let m = AtcNyc::new(opts).unwrap();
-        let u = point(&m);
-        let mut g = vec![0.0; m.dim()];
-        let sets = m.day_sets().clone();
-        for (name, items) in [
-            ("anomaly (3 days)", &sets.anomaly),
-            ("nominal (9 days)", &sets.nominal),
-        ] {
-            // The fastest of 200 single evaluations: the machine is shared.
-            let best = |f: &mut dyn FnMut(u32)| {
-                (0..200u32)
-                    .map(|r| {
-                        let t = Instant::now();
-                        f(r);
-                        t.elapsed().as_secs_f64()
-                    })
-                    .fold(f64::INFINITY, f64::min)
-            };
-            let dual = best(&mut |r| {
-                std::hint::black_box(m.log_joint(&u, items, key(r), &mut g));
-            });
-            let value = best(&mut |r| {
-                std::hint::black_box(m.log_joint_generic::<f64>(&u, items, key(r)));
-            });
-            let (nodes, tape_s) = Tape::record(|| {
-                let t = Instant::now();
-                let x: Vec<Var> = u.iter().map(|&v| Tape::input(v)).collect();
-                let y = m.log_joint_generic::<Var>(&x, items, key(0));
-                let gr = Tape::gradient(y, &x);
-                std::hint::black_box(gr);
-                (Tape::len(), t.elapsed().as_secs_f64())
-            });
-            println!(
-                "D = {:2} {name}: value+gradient (Dual<{}>) {:.3} ms, value only {:.3} ms, tape {:.3} ms with {nodes} nodes ({:.1} MB)",
-                m.dim(),
-                m.dim(),
-                dual * 1e3,
-                value * 1e3,
-                tape_s * 1e3,
-                nodes as f64 * 32.0 / 1e6
-            );
-        }
-    }
-}
-
 /// The storm reading in its simplest form: along a common mean service time
 /// of the three New York airports (other latents fixed), the storm training
 /// days are best explained by a longer service than the nominal days.

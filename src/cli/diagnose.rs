@@ -5,17 +5,20 @@
 //! folder already holds a complete run with the same configuration is skipped,
 //! so an interrupted sweep continues where it stopped.
 //!
-//! Problems: `two-moons` (synthetic, thesis Fig. 6.1) and `density` (a user's
-//! own points: `--nominal A.csv --anomaly B.csv`, optional held-out sets).
+//! Problems come from the registry of diagnosis problems
+//! ([`crate::diagnose::problems`]): `two-moons` (synthetic, thesis Fig. 6.1),
+//! `atc-nyc` (the air-traffic model) and `density` (a user's own points:
+//! `--nominal A.csv --anomaly B.csv`, optional held-out sets).
 
 use crate::diagnose::calnf::{self, Loss, Settings, Training};
 use crate::diagnose::density;
+use crate::diagnose::problems;
 use crate::diagnose::flows::{AnyFlow, FlowSpec, w2_penalty};
 use crate::diagnose::problem::Problem;
 use crate::diagnose::subsample::Subsample;
-use crate::diagnose::two_moons;
 use crate::error::{Error, Result};
 use crate::flow::ConditionalFlow;
+use crate::flow::cnf::Trace;
 use crate::report::OutDir;
 use crate::report::csv::fmt_num;
 use crate::report::diagnose::{self as files, SeedManifest};
@@ -110,12 +113,18 @@ pub struct DiagnoseArgs {
     /// Which flow.
     #[arg(long, value_enum, default_value_t = FlowKind::Auto)]
     pub flow: FlowKind,
-    /// Hidden width of the continuous flow (default 128).
+    /// Hidden width of the continuous flow (default: the problem's, 128 on
+    /// two-moons and density, 64 on atc-nyc).
     #[arg(long)]
     pub hidden: Option<usize>,
     /// RK4 steps of the continuous flow.
     #[arg(long, default_value_t = 32)]
     pub ode_steps: usize,
+    /// The divergence the continuous flow's gradients differentiate: exact,
+    /// or hutchinson (one Rademacher probe per point, as RNODE trains);
+    /// reported log-densities are exact either way.
+    #[arg(long, value_enum, default_value_t = Trace::Exact)]
+    pub trace: Trace,
     /// Data seed of two-moons.
     #[arg(long, default_value_t = 0)]
     pub data_seed: u64,
@@ -164,65 +173,39 @@ pub fn read_points(path: &Path, expect: Option<&[String]>) -> Result<(Vec<String
     Ok((names, t.rows.into_iter().flatten().collect()))
 }
 
-/// Builds the problem named on the command line.
+/// Builds the problem named on the command line (looked up in the
+/// registry of diagnosis problems; the CSV files of a point-set problem are
+/// read here).
 pub fn build_problem(a: &DiagnoseArgs) -> Result<Problem> {
-    match a.problem.as_str() {
-        "two-moons" => Ok(two_moons::problem(a.data_seed)),
-        "density" => {
-            let need = |f: &Option<PathBuf>, flag: &str| {
-                f.clone().ok_or_else(|| {
-                    Error::input(format!("diagnose density: {flag} FILE is required"))
-                })
-            };
-            let (names, nominal) = read_points(&need(&a.nominal, "--nominal")?, None)?;
-            let (_, anomaly) = read_points(&need(&a.anomaly, "--anomaly")?, Some(&names))?;
-            let ae = a
-                .anomaly_eval
-                .as_ref()
-                .map(|p| read_points(p, Some(&names)).map(|r| r.1))
-                .transpose()?;
-            let ne = a
-                .nominal_eval
-                .as_ref()
-                .map(|p| read_points(p, Some(&names)).map(|r| r.1))
-                .transpose()?;
-            Ok(density::problem(
-                names,
-                &nominal,
-                &anomaly,
-                ae.as_deref(),
-                ne.as_deref(),
-            ))
-        }
-        "atc-nyc" => {
-            let options = crate::diagnose::atc::AtcOptions {
-                cancellations: a.cancellations,
-                ..Default::default()
-            };
-            let model = crate::diagnose::atc::AtcNyc::new(options)?;
-            let sets = model.day_sets().clone();
-            Ok(Problem {
-                name: "atc-nyc".into(),
-                objective: Box::new(crate::diagnose::objective::Elbo {
-                    model: Box::new(model),
-                    particles: 1,
-                }),
-                nominal: sets.nominal,
-                anomaly: sets.anomaly,
-                anomaly_eval: sets.anomaly_eval,
-                nominal_eval: sets.nominal_eval,
-                defaults: crate::diagnose::problem::Defaults {
-                    steps: 300,
-                    label_every: 50,
-                    extra_label_steps: 5,
-                    eval_particles: 100,
-                },
+    let entry = problems::find(&a.problem)?;
+    let points = if entry.reads_points {
+        let need = |f: &Option<PathBuf>, flag: &str| {
+            f.clone().ok_or_else(|| {
+                Error::input(format!("diagnose {}: {flag} FILE is required", entry.name))
             })
-        }
-        other => Err(Error::input(format!(
-            "diagnose: unknown problem '{other}'; problems: two-moons, atc-nyc, density"
-        ))),
-    }
+        };
+        let (names, nominal) = read_points(&need(&a.nominal, "--nominal")?, None)?;
+        let (_, anomaly) = read_points(&need(&a.anomaly, "--anomaly")?, Some(&names))?;
+        let read = |f: &Option<PathBuf>| {
+            f.as_ref()
+                .map(|p| read_points(p, Some(&names)).map(|r| r.1))
+                .transpose()
+        };
+        Some(problems::PointSets {
+            anomaly_eval: read(&a.anomaly_eval)?,
+            nominal_eval: read(&a.nominal_eval)?,
+            names,
+            nominal,
+            anomaly,
+        })
+    } else {
+        None
+    };
+    (entry.build)(&problems::Inputs {
+        data_seed: a.data_seed,
+        cancellations: a.cancellations,
+        points,
+    })
 }
 
 /// The training settings of the flags for `problem`.
@@ -294,11 +277,12 @@ pub fn flow_spec(a: &DiagnoseArgs) -> Result<FlowSpec> {
     };
     match kind {
         FlowKind::Cnf => Ok(FlowSpec::Cnf {
-            // The thesis: (128, 128) on two-moons, (64, 64) on atc-nyc.
-            hidden: a
-                .hidden
-                .unwrap_or(if a.problem == "atc-nyc" { 64 } else { 128 }),
+            hidden: match a.hidden {
+                Some(h) => h,
+                None => problems::find(&a.problem)?.cnf_hidden,
+            },
             steps: a.ode_steps.max(1),
+            trace: a.trace,
         }),
         _ => FlowSpec::nsf(),
     }
@@ -588,8 +572,9 @@ pub fn is_diagnose_folder(dir: &Path) -> bool {
 }
 
 /// `failmode plot DIR` of a diagnosis folder: `curves.svg` (held-out value
-/// and loss per step, one line per seed) and, for 2-D problems, `labels.svg`
-/// (the label grid of thesis Fig. 6.2) of seed 0. Returns the files written.
+/// and loss per step, one line per seed) and, where the problem's registry
+/// entry asks for it and the flow is 2-D, `labels.svg` (the label grid of
+/// thesis Fig. 6.2) of seed 0. Returns the files written.
 pub fn plot(dir: &Path, out: Option<&Path>) -> Result<Vec<PathBuf>> {
     use crate::plot::diagnose::{Panel, curves_svg, label_grid_svg};
     let seeds: Vec<PathBuf> = if SeedManifest::read(dir).is_ok() {
@@ -632,14 +617,18 @@ pub fn plot(dir: &Path, out: Option<&Path>) -> Result<Vec<PathBuf>> {
     let p = target.join("loss.svg");
     crate::report::write_atomic(&p, svg.as_bytes())?;
     written.push(p);
-    // The label grid of a 2-D problem.
+    // The label grid of a 2-D problem whose entry asks for it.
     let first = &seeds[0];
     let m = SeedManifest::read(first)?;
+    let pictures = m.json["problem"]
+        .as_str()
+        .and_then(|name| problems::find(name).ok())
+        .map(|e| e.pictures);
     let flow = files::load_flow(first)?;
-    if flow.dim() == 2 {
+    if let (Some(problems::Pictures::LabelGrid(x)), 2) = (pictures, flow.dim()) {
         let k = flow.context_dim();
         let n = 60;
-        let extent = (-2.5, 2.5, -2.0, 2.0);
+        let extent = (x[0], x[1], x[2], x[3]);
         let mut grid = Vec::with_capacity(n * n * 2);
         for j in 0..n {
             for i in 0..n {

@@ -297,6 +297,7 @@ pub fn train<F: ConditionalFlow>(
     let mut kl_dropped = 0;
     let mut last_eval = f64::NAN;
     for i in 0..s.steps {
+        flow.set_noise_round(seed.wrapping_mul(1 << 32).wrapping_add(i as u64));
         if loss.calibrate {
             label_step(flow, &mut c, i, &mut label_adam);
         }

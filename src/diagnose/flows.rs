@@ -4,7 +4,7 @@
 
 use crate::error::{Error, Result};
 use crate::flow::ConditionalFlow;
-use crate::flow::cnf::Cnf;
+use crate::flow::cnf::{Cnf, Trace};
 use crate::flow::nsf::{Nsf, NsfConfig};
 
 /// Which flow, with its shape.
@@ -20,12 +20,15 @@ pub enum FlowSpec {
         /// Spline bins.
         bins: usize,
     },
-    /// The continuous flow: hidden width, RK4 steps.
+    /// The continuous flow: hidden width, RK4 steps, the trace of its gradients.
     Cnf {
         /// The width of both hidden layers.
         hidden: usize,
         /// RK4 steps over [0, 1].
         steps: usize,
+        /// The divergence the gradients differentiate.
+        #[serde(default)]
+        trace: Trace,
     },
 }
 
@@ -60,9 +63,14 @@ impl FlowSpec {
                 c.bins = *bins;
                 Ok(AnyFlow::Nsf(Box::new(Nsf::new(c, seed)?)))
             }
-            &FlowSpec::Cnf { hidden, steps } => {
+            &FlowSpec::Cnf {
+                hidden,
+                steps,
+                trace,
+            } => {
                 let mut f = Cnf::new(dim, context, hidden, seed, super::stream::INIT);
                 f.steps = steps;
+                f.gradient_trace = trace;
                 Ok(AnyFlow::Cnf(f))
             }
         }
@@ -196,6 +204,21 @@ impl ConditionalFlow for AnyFlow {
         d_c: Option<&mut [f64]>,
     ) {
         each!(self, f => f.log_prob_vjp(x, c, w, d_params, d_x, d_c))
+    }
+    fn log_prob_and_vjp(
+        &self,
+        x: &[f64],
+        c: &[f64],
+        w: &[f64],
+        out: &mut [f64],
+        d_params: &mut [f64],
+        d_x: Option<&mut [f64]>,
+        d_c: Option<&mut [f64]>,
+    ) {
+        each!(self, f => f.log_prob_and_vjp(x, c, w, out, d_params, d_x, d_c))
+    }
+    fn set_noise_round(&mut self, round: u64) {
+        each!(self, f => f.set_noise_round(round))
     }
     fn rsample_and_log_prob(&self, z: &[f64], c: &[f64], u: &mut [f64], log_q: &mut [f64]) {
         each!(self, f => f.rsample_and_log_prob(z, c, u, log_q))

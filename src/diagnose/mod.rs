@@ -4,6 +4,7 @@
 //! parameters in nominal operation, in each subset of the anomalies and in a
 //! calibrated mixture over them.
 //!
+//! [`problems`] is the registry of the problems it knows by name.
 //! [`latent`] is the contract an inverse problem meets to be diagnosed: a
 //! model whose log-joint density of latents and data, sampled pathwise, has
 //! a gradient with respect to the latents.
@@ -18,6 +19,7 @@ pub mod objective;
 pub mod optimiser;
 pub mod posterior;
 pub mod problem;
+pub mod problems;
 pub mod stream;
 pub mod subsample;
 pub mod two_moons;

@@ -111,30 +111,37 @@ pub fn log_prob_rows(flow: &dyn ConditionalFlow, x: &[f64], c: &[f64]) -> Vec<f6
     out
 }
 
-/// Adds Σ_n w·∂ log q(x_n | c)/∂(φ, c) over the rows of `x`, chunked in parallel.
-fn log_prob_vjp_rows(
+/// −Σ_n log q(x_n | c) over the rows of `x` (summed as [`sum_log_prob`]
+/// sums) and, where it is finite, adds Σ_n w·∂ log q(x_n | c)/∂(φ, c), in
+/// fixed chunks in parallel; value and gradient come from one pass.
+fn log_prob_and_vjp_rows(
     flow: &dyn ConditionalFlow,
     x: &[f64],
     c: &[f64],
     w: f64,
     d_params: &mut [f64],
     d_c: Option<&mut [f64]>,
-) {
+) -> f64 {
     let d = flow.dim();
     let np = d_params.len();
     let k = c.len();
-    let parts: Vec<(Vec<f64>, Vec<f64>)> = x
+    let parts: Vec<(f64, Vec<f64>, Vec<f64>)> = x
         .par_chunks(CHUNK * d)
         .map(|xc| {
             let n = xc.len() / d;
+            let mut out = vec![0.0; n];
             let mut gp = vec![0.0; np];
             let mut gc = vec![0.0; k];
-            flow.log_prob_vjp(xc, c, &vec![w; n], &mut gp, None, Some(&mut gc));
-            (gp, gc)
+            flow.log_prob_and_vjp(xc, c, &vec![w; n], &mut out, &mut gp, None, Some(&mut gc));
+            (out.iter().sum::<f64>(), gp, gc)
         })
         .collect();
+    let value = -parts.iter().map(|p| p.0).collect::<Vec<f64>>().iter().sum::<f64>();
+    if !value.is_finite() {
+        return value;
+    }
     let mut d_c = d_c;
-    for (gp, gc) in parts {
+    for (_, gp, gc) in parts {
         for (a, b) in d_params.iter_mut().zip(&gp) {
             *a += b;
         }
@@ -144,6 +151,7 @@ fn log_prob_vjp_rows(
             }
         }
     }
+    value
 }
 
 impl Objective for Density {
@@ -172,13 +180,10 @@ impl Objective for Density {
     ) -> f64 {
         let x = self.rows(items);
         let n = items.len() as f64;
-        let value = -sum_log_prob(flow, &x, c) / n;
-        if let Some(g) = grad {
-            if value.is_finite() {
-                log_prob_vjp_rows(flow, &x, c, -g.weight / n, g.d_params, g.d_c);
-            }
+        match grad {
+            None => -sum_log_prob(flow, &x, c) / n,
+            Some(g) => log_prob_and_vjp_rows(flow, &x, c, -g.weight / n, g.d_params, g.d_c) / n,
         }
-        value
     }
 }
 

@@ -4,7 +4,7 @@
 //! activations after each hidden layer, integrated from the data (t = 0) to
 //! the base N(0, I) (t = 1):
 //!
-//!   dx/dt = g(t, x, c),   dℓ/dt = tr ∂g/∂x (exact),
+//!   dx/dt = g(t, x, c),   dℓ/dt = tr ∂g/∂x,
 //!   log q(x | c) = log N(x(1); 0, I) + ℓ(1).
 //!
 //! Sampling integrates from z at t = 1 back to t = 0 and returns
@@ -14,19 +14,47 @@
 //! The solver is classical RK4 with a fixed number of equal steps (32 by
 //! default; stage times t, t + h/2, t + h/2, t + h) on (x, ℓ) jointly, and
 //! gradients differentiate the discrete steps (discretise, then
-//! differentiate): exact gradients of the computed numbers. The trace is
-//! exact: D forward tangents of the MLP, e_j in the x slots, and ∂/∂φ of it
-//! backpropagates through those tangents (second derivatives of the ELU).
+//! differentiate): the reverse pass runs the RK4 steps backwards from
+//! checkpoints at each step start, recomputing that step's four stages and
+//! pulling the cotangents back through them layer by layer (dense matrix
+//! products over the whole batch), so the numbers are the exact gradients of
+//! the computed values and memory grows with the steps, not the stages.
+//!
+//! The divergence (the trace) comes from forward tangents of the MLP: for
+//! probe vectors v_p, Σ_p v_pᵀ (∂g/∂x) v_p. With the D unit vectors it is
+//! the exact trace ([`Trace::Exact`]); with one Rademacher probe per row,
+//! held fixed along the trajectory, it is Hutchinson's unbiased estimator
+//! ([`Trace::Hutchinson`]), which is what RNODE and FFJORD train with. The
+//! values ([`ConditionalFlow::log_prob`], [`ConditionalFlow::rsample_and_log_prob`])
+//! always use the exact trace; the [`Cnf::gradient_trace`] setting chooses
+//! what the gradients differentiate, and ∂/∂φ of the trace backpropagates
+//! through the tangents (second derivatives of the ELU).
 //!
 //! The W2 penalty ([`Cnf::penalty`]) is the reference's: the mean squared
 //! norm of the network's output at standard normal inputs (every input slot,
 //! time embedding and context included).
 
 use super::ConditionalFlow;
+use super::made::gemm;
 use crate::rng::Philox;
 
 /// Time-embedding width: three frequencies, cosines then sines.
 const EMBED: usize = 6;
+
+/// How the divergence tr ∂g/∂x inside a gradient is computed.
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize, clap::ValueEnum,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum Trace {
+    /// Exactly, from D forward tangents (the unit vectors).
+    #[default]
+    Exact,
+    /// Hutchinson's estimator vᵀ(∂g/∂x)v, one Rademacher probe v per row
+    /// (fixed along the trajectory), drawn afresh each noise round
+    /// ([`ConditionalFlow::set_noise_round`]).
+    Hutchinson,
+}
 
 /// The continuous flow: architecture and flat parameters φ =
 /// [W₁, b₁, W₂, b₂, W₃, b₃] (each W row-major, output × input, as torch stores it).
@@ -37,6 +65,10 @@ pub struct Cnf {
     hidden: usize,
     /// RK4 steps over t ∈ [0, 1].
     pub steps: usize,
+    /// The trace the vector–Jacobian products differentiate.
+    pub gradient_trace: Trace,
+    /// The noise round of the Hutchinson probes.
+    round: u64,
     params: Vec<f64>,
 }
 
@@ -89,69 +121,63 @@ fn elu_dd(x: f64) -> f64 {
     if x > 0.0 { 0.0 } else { x.exp() }
 }
 
-/// y[r] += W x[r] for rows r (W: out × inp, row-major), via Wᵀ (inp × out).
-fn matmul_rows(wt: &[f64], inp: usize, out: usize, x: &[f64], y: &mut [f64]) {
-    for (xr, yr) in x.chunks_exact(inp).zip(y.chunks_exact_mut(out)) {
-        for (i, &xi) in xr.iter().enumerate() {
-            if xi != 0.0 {
-                let wr = &wt[i * out..(i + 1) * out];
-                for (yo, &w) in yr.iter_mut().zip(wr) {
-                    *yo += w * xi;
-                }
-            }
-        }
-    }
+/// Y (rows × out) = X (rows × inp) · Wᵀ, W row-major out × inp (leading
+/// dimension `ldw`, so W may be a column block of a wider matrix).
+fn linear(x: &[f64], rows: usize, inp: usize, w: &[f64], ldw: usize, out: usize, y: &mut [f64]) {
+    gemm(rows, inp, out, x, inp, 1, w, 1, ldw, 0.0, y, out);
 }
 
-/// x̄[r] += Wᵀ ȳ[r] and W̄ += Σ_r ȳ[r] x[r]ᵀ.
-fn matmul_rows_vjp(
-    w: &[f64],
-    inp: usize,
+/// W̄ (out × inp, leading dimension `ldw`) += Ȳᵀ X over `rows` rows.
+fn linear_w_bar(
+    y_bar: &[f64],
+    rows: usize,
     out: usize,
     x: &[f64],
-    y_bar: &[f64],
+    inp: usize,
     w_bar: &mut [f64],
-    x_bar: Option<&mut [f64]>,
+    ldw: usize,
 ) {
-    for (xr, yr) in x.chunks_exact(inp).zip(y_bar.chunks_exact(out)) {
-        for (o, &yo) in yr.iter().enumerate() {
-            if yo != 0.0 {
-                let wb = &mut w_bar[o * inp..(o + 1) * inp];
-                for (a, &xi) in wb.iter_mut().zip(xr) {
-                    *a += yo * xi;
-                }
-            }
-        }
+    if rows == 0 {
+        return;
     }
-    if let Some(xb) = x_bar {
-        for (xr, yr) in xb.chunks_exact_mut(inp).zip(y_bar.chunks_exact(out)) {
-            for (o, &yo) in yr.iter().enumerate() {
-                if yo != 0.0 {
-                    let wr = &w[o * inp..(o + 1) * inp];
-                    for (a, &wi) in xr.iter_mut().zip(wr) {
-                        *a += yo * wi;
-                    }
-                }
-            }
+    gemm(out, rows, inp, y_bar, 1, out, x, inp, 1, 1.0, w_bar, ldw);
+}
+
+/// X̄ (rows × inp) = Ȳ W.
+fn linear_x_bar(y_bar: &[f64], rows: usize, out: usize, w: &[f64], inp: usize, x_bar: &mut [f64]) {
+    gemm(rows, out, inp, y_bar, out, 1, w, inp, 1, 0.0, x_bar, inp);
+}
+
+/// Adds the column sums of the first `rows` rows of `y` (width `w`) to `b`.
+fn add_column_sums(y: &[f64], rows: usize, w: usize, b: &mut [f64]) {
+    for r in y[..rows * w].chunks_exact(w) {
+        for (a, v) in b.iter_mut().zip(r) {
+            *a += v;
         }
     }
 }
 
-fn transpose(w: &[f64], out: usize, inp: usize) -> Vec<f64> {
-    let mut t = vec![0.0; w.len()];
-    for o in 0..out {
-        for i in 0..inp {
-            t[i * out + o] = w[o * inp + i];
+/// Adds `b` to each of the first `rows` rows of `y` (width `b.len()`).
+fn add_bias(y: &mut [f64], rows: usize, b: &[f64]) {
+    for r in y[..rows * b.len()].chunks_exact_mut(b.len()) {
+        for (a, v) in r.iter_mut().zip(b) {
+            *a += v;
         }
     }
-    t
 }
 
-/// The activations of one MLP evaluation over n rows, with `ch` channels per
-/// row: the primal and, for the trace, one tangent per coordinate of x.
+/// Probe vectors of one batch: `m` channels, channel-major (`v[(p·n + r)·D + j]`).
+struct Probes {
+    m: usize,
+    v: Vec<f64>,
+}
+
+/// The activations of one MLP evaluation over n rows with m tangent
+/// channels: every buffer holds the n primal rows first, then channel p's n
+/// rows for p = 0 … m − 1.
 struct Acts {
     n: usize,
-    ch: usize,
+    m: usize,
     a0: Vec<f64>,
     h1: Vec<f64>,
     a1: Vec<f64>,
@@ -181,6 +207,8 @@ impl Cnf {
             context,
             hidden,
             steps: 32,
+            gradient_trace: Trace::Exact,
+            round: 0,
             params,
         }
     }
@@ -192,42 +220,81 @@ impl Cnf {
         Layout::new(self.dim, self.context, self.hidden)
     }
 
-    /// The MLP on input rows `a0` (n × I); with `tangents`, also the D
-    /// tangents for e_j in the x slots.
-    fn forward(&self, a0: Vec<f64>, n: usize, tangents: bool) -> Acts {
-        let l = self.layout();
-        let p = &self.params;
-        let ch = if tangents { 1 + l.d } else { 1 };
-        let (h, d) = (l.h, l.d);
-        let w1t = transpose(&p[l.w1..l.b1], h, l.i);
-        let mut h1 = vec![0.0; n * ch * h];
-        for r in 0..n {
-            let row = &mut h1[r * ch * h..(r + 1) * ch * h];
-            row[..h].copy_from_slice(&p[l.b1..l.w2]);
-            matmul_rows(&w1t, l.i, h, &a0[r * l.i..(r + 1) * l.i], &mut row[..h]);
-            for j in 1..ch {
-                for u in 0..h {
-                    row[j * h + u] = p[l.w1 + u * l.i + EMBED + j - 1];
+    /// The probes of `trace` for the rows of `x`: the unit vectors, or one
+    /// Rademacher vector per row keyed by (round, the row's bits), so the
+    /// same row gets the same probe in the forward and the reverse pass
+    /// whatever the batching.
+    fn probes(&self, x: &[f64], trace: Trace) -> Probes {
+        let d = self.dim;
+        let n = x.len() / d;
+        match trace {
+            Trace::Exact => {
+                let mut v = vec![0.0; d * n * d];
+                for p in 0..d {
+                    for r in 0..n {
+                        v[(p * n + r) * d + p] = 1.0;
+                    }
                 }
+                Probes { m: d, v }
+            }
+            Trace::Hutchinson => {
+                let mut v = vec![0.0; n * d];
+                for (row, out) in x.chunks_exact(d).zip(v.chunks_exact_mut(d)) {
+                    // FNV-1a over the row's bits: a batching-free key.
+                    let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
+                    for b in row.iter().flat_map(|x| x.to_bits().to_le_bytes()) {
+                        hash = (hash ^ b as u64).wrapping_mul(0x0100_0000_01b3);
+                    }
+                    let probe = Philox::new(
+                        self.round,
+                        hash as u32,
+                        (hash >> 32) as u32,
+                        crate::rng::Stream::Other as u32 + 7,
+                    );
+                    for (j, o) in out.iter_mut().enumerate() {
+                        let w = probe.block(j as u32 / 4)[j % 4];
+                        *o = if w & 1 == 0 { 1.0 } else { -1.0 };
+                    }
+                }
+                Probes { m: 1, v }
             }
         }
-        let a1 = activate(&h1, n, ch, h);
-        let w2t = transpose(&p[l.w2..l.b2], h, h);
-        let mut h2 = vec![0.0; n * ch * h];
-        for r in 0..n {
-            h2[r * ch * h..r * ch * h + h].copy_from_slice(&p[l.b2..l.w3]);
+    }
+
+    /// The MLP on input rows `a0` (n × I) and tangent channels along the
+    /// probes' x directions.
+    fn forward(&self, a0: Vec<f64>, n: usize, probes: Option<&Probes>) -> Acts {
+        let l = self.layout();
+        let p = &self.params;
+        let (h, d, i) = (l.h, l.d, l.i);
+        let m = probes.map_or(0, |q| q.m);
+        let rows = n * (1 + m);
+        let mut h1 = vec![0.0; rows * h];
+        linear(&a0, n, i, &p[l.w1..l.b1], i, h, &mut h1[..n * h]);
+        add_bias(&mut h1, n, &p[l.b1..l.w2]);
+        if let Some(q) = probes {
+            // ḣ₁ = W₁[:, x] v: the tangent enters through the x slots only.
+            linear(
+                &q.v,
+                n * m,
+                d,
+                &p[l.w1 + EMBED..l.b1],
+                i,
+                h,
+                &mut h1[n * h..],
+            );
         }
-        matmul_rows(&w2t, h, h, &a1, &mut h2);
-        let a2 = activate(&h2, n, ch, h);
-        let w3t = transpose(&p[l.w3..l.b3], d, h);
-        let mut out = vec![0.0; n * ch * d];
-        for r in 0..n {
-            out[r * ch * d..r * ch * d + d].copy_from_slice(&p[l.b3..l.len]);
-        }
-        matmul_rows(&w3t, h, d, &a2, &mut out);
+        let a1 = activate(&h1, n, m, h);
+        let mut h2 = vec![0.0; rows * h];
+        linear(&a1, rows, h, &p[l.w2..l.b2], h, h, &mut h2);
+        add_bias(&mut h2, n, &p[l.b2..l.w3]);
+        let a2 = activate(&h2, n, m, h);
+        let mut out = vec![0.0; rows * d];
+        linear(&a2, rows, h, &p[l.w3..l.b3], h, d, &mut out);
+        add_bias(&mut out, n, &p[l.b3..l.len]);
         Acts {
             n,
-            ch,
+            m,
             a0,
             h1,
             a1,
@@ -237,87 +304,48 @@ impl Cnf {
         }
     }
 
-    /// Backpropagates cotangents on the outputs (`out_bar`, n × ch × D) of
-    /// `acts` into `d_params` and returns ā₀ (n × I).
-    fn backward(&self, acts: &Acts, out_bar: &[f64], d_params: &mut [f64]) -> Vec<f64> {
+    /// Backpropagates cotangents on the outputs (`out_bar`, laid out as
+    /// `acts.out`) into `d_params` and returns ā₀ (n × I).
+    fn backward(
+        &self,
+        acts: &Acts,
+        probes: Option<&Probes>,
+        out_bar: &[f64],
+        d_params: &mut [f64],
+    ) -> Vec<f64> {
         let l = self.layout();
         let p = &self.params;
-        let (n, ch, h, d) = (acts.n, acts.ch, l.h, l.d);
-        let (dw, rest) = d_params.split_at_mut(l.len);
-        let _ = rest;
+        let (n, m, h, d, i) = (acts.n, acts.m, l.h, l.d, l.i);
+        let rows = n * (1 + m);
+        let dp = &mut d_params[..l.len];
         // Layer 3.
-        let mut a2_bar = vec![0.0; n * ch * h];
-        {
-            let (_, tail) = dw.split_at_mut(l.w3);
-            let (w3b, b3b) = tail.split_at_mut(d * h);
-            matmul_rows_vjp(
-                &p[l.w3..l.b3],
+        linear_w_bar(out_bar, rows, d, &acts.a2, h, &mut dp[l.w3..l.b3], h);
+        add_column_sums(out_bar, n, d, &mut dp[l.b3..l.len]);
+        let mut a2_bar = vec![0.0; rows * h];
+        linear_x_bar(out_bar, rows, d, &p[l.w3..l.b3], h, &mut a2_bar);
+        let h2_bar = activate_vjp(&acts.h2, &a2_bar, n, m, h);
+        // Layer 2.
+        linear_w_bar(&h2_bar, rows, h, &acts.a1, h, &mut dp[l.w2..l.b2], h);
+        add_column_sums(&h2_bar, n, h, &mut dp[l.b2..l.w3]);
+        let mut a1_bar = vec![0.0; rows * h];
+        linear_x_bar(&h2_bar, rows, h, &p[l.w2..l.b2], h, &mut a1_bar);
+        let h1_bar = activate_vjp(&acts.h1, &a1_bar, n, m, h);
+        // Layer 1: the primal rows from a₀, the tangent rows from the probes.
+        linear_w_bar(&h1_bar[..n * h], n, h, &acts.a0, i, &mut dp[l.w1..l.b1], i);
+        if let Some(q) = probes {
+            linear_w_bar(
+                &h1_bar[n * h..],
+                n * m,
                 h,
+                &q.v,
                 d,
-                &acts.a2,
-                out_bar,
-                w3b,
-                Some(&mut a2_bar),
+                &mut dp[l.w1 + EMBED..l.b1],
+                i,
             );
-            for r in 0..n {
-                for o in 0..d {
-                    b3b[o] += out_bar[r * ch * d + o];
-                }
-            }
         }
-        let h2_bar = activate_vjp(&acts.h2, &a2_bar, n, ch, h);
-        let mut a1_bar = vec![0.0; n * ch * h];
-        {
-            let (_, tail) = dw.split_at_mut(l.w2);
-            let (w2b, tail) = tail.split_at_mut(h * h);
-            matmul_rows_vjp(
-                &p[l.w2..l.b2],
-                h,
-                h,
-                &acts.a1,
-                &h2_bar,
-                w2b,
-                Some(&mut a1_bar),
-            );
-            let b2b = &mut tail[..h];
-            for r in 0..n {
-                for u in 0..h {
-                    b2b[u] += h2_bar[r * ch * h + u];
-                }
-            }
-        }
-        let h1_bar = activate_vjp(&acts.h1, &a1_bar, n, ch, h);
-        // Layer 1: the primal channel from a0; tangent channels are columns of W₁.
-        let mut a0_bar = vec![0.0; n * l.i];
-        let mut prim = vec![0.0; n * h];
-        for r in 0..n {
-            prim[r * h..(r + 1) * h].copy_from_slice(&h1_bar[r * ch * h..r * ch * h + h]);
-        }
-        {
-            let (w1b, tail) = dw.split_at_mut(l.b1);
-            matmul_rows_vjp(
-                &p[l.w1..l.b1],
-                l.i,
-                h,
-                &acts.a0,
-                &prim,
-                w1b,
-                Some(&mut a0_bar),
-            );
-            for r in 0..n {
-                for j in 1..ch {
-                    for u in 0..h {
-                        w1b[u * l.i + EMBED + j - 1] += h1_bar[(r * ch + j) * h + u];
-                    }
-                }
-            }
-            let b1b = &mut tail[..h];
-            for r in 0..n {
-                for u in 0..h {
-                    b1b[u] += prim[r * h + u];
-                }
-            }
-        }
+        add_column_sums(&h1_bar, n, h, &mut dp[l.b1..l.w2]);
+        let mut a0_bar = vec![0.0; n * i];
+        linear_x_bar(&h1_bar[..n * h], n, h, &p[l.w1..l.b1], i, &mut a0_bar);
         a0_bar
     }
 
@@ -343,28 +371,24 @@ impl Cnf {
         a0
     }
 
-    /// The field and its exact divergence at time t: (g, tr ∂g/∂x) per row,
-    /// with the activations for a backward pass.
-    fn field_acts(&self, t: f64, x: &[f64], c: &[f64]) -> (Vec<f64>, Vec<f64>, Acts) {
+    /// The field and its divergence along the probes at time t: (g, Σ_p
+    /// v_pᵀ ∂g/∂x v_p) per row, with the activations for a backward pass.
+    fn field_acts(&self, t: f64, x: &[f64], c: &[f64], q: &Probes) -> (Vec<f64>, Vec<f64>, Acts) {
         let d = self.dim;
         let n = x.len() / d;
-        let acts = self.forward(self.inputs(t, x, c), n, true);
-        let ch = acts.ch;
-        let mut g = vec![0.0; n * d];
+        let acts = self.forward(self.inputs(t, x, c), n, Some(q));
+        let g = acts.out[..n * d].to_vec();
         let mut tr = vec![0.0; n];
-        for r in 0..n {
-            g[r * d..(r + 1) * d].copy_from_slice(&acts.out[r * ch * d..r * ch * d + d]);
-            for j in 0..d {
-                tr[r] += acts.out[(r * ch + 1 + j) * d + j];
+        for p in 0..q.m {
+            for (r, t) in tr.iter_mut().enumerate() {
+                let o = (n + p * n + r) * d;
+                let v = (p * n + r) * d;
+                for j in 0..d {
+                    *t += q.v[v + j] * acts.out[o + j];
+                }
             }
         }
         (g, tr, acts)
-    }
-
-    /// The field and its exact divergence at time t.
-    fn field(&self, t: f64, x: &[f64], c: &[f64]) -> (Vec<f64>, Vec<f64>) {
-        let (g, tr, _) = self.field_acts(t, x, c);
-        (g, tr)
     }
 
     /// Pulls (ḡ, τ̄) back through the field evaluation `acts`: adds to
@@ -372,6 +396,7 @@ impl Cnf {
     fn field_vjp(
         &self,
         acts: &Acts,
+        q: &Probes,
         g_bar: &[f64],
         tr_bar: &[f64],
         d_params: &mut [f64],
@@ -379,15 +404,18 @@ impl Cnf {
     ) -> Vec<f64> {
         let d = self.dim;
         let n = acts.n;
-        let ch = acts.ch;
-        let mut ob = vec![0.0; n * ch * d];
-        for r in 0..n {
-            ob[r * ch * d..r * ch * d + d].copy_from_slice(&g_bar[r * d..(r + 1) * d]);
-            for j in 0..d {
-                ob[(r * ch + 1 + j) * d + j] = tr_bar[r];
+        let mut ob = vec![0.0; n * (1 + q.m) * d];
+        ob[..n * d].copy_from_slice(g_bar);
+        for p in 0..q.m {
+            for (r, &tb) in tr_bar.iter().enumerate() {
+                let o = (n + p * n + r) * d;
+                let v = (p * n + r) * d;
+                for j in 0..d {
+                    ob[o + j] = tb * q.v[v + j];
+                }
             }
         }
-        let a0b = self.backward(acts, &ob, d_params);
+        let a0b = self.backward(acts, Some(q), &ob, d_params);
         let i = EMBED + d + self.context;
         let mut xb = vec![0.0; n * d];
         for r in 0..n {
@@ -401,22 +429,29 @@ impl Cnf {
 
     /// RK4 from `x` at t0 with step h: the state at every step start and the
     /// end (steps + 1 states) and ℓ at the end.
-    fn integrate(&self, x: &[f64], c: &[f64], t0: f64, h: f64) -> (Vec<Vec<f64>>, Vec<f64>) {
+    fn integrate(
+        &self,
+        x: &[f64],
+        c: &[f64],
+        t0: f64,
+        h: f64,
+        q: &Probes,
+    ) -> (Vec<Vec<f64>>, Vec<f64>) {
         let n = x.len() / self.dim;
         let mut states = vec![x.to_vec()];
         let mut ell = vec![0.0; n];
         for s in 0..self.steps {
             let t = t0 + h * s as f64;
             let x0 = states.last().expect("a state");
-            let (k1, t1) = self.field(t, x0, c);
+            let (k1, t1, _) = self.field_acts(t, x0, c, q);
             let x2: Vec<f64> = x0.iter().zip(&k1).map(|(a, k)| a + 0.5 * h * k).collect();
-            let (k2, t2) = self.field(t + 0.5 * h, &x2, c);
+            let (k2, t2, _) = self.field_acts(t + 0.5 * h, &x2, c, q);
             let x3: Vec<f64> = x0.iter().zip(&k2).map(|(a, k)| a + 0.5 * h * k).collect();
-            let (k3, t3) = self.field(t + 0.5 * h, &x3, c);
+            let (k3, t3, _) = self.field_acts(t + 0.5 * h, &x3, c, q);
             let x4: Vec<f64> = x0.iter().zip(&k3).map(|(a, k)| a + h * k).collect();
-            let (k4, t4) = self.field(t + h, &x4, c);
+            let (k4, t4, _) = self.field_acts(t + h, &x4, c, q);
             let next: Vec<f64> = (0..x0.len())
-                .map(|q| x0[q] + h / 6.0 * (k1[q] + 2.0 * k2[q] + 2.0 * k3[q] + k4[q]))
+                .map(|j| x0[j] + h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]))
                 .collect();
             for r in 0..n {
                 ell[r] += h / 6.0 * (t1[r] + 2.0 * t2[r] + 2.0 * t3[r] + t4[r]);
@@ -435,12 +470,12 @@ impl Cnf {
         c: &[f64],
         t0: f64,
         h: f64,
+        q: &Probes,
         x_bar_end: &[f64],
         ell_bar: &[f64],
         d_params: &mut [f64],
         d_c: &mut [f64],
     ) -> Vec<f64> {
-        let d = self.dim;
         let mut xb = x_bar_end.to_vec();
         let tb1: Vec<f64> = ell_bar.iter().map(|l| h / 6.0 * l).collect();
         let tb2: Vec<f64> = ell_bar.iter().map(|l| h / 3.0 * l).collect();
@@ -448,40 +483,62 @@ impl Cnf {
             let t = t0 + h * s as f64;
             let x0 = &states[s];
             // Recompute the stages, keeping their activations.
-            let (k1, _, a1) = self.field_acts(t, x0, c);
+            let (k1, _, a1) = self.field_acts(t, x0, c, q);
             let x2: Vec<f64> = x0.iter().zip(&k1).map(|(a, k)| a + 0.5 * h * k).collect();
-            let (k2, _, a2) = self.field_acts(t + 0.5 * h, &x2, c);
+            let (k2, _, a2) = self.field_acts(t + 0.5 * h, &x2, c, q);
             let x3: Vec<f64> = x0.iter().zip(&k2).map(|(a, k)| a + 0.5 * h * k).collect();
-            let (k3, _, a3) = self.field_acts(t + 0.5 * h, &x3, c);
+            let (k3, _, a3) = self.field_acts(t + 0.5 * h, &x3, c, q);
             let x4: Vec<f64> = x0.iter().zip(&k3).map(|(a, k)| a + h * k).collect();
-            let (_, _, a4) = self.field_acts(t + h, &x4, c);
-            let k1b: Vec<f64> = xb.iter().map(|v| h / 6.0 * v).collect();
+            let (_, _, a4) = self.field_acts(t + h, &x4, c, q);
+            let mut k1b: Vec<f64> = xb.iter().map(|v| h / 6.0 * v).collect();
             let mut k2b: Vec<f64> = xb.iter().map(|v| h / 3.0 * v).collect();
             let mut k3b = k2b.clone();
             let k4b = k1b.clone();
-            let mut k1b = k1b;
-            let x4b = self.field_vjp(&a4, &k4b, &tb1, d_params, d_c);
-            for q in 0..xb.len() {
-                xb[q] += x4b[q];
-                k3b[q] += h * x4b[q];
+            let x4b = self.field_vjp(&a4, q, &k4b, &tb1, d_params, d_c);
+            for j in 0..xb.len() {
+                xb[j] += x4b[j];
+                k3b[j] += h * x4b[j];
             }
-            let x3b = self.field_vjp(&a3, &k3b, &tb2, d_params, d_c);
-            for q in 0..xb.len() {
-                xb[q] += x3b[q];
-                k2b[q] += 0.5 * h * x3b[q];
+            let x3b = self.field_vjp(&a3, q, &k3b, &tb2, d_params, d_c);
+            for j in 0..xb.len() {
+                xb[j] += x3b[j];
+                k2b[j] += 0.5 * h * x3b[j];
             }
-            let x2b = self.field_vjp(&a2, &k2b, &tb2, d_params, d_c);
-            for q in 0..xb.len() {
-                xb[q] += x2b[q];
-                k1b[q] += 0.5 * h * x2b[q];
+            let x2b = self.field_vjp(&a2, q, &k2b, &tb2, d_params, d_c);
+            for j in 0..xb.len() {
+                xb[j] += x2b[j];
+                k1b[j] += 0.5 * h * x2b[j];
             }
-            let x1b = self.field_vjp(&a1, &k1b, &tb1, d_params, d_c);
-            for q in 0..xb.len() {
-                xb[q] += x1b[q];
+            let x1b = self.field_vjp(&a1, q, &k1b, &tb1, d_params, d_c);
+            for j in 0..xb.len() {
+                xb[j] += x1b[j];
             }
         }
-        debug_assert_eq!(xb.len() % d, 0);
         xb
+    }
+
+    /// log q(x | c) per row with the divergence of `trace` (the Hutchinson
+    /// value is the estimate whose gradient [`ConditionalFlow::log_prob_vjp`]
+    /// returns under that setting).
+    pub fn log_prob_with(&self, x: &[f64], c: &[f64], trace: Trace, out: &mut [f64]) {
+        let d = self.dim;
+        let q = self.probes(x, trace);
+        let (states, ell) = self.integrate(x, c, 0.0, 1.0 / self.steps as f64, &q);
+        let z = states.last().expect("a state");
+        for (r, o) in out.iter_mut().enumerate() {
+            *o = log_normal(&z[r * d..(r + 1) * d]) + ell[r];
+        }
+    }
+
+    /// The sample and log q along its path with the divergence of `trace`.
+    pub fn rsample_with(&self, z: &[f64], c: &[f64], trace: Trace, u: &mut [f64], log_q: &mut [f64]) {
+        let d = self.dim;
+        let q = self.probes(z, trace);
+        let (states, ell) = self.integrate(z, c, 1.0, -1.0 / self.steps as f64, &q);
+        u.copy_from_slice(states.last().expect("a state"));
+        for (r, o) in log_q.iter_mut().enumerate() {
+            *o = log_normal(&z[r * d..(r + 1) * d]) - ell[r];
+        }
     }
 
     /// The W2 penalty P = (1/n) Σ ‖MLP(ξ_m)‖² at `n` standard normal inputs
@@ -498,29 +555,30 @@ impl Cnf {
         let l = self.layout();
         let mut xi = vec![0.0; n * l.i];
         Philox::new(seed, 0, step, stream).normals(&mut xi);
-        let acts = self.forward(xi, n, false);
+        let acts = self.forward(xi, n, None);
         let p = acts.out.iter().map(|v| v * v).sum::<f64>() / n as f64;
         let ob: Vec<f64> = acts
             .out
             .iter()
             .map(|v| weight * 2.0 * v / n as f64)
             .collect();
-        self.backward(&acts, &ob, d_params);
+        self.backward(&acts, None, &ob, d_params);
         p
     }
 }
 
-/// a = elu(h) on the primal channel; ȧ = elu'(h) ḣ on tangent channels.
-fn activate(hh: &[f64], n: usize, ch: usize, h: usize) -> Vec<f64> {
+/// a = elu(h) on the primal rows; ȧ = elu'(h) ḣ on the tangent rows (the
+/// primal h of the same row).
+fn activate(hh: &[f64], n: usize, m: usize, h: usize) -> Vec<f64> {
     let mut a = vec![0.0; hh.len()];
     for r in 0..n {
-        let base = r * ch * h;
         for u in 0..h {
-            let z = hh[base + u];
-            a[base + u] = elu(z);
+            let z = hh[r * h + u];
+            a[r * h + u] = elu(z);
             let dz = elu_d(z);
-            for j in 1..ch {
-                a[base + j * h + u] = dz * hh[base + j * h + u];
+            for p in 0..m {
+                let q = ((1 + p) * n + r) * h + u;
+                a[q] = dz * hh[q];
             }
         }
     }
@@ -528,21 +586,20 @@ fn activate(hh: &[f64], n: usize, ch: usize, h: usize) -> Vec<f64> {
 }
 
 /// The vector–Jacobian product of [`activate`].
-fn activate_vjp(hh: &[f64], a_bar: &[f64], n: usize, ch: usize, h: usize) -> Vec<f64> {
+fn activate_vjp(hh: &[f64], a_bar: &[f64], n: usize, m: usize, h: usize) -> Vec<f64> {
     let mut hb = vec![0.0; hh.len()];
     for r in 0..n {
-        let base = r * ch * h;
         for u in 0..h {
-            let z = hh[base + u];
+            let z = hh[r * h + u];
             let dz = elu_d(z);
             let ddz = elu_dd(z);
-            let mut acc = dz * a_bar[base + u];
-            for j in 1..ch {
-                let q = base + j * h + u;
+            let mut acc = dz * a_bar[r * h + u];
+            for p in 0..m {
+                let q = ((1 + p) * n + r) * h + u;
                 acc += ddz * hh[q] * a_bar[q];
                 hb[q] = dz * a_bar[q];
             }
-            hb[base + u] = acc;
+            hb[r * h + u] = acc;
         }
     }
     hb
@@ -566,13 +623,11 @@ impl ConditionalFlow for Cnf {
     fn params_mut(&mut self) -> &mut [f64] {
         &mut self.params
     }
+    fn set_noise_round(&mut self, round: u64) {
+        self.round = round;
+    }
     fn log_prob(&self, x: &[f64], c: &[f64], out: &mut [f64]) {
-        let d = self.dim;
-        let (states, ell) = self.integrate(x, c, 0.0, 1.0 / self.steps as f64);
-        let z = states.last().expect("a state");
-        for (r, o) in out.iter_mut().enumerate() {
-            *o = log_normal(&z[r * d..(r + 1) * d]) + ell[r];
-        }
+        self.log_prob_with(x, c, Trace::Exact, out);
     }
     fn log_prob_vjp(
         &self,
@@ -583,13 +638,30 @@ impl ConditionalFlow for Cnf {
         d_x: Option<&mut [f64]>,
         d_c: Option<&mut [f64]>,
     ) {
+        let mut out = vec![0.0; w.len()];
+        self.log_prob_and_vjp(x, c, w, &mut out, d_params, d_x, d_c);
+    }
+    fn log_prob_and_vjp(
+        &self,
+        x: &[f64],
+        c: &[f64],
+        w: &[f64],
+        out: &mut [f64],
+        d_params: &mut [f64],
+        d_x: Option<&mut [f64]>,
+        d_c: Option<&mut [f64]>,
+    ) {
         let d = self.dim;
         let h = 1.0 / self.steps as f64;
-        let (states, _) = self.integrate(x, c, 0.0, h);
+        let q = self.probes(x, self.gradient_trace);
+        let (states, ell) = self.integrate(x, c, 0.0, h, &q);
         let z = states.last().expect("a state");
-        let zb: Vec<f64> = (0..z.len()).map(|q| -w[q / d] * z[q]).collect();
+        for (r, o) in out.iter_mut().enumerate() {
+            *o = log_normal(&z[r * d..(r + 1) * d]) + ell[r];
+        }
+        let zb: Vec<f64> = (0..z.len()).map(|j| -w[j / d] * z[j]).collect();
         let mut dc = vec![0.0; self.context];
-        let xb = self.integrate_vjp(&states, c, 0.0, h, &zb, w, d_params, &mut dc);
+        let xb = self.integrate_vjp(&states, c, 0.0, h, &q, &zb, w, d_params, &mut dc);
         if let Some(dx) = d_x {
             for (a, b) in dx.iter_mut().zip(&xb) {
                 *a += b;
@@ -602,12 +674,7 @@ impl ConditionalFlow for Cnf {
         }
     }
     fn rsample_and_log_prob(&self, z: &[f64], c: &[f64], u: &mut [f64], log_q: &mut [f64]) {
-        let d = self.dim;
-        let (states, ell) = self.integrate(z, c, 1.0, -1.0 / self.steps as f64);
-        u.copy_from_slice(states.last().expect("a state"));
-        for (r, o) in log_q.iter_mut().enumerate() {
-            *o = log_normal(&z[r * d..(r + 1) * d]) - ell[r];
-        }
+        self.rsample_with(z, c, Trace::Exact, u, log_q);
     }
     fn rsample_vjp(
         &self,
@@ -619,10 +686,11 @@ impl ConditionalFlow for Cnf {
         d_c: Option<&mut [f64]>,
     ) {
         let h = -1.0 / self.steps as f64;
-        let (states, _) = self.integrate(z, c, 1.0, h);
+        let q = self.probes(z, self.gradient_trace);
+        let (states, _) = self.integrate(z, c, 1.0, h, &q);
         let lb: Vec<f64> = log_q_bar.iter().map(|v| -v).collect();
         let mut dc = vec![0.0; self.context];
-        self.integrate_vjp(&states, c, 1.0, h, u_bar, &lb, d_params, &mut dc);
+        self.integrate_vjp(&states, c, 1.0, h, &q, u_bar, &lb, d_params, &mut dc);
         if let Some(out) = d_c {
             for (a, b) in out.iter_mut().zip(&dc) {
                 *a += b;

@@ -156,7 +156,7 @@ pub struct MadeTape {
 /// C (m×n) = β·C + A (m×k, strides rsa, csa) · B (k×n, strides rsb, csb).
 #[allow(clippy::too_many_arguments)]
 #[inline]
-fn gemm(
+pub(crate) fn gemm(
     m: usize,
     k: usize,
     n: usize,

@@ -63,6 +63,31 @@ pub trait ConditionalFlow: Send + Sync {
         d_c: Option<&mut [f64]>,
     );
 
+    /// [`log_prob`](Self::log_prob) and
+    /// [`log_prob_vjp`](Self::log_prob_vjp) in one pass: writes the values
+    /// whose gradient is added. A flow whose gradients differentiate an
+    /// estimate (the continuous flow's Hutchinson trace) writes that
+    /// estimate here, while `log_prob` stays exact.
+    #[allow(clippy::too_many_arguments)]
+    fn log_prob_and_vjp(
+        &self,
+        x: &[f64],
+        c: &[f64],
+        w: &[f64],
+        out: &mut [f64],
+        d_params: &mut [f64],
+        d_x: Option<&mut [f64]>,
+        d_c: Option<&mut [f64]>,
+    ) {
+        self.log_prob(x, c, out);
+        self.log_prob_vjp(x, c, w, d_params, d_x, d_c);
+    }
+
+    /// Starts noise round `round` for the random estimators inside a
+    /// flow's gradients (the continuous flow's Hutchinson probes); training
+    /// calls it once per step. Flows without such estimators ignore it.
+    fn set_noise_round(&mut self, _round: u64) {}
+
     /// The reparameterised sample: for base noise rows `z`, writes
     /// `u_n = T_φ(z_n; c)` and `log_q[n] = log q(u_n | c)`.
     fn rsample_and_log_prob(&self, z: &[f64], c: &[f64], u: &mut [f64], log_q: &mut [f64]);
