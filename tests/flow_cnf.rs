@@ -120,7 +120,10 @@ fn hutchinson_gradients_are_those_of_the_estimate() {
     let mut out = [0.0; 3];
     f.log_prob_and_vjp(&x, &c, &w, &mut out, &mut gp, None, Some(&mut gc));
     let v0: f64 = out.iter().zip(&w).map(|(a, b)| a * b).sum();
-    assert!((v0 - val(&f, &x, &c)).abs() < 1e-12, "the value is the estimate");
+    assert!(
+        (v0 - val(&f, &x, &c)).abs() < 1e-12,
+        "the value is the estimate"
+    );
     let e = 1e-6;
     let np = f.params().len();
     for q in [0, 7, 31, 60, 97, np / 2, np - 3, np - 1] {
@@ -194,7 +197,14 @@ mod generic {
     }
 
     /// y = W a + b for W (out × inp) row-major at `p[w..]`, b at `p[b..]`.
-    fn affine<R: Real>(p: &[R], w: usize, b: Option<usize>, inp: usize, a: &[R], out: usize) -> Vec<R> {
+    fn affine<R: Real>(
+        p: &[R],
+        w: usize,
+        b: Option<usize>,
+        inp: usize,
+        a: &[R],
+        out: usize,
+    ) -> Vec<R> {
         (0..out)
             .map(|o| {
                 let mut acc = b.map_or(R::zero(), |b| p[b + o]);
@@ -235,7 +245,9 @@ mod generic {
         let mut tr = R::zero();
         for j in 0..d {
             // ḣ₁ = W₁ e_(6+j), then through the ELUs and the linear layers.
-            let t1: Vec<R> = (0..h).map(|u| elu_d(h1[u]) * p[w1 + u * i + 6 + j]).collect();
+            let t1: Vec<R> = (0..h)
+                .map(|u| elu_d(h1[u]) * p[w1 + u * i + 6 + j])
+                .collect();
             let dh2 = affine(p, w2, None, h, &t1, h);
             let t2: Vec<R> = (0..h).map(|u| elu_d(h2[u]) * dh2[u]).collect();
             let dg = affine(p, w3, None, h, &t2, d);
@@ -340,16 +352,29 @@ fn the_batched_gradients_match_the_generic_reference_on_the_tape() {
         let y = generic::log_prob(&s, &vars[..np], &vars[np..np + 10], &vars[np + 10..], &w);
         (y.val(), Tape::gradient(y, &vars))
     });
-    assert!((fast - value).abs() < 1e-11 * (1.0 + value.abs()), "{fast} vs {value}");
+    assert!(
+        (fast - value).abs() < 1e-11 * (1.0 + value.abs()),
+        "{fast} vs {value}"
+    );
     let close = |a: f64, b: f64| (a - b).abs() < 1e-10 * (1.0 + b.abs());
     for q in 0..np {
         assert!(close(gp[q], grad[q]), "φ[{q}]: {} vs {}", gp[q], grad[q]);
     }
     for q in 0..10 {
-        assert!(close(gx[q], grad[np + q]), "x[{q}]: {} vs {}", gx[q], grad[np + q]);
+        assert!(
+            close(gx[q], grad[np + q]),
+            "x[{q}]: {} vs {}",
+            gx[q],
+            grad[np + q]
+        );
     }
     for q in 0..3 {
-        assert!(close(gc[q], grad[np + 10 + q]), "c[{q}]: {} vs {}", gc[q], grad[np + 10 + q]);
+        assert!(
+            close(gc[q], grad[np + 10 + q]),
+            "c[{q}]: {} vs {}",
+            gc[q],
+            grad[np + 10 + q]
+        );
     }
     // The sampler.
     let ub = [0.4, -1.0, 0.3, 0.7, 0.2, -0.1, 0.5, 0.5, -0.3, 0.8];
@@ -358,15 +383,30 @@ fn the_batched_gradients_match_the_generic_reference_on_the_tape() {
     let mut gsc = vec![0.0; 3];
     f.rsample_vjp(&x, &c, &ub, &lb, &mut gs, Some(&mut gsc));
     let (_, sgrad) = Tape::record(|| {
-        let vars: Vec<Var> = f.params().iter().chain(&c).map(|&v| Tape::input(v)).collect();
+        let vars: Vec<Var> = f
+            .params()
+            .iter()
+            .chain(&c)
+            .map(|&v| Tape::input(v))
+            .collect();
         let y = generic::sample(&s, &vars[..np], &x, &vars[np..], &ub, &lb);
         (y.val(), Tape::gradient(y, &vars))
     });
     for q in 0..np {
-        assert!(close(gs[q], sgrad[q]), "sample φ[{q}]: {} vs {}", gs[q], sgrad[q]);
+        assert!(
+            close(gs[q], sgrad[q]),
+            "sample φ[{q}]: {} vs {}",
+            gs[q],
+            sgrad[q]
+        );
     }
     for q in 0..3 {
-        assert!(close(gsc[q], sgrad[np + q]), "sample c[{q}]: {} vs {}", gsc[q], sgrad[np + q]);
+        assert!(
+            close(gsc[q], sgrad[np + q]),
+            "sample c[{q}]: {} vs {}",
+            gsc[q],
+            sgrad[np + q]
+        );
     }
     // The generic value in f64 is the fast path's log q, row by row.
     let mut lp = [0.0; 5];
@@ -375,6 +415,10 @@ fn the_batched_gradients_match_the_generic_reference_on_the_tape() {
         let mut one = [0.0; 5];
         one[r] = 1.0;
         let g = generic::log_prob::<f64>(&s, f.params(), &x, &c, &one);
-        assert!((g - lp[r]).abs() < 1e-11 * (1.0 + g.abs()), "row {r}: {g} vs {}", lp[r]);
+        assert!(
+            (g - lp[r]).abs() < 1e-11 * (1.0 + g.abs()),
+            "row {r}: {g} vs {}",
+            lp[r]
+        );
     }
 }

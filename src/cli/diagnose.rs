@@ -12,9 +12,9 @@
 
 use crate::diagnose::calnf::{self, Loss, Settings, Training};
 use crate::diagnose::density;
-use crate::diagnose::problems;
 use crate::diagnose::flows::{AnyFlow, FlowSpec, w2_penalty};
 use crate::diagnose::problem::Problem;
+use crate::diagnose::problems;
 use crate::diagnose::subsample::Subsample;
 use crate::error::{Error, Result};
 use crate::flow::ConditionalFlow;

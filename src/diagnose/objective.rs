@@ -136,7 +136,12 @@ fn log_prob_and_vjp_rows(
             (out.iter().sum::<f64>(), gp, gc)
         })
         .collect();
-    let value = -parts.iter().map(|p| p.0).collect::<Vec<f64>>().iter().sum::<f64>();
+    let value = -parts
+        .iter()
+        .map(|p| p.0)
+        .collect::<Vec<f64>>()
+        .iter()
+        .sum::<f64>();
     if !value.is_finite() {
         return value;
     }

@@ -43,7 +43,15 @@ const EMBED: usize = 6;
 
 /// How the divergence tr ∂g/∂x inside a gradient is computed.
 #[derive(
-    Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize, clap::ValueEnum,
+    Clone,
+    Copy,
+    Debug,
+    PartialEq,
+    Eq,
+    Default,
+    serde::Serialize,
+    serde::Deserialize,
+    clap::ValueEnum,
 )]
 #[serde(rename_all = "kebab-case")]
 pub enum Trace {
@@ -111,14 +119,19 @@ impl Layout {
     }
 }
 
-fn elu(x: f64) -> f64 {
-    if x > 0.0 { x } else { x.exp_m1() }
+/// (elu(x), elu′(x)) from one exponential: for x ≤ 0 both are e^x − 1
+/// and e^x.
+fn elu_and_d(x: f64) -> (f64, f64) {
+    if x > 0.0 {
+        (x, 1.0)
+    } else {
+        let e = x.exp_m1();
+        (e, e + 1.0)
+    }
 }
-fn elu_d(x: f64) -> f64 {
-    if x > 0.0 { 1.0 } else { x.exp() }
-}
-fn elu_dd(x: f64) -> f64 {
-    if x > 0.0 { 0.0 } else { x.exp() }
+/// elu″(x) from the pre-activation x and d = elu′(x) (e^x for x ≤ 0).
+fn elu_dd(x: f64, d: f64) -> f64 {
+    if x > 0.0 { 0.0 } else { d }
 }
 
 /// Y (rows × out) = X (rows × inp) · Wᵀ, W row-major out × inp (leading
@@ -170,6 +183,20 @@ fn add_bias(y: &mut [f64], rows: usize, b: &[f64]) {
 struct Probes {
     m: usize,
     v: Vec<f64>,
+    /// The exact trace's matrix, when the divergence is exact (then m = 0).
+    exact: Option<TraceMatrix>,
+}
+
+/// The row-independent part of the exact trace. With D₁ = diag elu′(h₁),
+/// D₂ = diag elu′(h₂) and W₁ₓ the x columns of W₁,
+///   tr ∂g/∂x = tr(W₃ D₂ W₂ D₁ W₁ₓ) = Σ_{u,v} d₂[u] A[u, v] d₁[v],
+///   A[u, v] = W₂[u, v] M[v, u],   M = W₁ₓ W₃ (h × h),
+/// so the trace of a row costs one h × h product whatever D is.
+struct TraceMatrix {
+    /// A, row-major h × h.
+    a: Vec<f64>,
+    /// M, row-major h × h.
+    m: Vec<f64>,
 }
 
 /// The activations of one MLP evaluation over n rows with m tangent
@@ -184,6 +211,11 @@ struct Acts {
     h2: Vec<f64>,
     a2: Vec<f64>,
     out: Vec<f64>,
+    /// d₁ = elu′(h₁), d₂ = elu′(h₂) on the primal rows (n × h each).
+    d1: Vec<f64>,
+    d2: Vec<f64>,
+    /// Exact trace only: E = d₁ Aᵀ (n × h).
+    e: Vec<f64>,
 }
 
 impl Cnf {
@@ -228,15 +260,11 @@ impl Cnf {
         let d = self.dim;
         let n = x.len() / d;
         match trace {
-            Trace::Exact => {
-                let mut v = vec![0.0; d * n * d];
-                for p in 0..d {
-                    for r in 0..n {
-                        v[(p * n + r) * d + p] = 1.0;
-                    }
-                }
-                Probes { m: d, v }
-            }
+            Trace::Exact => Probes {
+                m: 0,
+                v: Vec::new(),
+                exact: Some(self.trace_matrix()),
+            },
             Trace::Hutchinson => {
                 let mut v = vec![0.0; n * d];
                 for (row, out) in x.chunks_exact(d).zip(v.chunks_exact_mut(d)) {
@@ -256,7 +284,63 @@ impl Cnf {
                         *o = if w & 1 == 0 { 1.0 } else { -1.0 };
                     }
                 }
-                Probes { m: 1, v }
+                Probes {
+                    m: 1,
+                    v,
+                    exact: None,
+                }
+            }
+        }
+    }
+
+    /// A and M of the exact trace ([`TraceMatrix`]).
+    fn trace_matrix(&self) -> TraceMatrix {
+        let l = self.layout();
+        let p = &self.params;
+        let (h, d, i) = (l.h, l.d, l.i);
+        let mut m = vec![0.0; h * h];
+        for v in 0..h {
+            for j in 0..d {
+                let w1 = p[l.w1 + v * i + EMBED + j];
+                let w3 = &p[l.w3 + j * h..l.w3 + (j + 1) * h];
+                for (a, &b) in m[v * h..(v + 1) * h].iter_mut().zip(w3) {
+                    *a += w1 * b;
+                }
+            }
+        }
+        let mut a = vec![0.0; h * h];
+        for u in 0..h {
+            for v in 0..h {
+                a[u * h + v] = p[l.w2 + u * h + v] * m[v * h + u];
+            }
+        }
+        TraceMatrix { a, m }
+    }
+
+    /// Pulls Ā (the cotangent of A, h × h) back into W₂, W₁ₓ and W₃.
+    fn trace_matrix_vjp(&self, tm: &TraceMatrix, a_bar: &[f64], dp: &mut [f64]) {
+        let l = self.layout();
+        let p = &self.params;
+        let (h, d, i) = (l.h, l.d, l.i);
+        // W̄₂[u, v] += Ā[u, v] M[v, u];  M̄[v, u] = Ā[u, v] W₂[u, v].
+        let mut m_bar = vec![0.0; h * h];
+        for u in 0..h {
+            for v in 0..h {
+                let ab = a_bar[u * h + v];
+                dp[l.w2 + u * h + v] += ab * tm.m[v * h + u];
+                m_bar[v * h + u] = ab * p[l.w2 + u * h + v];
+            }
+        }
+        // M = W₁ₓ W₃: W̄₁ₓ[v, j] += Σ_u M̄[v, u] W₃[j, u], W̄₃[j, u] += Σ_v W₁ₓ[v, j] M̄[v, u].
+        for v in 0..h {
+            let mb = &m_bar[v * h..(v + 1) * h];
+            for j in 0..d {
+                let w3 = &p[l.w3 + j * h..l.w3 + (j + 1) * h];
+                dp[l.w1 + v * i + EMBED + j] += mb.iter().zip(w3).map(|(a, b)| a * b).sum::<f64>();
+                let w1 = p[l.w1 + v * i + EMBED + j];
+                for (a, &b) in dp[l.w3 + j * h..l.w3 + (j + 1) * h].iter_mut().zip(mb) {
+                    *a += w1 * b;
+                }
             }
         }
     }
@@ -272,7 +356,7 @@ impl Cnf {
         let mut h1 = vec![0.0; rows * h];
         linear(&a0, n, i, &p[l.w1..l.b1], i, h, &mut h1[..n * h]);
         add_bias(&mut h1, n, &p[l.b1..l.w2]);
-        if let Some(q) = probes {
+        if let Some(q) = probes.filter(|q| q.m > 0) {
             // ḣ₁ = W₁[:, x] v: the tangent enters through the x slots only.
             linear(
                 &q.v,
@@ -284,14 +368,19 @@ impl Cnf {
                 &mut h1[n * h..],
             );
         }
-        let a1 = activate(&h1, n, m, h);
+        let (a1, d1) = activate(&h1, n, m, h);
         let mut h2 = vec![0.0; rows * h];
         linear(&a1, rows, h, &p[l.w2..l.b2], h, h, &mut h2);
         add_bias(&mut h2, n, &p[l.b2..l.w3]);
-        let a2 = activate(&h2, n, m, h);
+        let (a2, d2) = activate(&h2, n, m, h);
         let mut out = vec![0.0; rows * d];
         linear(&a2, rows, h, &p[l.w3..l.b3], h, d, &mut out);
         add_bias(&mut out, n, &p[l.b3..l.len]);
+        let mut e = Vec::new();
+        if let Some(tm) = probes.and_then(|q| q.exact.as_ref()) {
+            e = vec![0.0; n * h];
+            linear(&d1, n, h, &tm.a, h, h, &mut e);
+        }
         Acts {
             n,
             m,
@@ -301,16 +390,21 @@ impl Cnf {
             h2,
             a2,
             out,
+            d1,
+            d2,
+            e,
         }
     }
 
     /// Backpropagates cotangents on the outputs (`out_bar`, laid out as
-    /// `acts.out`) into `d_params` and returns ā₀ (n × I).
+    /// `acts.out`) and, under the exact trace, on each row's trace
+    /// (`tr_bar`) into `d_params`; returns ā₀ (n × I).
     fn backward(
         &self,
         acts: &Acts,
         probes: Option<&Probes>,
         out_bar: &[f64],
+        tr_bar: Option<&[f64]>,
         d_params: &mut [f64],
     ) -> Vec<f64> {
         let l = self.layout();
@@ -323,16 +417,48 @@ impl Cnf {
         add_column_sums(out_bar, n, d, &mut dp[l.b3..l.len]);
         let mut a2_bar = vec![0.0; rows * h];
         linear_x_bar(out_bar, rows, d, &p[l.w3..l.b3], h, &mut a2_bar);
-        let h2_bar = activate_vjp(&acts.h2, &a2_bar, n, m, h);
+        let mut h2_bar = activate_vjp(&acts.h2, &acts.d2, &a2_bar, n, m, h);
+        // The exact trace Σ_u d₂[u] E[u]: its cotangent on d₂ is τ̄ E (into
+        // h₂ through elu″), on d₁ it is F = (τ̄ d₂) A, and on A it is
+        // Ā = Σ_r τ̄_r d₂ d₁ᵀ.
+        let exact = probes.and_then(|q| q.exact.as_ref()).zip(tr_bar);
+        let mut d1_bar = Vec::new();
+        if let Some((tm, tb)) = exact {
+            let mut td2 = acts.d2.clone();
+            for (r, &t) in tb.iter().enumerate() {
+                let row = r * h..(r + 1) * h;
+                for ((((hb, &z), &dz), &ev), v) in h2_bar[row.clone()]
+                    .iter_mut()
+                    .zip(&acts.h2[row.clone()])
+                    .zip(&acts.d2[row.clone()])
+                    .zip(&acts.e[row.clone()])
+                    .zip(&mut td2[row])
+                {
+                    *hb += t * ev * elu_dd(z, dz);
+                    *v *= t;
+                }
+            }
+            d1_bar = vec![0.0; n * h];
+            linear_x_bar(&td2, n, h, &tm.a, h, &mut d1_bar);
+            let mut a_bar = vec![0.0; h * h];
+            linear_w_bar(&td2, n, h, &acts.d1, h, &mut a_bar, h);
+            self.trace_matrix_vjp(tm, &a_bar, dp);
+        }
         // Layer 2.
         linear_w_bar(&h2_bar, rows, h, &acts.a1, h, &mut dp[l.w2..l.b2], h);
         add_column_sums(&h2_bar, n, h, &mut dp[l.b2..l.w3]);
         let mut a1_bar = vec![0.0; rows * h];
         linear_x_bar(&h2_bar, rows, h, &p[l.w2..l.b2], h, &mut a1_bar);
-        let h1_bar = activate_vjp(&acts.h1, &a1_bar, n, m, h);
+        let mut h1_bar = activate_vjp(&acts.h1, &acts.d1, &a1_bar, n, m, h);
+        if exact.is_some() {
+            for (((hb, &z), &dz), &fb) in h1_bar.iter_mut().zip(&acts.h1).zip(&acts.d1).zip(&d1_bar)
+            {
+                *hb += fb * elu_dd(z, dz);
+            }
+        }
         // Layer 1: the primal rows from a₀, the tangent rows from the probes.
         linear_w_bar(&h1_bar[..n * h], n, h, &acts.a0, i, &mut dp[l.w1..l.b1], i);
-        if let Some(q) = probes {
+        if let Some(q) = probes.filter(|q| q.m > 0) {
             linear_w_bar(
                 &h1_bar[n * h..],
                 n * m,
@@ -379,6 +505,17 @@ impl Cnf {
         let acts = self.forward(self.inputs(t, x, c), n, Some(q));
         let g = acts.out[..n * d].to_vec();
         let mut tr = vec![0.0; n];
+        if q.exact.is_some() {
+            let h = self.hidden;
+            for (r, t) in tr.iter_mut().enumerate() {
+                let row = r * h..(r + 1) * h;
+                *t = acts.d2[row.clone()]
+                    .iter()
+                    .zip(&acts.e[row])
+                    .map(|(a, b)| a * b)
+                    .sum();
+            }
+        }
         for p in 0..q.m {
             for (r, t) in tr.iter_mut().enumerate() {
                 let o = (n + p * n + r) * d;
@@ -415,7 +552,7 @@ impl Cnf {
                 }
             }
         }
-        let a0b = self.backward(acts, Some(q), &ob, d_params);
+        let a0b = self.backward(acts, Some(q), &ob, Some(tr_bar), d_params);
         let i = EMBED + d + self.context;
         let mut xb = vec![0.0; n * d];
         for r in 0..n {
@@ -531,7 +668,14 @@ impl Cnf {
     }
 
     /// The sample and log q along its path with the divergence of `trace`.
-    pub fn rsample_with(&self, z: &[f64], c: &[f64], trace: Trace, u: &mut [f64], log_q: &mut [f64]) {
+    pub fn rsample_with(
+        &self,
+        z: &[f64],
+        c: &[f64],
+        trace: Trace,
+        u: &mut [f64],
+        log_q: &mut [f64],
+    ) {
         let d = self.dim;
         let q = self.probes(z, trace);
         let (states, ell) = self.integrate(z, c, 1.0, -1.0 / self.steps as f64, &q);
@@ -562,37 +706,40 @@ impl Cnf {
             .iter()
             .map(|v| weight * 2.0 * v / n as f64)
             .collect();
-        self.backward(&acts, None, &ob, d_params);
+        self.backward(&acts, None, &ob, None, d_params);
         p
     }
 }
 
 /// a = elu(h) on the primal rows; ȧ = elu'(h) ḣ on the tangent rows (the
 /// primal h of the same row).
-fn activate(hh: &[f64], n: usize, m: usize, h: usize) -> Vec<f64> {
+/// Also returns elu′(h) of the primal rows (n × h).
+fn activate(hh: &[f64], n: usize, m: usize, h: usize) -> (Vec<f64>, Vec<f64>) {
     let mut a = vec![0.0; hh.len()];
+    let mut d = vec![0.0; n * h];
     for r in 0..n {
         for u in 0..h {
             let z = hh[r * h + u];
-            a[r * h + u] = elu(z);
-            let dz = elu_d(z);
+            let (az, dz) = elu_and_d(z);
+            a[r * h + u] = az;
+            d[r * h + u] = dz;
             for p in 0..m {
                 let q = ((1 + p) * n + r) * h + u;
                 a[q] = dz * hh[q];
             }
         }
     }
-    a
+    (a, d)
 }
 
-/// The vector–Jacobian product of [`activate`].
-fn activate_vjp(hh: &[f64], a_bar: &[f64], n: usize, m: usize, h: usize) -> Vec<f64> {
+/// The vector–Jacobian product of [`activate`], given its elu′ (`d`).
+fn activate_vjp(hh: &[f64], d: &[f64], a_bar: &[f64], n: usize, m: usize, h: usize) -> Vec<f64> {
     let mut hb = vec![0.0; hh.len()];
     for r in 0..n {
         for u in 0..h {
             let z = hh[r * h + u];
-            let dz = elu_d(z);
-            let ddz = elu_dd(z);
+            let dz = d[r * h + u];
+            let ddz = elu_dd(z, dz);
             let mut acc = dz * a_bar[r * h + u];
             for p in 0..m {
                 let q = ((1 + p) * n + r) * h + u;
