@@ -20,15 +20,18 @@
 //! products over the whole batch), so the numbers are the exact gradients of
 //! the computed values and memory grows with the steps, not the stages.
 //!
-//! The divergence (the trace) comes from forward tangents of the MLP: for
-//! probe vectors v_p, Σ_p v_pᵀ (∂g/∂x) v_p. With the D unit vectors it is
-//! the exact trace ([`Trace::Exact`]); with one Rademacher probe per row,
-//! held fixed along the trajectory, it is Hutchinson's unbiased estimator
-//! ([`Trace::Hutchinson`]), which is what RNODE and FFJORD train with. The
-//! values ([`ConditionalFlow::log_prob`], [`ConditionalFlow::rsample_and_log_prob`])
+//! The exact divergence ([`Trace::Exact`]) uses the MLP's shape: with D₁,
+//! D₂ the diagonal ELU derivatives and W₁ₓ the x columns of W₁,
+//! tr ∂g/∂x = tr(W₃ D₂ W₂ D₁ W₁ₓ) = d₂ᵀ A d₁ with A = W₂ ∘ (W₁ₓ W₃)ᵀ, a
+//! matrix of the parameters alone, so each row's trace costs one h × h
+//! product whatever D is (D forward tangents would cost D). Hutchinson's
+//! estimator ([`Trace::Hutchinson`]), which RNODE and FFJORD train with,
+//! is vᵀ(∂g/∂x)v from one forward tangent along a Rademacher probe v per
+//! row, held fixed along the trajectory. The values
+//! ([`ConditionalFlow::log_prob`], [`ConditionalFlow::rsample_and_log_prob`])
 //! always use the exact trace; the [`Cnf::gradient_trace`] setting chooses
-//! what the gradients differentiate, and ∂/∂φ of the trace backpropagates
-//! through the tangents (second derivatives of the ELU).
+//! what the gradients differentiate, and ∂/∂φ of either trace
+//! backpropagates through it (second derivatives of the ELU).
 //!
 //! The W2 penalty ([`Cnf::penalty`]) is the reference's: the mean squared
 //! norm of the network's output at standard normal inputs (every input slot,
