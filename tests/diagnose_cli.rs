@@ -194,6 +194,22 @@ fn bad_csv_is_an_input_error_naming_file_line_and_column() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
+/// A problem the registry does not hold: exit 2, the known names listed,
+/// no output folder.
+#[test]
+fn an_unknown_problem_is_refused_with_the_registered_names() {
+    let d = tmp("diagnose", "unknown");
+    let out = d.join("run");
+    let o = failmode(&["diagnose", "moons", "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = stderr(&o);
+    assert!(
+        e.contains("'moons'") && e.contains("two-moons, atc-nyc, density"),
+        "{e}"
+    );
+    assert!(!out.exists(), "no folder for refused input");
+}
+
 #[test]
 fn a_users_own_density_problem_trains() {
     let d = tmp("diagnose", "density");
