@@ -13,7 +13,10 @@ bins). Timed in float64 (failmode's precision) and float32 (the authors'),
 median over the steps after a warm-up.
 
 Then failmode trains the same problem (200 steps, seed 0) and its
-`ms_per_step` is read from the manifest; the ratio is printed.
+`ms_per_step` is read from the manifest; the ratio is printed. Both sides
+run with 1 thread and with --threads N (default 2): torch's OpenMP pool
+collapses when the cores are busy (30x slower at 2 threads under load), so
+only a quiet machine's figures mean anything.
 
 Run:  PY=$(bash benches/peers/zuko/setup.sh)
       $PY benches/peers/zuko/time_step.py [FAILMODE] [--threads N] [--steps N]
@@ -43,7 +46,6 @@ while i < len(args):
         steps = int(args[i + 1]); i += 2
     else:
         binary = args[i]; i += 1
-torch.set_num_threads(threads)
 
 
 def moons(g, n, anomaly):
@@ -54,7 +56,8 @@ def moons(g, n, anomaly):
     return torch.stack([th.cos() + shift[0], th.sin() + shift[1]], 1) + 0.1 * e
 
 
-def time_torch(dtype):
+def time_torch(dtype, n_threads):
+    torch.set_num_threads(n_threads)
     torch.set_default_dtype(dtype)
     torch.manual_seed(0)
     g = torch.Generator().manual_seed(0)
@@ -94,22 +97,22 @@ def time_torch(dtype):
     return statistics.median(times) * 1e3
 
 
-def time_failmode():
+def time_failmode(n_threads):
     with tempfile.TemporaryDirectory() as d:
         out = os.path.join(d, "run")
         subprocess.run(
-            [binary, "diagnose", "two-moons", "--seeds", "1", "--threads", str(threads), "--out", out],
+            [binary, "diagnose", "two-moons", "--seeds", "1", "--threads", str(n_threads), "--out", out],
             check=True, stdout=subprocess.DEVNULL,
         )
         m = json.load(open(os.path.join(out, "seed-0", "manifest.json")))
         return m["results"]["ms_per_step"]
 
 
-print(f"torch {torch.__version__}, zuko {zuko.__version__}, {threads} threads, {steps} steps")
-t64 = time_torch(torch.float64)
-t32 = time_torch(torch.float32)
-ours = time_failmode()
-print(f"zuko/torch float64: {t64:.1f} ms per step (median)")
-print(f"zuko/torch float32: {t32:.1f} ms per step (median)")
-print(f"failmode f64:       {ours:.1f} ms per step (mean over 200 steps)")
-print(f"ratio zuko f64 / failmode: {t64 / ours:.2f}; zuko f32 / failmode: {t32 / ours:.2f}")
+print(f"torch {torch.__version__}, zuko {zuko.__version__}, {steps} steps")
+for n in sorted({1, threads}):
+    t64 = time_torch(torch.float64, n)
+    t32 = time_torch(torch.float32, n)
+    ours = time_failmode(n)
+    print(f"{n} thread(s): zuko/torch float64 {t64:.1f} ms per step (median), float32 {t32:.1f} ms; "
+          f"failmode f64 {ours:.1f} ms per step (mean over 200 steps); "
+          f"ratio zuko f64 / failmode {t64 / ours:.2f}, zuko f32 / failmode {t32 / ours:.2f}")
