@@ -1,8 +1,10 @@
-//! Speed of the conditional neural spline flow's evaluations: the flow work
-//! of one CALNF training step.
+//! Speed of the conditional flows' evaluations: the flow work of one CALNF
+//! training step, or with `--cnf H` of one W2-baseline step (the continuous
+//! flow of thesis §6.3.2, hidden (H, H), 32 RK4 steps, its gradients with
+//! the exact trace and with Hutchinson's).
 //!
-//! Measures, for a seeded `Nsf` (hidden (64, 64), 3 transforms, 8 bins) on
-//! `--rows` rows with one context:
+//! Measures, for a seeded `Nsf` (hidden (64, 64), 3 transforms, 8 bins) or
+//! `Cnf` on `--rows` rows with one context:
 //!
 //! - `log_prob` alone;
 //! - `log_prob` + `log_prob_vjp` (parameters and context): the density term
@@ -11,10 +13,11 @@
 //!   balance term, the pathwise ELBO of an inverse problem).
 //!
 //! Run: `cargo bench --bench flow -- [--dim 2] [--context 5] [--rows 1000]
-//! [--reps 30] [--threads N]`. Figures are medians over `--reps`
+//! [--reps 30] [--threads N] [--cnf 128]`. Figures are medians over `--reps`
 //! repetitions after one warm-up, in milliseconds, wall-clock and process
 //! CPU time.
 
+use failmode::flow::cnf::{Cnf, Trace};
 use failmode::flow::{ConditionalFlow, Nsf, NsfConfig};
 use failmode::rng::Philox;
 use std::time::Instant;
@@ -25,6 +28,8 @@ struct Args {
     rows: usize,
     reps: usize,
     threads: usize,
+    /// The continuous flow's hidden width (0: the spline flow).
+    cnf: usize,
 }
 
 fn parse() -> Args {
@@ -34,6 +39,7 @@ fn parse() -> Args {
         rows: 1000,
         reps: 30,
         threads: 0,
+        cnf: 0,
     };
     let argv: Vec<String> = std::env::args().skip(1).collect();
     let mut i = 0;
@@ -49,6 +55,7 @@ fn parse() -> Args {
             "--rows" => a.rows = val(i),
             "--reps" => a.reps = val(i),
             "--threads" => a.threads = val(i),
+            "--cnf" => a.cnf = val(i),
             "--bench" => {
                 i += 1;
                 continue;
@@ -101,7 +108,24 @@ fn main() {
             .unwrap();
     }
     let (d, k, n) = (a.dim, a.context, a.rows);
-    let flow = Nsf::new(NsfConfig::new(d, k), 0).unwrap();
+    println!(
+        "D={d} K={k} rows={n} threads={} (median wall ms / CPU ms)",
+        rayon::current_num_threads()
+    );
+    if a.cnf == 0 {
+        let flow = Nsf::new(NsfConfig::new(d, k), 0).unwrap();
+        measure("nsf", &flow, &a);
+    } else {
+        let mut flow = Cnf::new(d, k, a.cnf, 0, 99);
+        measure("cnf, exact trace", &flow, &a);
+        flow.gradient_trace = Trace::Hutchinson;
+        measure("cnf, Hutchinson gradients", &flow, &a);
+    }
+}
+
+/// Times and prints the three evaluations of `flow`.
+fn measure(label: &str, flow: &dyn ConditionalFlow, a: &Args) {
+    let (d, k, n) = (a.dim, a.context, a.rows);
     let mut x = vec![0.0; n * d];
     Philox::new(1, 0, 0, 1).normals(&mut x);
     let mut c = vec![0.0; k];
@@ -111,10 +135,9 @@ fn main() {
     let mut lp = vec![0.0; n];
     let t_lp = median_ms(a.reps, || flow.log_prob(&x, &c, &mut lp));
     let t_lp_vjp = median_ms(a.reps, || {
-        flow.log_prob(&x, &c, &mut lp);
         let mut dp = vec![0.0; np];
         let mut dc = vec![0.0; k];
-        flow.log_prob_vjp(&x, &c, &w, &mut dp, None, Some(&mut dc));
+        flow.log_prob_and_vjp(&x, &c, &w, &mut lp, &mut dp, None, Some(&mut dc));
     });
     let mut u = vec![0.0; n * d];
     let mut lq = vec![0.0; n];
@@ -125,13 +148,10 @@ fn main() {
         let mut dc = vec![0.0; k];
         flow.rsample_vjp(&x, &c, &ub, &w, &mut dp, Some(&mut dc));
     });
-    println!(
-        "nsf D={d} K={k} rows={n} params={np} threads={} (median wall ms / CPU ms)",
-        rayon::current_num_threads()
-    );
+    println!("{label}: params={np}");
     for (name, (wall, cpu)) in [
         ("log_prob", t_lp),
-        ("log_prob + log_prob_vjp", t_lp_vjp),
+        ("log_prob_and_vjp", t_lp_vjp),
         ("rsample_and_log_prob + rsample_vjp", t_rs),
     ] {
         println!("  {name:<36} {wall:>9.2} {cpu:>9.2}");
