@@ -7,7 +7,7 @@
 //! `failmode bench render` and `failmode bench nn` time the camera and the
 //! policies of the vision systems instead ([`super::bench_vision`]).
 
-use super::common::Common;
+pub use super::bench_args::BenchArgs;
 use crate::backend::{Engine, Phase};
 use crate::error::{Error, Result};
 use crate::rng::Stream;
@@ -16,34 +16,6 @@ use crate::sample::targets::Role;
 use crate::scenario::{Scenario, Wrt, pairs};
 use crate::stats::empirical::median;
 use std::time::Instant;
-
-/// Flags of `failmode bench`.
-#[derive(clap::Args, Debug)]
-pub struct BenchArgs {
-    /// The system, or `render` (the driving-policy camera, alone and with
-    /// the policy) or `nn` (the vision policies alone).
-    #[arg(default_value = "search-3v5")]
-    pub system: String,
-    /// Independent (θ, φ) pairs per batch (default 1000), or frames per
-    /// batch for `render` and `nn` (default 32).
-    #[arg(long)]
-    pub batch: Option<usize>,
-    /// Repetitions per figure (median reported).
-    #[arg(long, default_value_t = 10)]
-    pub reps: usize,
-    /// Repetitions of the RADIUM round.
-    #[arg(long, default_value_t = 3)]
-    pub round_reps: usize,
-    /// Print one JSON object.
-    #[arg(long)]
-    pub json: bool,
-    /// Flags shared by every computing command.
-    #[command(flatten)]
-    pub common: Common,
-    /// Where to compute.
-    #[command(flatten)]
-    pub engine: crate::cli::common::EngineFlags,
-}
 
 fn draws(sc: &dyn Scenario, n: usize, seed: u64, rep: usize) -> Result<(Vec<f64>, Vec<f64>)> {
     let sp = sc.spec();

@@ -15,7 +15,7 @@
 //! (`f32`, forward and forward + VJP) on random inputs. Figures are medians
 //! over `--reps` batches after one warm-up batch.
 
-use super::bench::BenchArgs;
+use super::bench_args::BenchArgs;
 use crate::ad::Dual;
 use crate::error::{Error, Result};
 use crate::nn::Network;

@@ -22,6 +22,7 @@ macro_rules! out {
 }
 
 pub mod bench;
+pub mod bench_args;
 pub mod bench_vision;
 pub mod certify;
 pub mod common;
