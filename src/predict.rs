@@ -10,14 +10,21 @@
 //! (1 with tempering off), through any [`Engine`]. After each round the
 //! population's costs against the designs are evaluated (mean over designs)
 //! for the per-round table.
+//!
+//! The chains never interact, so [`predict_on`] splits them across ranks by
+//! index: each rank advances its block with the Philox draws of the chains'
+//! global indices and rank 0 merges the per-chain figures in chain order,
+//! giving the single-process result bit for bit.
 
 use crate::backend::{Engine, Phase};
 use crate::config::{Algo, Hyper};
+use crate::dist::{self, Comm, Solo};
 use crate::error::Result;
 use crate::rng::{Philox, Stream};
 use crate::sample::targets::Role;
 use crate::sample::{Chains, Kernel, Stats};
 use crate::scenario::{Scenario, Wrt};
+use std::ops::Range;
 use std::time::Instant;
 
 /// Per-round figures of a prediction run.
@@ -78,12 +85,18 @@ pub fn tau(h: &Hyper, i: usize) -> f64 {
 
 /// The initial failure population: `count` draws from the exogenous prior.
 pub fn initial_failures(sc: &dyn Scenario, count: usize, seed: u64) -> Vec<f64> {
+    initial_block(sc, 0..count, seed)
+}
+
+/// Failures `range` of the initial population (chain c from Philox by its
+/// global index c).
+fn initial_block(sc: &dyn Scenario, range: Range<usize>, seed: u64) -> Vec<f64> {
     let sp = sc.spec();
     let d = sp.exogenous_dim();
-    let mut x = vec![0.0; count * d];
-    for (c, row) in x.chunks_mut(d.max(1)).enumerate() {
+    let mut x = vec![0.0; range.len() * d];
+    for (k, row) in x.chunks_mut(d.max(1)).enumerate() {
         sp.exogenous_prior.sample(
-            &mut Philox::at(seed, c, 0, Stream::InitExogenous).sequence(),
+            &mut Philox::at(seed, range.start + k, 0, Stream::InitExogenous).sequence(),
             row,
         );
     }
@@ -98,6 +111,19 @@ pub fn costs(
     failures: &[f64],
     threshold: f64,
 ) -> Result<(Vec<f64>, f64)> {
+    let (mean, fail, pairs) = costs_counted(e, sc, designs, failures, threshold)?;
+    Ok((mean, fail as f64 / pairs.max(1) as f64))
+}
+
+/// Mean cost over designs of each failure, the number of (design, failure)
+/// pairs above J* and the number of pairs.
+fn costs_counted(
+    e: &dyn Engine,
+    sc: &dyn Scenario,
+    designs: &[f64],
+    failures: &[f64],
+    threshold: f64,
+) -> Result<(Vec<f64>, usize, usize)> {
     let ev = e.cost_matrix(sc, designs, failures, Wrt::None)?;
     let mut mean = vec![0.0; ev.m];
     let mut fail = 0usize;
@@ -108,7 +134,7 @@ pub fn costs(
             fail += usize::from(c > threshold);
         }
     }
-    Ok((mean, fail as f64 / (ev.n * ev.m).max(1) as f64))
+    Ok((mean, fail, ev.n * ev.m))
 }
 
 /// Runs prediction against the fixed `designs` (row-major, dim θ each).
@@ -119,10 +145,72 @@ pub fn predict(
     h: &Hyper,
     seed: u64,
     opts: Options,
-    mut progress: impl FnMut(&Round),
+    progress: impl FnMut(&Round),
 ) -> Result<Prediction> {
+    let p = predict_on(&Solo, e, sc, designs, h, seed, opts, progress)?;
+    Ok(p.expect("the single process is rank 0"))
+}
+
+/// One rank's counts of a round (failing pairs, pairs, proposals,
+/// accepted, non-finite), as bytes for a gather.
+fn counts_message(pairs: [usize; 2], st: Stats) -> Vec<u8> {
+    let [fail, all] = pairs;
+    [
+        fail as u64,
+        all as u64,
+        st.proposals,
+        st.accepted,
+        st.nonfinite,
+    ]
+    .iter()
+    .flat_map(|k| k.to_le_bytes())
+    .collect()
+}
+
+/// Every rank's [`counts_message`] summed (exactly: integers).
+fn merge_counts(parts: &[Vec<u8>]) -> ([usize; 2], Stats) {
+    let (mut pairs, mut st) = ([0usize; 2], Stats::default());
+    for p in parts {
+        let k: Vec<u64> = p
+            .chunks_exact(8)
+            .map(|c| u64::from_le_bytes(c.try_into().expect("8 bytes")))
+            .collect();
+        pairs[0] += k[0] as usize;
+        pairs[1] += k[1] as usize;
+        st.add(Stats {
+            proposals: k[2],
+            accepted: k[3],
+            nonfinite: k[4],
+        });
+    }
+    (pairs, st)
+}
+
+/// [`predict`] across the ranks of `comm`: the failure chains are split by
+/// index ([`dist::shard`]), each rank advancing its block with the Philox
+/// draws of the chains' global indices ([`Engine::advance_block`]); every
+/// round rank 0 gathers the block's costs, log-densities and counts in
+/// chain order and computes the round's figures as a single process does.
+/// Each round's work on a rank is one [`dist::step`], so a rank that fails
+/// stops every rank at the end of the round.
+/// Rank 0 receives the whole [`Prediction`], bit for bit the single-process
+/// one (timings aside), and alone calls `progress`; the others receive
+/// `None`. A collective.
+#[allow(clippy::too_many_arguments)]
+pub fn predict_on(
+    comm: &dyn Comm,
+    e: &dyn Engine,
+    sc: &dyn Scenario,
+    designs: &[f64],
+    h: &Hyper,
+    seed: u64,
+    opts: Options,
+    mut progress: impl FnMut(&Round),
+) -> Result<Option<Prediction>> {
     let d = sc.spec().exogenous_dim();
-    let mut chains = Chains::new(initial_failures(sc, h.failures, seed), d);
+    let block = dist::shard(h.failures, comm.rank(), comm.size());
+    let first = block.start;
+    let mut chains = Chains::new(initial_block(sc, block, seed), d);
     let mut rounds = Vec::with_capacity(h.rounds);
     let mut stats = Stats::default();
     let mut traces = Vec::new();
@@ -154,26 +242,35 @@ pub fn predict(
             step_offset: r * h.steps,
         };
         let start = Instant::now();
-        let mut st = Stats::default();
-        if opts.traces {
-            for k in 0..h.steps {
-                phase.steps = 1;
-                phase.step_offset = r * h.steps + k;
-                st.add(e.advance(sc, &phase, &mut chains)?);
-                traces.push(chains.x.clone());
+        let (st, cost, fail, pairs) = dist::step(comm, || {
+            let mut st = Stats::default();
+            if opts.traces {
+                for k in 0..h.steps {
+                    phase.steps = 1;
+                    phase.step_offset = r * h.steps + k;
+                    st.add(e.advance_block(sc, &phase, &mut chains, first)?);
+                    traces.push(chains.x.clone());
+                }
+            } else {
+                st = e.advance_block(sc, &phase, &mut chains, first)?;
             }
-        } else {
-            st = e.advance(sc, &phase, &mut chains)?;
-        }
+            if i == h.rounds.div_ceil(2) {
+                dist::inject_fault(comm, "predict")?;
+            }
+            let (cost, fail, pairs) = costs_counted(e, sc, designs, &chains.x, h.threshold)?;
+            Ok((st, cost, fail, pairs))
+        })?;
         let seconds = start.elapsed().as_secs_f64();
+        // Rank 0 folds the per-chain figures in chain order, as one process.
+        let counts = comm.gather_bytes(&counts_message([fail, pairs], st));
+        let cost = dist::gather_f64_pieces(comm, &cost, dist::PIECE);
+        let logp = dist::gather_f64_pieces(comm, &chains.logp, dist::PIECE);
+        let (Some(counts), Some(cost), Some(logp)) = (counts, cost, logp) else {
+            continue;
+        };
+        let ([fail, pairs], st) = merge_counts(&counts);
         stats.add(st);
-        let (cost, frac) = costs(e, sc, designs, &chains.x, h.threshold)?;
-        let finite: Vec<f64> = chains
-            .logp
-            .iter()
-            .copied()
-            .filter(|x| x.is_finite())
-            .collect();
+        let finite: Vec<f64> = logp.iter().copied().filter(|x| x.is_finite()).collect();
         let round = Round {
             round: i,
             tau: t,
@@ -182,18 +279,29 @@ pub fn predict(
             nonfinite: st.nonfinite,
             mean_logp: finite.iter().sum::<f64>() / finite.len().max(1) as f64,
             mean_cost: cost.iter().sum::<f64>() / cost.len().max(1) as f64,
-            failure_fraction: frac,
+            failure_fraction: fail as f64 / pairs.max(1) as f64,
             seconds,
         };
         progress(&round);
         rounds.push(round);
     }
-    let (cost, _) = costs(e, sc, designs, &chains.x, h.threshold)?;
-    Ok(Prediction {
-        failures: chains.x,
+    let cost = dist::step(comm, || {
+        Ok(costs_counted(e, sc, designs, &chains.x, h.threshold)?.0)
+    })?;
+    let cost = dist::gather_f64_pieces(comm, &cost, dist::PIECE);
+    let failures = dist::gather_f64_pieces(comm, &chains.x, dist::PIECE);
+    let traces: Vec<Option<Vec<f64>>> = traces
+        .iter()
+        .map(|t| dist::gather_f64_pieces(comm, t, dist::PIECE))
+        .collect();
+    let (Some(cost), Some(failures)) = (cost, failures) else {
+        return Ok(None);
+    };
+    Ok(Some(Prediction {
+        failures,
         cost,
         rounds,
         stats,
-        traces,
-    })
+        traces: traces.into_iter().flatten().collect(),
+    }))
 }

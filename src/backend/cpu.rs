@@ -37,6 +37,15 @@ impl Engine for Cpu {
     fn advance(&self, sc: &dyn Scenario, phase: &Phase, chains: &mut Chains) -> Result<Stats> {
         host_phase(self, sc, phase, chains)
     }
+    fn advance_block(
+        &self,
+        sc: &dyn Scenario,
+        phase: &Phase,
+        chains: &mut Chains,
+        first: usize,
+    ) -> Result<Stats> {
+        host_phase_block(self, sc, phase, chains, first)
+    }
 }
 
 /// A sampler phase run by the CPU's sampler code ([`sample::refresh`], then
@@ -49,6 +58,18 @@ pub fn host_phase(
     sc: &dyn Scenario,
     phase: &Phase,
     chains: &mut Chains,
+) -> Result<Stats> {
+    host_phase_block(engine, sc, phase, chains, 0)
+}
+
+/// [`host_phase`] for chains `first..first + chains.n` of a larger
+/// population ([`Engine::advance_block`]).
+pub fn host_phase_block(
+    engine: &dyn Evaluate,
+    sc: &dyn Scenario,
+    phase: &Phase,
+    chains: &mut Chains,
+    first: usize,
 ) -> Result<Stats> {
     let target = Potential {
         scenario: sc,
@@ -70,7 +91,7 @@ pub fn host_phase(
         step_offset: phase.step_offset,
         propose,
         accept,
-        chain_offset: 0,
+        chain_offset: first,
     };
     sample::run(&target, chains, &cfg)
 }

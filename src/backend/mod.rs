@@ -68,6 +68,28 @@ pub trait Engine: Evaluate {
     /// Advances every chain `phase.steps` steps; ℓ and ∇ℓ are recomputed at
     /// the start (the counterpart changed) and left valid at the end.
     fn advance(&self, sc: &dyn Scenario, phase: &Phase, chains: &mut Chains) -> Result<Stats>;
+    /// [`Engine::advance`] for chains `first..first + chains.n` of a larger
+    /// population (one rank's share of a population split across ranks):
+    /// chain c of the block draws its proposals and accept/reject uniforms
+    /// as chain `first + c`, so the block advances exactly as it would
+    /// inside the whole population. Engines that cannot place a block
+    /// refuse `first > 0`.
+    fn advance_block(
+        &self,
+        sc: &dyn Scenario,
+        phase: &Phase,
+        chains: &mut Chains,
+        first: usize,
+    ) -> Result<Stats> {
+        if first == 0 {
+            return self.advance(sc, phase, chains);
+        }
+        Err(crate::Error::runtime(format!(
+            "{}: cannot advance a block of chains from chain {first} (a population split \
+             across ranks)",
+            self.info().kind
+        )))
+    }
     /// Device bytes a sampler phase of `population` chains of `role` against
     /// `counterpart` members needs, checked against the device's limits
     /// before a run starts: `Ok(None)` where memory is not a constraint (the

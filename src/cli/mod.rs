@@ -134,11 +134,8 @@ pub fn main() -> i32 {
         Command::Posterior(a) => posterior::run(a),
         Command::Score(a) => score::run(a),
     };
-    match res {
-        Ok(()) => 0,
-        Err(e) => {
-            eprintln!("error: {e}");
-            e.exit_code()
-        }
-    }
+    // One process: the error printed, its exit code. Several ranks: bad
+    // input found on every rank before the work is printed once by rank 0;
+    // any other error aborts the whole job naming the rank (dist::report).
+    crate::dist::report(crate::dist::world(), res)
 }

@@ -7,7 +7,12 @@
 //! `rounds.csv`, `manifest.json`, and with `--traces` the per-step states at
 //! half precision (`traces.f16` + `traces.json`, with the rounding error it
 //! introduced, measured).
+//!
+//! Under `mpirun -n R` (or `srun`) the failure chains are split across the
+//! ranks by index and rank 0 alone writes the folder, with the same bytes
+//! as a single process (timings aside); docs/cluster.md.
 
+use crate::dist::Comm;
 use crate::error::{Error, Result};
 use crate::predict::{self, Options, Prediction};
 use crate::report::{OutDir, csv};
@@ -73,8 +78,28 @@ pub fn read_designs(path: &Path, sc: &dyn Scenario, all: bool) -> Result<(Vec<f6
     Ok((values[r * d..(r + 1) * d].to_vec(), 1))
 }
 
-/// Runs the command.
+/// Runs the command, across the ranks of the MPI world when started by an
+/// MPI launcher ([`crate::dist::world`]).
 pub fn run(args: &PredictArgs) -> Result<()> {
+    run_on(crate::dist::world(), args)
+}
+
+/// What the checks before the work give a rank.
+struct Prepared {
+    resolved: crate::cli::common::Resolved,
+    hyper: crate::config::Hyper,
+    designs: Vec<f64>,
+    n_designs: usize,
+    engine: Box<dyn crate::backend::Engine>,
+    memory: Option<u64>,
+    out: Option<OutDir>,
+}
+
+/// Every check of the flags and files, on every rank; rank 0 alone
+/// prepares the output folder. The device memory is checked for this
+/// rank's block of the failures; the figure recorded is the whole
+/// population's, as a single process records it.
+fn prepare(comm: &dyn Comm, args: &PredictArgs) -> Result<Prepared> {
     let resolved = args.common.resolve(&args.system)?;
     let sc = resolved.scenario.as_ref();
     let mut h = resolved.hyper.clone();
@@ -113,12 +138,49 @@ pub fn run(args: &PredictArgs) -> Result<()> {
         engine.as_ref(),
     )
     .check()?;
-    let memory = engine.check_memory(sc, Role::Exogenous, h.failures, n_designs)?;
-    let out = OutDir::prepare(&args.out, args.overwrite)?;
+    let block = crate::dist::shard(h.failures, comm.rank(), comm.size()).len();
+    let mut memory = engine.check_memory(sc, Role::Exogenous, block, n_designs)?;
+    if comm.size() > 1 {
+        memory = engine
+            .check_memory(sc, Role::Exogenous, h.failures, n_designs)
+            .unwrap_or(memory);
+    }
+    let out = if crate::dist::is_root(comm) {
+        Some(OutDir::prepare(&args.out, args.overwrite)?)
+    } else {
+        None
+    };
+    Ok(Prepared {
+        resolved,
+        hyper: h,
+        designs,
+        n_designs,
+        engine,
+        memory,
+        out,
+    })
+}
+
+/// Runs the command on the ranks of `comm`: the failure chains are split
+/// across them ([`predict::predict_on`]) and rank 0 alone writes the folder
+/// and prints; the files do not depend on the number of ranks.
+pub fn run_on(comm: &dyn Comm, args: &PredictArgs) -> Result<()> {
+    let Prepared {
+        resolved,
+        hyper: h,
+        designs,
+        n_designs,
+        engine,
+        memory,
+        out,
+    } = crate::dist::agree(comm, prepare(comm, args))?;
+    crate::dist::same_on_every_rank(comm, "the engine (--backend)", &engine.info().kind)?;
+    let sc = resolved.scenario.as_ref();
     let start = Instant::now();
     let quiet = !std::io::IsTerminal::is_terminal(&std::io::stderr());
     let result = args.common.with_pool(|| {
-        predict::predict(
+        predict::predict_on(
+            comm,
             engine.as_ref(),
             sc,
             &designs,
@@ -137,6 +199,9 @@ pub fn run(args: &PredictArgs) -> Result<()> {
             },
         )
     })??;
+    let (Some(result), Some(out)) = (result, out) else {
+        return Ok(());
+    };
     let seconds = start.elapsed().as_secs_f64();
     write_results(&out, sc, &result)?;
     let traces = if args.traces {

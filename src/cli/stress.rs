@@ -12,10 +12,15 @@
 //! - `histogram.svg`: the cost histogram with the threshold J* marked;
 //! - `manifest.json` (= `stress.json`), `designs.csv` and `failures.csv` (= `worst.csv`) in
 //!   the layout of a `failmode run` folder, so `explain` and `plot` read it.
+//!
+//! Under `mpirun -n R` (or `srun`) the samples are split across the ranks
+//! by index and rank 0 alone writes the folder, with the same bytes as a
+//! single process (timings aside); docs/cluster.md.
 
 use super::common::Common;
-use crate::algo::compare::stress::{prior_sample, stress_costs, worst_indices};
+use crate::algo::compare::stress::{prior_sample, stress_costs_on, worst_indices};
 use crate::algo::metrics::{PERCENTILE_NAMES, summarize};
+use crate::dist::{Comm, is_root};
 use crate::error::{Error, Result};
 use crate::report::OutDir;
 use crate::report::csv::{self, fmt_num, json_num};
@@ -87,8 +92,25 @@ pub fn host_memory(args: &StressArgs, dim: usize) -> crate::budget::Estimate {
         )
 }
 
-/// Runs the stress test.
+/// Runs the stress test, across the ranks of the MPI world when started by
+/// an MPI launcher ([`crate::dist::world`]).
 pub fn run(args: &StressArgs) -> Result<()> {
+    run_on(crate::dist::world(), args)
+}
+
+/// What the checks before the work give a rank: the system, the design,
+/// the engine and, on rank 0, the output folder.
+struct Prepared {
+    resolved: crate::cli::common::Resolved,
+    theta: Vec<f64>,
+    row: usize,
+    engine: Box<dyn crate::backend::Engine>,
+    out: Option<OutDir>,
+}
+
+/// Every check of the flags and files, on every rank; rank 0 alone
+/// prepares the output folder.
+fn prepare(comm: &dyn Comm, args: &StressArgs) -> Result<Prepared> {
     if args.samples == 0 {
         return Err(Error::input("--samples 0: must be positive"));
     }
@@ -106,11 +128,39 @@ pub fn run(args: &StressArgs) -> Result<()> {
     let (theta, row) = read_design(sc, &args.design, args.row)?;
     let engine = r.engine(&args.engine)?;
     host_memory(args, sc.spec().exogenous_dim()).check()?;
-    let out = OutDir::prepare(&args.out, args.overwrite)?;
+    let out = if is_root(comm) {
+        Some(OutDir::prepare(&args.out, args.overwrite)?)
+    } else {
+        None
+    };
+    Ok(Prepared {
+        resolved: r,
+        theta,
+        row,
+        engine,
+        out,
+    })
+}
+
+/// Runs the stress test on the ranks of `comm`: each rank evaluates its
+/// share of the samples; rank 0 gathers the costs in sample order, computes
+/// every statistic from them as a single process does, writes the folder
+/// and prints. The files do not depend on the number of ranks.
+pub fn run_on(comm: &dyn Comm, args: &StressArgs) -> Result<()> {
+    let Prepared {
+        resolved: r,
+        theta,
+        row,
+        engine,
+        out,
+    } = crate::dist::agree(comm, prepare(comm, args))?;
+    crate::dist::same_on_every_rank(comm, "the engine (--backend)", &engine.info().kind)?;
+    let sc = r.scenario.as_ref();
     let threshold = r.hyper.threshold;
     let seed = args.common.seed;
-    let bar = if std::io::stderr().is_terminal() {
-        let b = indicatif::ProgressBar::new(args.samples as u64);
+    let mine = crate::dist::shard(args.samples, comm.rank(), comm.size()).len();
+    let bar = if is_root(comm) && std::io::stderr().is_terminal() {
+        let b = indicatif::ProgressBar::new(mine as u64);
         b.set_style(
             indicatif::ProgressStyle::with_template("stress [{bar:30}] {pos}/{len} eta {eta}")
                 .expect("valid template")
@@ -121,22 +171,28 @@ pub fn run(args: &StressArgs) -> Result<()> {
         None
     };
     let t0 = std::time::Instant::now();
-    let (costs, threads) = args.common.with_pool(|| -> Result<(Vec<f64>, usize)> {
-        let c = stress_costs(
-            sc,
-            engine.as_ref(),
-            &theta,
-            seed,
-            args.samples,
-            args.chunk,
-            |d| {
-                if let Some(b) = &bar {
-                    b.set_position(d as u64);
-                }
-            },
-        )?;
-        Ok((c, rayon::current_num_threads()))
-    })??;
+    let (costs, threads) = args
+        .common
+        .with_pool(|| -> Result<(Option<Vec<f64>>, usize)> {
+            let c = stress_costs_on(
+                comm,
+                sc,
+                engine.as_ref(),
+                &theta,
+                seed,
+                args.samples,
+                args.chunk,
+                |d| {
+                    if let Some(b) = &bar {
+                        b.set_position(d as u64);
+                    }
+                },
+            )?;
+            Ok((c, rayon::current_num_threads()))
+        })??;
+    let (Some(costs), Some(out)) = (costs, out) else {
+        return Ok(());
+    };
     let seconds = t0.elapsed().as_secs_f64();
     if let Some(b) = &bar {
         b.finish_and_clear();

@@ -20,8 +20,13 @@
 #[cfg(feature = "mpi")]
 pub mod mpi;
 
+mod fail;
 mod local;
 
+pub use fail::{
+    Fault, FaultKind, PANIC_CODE, agree, inject_fault, install_panic_hook, report,
+    same_on_every_rank, set_fault, step,
+};
 pub use local::LocalRanks;
 
 use std::ops::Range;
@@ -115,6 +120,17 @@ pub fn world() -> &'static dyn Comm {
     &Solo
 }
 
+/// The MPI world when this process has already initialised it (through
+/// [`world`]), `None` otherwise; never initialises MPI. For code, such as a
+/// panic hook, that must not start MPI itself.
+pub fn current() -> Option<&'static dyn Comm> {
+    #[cfg(feature = "mpi")]
+    if let Some(w) = mpi::initialised() {
+        return Some(w);
+    }
+    None
+}
+
 /// Ends MPI cleanly when this process started it (a no-op otherwise). The
 /// binary calls it once, after the command has finished on every rank.
 pub fn finalize() {
@@ -155,6 +171,50 @@ pub fn broadcast_f64(comm: &dyn Comm, root: &[f64]) -> Vec<f64> {
     bytes_to_f64s(&comm.broadcast_bytes(&f64s_to_bytes(root)))
 }
 
+/// The most values one rank sends in one message of [`gather_f64_pieces`]:
+/// 2²⁶ (512 MiB), well under MPI's limit of 2³¹ − 1 bytes per message.
+pub const PIECE: usize = 1 << 26;
+
+/// [`gather_f64`] for vectors of any length (a stress test's 10⁹ costs):
+/// every rank sends its values in pieces of at most `piece` values, as many
+/// rounds as the longest rank needs, and rank 0 places them, bit for bit,
+/// in one vector in rank order (no second copy of the whole).
+pub fn gather_f64_pieces(comm: &dyn Comm, mine: &[f64], piece: usize) -> Option<Vec<f64>> {
+    assert!(piece > 0, "gather_f64_pieces: piece 0");
+    let lens: Vec<usize> = comm
+        .all_gather_bytes(&(mine.len() as u64).to_le_bytes())
+        .iter()
+        .map(|b| u64::from_le_bytes(b[..8].try_into().expect("8 bytes")) as usize)
+        .collect();
+    let rounds = lens.iter().map(|l| l.div_ceil(piece)).max().unwrap_or(0);
+    let starts: Vec<usize> = lens
+        .iter()
+        .scan(0, |at, &l| {
+            let s = *at;
+            *at += l;
+            Some(s)
+        })
+        .collect();
+    let mut all = if is_root(comm) {
+        vec![0.0; lens.iter().sum()]
+    } else {
+        Vec::new()
+    };
+    for k in 0..rounds {
+        let lo = (k * piece).min(mine.len());
+        let hi = ((k + 1) * piece).min(mine.len());
+        if let Some(got) = comm.gather_bytes(&f64s_to_bytes(&mine[lo..hi])) {
+            for (r, b) in got.iter().enumerate() {
+                let at = starts[r] + k * piece;
+                for (x, c) in all[at..at + b.len() / 8].iter_mut().zip(b.chunks_exact(8)) {
+                    *x = f64::from_le_bytes(c.try_into().expect("8 bytes"));
+                }
+            }
+        }
+    }
+    is_root(comm).then_some(all)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -187,6 +247,22 @@ mod tests {
             assert_eq!(all, &vec![0.5, 1.5, 1.5, 2.5, 2.5, 2.5]);
             assert_eq!(root.is_some(), r == 0);
             assert_eq!(b, &vec![7.0]);
+        }
+    }
+
+    #[test]
+    fn gathers_in_pieces_match_one_gather() {
+        let n = 23;
+        let all: Vec<f64> = (0..n).map(|i| (i as f64).sin()).collect();
+        for size in 1..=4 {
+            for piece in [1, 2, 5, 100] {
+                let out = LocalRanks::run(size, |c| {
+                    let mine = &all[shard(n, c.rank(), c.size())];
+                    gather_f64_pieces(c, mine, piece)
+                });
+                assert_eq!(out[0].as_deref(), Some(&all[..]));
+                assert!(out[1..].iter().all(Option::is_none));
+            }
         }
     }
 }

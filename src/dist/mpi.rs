@@ -64,6 +64,11 @@ pub fn world() -> &'static MpiWorld {
     })
 }
 
+/// The world if [`world`] has initialised it already.
+pub fn initialised() -> Option<&'static MpiWorld> {
+    WORLD.get()
+}
+
 /// Finalises MPI if this process initialised it: call once, at the end of
 /// `main`, after the last collective. Every rank must call it.
 pub fn finalize() {

@@ -4,13 +4,19 @@
 //! sweep on such a test set beside the failures its method predicted.
 //!
 //! Sample i is drawn from Philox stream `Prior`, chain = i, so it is the same
-//! whatever the chunking or the thread count, and the same for every method
-//! of a seed. Samples are evaluated in chunks, so only the costs (8 bytes
-//! each) are held for the whole test.
+//! whatever the chunking, the thread count or the number of ranks, and the
+//! same for every method of a seed. Samples are evaluated in chunks, so only
+//! the costs (8 bytes each) are held for the whole test. Across ranks
+//! ([`stress_costs_on`]) each rank evaluates its contiguous block of the
+//! indices and rank 0 gathers the costs in index order, so every statistic
+//! computed from them there (counts, the exact percentiles of the sorted
+//! costs, the worst samples, the Wilson interval) is the single-process
+//! one, bit for bit.
 
 use super::Job;
 use crate::backend::Engine;
 use crate::config::Algo;
+use crate::dist::{self, Comm};
 use crate::error::Result;
 use crate::rng::{Philox, Stream};
 use crate::scenario::{Scenario, Wrt};
@@ -33,19 +39,72 @@ pub fn stress_costs(
     seed: u64,
     n: usize,
     chunk: usize,
+    progress: impl FnMut(usize),
+) -> Result<Vec<f64>> {
+    stress_costs_range(sc, engine, theta, seed, 0..n, chunk, progress)
+}
+
+/// [`stress_costs`] across the ranks of `comm`: each rank evaluates its
+/// [`dist::shard`] of the sample indices `0..n`, one chunk per
+/// [`dist::step`], so a rank that fails stops every rank within a chunk
+/// (`progress` counts the samples this rank has done). Rank 0 receives all
+/// `n` costs in index order, bit for bit the single-process vector; the
+/// other ranks receive `None`. A collective.
+#[allow(clippy::too_many_arguments)]
+pub fn stress_costs_on(
+    comm: &dyn Comm,
+    sc: &dyn Scenario,
+    engine: &dyn Engine,
+    theta: &[f64],
+    seed: u64,
+    n: usize,
+    chunk: usize,
+    mut progress: impl FnMut(usize),
+) -> Result<Option<Vec<f64>>> {
+    let chunk = chunk.max(1);
+    let mine = dist::shard(n, comm.rank(), comm.size());
+    // Rank 0's block is the longest: every rank takes as many steps.
+    let steps = dist::shard(n, 0, comm.size()).len().div_ceil(chunk);
+    let mut costs = Vec::with_capacity(mine.len());
+    for k in 0..steps {
+        let lo = (mine.start + k * chunk).min(mine.end);
+        let hi = (lo + chunk).min(mine.end);
+        let part = dist::step(comm, || {
+            if k == steps / 2 {
+                dist::inject_fault(comm, "stress")?;
+            }
+            stress_costs_range(sc, engine, theta, seed, lo..hi, chunk, |_| {})
+        })?;
+        costs.extend_from_slice(&part);
+        progress(costs.len());
+    }
+    Ok(dist::gather_f64_pieces(comm, &costs, dist::PIECE))
+}
+
+/// Costs of one design over the prior samples with indices in `range`, in
+/// chunks of `chunk`; `progress(done)` counts from the start of the range.
+fn stress_costs_range(
+    sc: &dyn Scenario,
+    engine: &dyn Engine,
+    theta: &[f64],
+    seed: u64,
+    range: std::ops::Range<usize>,
+    chunk: usize,
     mut progress: impl FnMut(usize),
 ) -> Result<Vec<f64>> {
     let dp = sc.spec().exogenous_dim();
+    let n = range.len();
     let mut costs = Vec::with_capacity(n);
-    let mut phis = vec![0.0; chunk * dp.max(1)];
+    let mut phis = vec![0.0; chunk.min(n.max(1)) * dp.max(1)];
     let mut start = 0;
     while start < n {
         let m = chunk.min(n - start);
         let buf = &mut phis[..m * dp];
+        let first = range.start + start;
         if dp > 0 {
             buf.par_chunks_mut(dp)
                 .enumerate()
-                .for_each(|(k, out)| prior_sample(sc, seed, start + k, out));
+                .for_each(|(k, out)| prior_sample(sc, seed, first + k, out));
         }
         let ev = engine.cost_matrix(sc, theta, buf, Wrt::None)?;
         if dp == 0 {

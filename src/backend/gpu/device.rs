@@ -5,6 +5,11 @@
 //! * `gpu`: any adapter, software ones (lavapipe, llvmpipe) included; with
 //!   none, an error naming the backends that were searched.
 //!
+//! Under MPI each rank takes the adapter of its local rank among the
+//! machine's adapters of the best kind, so `mpirun -n 4` on a machine with
+//! four GPUs puts one rank on each; a rank that sees a single adapter
+//! takes it, and too few adapters for the ranks is an error (`per_rank`).
+//!
 //! The device is requested with the adapter's own limits, so large
 //! populations can use what the hardware offers; [`Gpu::limits`] is what
 //! memory checks compare against.
@@ -61,6 +66,40 @@ pub const LOOP_BOUND: u64 = 65_535;
 /// The backends searched, for messages.
 pub const SEARCHED: &str = "Vulkan, Metal and DX12 adapters (wgpu 30)";
 
+/// One GPU per rank: of the adapters of the best kind (the first of the
+/// sorted list, e.g. every discrete GPU), the one at `local_rank`, so the
+/// ranks on one machine spread over its GPUs. A single process (local rank
+/// 0) takes the best adapter, as always. Where a rank sees exactly one
+/// adapter it takes it (the launcher gave the rank its own GPU, as Slurm's
+/// `--gpus-per-task=1` does, or the ranks share the machine's one GPU).
+/// Where it sees several but fewer than its local rank needs, the ranks
+/// would have to share GPUs unevenly: an error saying how many ranks per
+/// machine fit.
+fn per_rank(adapters: Vec<wgpu::Adapter>, local_rank: usize) -> Result<Option<wgpu::Adapter>> {
+    let Some(first) = adapters.first() else {
+        return Ok(None);
+    };
+    let best = first.get_info().device_type;
+    let mut same: Vec<wgpu::Adapter> = adapters
+        .into_iter()
+        .filter(|a| a.get_info().device_type == best)
+        .collect();
+    let n = same.len();
+    if n == 1 {
+        return Ok(same.pop());
+    }
+    if local_rank < n {
+        return Ok(Some(same.swap_remove(local_rank)));
+    }
+    let names: Vec<String> = same.iter().map(|a| a.get_info().name).collect();
+    Err(Error::input(format!(
+        "--backend: local rank {local_rank} has no GPU of its own: this machine shows {n} \
+         {best:?} adapters ({}) to each rank, one per rank; start at most {n} ranks per \
+         machine (e.g. srun --ntasks-per-node={n} --gpus-per-task=1) or use --backend cpu",
+        names.join(", ")
+    )))
+}
+
 impl Gpu {
     /// Opens the best acceptable adapter; `Ok(None)` when there is none.
     pub fn open(want: Want) -> Result<Option<Gpu>> {
@@ -68,7 +107,7 @@ impl Gpu {
         let mut adapters = pollster::block_on(instance.enumerate_adapters(wgpu::Backends::all()));
         adapters.retain(|a| want == Want::Any || is_hardware(a.get_info().device_type));
         adapters.sort_by_key(|a| rank(a.get_info().device_type));
-        let Some(adapter) = adapters.into_iter().next() else {
+        let Some(adapter) = per_rank(adapters, crate::dist::world().local_rank())? else {
             return Ok(None);
         };
         let info = adapter.get_info();

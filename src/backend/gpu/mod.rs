@@ -87,6 +87,9 @@ pub struct GpuEngine {
     /// driver's loop bound (formation_chunk.wgsl), by kernel.
     windows: Arc<Mutex<HashMap<String, usize>>>,
     counters: Counters,
+    /// Global index of the first chain of the populations this engine
+    /// advances (0 but for a rank's block, [`Engine::advance_block`]).
+    chain_offset: usize,
 }
 
 impl GpuEngine {
@@ -113,6 +116,7 @@ impl GpuEngine {
             warned: AtomicBool::new(false),
             windows: Arc::default(),
             counters: Counters::default(),
+            chain_offset: 0,
         }
     }
 
@@ -127,6 +131,7 @@ impl GpuEngine {
             warned: AtomicBool::new(false),
             windows: self.windows.clone(),
             counters: Counters::default(),
+            chain_offset: 0,
         }
     }
 
@@ -412,9 +417,33 @@ impl Engine for GpuEngine {
             _ => Ok(None),
         }
     }
+    fn advance_block(
+        &self,
+        sc: &dyn Scenario,
+        phase: &Phase,
+        chains: &mut Chains,
+        first: usize,
+    ) -> Result<Stats> {
+        if first == self.chain_offset {
+            return self.advance(sc, phase, chains);
+        }
+        let mut block = self.bind(self.system.clone());
+        block.chain_offset = first;
+        let stats = block.advance(sc, phase, chains);
+        let (mine, theirs) = (&self.counters, &block.counters);
+        for (a, b) in [
+            (&mine.cost_matrices, &theirs.cost_matrices),
+            (&mine.fused_phases, &theirs.fused_phases),
+            (&mine.host_phases, &theirs.host_phases),
+            (&mine.cpu_fallbacks, &theirs.cpu_fallbacks),
+        ] {
+            a.fetch_add(b.load(Ordering::Relaxed), Ordering::Relaxed);
+        }
+        stats
+    }
     fn advance(&self, sc: &dyn Scenario, phase: &Phase, chains: &mut Chains) -> Result<Stats> {
         let Some(k) = self.kernels_for(sc)? else {
-            return Cpu.advance(sc, phase, chains);
+            return Cpu.advance_block(sc, phase, chains, self.chain_offset);
         };
         match k.fused_phase(self, sc, phase, chains) {
             Ok(Some(stats)) => {

@@ -106,6 +106,8 @@ impl GpuEngine {
         let params = SamplerParams {
             loop_n: loops[0],
             loop_l: loops[1],
+            chain_offset: u32::try_from(self.chain_offset)
+                .map_err(|_| Error::input("GPU: chain index over 2³² − 1"))?,
             ..sampler_params(phase, p, n_other)?
         };
         let ub = gpu.uniform("sampler params", &params);
@@ -159,6 +161,6 @@ impl GpuEngine {
         phase: &Phase,
         chains: &mut Chains,
     ) -> Result<Stats> {
-        crate::backend::cpu::host_phase(self, sc, phase, chains)
+        crate::backend::cpu::host_phase_block(self, sc, phase, chains, self.chain_offset)
     }
 }

@@ -1,0 +1,290 @@
+//! Sharded `stress` and `predict` give the single-process files whatever the
+//! number of ranks: R = 1…4 ranks as threads of this process
+//! (`dist::LocalRanks`, no MPI needed) run the commands' own code paths and
+//! their folders are compared byte for byte (timings aside) with the run on
+//! `dist::Solo`. The same through `mpirun` is tests/mpi_stress_predict.rs.
+
+use clap::Parser;
+use failmode::cli::{Cli, Command};
+use failmode::dist::{self, Comm, LocalRanks, Solo};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+fn temp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("failmode-dist-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A designs.csv of two prior designs of search-3v5, the second chosen.
+fn designs_csv(dir: &Path) -> PathBuf {
+    let sc = failmode::registry::build("search-3v5", &[]).unwrap();
+    let spec = sc.spec();
+    let th =
+        failmode::algo::radium::draw_prior(&spec.design_prior, 2, 3, failmode::rng::Stream::Prior)
+            .unwrap();
+    let d = spec.design_dim();
+    let mut s = format!("index,chosen,{}\n", spec.design_names.join(","));
+    for r in 0..2 {
+        let row: Vec<String> = th[r * d..(r + 1) * d]
+            .iter()
+            .map(|x| x.to_string())
+            .collect();
+        s.push_str(&format!("{r},{r},{}\n", row.join(",")));
+    }
+    let p = dir.join("designs.csv");
+    std::fs::write(&p, s).unwrap();
+    p
+}
+
+/// Every file of a folder, with the timings taken out: the `seconds` and
+/// `samples_per_second` fields of JSON files and the `seconds` column of
+/// rounds.csv.
+pub fn without_timings(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    let mut out = BTreeMap::new();
+    for e in std::fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        let name = p.file_name().unwrap().to_string_lossy().into_owned();
+        let bytes = std::fs::read(&p).unwrap();
+        let kept = if name.ends_with(".json") {
+            let mut v: serde_json::Value = serde_json::from_slice(&bytes).unwrap();
+            if let Some(o) = v.as_object_mut() {
+                o.remove("seconds");
+                o.remove("samples_per_second");
+            }
+            serde_json::to_vec_pretty(&v).unwrap()
+        } else if name == "rounds.csv" {
+            let text = String::from_utf8(bytes).unwrap();
+            let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+            let k = header.iter().position(|h| *h == "seconds").unwrap();
+            text.lines()
+                .map(|l| {
+                    let mut f: Vec<&str> = l.split(',').collect();
+                    f.remove(k);
+                    f.join(",") + "\n"
+                })
+                .collect::<String>()
+                .into_bytes()
+        } else {
+            bytes
+        };
+        out.insert(name, kept);
+    }
+    out
+}
+
+/// Runs a `failmode` command line on the ranks of `comm`.
+fn run_on(comm: &dyn Comm, line: &[String]) {
+    let cli = Cli::try_parse_from(line).unwrap();
+    match &cli.command {
+        Command::Stress(a) => failmode::cli::stress::run_on(comm, a).unwrap(),
+        Command::Predict(a) => failmode::cli::predict::run_on(comm, a).unwrap(),
+        other => panic!("not a sharded command: {other:?}"),
+    }
+}
+
+/// The command's folder on Solo and with R = 1…4 thread ranks: identical.
+fn same_bytes_for_every_rank_count(name: &str, line: impl Fn(&Path) -> Vec<String> + Sync) {
+    same_bytes_for_ranks(name, &[1, 2, 3, 4], line)
+}
+
+/// The command's folder on Solo and with each of `counts` thread ranks:
+/// identical.
+fn same_bytes_for_ranks(name: &str, counts: &[usize], line: impl Fn(&Path) -> Vec<String> + Sync) {
+    let dir = temp(name);
+    let solo = dir.join("solo");
+    run_on(&Solo, &line(&solo));
+    let want = without_timings(&solo);
+    assert!(want.len() >= 3, "{want:?}");
+    for &ranks in counts {
+        let out = dir.join(format!("ranks-{ranks}"));
+        LocalRanks::run(ranks, |c| run_on(c, &line(&out)));
+        let got = without_timings(&out);
+        assert_eq!(
+            got.keys().collect::<Vec<_>>(),
+            want.keys().collect::<Vec<_>>()
+        );
+        for (f, bytes) in &want {
+            assert!(got[f] == *bytes, "{name}: {f} differs with {ranks} ranks");
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn strings(xs: &[&str]) -> Vec<String> {
+    xs.iter().map(|s| s.to_string()).collect()
+}
+
+#[test]
+fn stress_files_do_not_depend_on_the_number_of_ranks() {
+    let dir = temp("stress-design");
+    let design = designs_csv(&dir);
+    same_bytes_for_every_rank_count("stress", |out| {
+        let mut l = strings(&[
+            "failmode",
+            "stress",
+            "search-3v5",
+            "--backend",
+            "cpu",
+            "--threads",
+            "1",
+            "--seed",
+            "4",
+            "--samples",
+            "203",
+            "--chunk",
+            "17",
+            "--worst",
+            "5",
+            "--design",
+        ]);
+        l.push(design.display().to_string());
+        l.push("--out".into());
+        l.push(out.display().to_string());
+        l
+    });
+}
+
+#[test]
+fn predict_files_do_not_depend_on_the_number_of_ranks() {
+    let dir = temp("predict-design");
+    let design = designs_csv(&dir);
+    same_bytes_for_every_rank_count("predict", |out| {
+        let mut l = strings(&[
+            "failmode",
+            "predict",
+            "search-3v5",
+            "--backend",
+            "cpu",
+            "--threads",
+            "1",
+            "--failures",
+            "11",
+            "--rounds",
+            "3",
+            "--steps",
+            "2",
+            "--all-designs",
+            "--traces",
+            "--design",
+        ]);
+        l.push(design.display().to_string());
+        l.push("--out".into());
+        l.push(out.display().to_string());
+        l
+    });
+}
+
+/// The GPU engine advances a rank's block of chains with the draws of their
+/// global indices (sampler.wgsl's chain offset): a GPU prediction split over
+/// 2 and 3 ranks, each with its own device, writes the single-process
+/// files. Skips without any adapter unless FAILMODE_REQUIRE_GPU=1.
+#[cfg(feature = "gpu")]
+#[test]
+fn gpu_predict_files_do_not_depend_on_the_number_of_ranks() {
+    use failmode::backend::gpu::{GpuEngine, device::Want};
+    if GpuEngine::open(Want::Any, false).unwrap().is_none() {
+        assert_ne!(
+            std::env::var("FAILMODE_REQUIRE_GPU").as_deref(),
+            Ok("1"),
+            "FAILMODE_REQUIRE_GPU=1 but no GPU adapter was found"
+        );
+        eprintln!("\n!!!!!!!! SKIP: no GPU adapter; GPU sharding test not run !!!!!!!!\n");
+        return;
+    }
+    let dir = temp("gpu-predict-design");
+    let design = designs_csv(&dir);
+    same_bytes_for_ranks("gpu-predict", &[2, 3], |out| {
+        let mut l = strings(&[
+            "failmode",
+            "predict",
+            "search-3v5",
+            "--backend",
+            "gpu",
+            "--failures",
+            "13",
+            "--rounds",
+            "2",
+            "--steps",
+            "3",
+            "--all-designs",
+            "--design",
+        ]);
+        l.push(design.display().to_string());
+        l.push("--out".into());
+        l.push(out.display().to_string());
+        l
+    });
+}
+
+#[test]
+fn stress_costs_on_ranks_are_the_single_process_costs_bit_for_bit() {
+    let sc = failmode::registry::build("power-14", &[]).unwrap();
+    let engine = failmode::backend::cpu::Cpu;
+    let spec = sc.spec();
+    let theta =
+        failmode::algo::radium::draw_prior(&spec.design_prior, 1, 9, failmode::rng::Stream::Prior)
+            .unwrap();
+    let n = 37;
+    let want = failmode::algo::compare::stress::stress_costs(
+        sc.as_ref(),
+        &engine,
+        &theta,
+        9,
+        n,
+        8,
+        |_| {},
+    )
+    .unwrap();
+    for ranks in 1..=4 {
+        let got = LocalRanks::run(ranks, |c| {
+            failmode::algo::compare::stress::stress_costs_on(
+                c,
+                sc.as_ref(),
+                &engine,
+                &theta,
+                9,
+                n,
+                5,
+                |_| {},
+            )
+            .unwrap()
+        });
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(got[0].as_ref().unwrap()), bits(&want), "{ranks} ranks");
+        assert!(got[1..].iter().all(Option::is_none));
+    }
+}
+
+#[test]
+fn bad_input_is_the_same_error_on_every_rank() {
+    let dir = temp("bad-input");
+    let design = designs_csv(&dir);
+    let out = dir.join("out");
+    let codes = LocalRanks::run(3, |c| {
+        let line = vec![
+            "failmode".to_string(),
+            "stress".into(),
+            "search-3v5".into(),
+            "--samples".into(),
+            "0".into(),
+            "--design".into(),
+            design.display().to_string(),
+            "--out".into(),
+            out.display().to_string(),
+        ];
+        let cli = Cli::try_parse_from(&line).unwrap();
+        let Command::Stress(a) = &cli.command else {
+            unreachable!()
+        };
+        let e = failmode::cli::stress::run_on(c, a).unwrap_err();
+        (e.exit_code(), e.to_string())
+    });
+    for (code, msg) in &codes {
+        assert_eq!(*code, 2);
+        assert!(msg.contains("--samples 0"), "{msg}");
+    }
+    assert!(!out.exists(), "no folder for bad input");
+    assert!(dist::is_root(&Solo));
+}
