@@ -97,8 +97,9 @@ struct Prepared {
 
 /// Every check of the flags and files, on every rank; rank 0 alone
 /// prepares the output folder. The device memory is checked for this
-/// rank's block of the failures; the figure recorded is the whole
-/// population's, as a single process records it.
+/// rank's block of the failures (host memory: rank 0 for the whole
+/// population it gathers); the figure recorded is the whole population's,
+/// as a single process records it.
 fn prepare(comm: &dyn Comm, args: &PredictArgs) -> Result<Prepared> {
     let resolved = args.common.resolve(&args.system)?;
     let sc = resolved.scenario.as_ref();
@@ -130,15 +131,20 @@ fn prepare(comm: &dyn Comm, args: &PredictArgs) -> Result<Prepared> {
     }
     let (designs, n_designs) = read_designs(&args.design, sc, args.all_designs)?;
     let engine = resolved.engine(&args.engine)?;
+    // Rank 0 gathers every chain (and trace); the others hold their block.
+    let block = crate::dist::shard(h.failures, comm.rank(), comm.size()).len();
+    let mut held = h.clone();
+    if !crate::dist::is_root(comm) {
+        held.failures = block;
+    }
     host_memory(
         args,
-        &h,
+        &held,
         sc.spec().exogenous_dim(),
         n_designs,
         engine.as_ref(),
     )
     .check()?;
-    let block = crate::dist::shard(h.failures, comm.rank(), comm.size()).len();
     let mut memory = engine.check_memory(sc, Role::Exogenous, block, n_designs)?;
     if comm.size() > 1 {
         memory = engine
@@ -173,7 +179,7 @@ pub fn run_on(comm: &dyn Comm, args: &PredictArgs) -> Result<()> {
         engine,
         memory,
         out,
-    } = crate::dist::agree(comm, prepare(comm, args))?;
+    } = crate::dist::step(comm, || prepare(comm, args))?;
     crate::dist::same_on_every_rank(comm, "the engine (--backend)", &engine.info().kind)?;
     let sc = resolved.scenario.as_ref();
     let start = Instant::now();

@@ -82,9 +82,15 @@ pub fn read_design(
 /// cost, kept and sorted once for the quantiles, and one chunk of prior
 /// samples with its costs.
 pub fn host_memory(args: &StressArgs, dim: usize) -> crate::budget::Estimate {
+    held_memory(args, args.samples, dim)
+}
+
+/// [`host_memory`] of a rank that holds the costs of `held` samples (rank
+/// 0 all of them, the others their block).
+fn held_memory(args: &StressArgs, held: usize, dim: usize) -> crate::budget::Estimate {
     use crate::budget::{Estimate, F64};
     Estimate::new()
-        .part("--samples", args.samples, &[args.samples as u64, 2, F64])
+        .part("--samples", held, &[held as u64, 2, F64])
         .part(
             "--chunk",
             args.chunk,
@@ -127,7 +133,12 @@ fn prepare(comm: &dyn Comm, args: &StressArgs) -> Result<Prepared> {
     }
     let (theta, row) = read_design(sc, &args.design, args.row)?;
     let engine = r.engine(&args.engine)?;
-    host_memory(args, sc.spec().exogenous_dim()).check()?;
+    let held = if is_root(comm) {
+        args.samples
+    } else {
+        crate::dist::shard(args.samples, comm.rank(), comm.size()).len()
+    };
+    held_memory(args, held, sc.spec().exogenous_dim()).check()?;
     let out = if is_root(comm) {
         Some(OutDir::prepare(&args.out, args.overwrite)?)
     } else {
@@ -153,7 +164,7 @@ pub fn run_on(comm: &dyn Comm, args: &StressArgs) -> Result<()> {
         row,
         engine,
         out,
-    } = crate::dist::agree(comm, prepare(comm, args))?;
+    } = crate::dist::step(comm, || prepare(comm, args))?;
     crate::dist::same_on_every_rank(comm, "the engine (--backend)", &engine.info().kind)?;
     let sc = r.scenario.as_ref();
     let threshold = r.hyper.threshold;

@@ -245,6 +245,9 @@ pub fn report(comm: &dyn Comm, outcome: Result<()>) -> i32 {
             if comm.rank() == 0 {
                 eprintln!("error: {e}");
             }
+            // No rank exits before rank 0 has printed: a launcher ends the
+            // job at the first process that exits with an error.
+            comm.barrier();
             e.exit_code()
         }
         Err(e) => comm.abort(

@@ -98,6 +98,13 @@ fn split(buf: &[u8], counts: &[i32]) -> Vec<Vec<u8>> {
     out
 }
 
+/// A receive buffer of `total` bytes, never empty: empty send and receive
+/// buffers share Rust's dangling address, which MPI takes for the same
+/// buffer passed twice (MPI_ERR_ARG) when every rank sends nothing.
+fn recv_buffer(total: usize) -> Vec<u8> {
+    vec![0u8; total.max(1)]
+}
+
 fn count_of(mine: &[u8]) -> i32 {
     i32::try_from(mine.len()).expect("one MPI message is limited to 2 GiB")
 }
@@ -130,7 +137,7 @@ impl Comm for MpiWorld {
             root.gather_into_root(&n, &mut counts[..]);
             let displs = displacements(&counts);
             let total: usize = counts.iter().map(|&c| c as usize).sum();
-            let mut buf = vec![0u8; total];
+            let mut buf = recv_buffer(total);
             {
                 let mut part = PartitionMut::new(&mut buf[..], &counts[..], &displs[..]);
                 root.gather_varcount_into_root(mine, &mut part);
@@ -150,7 +157,7 @@ impl Comm for MpiWorld {
         inner.world.all_gather_into(&n, &mut counts[..]);
         let displs = displacements(&counts);
         let total: usize = counts.iter().map(|&c| c as usize).sum();
-        let mut buf = vec![0u8; total];
+        let mut buf = recv_buffer(total);
         {
             let mut part = PartitionMut::new(&mut buf[..], &counts[..], &displs[..]);
             inner.world.all_gather_varcount_into(mine, &mut part);

@@ -85,11 +85,8 @@ fn per_rank(adapters: Vec<wgpu::Adapter>, local_rank: usize) -> Result<Option<wg
         .filter(|a| a.get_info().device_type == best)
         .collect();
     let n = same.len();
-    if n == 1 {
-        return Ok(same.pop());
-    }
-    if local_rank < n {
-        return Ok(Some(same.swap_remove(local_rank)));
+    if let Some(k) = adapter_of_rank(n, local_rank) {
+        return Ok(Some(same.swap_remove(k)));
     }
     let names: Vec<String> = same.iter().map(|a| a.get_info().name).collect();
     Err(Error::input(format!(
@@ -98,6 +95,16 @@ fn per_rank(adapters: Vec<wgpu::Adapter>, local_rank: usize) -> Result<Option<wg
          machine (e.g. srun --ntasks-per-node={n} --gpus-per-task=1) or use --backend cpu",
         names.join(", ")
     )))
+}
+
+/// Which of `n ≥ 1` adapters local rank `local_rank` takes ([`per_rank`]):
+/// its own, or the only one; `None` where it has none of its own.
+fn adapter_of_rank(n: usize, local_rank: usize) -> Option<usize> {
+    match n {
+        1 => Some(0),
+        _ if local_rank < n => Some(local_rank),
+        _ => None,
+    }
 }
 
 impl Gpu {
@@ -163,5 +170,22 @@ impl Gpu {
     /// Whether the adapter is a software one.
     pub fn is_software(&self) -> bool {
         !is_hardware(self.info.device_type)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::adapter_of_rank;
+
+    #[test]
+    fn each_local_rank_takes_its_own_adapter_or_the_only_one() {
+        // Four GPUs, four ranks on the machine: one each.
+        let four: Vec<_> = (0..4).map(|r| adapter_of_rank(4, r)).collect();
+        assert_eq!(four, vec![Some(0), Some(1), Some(2), Some(3)]);
+        // One visible adapter (bound by the launcher, or shared): taken.
+        assert_eq!(adapter_of_rank(1, 0), Some(0));
+        assert_eq!(adapter_of_rank(1, 5), Some(0));
+        // Two GPUs and a third local rank: none of its own.
+        assert_eq!(adapter_of_rank(2, 2), None);
     }
 }
