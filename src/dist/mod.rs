@@ -4,7 +4,7 @@
 //! A command that splits its work across ranks (`mpirun -n R failmode …`)
 //! asks [`world`] for a [`Comm`]: the single-process [`Solo`] when failmode
 //! was built without the `mpi` feature or started without an MPI launcher,
-//! the MPI world otherwise ([`mpi`], behind the `mpi` feature). Tests of the
+//! the MPI world otherwise (`dist::mpi`, behind the `mpi` feature). Tests of the
 //! sharding logic run R ranks as threads of one process with [`LocalRanks`],
 //! so the byte-identity of a sharded result with the single-process one is
 //! checked without MPI.
