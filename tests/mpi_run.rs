@@ -4,8 +4,9 @@
 //!
 //! * `run` with its failure population split over 2 and 3 ranks (uneven
 //!   shards: 7 failure chains), RADIUM and the baselines;
-//! * a `run` under 3 ranks killed after a checkpoint (`mpirun` sent SIGTERM,
-//!   as a batch scheduler ends a job), resumed with `--resume` under 2 ranks;
+//! * a `run` under 3 ranks whose rank 1 is killed right after the first
+//!   checkpoint (the `dist::inject_fault` hook, so the interruption falls
+//!   at the same round on any machine), resumed with `--resume` under 2 ranks;
 //! * `compare` over two systems, its grid handed out across 2 and 3 ranks.
 //!
 //! Built only with the `mpi` feature, and it needs `mpirun` (Open MPI) on
@@ -16,9 +17,8 @@
 
 use failmode::report::manifest::{Extra, Manifest, Timings};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Command, Output};
 use std::sync::Mutex;
-use std::time::{Duration, Instant};
 
 const BIN: &str = env!("CARGO_BIN_EXE_failmode");
 
@@ -181,7 +181,7 @@ fn baselines_under_mpi_ranks_write_the_single_process_files() {
     let _ = std::fs::remove_dir_all(&tmp);
 }
 
-/// Long enough (many rounds) to be killed between checkpoints.
+/// Many rounds, checkpointed after every one: a run to interrupt.
 const LONG: &[&str] = &[
     "run",
     "search-3v5",
@@ -213,25 +213,6 @@ fn rounds_done(path: &Path) -> usize {
         .unwrap_or(0)
 }
 
-/// Waits until the checkpoint at `path` records at least one round while
-/// `child` still runs.
-fn wait_for_checkpoint(child: &mut Child, path: &Path) {
-    let start = Instant::now();
-    loop {
-        if rounds_done(path) >= 1 {
-            return;
-        }
-        if let Some(status) = child.try_wait().unwrap() {
-            panic!("the job ended ({status}) before its first checkpoint");
-        }
-        assert!(
-            start.elapsed() < Duration::from_secs(120),
-            "no checkpoint after 120 s"
-        );
-        std::thread::sleep(Duration::from_millis(10));
-    }
-}
-
 #[test]
 fn a_run_killed_under_3_ranks_resumes_under_2_to_the_single_process_files() {
     let _job = one_job();
@@ -239,23 +220,21 @@ fn a_run_killed_under_3_ranks_resumes_under_2_to_the_single_process_files() {
     let (whole, killed) = (tmp.join("solo"), tmp.join("killed"));
     ok(solo(&strs(&with_out(LONG, &whole))));
 
+    // Rank 1 is killed (SIGKILL, as the out-of-memory killer or a lost node
+    // ends a process) right after the first round's checkpoint: the test
+    // hook of `dist::inject_fault`, so the interruption falls at the same
+    // place whatever the machine's speed. `mpirun` then ends every rank.
     let mut job = mpirun(3, &strs(&with_out(LONG, &killed)));
-    let mut child = job
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
+    let out = job
+        .env("FAILMODE_FAULT_RANK", "1:kill")
+        .output()
         .expect("mpirun starts");
+    assert!(!out.status.success(), "the killed job reports failure");
     let ck = killed.join("checkpoint.json");
-    wait_for_checkpoint(&mut child, &ck);
-    // SIGTERM to mpirun ends every rank, as `scancel` ends a Slurm job.
-    // SAFETY: kill(2) on the id of a child this test started and has not reaped.
-    assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGTERM) }, 0);
-    let status = child.wait().unwrap();
-    assert!(!status.success(), "the killed job reports failure");
-    let done = rounds_done(&ck);
-    assert!(
-        (1..60).contains(&done),
-        "killed after {done} of 60 rounds: the run must be caught before its end"
+    assert_eq!(
+        rounds_done(&ck),
+        1,
+        "the checkpoint of round 1 is what the killed job leaves"
     );
     assert!(!killed.join("rounds.csv").exists());
 

@@ -534,6 +534,12 @@ pub fn run_schedule_on(
                     .save(&plan.path)
             })?;
         }
+        if i == 1 {
+            // The test hook of `dist::inject_fault` (inert unless set): a
+            // rank of a multi-rank run fails right after the first round's
+            // checkpoint, agreed as a step so no rank is left waiting.
+            crate::dist::step(comm, || crate::dist::inject_fault(comm, "run"))?;
+        }
         if stop {
             complete = false;
             break;
