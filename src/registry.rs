@@ -21,6 +21,7 @@ use crate::scenario::agv::Agv;
 use crate::scenario::ballistic::Ballistic;
 use crate::scenario::double_well::DoubleWell;
 use crate::scenario::formation::{self, Formation};
+use crate::scenario::grasp::{self, Grasp};
 use crate::scenario::manipulation::Manipulation;
 use crate::scenario::satellite::{Satellite, SatelliteScenario};
 use crate::scenario::search::{self, Search};
@@ -182,6 +183,20 @@ macro_rules! formation_entry {
     };
 }
 
+macro_rules! grasp_entry {
+    ($i:expr, $table:expr) => {
+        Entry {
+            name: grasp::PRESETS[$i].name,
+            constants: Grasp::constants,
+            build: |c| Ok(Box::new(Grasp::new(&grasp::PRESETS[$i], c)?)),
+            caps: Capabilities {
+                thesis_rollout: $table,
+                ..PLAIN
+            },
+        }
+    };
+}
+
 /// The built-in systems.
 pub fn entries() -> Vec<Entry> {
     vec![
@@ -271,6 +286,10 @@ pub fn entries() -> Vec<Entry> {
         power_entry!(2, None),
         formation_entry!(0, table_5_1(0.0326, 0.0543)),
         formation_entry!(1, table_5_1(0.628, 0.714)),
+        grasp_entry!(0, table_5_1(0.0045, 0.0049)),
+        grasp_entry!(1, table_5_1(0.0045, 0.0049)),
+        grasp_entry!(2, None),
+        grasp_entry!(3, None),
     ]
 }
 

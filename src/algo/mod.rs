@@ -12,6 +12,7 @@ pub mod metrics;
 pub mod options;
 pub mod outcome;
 pub mod populations;
+pub mod pretrain;
 pub mod radium;
 pub mod reinforce;
 pub mod run;

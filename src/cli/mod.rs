@@ -37,6 +37,7 @@ pub mod plot;
 pub mod posterior;
 pub mod powerflow;
 pub mod predict;
+pub mod pretrain;
 pub mod render;
 pub mod run;
 pub mod sample;
@@ -100,6 +101,8 @@ pub enum Command {
     Posterior(posterior::PosteriorArgs),
     /// Likelihood-ratio anomaly scores of points under a trained diagnosis flow.
     Score(score::ScoreArgs),
+    /// Train a vision policy's θ₀ (the grasp network by supervised learning).
+    Pretrain(pretrain::PretrainArgs),
 }
 
 /// Parses the command line, runs the subcommand and returns the exit code.
@@ -133,6 +136,7 @@ pub fn main() -> i32 {
         Command::Diagnose(a) => diagnose::run(a),
         Command::Posterior(a) => posterior::run(a),
         Command::Score(a) => score::run(a),
+        Command::Pretrain(a) => pretrain::run(a),
     };
     match res {
         Ok(()) => 0,

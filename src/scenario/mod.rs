@@ -16,6 +16,7 @@ pub mod ballistic;
 pub mod design_prior;
 pub mod double_well;
 pub mod formation;
+pub mod grasp;
 pub mod manipulation;
 pub mod satellite;
 pub mod search;

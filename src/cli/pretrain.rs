@@ -1,0 +1,272 @@
+//! `failmode pretrain TARGET --out DIR`: trains a vision policy's θ₀
+//! ([`crate::algo::pretrain`]) and writes `DIR/<network>.theta0.f32` (the
+//! format of [`crate::nn::weights`], ready to copy to `data/policies/`),
+//! `DIR/manifest.json` (command, seed, schedule, loss per epoch, time,
+//! machine, `complete`) and `DIR/checkpoint.bin` after every epoch.
+//! `--resume DIR` continues an interrupted run to the same bytes.
+//!
+//! TARGET `grasp` trains the network both grasp systems share; `highway`,
+//! `intersection` and `drone` (DAgger with privileged experts) are not yet
+//! available.
+
+use crate::algo::pretrain::checkpoint::{FILE_NAME, State};
+use crate::algo::pretrain::grasp::GraspTarget;
+use crate::algo::pretrain::{self, Hooks, Progress, Schedule, Target};
+use crate::error::{Error, Result};
+use crate::nn::weights;
+use crate::report::OutDir;
+use crate::report::compare::cpu_model;
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+/// The targets `pretrain` knows, in order.
+pub const TARGETS: [&str; 4] = ["highway", "intersection", "drone", "grasp"];
+
+/// Flags of `failmode pretrain`.
+#[derive(clap::Args, Debug)]
+pub struct PretrainArgs {
+    /// What to train: grasp (highway, intersection and drone are not yet available).
+    pub target: String,
+    /// Seed of the examples, the initial weights and the shuffles.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Output folder (required unless --resume).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Continue the interrupted run in this folder (give the same flags).
+    #[arg(long, value_name = "DIR")]
+    pub resume: Option<PathBuf>,
+    /// Replace the results in a non-empty --out folder.
+    #[arg(long)]
+    pub overwrite: bool,
+    /// Examples to train on (grasp default 4800).
+    #[arg(long)]
+    pub examples: Option<usize>,
+    /// Epochs (grasp default 100).
+    #[arg(long)]
+    pub epochs: Option<usize>,
+    /// Examples per minibatch (grasp default 32).
+    #[arg(long)]
+    pub batch: Option<usize>,
+    /// Adam's learning rate (grasp default 1e-3).
+    #[arg(long)]
+    pub lr: Option<f64>,
+    /// Train the quick presets' smaller network (16 × 16 images).
+    #[arg(long)]
+    pub quick: bool,
+    /// Stop after this many epochs of this session (checkpointed; --resume continues).
+    #[arg(long, value_name = "N")]
+    pub stop_after: Option<usize>,
+}
+
+/// The target and its schedule after the flags.
+fn resolve(a: &PretrainArgs) -> Result<(Box<dyn Target>, Schedule)> {
+    let (target, mut s): (Box<dyn Target>, Schedule) = match a.target.as_str() {
+        "grasp" => (Box::new(GraspTarget::new(a.quick)), GraspTarget::schedule()),
+        t if TARGETS.contains(&t) => {
+            return Err(Error::input(format!(
+                "pretrain {t}: not yet available (DAgger with the privileged expert of {t} is still to be written); available: grasp"
+            )));
+        }
+        t => {
+            return Err(Error::input(format!(
+                "pretrain: unknown target `{t}`; the targets are {}",
+                TARGETS.join(", ")
+            )));
+        }
+    };
+    if let Some(n) = a.examples {
+        s.examples = n;
+    }
+    if let Some(e) = a.epochs {
+        s.epochs_per_round = e;
+        s.final_epochs = 0;
+    }
+    if let Some(b) = a.batch {
+        s.batch = b;
+    }
+    if let Some(lr) = a.lr {
+        s.lr = lr;
+    }
+    s.check()?;
+    Ok((target, s))
+}
+
+/// The progress bar, the per-epoch lines and the files of every checkpoint.
+struct Writer<'a> {
+    out: &'a OutDir,
+    name: String,
+    manifest: serde_json::Value,
+    bar: Option<indicatif::ProgressBar>,
+    epochs: usize,
+    stop_after: Option<usize>,
+    session_epochs: usize,
+    last_epoch: usize,
+    interrupted: Arc<AtomicBool>,
+}
+
+impl Writer<'_> {
+    fn write_files(&self, s: &State, complete: bool) -> Result<()> {
+        self.out
+            .write(&format!("{}.theta0.f32", self.name), weights::encode(&s.theta))?;
+        let mut m = self.manifest.clone();
+        m["epochs_done"] = s.epochs_done.into();
+        m["rounds_started"] = (s.round + 1).into();
+        m["losses"] = s.losses.clone().into();
+        m["final_loss"] = s.last_loss().into();
+        m["training_seconds"] = s.seconds.into();
+        m["complete"] = complete.into();
+        let text = serde_json::to_string_pretty(&m).expect("a manifest serialises");
+        self.out.write("manifest.json", text + "\n")
+    }
+}
+
+impl Hooks for Writer<'_> {
+    fn collecting(&mut self, round: usize, done: usize, total: usize) {
+        if let Some(b) = &self.bar {
+            b.set_message(format!("round {round}: collecting {done}/{total}"));
+            b.tick();
+        }
+    }
+    fn step(&mut self, p: &Progress) {
+        if let Some(b) = &self.bar {
+            if b.length() != Some((p.epochs * p.steps) as u64) {
+                b.set_length((p.epochs * p.steps) as u64);
+            }
+            b.set_position((p.epoch * p.steps + p.step) as u64);
+            b.set_message(format!(
+                "epoch {}/{} loss {:.5}",
+                p.epoch + 1,
+                p.epochs,
+                p.loss
+            ));
+        }
+    }
+    fn checkpoint(&mut self, s: &State) -> Result<()> {
+        s.save(&self.out.file(FILE_NAME))?;
+        self.write_files(s, false)?;
+        if s.epochs_done > self.last_epoch {
+            self.last_epoch = s.epochs_done;
+            self.session_epochs += 1;
+            let line = format!(
+                "epoch {}/{}: loss {:.6} ({:.0} s fitting so far)",
+                s.epochs_done,
+                self.epochs,
+                s.last_loss(),
+                s.seconds
+            );
+            match &self.bar {
+                Some(b) => b.println(line),
+                None => outln!("{line}"),
+            }
+        }
+        Ok(())
+    }
+    fn stop(&mut self) -> bool {
+        self.interrupted.load(Ordering::SeqCst)
+            || self.stop_after.is_some_and(|n| self.session_epochs >= n)
+    }
+}
+
+/// Runs the command.
+pub fn run(a: &PretrainArgs) -> Result<()> {
+    let (target, schedule) = resolve(a)?;
+    let config = serde_json::json!({
+        "target": a.target,
+        "network": target.name(),
+        "quick": a.quick,
+        "seed": a.seed,
+        "schedule": serde_json::to_value(&schedule).expect("a schedule serialises"),
+    });
+    let (dir, resume) = match (&a.resume, &a.out) {
+        (Some(r), Some(o)) if r != o => {
+            return Err(Error::input(
+                "--resume DIR continues in DIR; leave out --out or give the same folder",
+            ));
+        }
+        (Some(r), _) => {
+            let s = State::load(&r.join(FILE_NAME))?;
+            s.fits(&config)?;
+            (r.clone(), Some(s))
+        }
+        (None, Some(o)) => (o.clone(), None),
+        (None, None) => return Err(Error::input("pretrain: give --out DIR (or --resume DIR)")),
+    };
+    let out = OutDir::prepare(&dir, a.overwrite || resume.is_some())?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(a.threads.unwrap_or(0))
+        .build()
+        .map_err(|e| Error::Runtime(format!("thread pool: {e}")))?;
+    let epochs = schedule.total_epochs();
+    let bar = std::io::stderr().is_terminal().then(|| {
+        let b = indicatif::ProgressBar::new(0);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "pretrain [{bar:30}] {percent}% eta {eta} {msg}",
+            )
+            .expect("valid template")
+            .progress_chars("=> "),
+        );
+        b
+    });
+    let command: Vec<String> = std::env::args().collect();
+    let manifest = serde_json::json!({
+        "command": command.join(" "),
+        "config": config,
+        "dim": target.network().dim(),
+        "machine": cpu_model(),
+        "threads": pool.current_num_threads(),
+        "version": env!("CARGO_PKG_VERSION"),
+        "weights": format!("{}.theta0.f32", target.name()),
+    });
+    let done_before = resume.as_ref().map_or(0, |s| s.epochs_done);
+    let mut w = Writer {
+        out: &out,
+        name: target.name(),
+        manifest,
+        bar,
+        epochs,
+        stop_after: a.stop_after,
+        session_epochs: 0,
+        last_epoch: done_before,
+        interrupted: crate::cli::run::interrupt_flag(),
+    };
+    let t0 = std::time::Instant::now();
+    let state = pool.install(|| {
+        pretrain::train(
+            target.as_ref(),
+            &schedule,
+            a.seed,
+            config.clone(),
+            resume,
+            &mut w,
+        )
+    })?;
+    if let Some(b) = &w.bar {
+        b.finish_and_clear();
+    }
+    let complete = state.epochs_done >= epochs;
+    w.write_files(&state, complete)?;
+    state.save(&out.file(FILE_NAME))?;
+    outln!(
+        "pretrain {}: {}/{} epochs, loss {:.6}, {:.1} s this session; wrote {}.theta0.f32 and manifest.json to {}{}",
+        target.name(),
+        state.epochs_done,
+        epochs,
+        state.last_loss(),
+        t0.elapsed().as_secs_f64(),
+        target.name(),
+        out.path.display(),
+        if complete {
+            String::new()
+        } else {
+            format!(" (incomplete: continue with --resume {})", out.path.display())
+        }
+    );
+    Ok(())
+}

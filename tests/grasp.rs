@@ -1,0 +1,246 @@
+//! The grasp systems: J's gradients against central finite differences
+//! (θ exactly; φ on the pixels away from silhouettes, where the frame is
+//! smooth in φ), the closed form of a constant network, results that do not
+//! depend on the thread count, the registry's four presets, and a short
+//! RADIUM run of `grasp-box-quick` on the CPU.
+
+use failmode::ad::Dual;
+use failmode::nn::weights;
+use failmode::nn::compose::VectorFn;
+use failmode::registry;
+use failmode::scenario::grasp::{self, Grasp, PRESETS};
+use failmode::scenario::{Constants, Scenario, Wrt};
+
+#[path = "common/command.rs"]
+mod command;
+use command::{failmode, stderr};
+
+/// The quick box system at its seeded θ₀, and a φ near the nominal one.
+fn quick_box() -> (Grasp, Vec<f64>) {
+    let g = Grasp::new(&PRESETS[2], Constants::default()).unwrap();
+    (g, vec![0.03, -0.02, 1.4, -0.45])
+}
+
+/// θ₀ with a deterministic small perturbation, so every layer is active.
+fn theta_of(g: &Grasp) -> Vec<f64> {
+    g.theta0()
+        .iter()
+        .enumerate()
+        .map(|(k, t)| t + 0.01 * ((k as f64 * 0.37).sin()))
+        .collect()
+}
+
+#[test]
+fn design_gradient_matches_central_differences() {
+    let (g, phi) = quick_box();
+    let theta = theta_of(&g);
+    let d = theta.len();
+    let mut grad = vec![0.0; d];
+    let j = g.cost_grad(&theta, &phi, Wrt::Design, &mut grad);
+    assert!((j - g.cost(&theta, &phi)).abs() < 1e-15);
+    let net = g.network();
+    let blocks = net.layout().blocks();
+    let mut checked = 0;
+    for b in blocks {
+        for k in [b.offset, b.offset + b.len / 2, b.offset + b.len - 1] {
+            let h = 1e-5;
+            let (mut p, mut m) = (theta.clone(), theta.clone());
+            p[k] += h;
+            m[k] -= h;
+            let fd = (g.cost(&p, &phi) - g.cost(&m, &phi)) / (2.0 * h);
+            assert!(
+                (fd - grad[k]).abs() < 1e-7 + 1e-5 * fd.abs(),
+                "{} [{k}]: fd {fd} vs {}",
+                b.name,
+                grad[k]
+            );
+            checked += 1;
+        }
+    }
+    assert_eq!(checked, 3 * blocks.len());
+    // The cost matrix gives the same gradients, pair by pair.
+    let ev = g.cost_matrix(&theta, &phi, Wrt::Design);
+    let close = ev
+        .grad_at(0, 0)
+        .iter()
+        .zip(&grad)
+        .all(|(a, b)| (a - b).abs() <= 1e-12 * (1.0 + b.abs()));
+    assert!(close);
+}
+
+#[test]
+fn exogenous_gradient_matches_central_differences_away_from_silhouettes() {
+    let (g, phi) = quick_box();
+    let theta = theta_of(&g);
+    let obs = *g.observer();
+    // The frame's Jacobian in φ by forward mode.
+    let x: Vec<Dual<4>> = (0..4)
+        .map(|k| {
+            let mut z = Dual::constant(phi[k]);
+            z.d[k] = 1.0;
+            z
+        })
+        .collect();
+    let jac = obs.eval(&x);
+    let mut smooth = 0;
+    let mut total = 0;
+    // Pixels where the implicit step starts from a march that has not
+    // converged (a ray passing close to the object's rim) have a tangent a
+    // few per cent off; at this φ that is one pixel of 256 (its depth and A).
+    let mut off = Vec::new();
+    for k in 0..4 {
+        let fd = |h: f64| {
+            let (mut p, mut m) = (phi.clone(), phi.clone());
+            p[k] += h;
+            m[k] -= h;
+            let (fp, fm) = (obs.eval(&p), obs.eval(&m));
+            fp.iter()
+                .zip(&fm)
+                .map(|(a, b)| (a - b) / (2.0 * h))
+                .collect::<Vec<f64>>()
+        };
+        let (f1, f2) = (fd(1e-5), fd(2e-5));
+        for q in 0..jac.len() {
+            total += 1;
+            // A pixel is smooth in φ_k where the two step sizes agree.
+            if (f1[q] - f2[q]).abs() > 1e-4 * (1.0 + f1[q].abs()) {
+                continue;
+            }
+            smooth += 1;
+            let err = (f1[q] - jac[q].d[k]).abs();
+            assert!(jac[q].d[k].is_finite());
+            if err > 1e-4 + 1e-3 * f1[q].abs() {
+                off.push((k, q, f1[q], jac[q].d[k]));
+            }
+        }
+    }
+    assert!(smooth * 10 > total * 8, "only {smooth} of {total} smooth");
+    assert!(off.len() * 100 <= smooth, "{} of {smooth} off: {off:?}", off.len());
+    // J's φ-gradient: the tape's pullback (one pair) equals forward mode
+    // (the cost matrix) and the chain rule over the smooth pixels.
+    let mut tape = vec![0.0; 4];
+    g.cost_grad(&theta, &phi, Wrt::Exogenous, &mut tape);
+    let ev = g.cost_matrix(&theta, &phi, Wrt::Exogenous);
+    for k in 0..4 {
+        let a = ev.grad_at(0, 0)[k];
+        assert!((a - tape[k]).abs() < 1e-9 * (1.0 + a.abs()), "{k}: {a} vs {}", tape[k]);
+    }
+    // Along the distractor's position, which moves only the distractor's
+    // silhouette: the finite difference of J where it is smooth.
+    let h = 1e-5;
+    let jd = |s: f64| {
+        let mut p = phi.clone();
+        p[3] += s;
+        g.cost(&theta, &p)
+    };
+    let (f1, f2) = ((jd(h) - jd(-h)) / (2.0 * h), (jd(2.0 * h) - jd(-2.0 * h)) / (4.0 * h));
+    if (f1 - f2).abs() < 1e-4 * (1.0 + f1.abs()) {
+        assert!((f1 - tape[3]).abs() < 1e-4 + 1e-2 * f1.abs(), "{f1} vs {}", tape[3]);
+    }
+}
+
+#[test]
+fn a_constant_network_gives_the_closed_form_cost() {
+    for preset in &PRESETS[2..] {
+        let g = Grasp::new(preset, Constants::default()).unwrap();
+        let net = g.network();
+        let bias = net.layout().block("dec3.bias").unwrap();
+        let mut theta = vec![0.0; net.dim()];
+        let raw = 0.3f64;
+        theta[bias.offset] = raw;
+        let b = 1.0 / (1.0 + (-raw).exp());
+        let phi = [0.05, 0.02, 1.7, -0.6];
+        let (_, a) = g.observer().frame(&phi);
+        let want = a.iter().map(|a| (a - b) * (a - b)).sum::<f64>() / a.len() as f64;
+        let j = g.cost(&theta, &phi);
+        assert!((j - want).abs() <= 4.0 * f64::EPSILON * want, "{j} vs {want}");
+        assert!(j > 0.0 && a.iter().any(|&v| v > 0.05), "the object is in view");
+        // Its θ-gradient lives in the output bias alone (the weights after
+        // the bias see zero inputs), with the closed form Σ −2(A − b)σ'/n.
+        let mut grad = vec![0.0; net.dim()];
+        g.cost_grad(&theta, &phi, Wrt::Design, &mut grad);
+        let gb = a.iter().map(|a| -2.0 * (a - b) * b * (1.0 - b)).sum::<f64>() / a.len() as f64;
+        assert!((grad[bias.offset] - gb).abs() < 1e-12);
+    }
+}
+
+#[test]
+fn results_do_not_depend_on_the_thread_count() {
+    let (g, phi) = quick_box();
+    let t0 = theta_of(&g);
+    let mut thetas = t0.clone();
+    thetas.extend(g.theta0());
+    let mut phis = phi.clone();
+    phis.extend([-0.1, 0.08, 2.0, -0.9]);
+    let run = |n: usize, wrt: Wrt| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .unwrap()
+            .install(|| g.cost_matrix(&thetas, &phis, wrt))
+    };
+    for wrt in [Wrt::None, Wrt::Design, Wrt::Exogenous] {
+        let (a, b) = (run(1, wrt), run(3, wrt));
+        assert_eq!(a.cost, b.cost);
+        assert_eq!(a.grad, b.grad);
+    }
+}
+
+#[test]
+fn the_registry_has_the_four_presets_at_their_defaults() {
+    for (name, dim, n) in [
+        ("grasp-box", 255_745, 5),
+        ("grasp-mug", 255_745, 5),
+        ("grasp-box-quick", 47_105, 2),
+        ("grasp-mug-quick", 47_105, 2),
+    ] {
+        let s = registry::build(name, &[]).unwrap();
+        let spec = s.spec();
+        assert_eq!((spec.design_dim(), spec.exogenous_dim()), (dim, 4), "{name}");
+        let h = &spec.defaults;
+        assert_eq!((h.rounds, h.steps, h.designs, h.failures), (n, n, n, n));
+        assert_eq!(h.threshold, grasp::THRESHOLD);
+        assert_eq!(h.potential, 10.0);
+        assert_eq!(h.alpha, 40.0);
+        assert_eq!((h.step_design, h.step_exogenous), (1e-5, 1e-3));
+        // Every design chain starts at θ₀.
+        let d = s.initial_designs(0, 2).unwrap();
+        assert_eq!(&d[..dim], &d[dim..]);
+        assert_eq!(&d[..dim], &s.nominal_design().unwrap()[..]);
+    }
+    // The quick presets always start untrained; the full ones from the
+    // committed file when it exists.
+    let (_, trained) = grasp::theta0(true).unwrap();
+    assert!(!trained);
+    let committed = weights::policy_path("grasp").exists();
+    assert_eq!(grasp::theta0(false).unwrap().1, committed);
+}
+
+#[test]
+fn a_quick_run_writes_a_complete_run_folder() {
+    let out = command::tmp("grasp", "run");
+    let o = failmode(&[
+        "run",
+        "grasp-box-quick",
+        "--backend",
+        "cpu",
+        "--confirm",
+        "32",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in ["manifest.json", "rounds.csv", "designs.csv", "failures.csv"] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(m["system"], "grasp-box-quick");
+    assert_eq!(m["complete"], true);
+    assert_eq!(m["rounds_done"], 2);
+    let rounds = std::fs::read_to_string(out.join("rounds.csv")).unwrap();
+    assert_eq!(rounds.lines().count(), 3);
+    let failures = std::fs::read_to_string(out.join("failures.csv")).unwrap();
+    assert!(failures.lines().next().unwrap().contains("distractor"));
+    let _ = std::fs::remove_dir_all(&out);
+}
