@@ -17,7 +17,12 @@ use command::{failmode, stderr};
 
 /// The quick box system at its seeded θ₀, and a φ near the nominal one.
 fn quick_box() -> (Grasp, Vec<f64>) {
-    let g = Grasp::new(&PRESETS[2], Constants::default()).unwrap();
+    quick(2)
+}
+
+/// Quick preset `i` (2: box, 3: mug) and a φ near the nominal one.
+fn quick(i: usize) -> (Grasp, Vec<f64>) {
+    let g = Grasp::new(&PRESETS[i], Constants::default()).unwrap();
     (g, vec![0.03, -0.02, 1.4, -0.45])
 }
 
@@ -32,7 +37,13 @@ fn theta_of(g: &Grasp) -> Vec<f64> {
 
 #[test]
 fn design_gradient_matches_central_differences() {
-    let (g, phi) = quick_box();
+    for i in [2, 3] {
+        design_gradient_of(i);
+    }
+}
+
+fn design_gradient_of(preset: usize) {
+    let (g, phi) = quick(preset);
     let theta = theta_of(&g);
     let d = theta.len();
     let mut grad = vec![0.0; d];
@@ -40,24 +51,33 @@ fn design_gradient_matches_central_differences() {
     assert!((j - g.cost(&theta, &phi)).abs() < 1e-15);
     let net = g.network();
     let blocks = net.layout().blocks();
-    let mut checked = 0;
+    let fd = |k: usize, h: f64| {
+        let (mut p, mut m) = (theta.clone(), theta.clone());
+        p[k] += h;
+        m[k] -= h;
+        (g.cost(&p, &phi) - g.cost(&m, &phi)) / (2.0 * h)
+    };
+    let (mut checked, mut kinks) = (0, Vec::new());
     for b in blocks {
         for k in [b.offset, b.offset + b.len / 2, b.offset + b.len - 1] {
-            let h = 1e-5;
-            let (mut p, mut m) = (theta.clone(), theta.clone());
-            p[k] += h;
-            m[k] -= h;
-            let fd = (g.cost(&p, &phi) - g.cost(&m, &phi)) / (2.0 * h);
+            let (f1, f2) = (fd(k, 1e-5), fd(k, 2.5e-6));
+            // A ReLU whose input lies within h of zero makes the two step
+            // sizes disagree; such a weight is a kink, not a check.
+            if (f1 - f2).abs() > 1e-8 + 1e-5 * f1.abs() {
+                kinks.push((b.name.clone(), k, f1, f2));
+                continue;
+            }
             assert!(
-                (fd - grad[k]).abs() < 1e-7 + 1e-5 * fd.abs(),
-                "{} [{k}]: fd {fd} vs {}",
+                (f1 - grad[k]).abs() < 1e-8 + 1e-5 * f1.abs(),
+                "{} [{k}]: fd {f1} vs {}",
                 b.name,
                 grad[k]
             );
             checked += 1;
         }
     }
-    assert_eq!(checked, 3 * blocks.len());
+    assert!(kinks.len() <= 2, "too many kinks: {kinks:?}");
+    assert_eq!(checked + kinks.len(), 3 * blocks.len());
     // The cost matrix gives the same gradients, pair by pair.
     let ev = g.cost_matrix(&theta, &phi, Wrt::Design);
     let close = ev
@@ -70,7 +90,14 @@ fn design_gradient_matches_central_differences() {
 
 #[test]
 fn exogenous_gradient_matches_central_differences_away_from_silhouettes() {
-    let (g, phi) = quick_box();
+    for i in [2, 3] {
+        exogenous_gradient_of(i);
+    }
+}
+
+fn exogenous_gradient_of(preset: usize) {
+    let (g, phi) = quick(preset);
+    let name = PRESETS[preset].name;
     let theta = theta_of(&g);
     let obs = *g.observer();
     // The frame's Jacobian in φ by forward mode.
@@ -114,8 +141,12 @@ fn exogenous_gradient_matches_central_differences_away_from_silhouettes() {
             }
         }
     }
-    assert!(smooth * 10 > total * 8, "only {smooth} of {total} smooth");
-    assert!(off.len() * 100 <= smooth, "{} of {smooth} off: {off:?}", off.len());
+    assert!(smooth * 10 > total * 8, "{name}: only {smooth} of {total} smooth");
+    assert!(
+        off.len() * 100 <= smooth,
+        "{name}: {} of {smooth} off: {off:?}",
+        off.len()
+    );
     // J's φ-gradient: the tape's pullback (one pair) equals forward mode
     // (the cost matrix) and the chain rule over the smooth pixels.
     let mut tape = vec![0.0; 4];
@@ -123,7 +154,11 @@ fn exogenous_gradient_matches_central_differences_away_from_silhouettes() {
     let ev = g.cost_matrix(&theta, &phi, Wrt::Exogenous);
     for k in 0..4 {
         let a = ev.grad_at(0, 0)[k];
-        assert!((a - tape[k]).abs() < 1e-9 * (1.0 + a.abs()), "{k}: {a} vs {}", tape[k]);
+        assert!(
+            (a - tape[k]).abs() < 1e-9 * (1.0 + a.abs()),
+            "{name} {k}: {a} vs {}",
+            tape[k]
+        );
     }
     // Along the distractor's position, which moves only the distractor's
     // silhouette: the finite difference of J where it is smooth.
@@ -135,7 +170,11 @@ fn exogenous_gradient_matches_central_differences_away_from_silhouettes() {
     };
     let (f1, f2) = ((jd(h) - jd(-h)) / (2.0 * h), (jd(2.0 * h) - jd(-2.0 * h)) / (4.0 * h));
     if (f1 - f2).abs() < 1e-4 * (1.0 + f1.abs()) {
-        assert!((f1 - tape[3]).abs() < 1e-4 + 1e-2 * f1.abs(), "{f1} vs {}", tape[3]);
+        assert!(
+            (f1 - tape[3]).abs() < 1e-4 + 1e-2 * f1.abs(),
+            "{name}: {f1} vs {}",
+            tape[3]
+        );
     }
 }
 
@@ -162,6 +201,33 @@ fn a_constant_network_gives_the_closed_form_cost() {
         let gb = a.iter().map(|a| -2.0 * (a - b) * b * (1.0 - b)).sum::<f64>() / a.len() as f64;
         assert!((grad[bias.offset] - gb).abs() < 1e-12);
     }
+}
+
+#[test]
+fn a_nan_gives_a_nan_cost_not_a_crash() {
+    // The sampler rejects a proposal whose cost is not finite; the system's
+    // part is to return NaN (not to panic) for NaN weights or NaN φ.
+    let (g, phi) = quick_box();
+    let d = g.network().dim();
+    let mut theta = g.theta0().to_vec();
+    theta[d / 2] = f64::NAN;
+    assert!(g.cost(&theta, &phi).is_nan());
+    let mut grad = vec![0.0; d];
+    assert!(g.cost_grad(&theta, &phi, Wrt::Design, &mut grad).is_nan());
+    let mut bad_phi = phi.clone();
+    bad_phi[0] = f64::NAN;
+    assert!(!g.cost(g.theta0(), &bad_phi).is_finite());
+    let mut gphi = vec![0.0; 4];
+    assert!(
+        !g.cost_grad(g.theta0(), &bad_phi, Wrt::Exogenous, &mut gphi)
+            .is_finite()
+    );
+    // In a batch the NaN stays in its own pair.
+    let mut phis = phi.clone();
+    phis.extend(&bad_phi);
+    let ev = g.cost_matrix(g.theta0(), &phis, Wrt::Exogenous);
+    assert!(ev.at(0, 0).is_finite() && !ev.at(0, 1).is_finite());
+    assert!(ev.grad_at(0, 0).iter().all(|v| v.is_finite()));
 }
 
 #[test]
@@ -216,9 +282,7 @@ fn the_registry_has_the_four_presets_at_their_defaults() {
     assert_eq!(grasp::theta0(false).unwrap().1, committed);
 }
 
-#[test]
-fn a_quick_run_writes_a_complete_run_folder() {
-    let out = command::tmp("grasp", "run");
+fn quick_run(out: &std::path::Path) {
     let o = failmode(&[
         "run",
         "grasp-box-quick",
@@ -230,6 +294,12 @@ fn a_quick_run_writes_a_complete_run_folder() {
         out.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
+}
+
+#[test]
+fn a_quick_run_writes_a_complete_run_folder() {
+    let out = command::tmp("grasp", "run");
+    quick_run(&out);
     for f in ["manifest.json", "rounds.csv", "designs.csv", "failures.csv"] {
         assert!(out.join(f).is_file(), "{f} missing");
     }
@@ -242,5 +312,17 @@ fn a_quick_run_writes_a_complete_run_folder() {
     assert_eq!(rounds.lines().count(), 3);
     let failures = std::fs::read_to_string(out.join("failures.csv")).unwrap();
     assert!(failures.lines().next().unwrap().contains("distractor"));
-    let _ = std::fs::remove_dir_all(&out);
+    // The same command again gives the same populations, bit for bit.
+    let again = command::tmp("grasp", "run-again");
+    quick_run(&again);
+    for f in ["designs.csv", "failures.csv", "rounds.csv"] {
+        let (a, b) = (
+            std::fs::read(out.join(f)).unwrap(),
+            std::fs::read(again.join(f)).unwrap(),
+        );
+        assert!(a == b, "{f} differs between two runs");
+    }
+    for d in [out, again] {
+        let _ = std::fs::remove_dir_all(d);
+    }
 }

@@ -1,7 +1,8 @@
 //! `failmode pretrain`: the small schedule of the quick grasp network
 //! trains (its loss falls), is deterministic, and a run stopped after an
-//! epoch and resumed ends with the same weights, byte for byte, as one that
-//! ran straight through; bad input exits with code 2.
+//! epoch, or after its first collection round, and resumed ends with the
+//! same weights, byte for byte, as one that ran straight through; bad input
+//! exits with code 2. Each schedule here takes well under a second.
 
 use failmode::algo::pretrain::checkpoint::State;
 use failmode::nn::weights;
@@ -91,12 +92,67 @@ fn the_small_schedule_trains_and_resumes_to_the_same_bytes() {
 }
 
 #[test]
-fn other_targets_are_not_yet_available() {
+fn a_run_stopped_after_its_first_round_resumes_to_the_same_bytes() {
+    // Two rounds of 8 rendered scenes, 2 epochs after each.
+    let args = |out: &Path, extra: &[&str]| {
+        let mut a = vec![
+            "pretrain", "grasp", "--quick", "--rounds", "2", "--examples", "8", "--epochs", "2",
+            "--batch", "4", "--seed", "3",
+        ];
+        a.extend_from_slice(extra);
+        a.extend_from_slice(&["--out", out.to_str().unwrap()]);
+        failmode(&a)
+    };
+    let straight = command::tmp("pretrain", "rounds-straight");
+    let o = args(&straight, &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let m = manifest(&straight);
+    assert_eq!((m["epochs_done"].clone(), m["rounds_started"].clone()), (4.into(), 2.into()));
+    assert!(m["written_utc"].as_str().unwrap().ends_with('Z'));
+    assert!(m["command"].as_str().unwrap().contains("--rounds 2"));
+    let ck = State::load(&straight.join("checkpoint.bin")).unwrap();
+    assert_eq!(ck.round_thetas.len(), 1, "θ at the start of round 1 is kept");
+    let w = std::fs::read(straight.join("grasp-quick.theta0.f32")).unwrap();
+
+    let stopped = command::tmp("pretrain", "rounds-stopped");
+    let o = args(&stopped, &["--stop-after", "2"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let m = manifest(&stopped);
+    assert_eq!((m["epochs_done"].clone(), m["complete"].clone()), (2.into(), false.into()));
+    assert_eq!(m["rounds_started"], 1);
+    let mut a = vec![
+        "pretrain", "grasp", "--quick", "--rounds", "2", "--examples", "8", "--epochs", "2",
+        "--batch", "4", "--seed", "3",
+    ];
+    a.extend_from_slice(&["--resume", stopped.to_str().unwrap()]);
+    let o = failmode(&a);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(manifest(&stopped)["complete"], true);
+    assert!(
+        std::fs::read(stopped.join("grasp-quick.theta0.f32")).unwrap() == w,
+        "resumed weights differ"
+    );
+    let again = State::load(&stopped.join("checkpoint.bin")).unwrap();
+    // Everything but the seconds spent matches bit for bit.
+    assert_eq!(again.adam, ck.adam);
+    assert_eq!(again.round_thetas, ck.round_thetas);
+    assert_eq!(
+        again.losses.iter().map(|l| l.to_bits()).collect::<Vec<_>>(),
+        ck.losses.iter().map(|l| l.to_bits()).collect::<Vec<_>>()
+    );
+    for d in [straight, stopped] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
+#[test]
+fn other_targets_are_refused_with_a_clear_error() {
     let out = command::tmp("pretrain", "highway");
     for t in ["highway", "intersection", "drone"] {
         let o = failmode(&["pretrain", t, "--out", out.to_str().unwrap()]);
         assert_eq!(o.status.code(), Some(2));
-        assert!(stderr(&o).contains("not yet available"), "{}", stderr(&o));
+        let e = stderr(&o);
+        assert!(e.contains(&format!("pretrain {t}: not available")), "{e}");
     }
     let o = failmode(&["pretrain", "grasp", "--epochs", "0", "--out", out.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));

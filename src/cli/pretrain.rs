@@ -6,8 +6,8 @@
 //! `--resume DIR` continues an interrupted run to the same bytes.
 //!
 //! TARGET `grasp` trains the network both grasp systems share; `highway`,
-//! `intersection` and `drone` (DAgger with privileged experts) are not yet
-//! available.
+//! `intersection` and `drone` (DAgger with privileged experts) are refused
+//! with a clear error until their systems and experts exist.
 
 use crate::algo::pretrain::checkpoint::{FILE_NAME, State};
 use crate::algo::pretrain::grasp::GraspTarget;
@@ -44,10 +44,14 @@ pub struct PretrainArgs {
     /// Replace the results in a non-empty --out folder.
     #[arg(long)]
     pub overwrite: bool,
-    /// Examples to train on (grasp default 4800).
+    /// Collection rounds (grasp default 1; each round renders --examples
+    /// fresh scenes and the fit runs on all rounds so far).
+    #[arg(long)]
+    pub rounds: Option<usize>,
+    /// Examples each round collects (grasp default 4800).
     #[arg(long)]
     pub examples: Option<usize>,
-    /// Epochs (grasp default 100).
+    /// Epochs after each round (grasp default 100).
     #[arg(long)]
     pub epochs: Option<usize>,
     /// Examples per minibatch (grasp default 32).
@@ -69,8 +73,13 @@ fn resolve(a: &PretrainArgs) -> Result<(Box<dyn Target>, Schedule)> {
     let (target, mut s): (Box<dyn Target>, Schedule) = match a.target.as_str() {
         "grasp" => (Box::new(GraspTarget::new(a.quick)), GraspTarget::schedule()),
         t if TARGETS.contains(&t) => {
+            let why = if crate::registry::entries().iter().any(|e| e.name == t) {
+                "its privileged expert and DAgger collection are not written yet".to_string()
+            } else {
+                format!("this build has no {t} system")
+            };
             return Err(Error::input(format!(
-                "pretrain {t}: not yet available (DAgger with the privileged expert of {t} is still to be written); available: grasp"
+                "pretrain {t}: not available ({why}); available: grasp"
             )));
         }
         t => {
@@ -80,6 +89,9 @@ fn resolve(a: &PretrainArgs) -> Result<(Box<dyn Target>, Schedule)> {
             )));
         }
     };
+    if let Some(r) = a.rounds {
+        s.rounds = r;
+    }
     if let Some(n) = a.examples {
         s.examples = n;
     }
@@ -121,6 +133,7 @@ impl Writer<'_> {
         m["final_loss"] = s.last_loss().into();
         m["training_seconds"] = s.seconds.into();
         m["complete"] = complete.into();
+        m["written_utc"] = utc_now().into();
         let text = serde_json::to_string_pretty(&m).expect("a manifest serialises");
         self.out.write("manifest.json", text + "\n")
     }
@@ -173,6 +186,30 @@ impl Hooks for Writer<'_> {
     }
 }
 
+/// The current time as `YYYY-MM-DDTHH:MM:SSZ` (UTC), for the manifest.
+fn utc_now() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs()) as i64;
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    // Civil date of a day count since 1970-01-01 (proleptic Gregorian).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1_460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!(
+        "{year:04}-{month:02}-{day:02}T{:02}:{:02}:{:02}Z",
+        rem / 3600,
+        rem / 60 % 60,
+        rem % 60
+    )
+}
+
 /// Runs the command.
 pub fn run(a: &PretrainArgs) -> Result<()> {
     let (target, schedule) = resolve(a)?;
@@ -220,6 +257,7 @@ pub fn run(a: &PretrainArgs) -> Result<()> {
         "config": config,
         "dim": target.network().dim(),
         "machine": cpu_model(),
+        "session_started_utc": utc_now(),
         "threads": pool.current_num_threads(),
         "version": env!("CARGO_PKG_VERSION"),
         "weights": format!("{}.theta0.f32", target.name()),

@@ -18,6 +18,10 @@
 //! - The θ prior is the block mean (1/B) Σ_b (1/n_b) Σ_{k∈b} log N(θ_k −
 //!   θ₀,k; 0, 1) of [`Layout::log_prior`]; every design chain starts at θ₀.
 //!
+//! A θ or φ with a non-finite entry gives J = NaN (and NaN gradients), which
+//! the samplers count as a rejected proposal; the network is not run on it
+//! (a ReLU would map a NaN weight's output to 0 and hide it).
+//!
 //! Gradients: with respect to θ by the network's VJP; with respect to φ by
 //! the renderer's implicit step. A single pair records the frame on the
 //! reverse-mode tape and pulls the adjoints (ȳ of the network's depth input,
@@ -372,18 +376,29 @@ impl Grasp {
         &self.observe
     }
 
-    /// Depth and A of every φ, in parallel.
+    /// Depth and A of every φ, in parallel (all NaN for a non-finite φ).
     fn frames(&self, phis: &[f64]) -> Vec<(Vec<f64>, Vec<f64>)> {
+        let n = self.observe.config.height * self.observe.config.width;
         phis.par_chunks(4)
-            .map(|phi| self.observe.frame(phi))
+            .map(|phi| {
+                if finite(phi) {
+                    self.observe.frame(phi)
+                } else {
+                    (vec![f64::NAN; n], vec![f64::NAN; n])
+                }
+            })
             .collect()
     }
 
     /// The frame's Jacobian with respect to φ for every φ, in parallel:
     /// values and 4 tangents of [depth, A].
     fn jacobians(&self, phis: &[f64]) -> Vec<Vec<Dual<4>>> {
+        let n = 2 * self.observe.config.height * self.observe.config.width;
         phis.par_chunks(4)
             .map(|phi| {
+                if !finite(phi) {
+                    return vec![Dual::constant(f64::NAN); n];
+                }
                 let x: Vec<Dual<4>> = (0..4)
                     .map(|k| {
                         let mut z = Dual::constant(phi[k]);
@@ -395,6 +410,11 @@ impl Grasp {
             })
             .collect()
     }
+}
+
+/// Whether every entry is finite.
+fn finite(x: &[f64]) -> bool {
+    x.iter().all(|v| v.is_finite())
 }
 
 /// The defaults of the full presets: N = K = n = 5, λ_φ = 10⁻³,
@@ -428,6 +448,10 @@ impl Scenario for Grasp {
     }
 
     fn cost_grad(&self, theta: &[f64], phi: &[f64], wrt: Wrt, grad: &mut [f64]) -> f64 {
+        if !(finite(theta) && finite(phi)) {
+            grad.fill(f64::NAN);
+            return f64::NAN;
+        }
         let (depth, a) = self.observe.frame(phi);
         let tr = self.net.forward(theta, &[&depth]);
         let p = self.net.outputs(&tr);
@@ -478,6 +502,11 @@ impl Scenario for Grasp {
         };
         for j in 0..n {
             let theta = &thetas[j * d..(j + 1) * d];
+            if !finite(theta) {
+                ev.cost[j * m..(j + 1) * m].fill(f64::NAN);
+                ev.grad[j * m * dim..(j + 1) * m * dim].fill(f64::NAN);
+                continue;
+            }
             let tr = self.net.forward(theta, &[&depths]);
             let p = self.net.outputs(&tr);
             let mut ybar = vec![0.0; m * npix];

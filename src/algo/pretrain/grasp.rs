@@ -3,12 +3,16 @@
 //! it): example k shows a box (k even) or a mug (k odd) with its centre
 //! x, y ~ N(0, 0.2²) and heading ψ ~ N(π/2, (π/2)²), the distractor fixed
 //! at φ_d = −1.0 (so occlusion by it stays out of distribution); the input
-//! is the frame's depth, the label its rendered affordance A. The draws of
-//! example k are the first three normals of `Philox(seed, chain k, step 0,
-//! DATA_STREAM)`. One network serves both grasp systems.
+//! is the frame's depth, the label its rendered affordance A (the rendered
+//! label plays the expert's part: it does not depend on the network, so
+//! there is nothing for DAgger to correct). The draws of example k are the
+//! first three normals of `Philox(seed, chain k, step 0, DATA_STREAM)`. One
+//! network serves both grasp systems.
 //!
-//! Default schedule: 4,800 examples, Adam lr 10⁻³, minibatch 32, 100
-//! epochs, loss MSE(P, A).
+//! Default schedule: one round of 4,800 examples, Adam lr 10⁻³, minibatch
+//! 32, 100 epochs, loss MSE(P, A). With more rounds, round r renders the
+//! examples r·n … (r + 1)·n − 1 (n per round) and the fit runs on all the
+//! rounds so far, as DAgger aggregates.
 
 use super::{DATA_STREAM, Dataset, Loss, Schedule, Target};
 use crate::error::Result;
@@ -98,14 +102,12 @@ impl Target for GraspTarget {
         progress: &mut dyn FnMut(usize, usize),
     ) -> Result<Dataset> {
         let mut data = Dataset::new(self.net.input_lens(), self.net.output_len());
-        if round > 0 {
-            return Ok(data);
-        }
         let n = schedule.examples;
+        let first = round * n;
         let config = system::render_config(self.quick);
         let chunk = 64;
-        for start in (0..n).step_by(chunk) {
-            let frames: Vec<(Vec<f64>, Vec<f64>)> = (start..(start + chunk).min(n))
+        for start in (first..first + n).step_by(chunk) {
+            let frames: Vec<(Vec<f64>, Vec<f64>)> = (start..(start + chunk).min(first + n))
                 .into_par_iter()
                 .map(|k| {
                     let obs = Observe {

@@ -76,7 +76,7 @@ impl Schedule {
     pub fn check(&self) -> Result<()> {
         let bad = |what: &str| Err(Error::input(format!("pretrain: {what} must be at least 1")));
         if self.rounds == 0 {
-            return bad("the number of rounds");
+            return bad("--rounds");
         }
         if self.examples == 0 {
             return bad("--examples");
