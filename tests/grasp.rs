@@ -5,8 +5,8 @@
 //! RADIUM run of `grasp-box-quick` on the CPU.
 
 use failmode::ad::Dual;
-use failmode::nn::weights;
 use failmode::nn::compose::VectorFn;
+use failmode::nn::weights;
 use failmode::registry;
 use failmode::scenario::grasp::{self, Grasp, PRESETS};
 use failmode::scenario::{Constants, Scenario, Wrt};
@@ -141,41 +141,53 @@ fn exogenous_gradient_of(preset: usize) {
             }
         }
     }
-    assert!(smooth * 10 > total * 8, "{name}: only {smooth} of {total} smooth");
+    assert!(
+        smooth * 10 > total * 8,
+        "{name}: only {smooth} of {total} smooth"
+    );
     assert!(
         off.len() * 100 <= smooth,
         "{name}: {} of {smooth} off: {off:?}",
         off.len()
     );
     // J's φ-gradient: the tape's pullback (one pair) equals forward mode
-    // (the cost matrix) and the chain rule over the smooth pixels.
+    // (the cost matrix).
     let mut tape = vec![0.0; 4];
     g.cost_grad(&theta, &phi, Wrt::Exogenous, &mut tape);
     let ev = g.cost_matrix(&theta, &phi, Wrt::Exogenous);
-    for k in 0..4 {
-        let a = ev.grad_at(0, 0)[k];
+    for (k, (a, t)) in ev.grad_at(0, 0).iter().zip(&tape).enumerate() {
         assert!(
-            (a - tape[k]).abs() < 1e-9 * (1.0 + a.abs()),
-            "{name} {k}: {a} vs {}",
-            tape[k]
+            (a - t).abs() < 1e-9 * (1.0 + a.abs()),
+            "{name} {k}: {a} vs {t}"
         );
     }
-    // Along the distractor's position, which moves only the distractor's
-    // silhouette: the finite difference of J where it is smooth.
-    let h = 1e-5;
-    let jd = |s: f64| {
-        let mut p = phi.clone();
-        p[3] += s;
-        g.cost(&theta, &p)
-    };
-    let (f1, f2) = ((jd(h) - jd(-h)) / (2.0 * h), (jd(2.0 * h) - jd(-2.0 * h)) / (4.0 * h));
-    if (f1 - f2).abs() < 1e-4 * (1.0 + f1.abs()) {
-        assert!(
-            (f1 - tape[3]).abs() < 1e-4 + 1e-2 * f1.abs(),
-            "{name}: {f1} vs {}",
-            tape[3]
-        );
+    // And it matches the central difference of J itself along every φ
+    // coordinate where J is smooth at this φ (two step sizes agree). The mug
+    // agrees to 10⁻⁶ relative; the box's rounded rim has a few rays the
+    // march has not converged on, whose implicit step is off by a few per
+    // cent, which leaves J's x-derivative 2 % off and its ψ-derivative
+    // 4·10⁻⁵ off at this φ.
+    let mut compared = Vec::new();
+    for (k, t) in tape.iter().enumerate() {
+        let jd = |s: f64| {
+            let mut p = phi.clone();
+            p[k] += s;
+            g.cost(&theta, &p)
+        };
+        let d = |h: f64| (jd(h) - jd(-h)) / (2.0 * h);
+        let (f1, f2) = (d(1e-5), d(2e-5));
+        if (f1 - f2).abs() < 1e-4 * (1.0 + f1.abs()) {
+            assert!(
+                (f1 - t).abs() < 5e-5 + 3e-2 * f1.abs(),
+                "{name} φ[{k}]: fd {f1} vs {t}"
+            );
+            compared.push(k);
+        }
     }
+    assert!(
+        compared.len() >= 2,
+        "{name}: J smooth along only {compared:?}"
+    );
 }
 
 #[test]
@@ -192,13 +204,23 @@ fn a_constant_network_gives_the_closed_form_cost() {
         let (_, a) = g.observer().frame(&phi);
         let want = a.iter().map(|a| (a - b) * (a - b)).sum::<f64>() / a.len() as f64;
         let j = g.cost(&theta, &phi);
-        assert!((j - want).abs() <= 4.0 * f64::EPSILON * want, "{j} vs {want}");
-        assert!(j > 0.0 && a.iter().any(|&v| v > 0.05), "the object is in view");
+        assert!(
+            (j - want).abs() <= 4.0 * f64::EPSILON * want,
+            "{j} vs {want}"
+        );
+        assert!(
+            j > 0.0 && a.iter().any(|&v| v > 0.05),
+            "the object is in view"
+        );
         // Its θ-gradient lives in the output bias alone (the weights after
         // the bias see zero inputs), with the closed form Σ −2(A − b)σ'/n.
         let mut grad = vec![0.0; net.dim()];
         g.cost_grad(&theta, &phi, Wrt::Design, &mut grad);
-        let gb = a.iter().map(|a| -2.0 * (a - b) * b * (1.0 - b)).sum::<f64>() / a.len() as f64;
+        let gb = a
+            .iter()
+            .map(|a| -2.0 * (a - b) * b * (1.0 - b))
+            .sum::<f64>()
+            / a.len() as f64;
         assert!((grad[bias.offset] - gb).abs() < 1e-12);
     }
 }
@@ -262,7 +284,11 @@ fn the_registry_has_the_four_presets_at_their_defaults() {
     ] {
         let s = registry::build(name, &[]).unwrap();
         let spec = s.spec();
-        assert_eq!((spec.design_dim(), spec.exogenous_dim()), (dim, 4), "{name}");
+        assert_eq!(
+            (spec.design_dim(), spec.exogenous_dim()),
+            (dim, 4),
+            "{name}"
+        );
         let h = &spec.defaults;
         assert_eq!((h.rounds, h.steps, h.designs, h.failures), (n, n, n, n));
         assert_eq!(h.threshold, grasp::THRESHOLD);

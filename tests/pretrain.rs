@@ -81,7 +81,10 @@ fn the_small_schedule_trains_and_resumes_to_the_same_bytes() {
     assert_eq!(manifest(&resumed)["complete"], true);
 
     // A resume with other flags is refused, naming what differs.
-    let mut bad: Vec<&str> = SMALL.iter().map(|s| if *s == "1" { "2" } else { s }).collect();
+    let mut bad: Vec<&str> = SMALL
+        .iter()
+        .map(|s| if *s == "1" { "2" } else { s })
+        .collect();
     bad.extend_from_slice(&["--resume", resumed.to_str().unwrap()]);
     let o = failmode(&bad);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
@@ -96,8 +99,19 @@ fn a_run_stopped_after_its_first_round_resumes_to_the_same_bytes() {
     // Two rounds of 8 rendered scenes, 2 epochs after each.
     let args = |out: &Path, extra: &[&str]| {
         let mut a = vec![
-            "pretrain", "grasp", "--quick", "--rounds", "2", "--examples", "8", "--epochs", "2",
-            "--batch", "4", "--seed", "3",
+            "pretrain",
+            "grasp",
+            "--quick",
+            "--rounds",
+            "2",
+            "--examples",
+            "8",
+            "--epochs",
+            "2",
+            "--batch",
+            "4",
+            "--seed",
+            "3",
         ];
         a.extend_from_slice(extra);
         a.extend_from_slice(&["--out", out.to_str().unwrap()]);
@@ -107,22 +121,43 @@ fn a_run_stopped_after_its_first_round_resumes_to_the_same_bytes() {
     let o = args(&straight, &[]);
     assert!(o.status.success(), "{}", stderr(&o));
     let m = manifest(&straight);
-    assert_eq!((m["epochs_done"].clone(), m["rounds_started"].clone()), (4.into(), 2.into()));
+    assert_eq!(
+        (m["epochs_done"].clone(), m["rounds_started"].clone()),
+        (4.into(), 2.into())
+    );
     assert!(m["written_utc"].as_str().unwrap().ends_with('Z'));
     assert!(m["command"].as_str().unwrap().contains("--rounds 2"));
     let ck = State::load(&straight.join("checkpoint.bin")).unwrap();
-    assert_eq!(ck.round_thetas.len(), 1, "θ at the start of round 1 is kept");
+    assert_eq!(
+        ck.round_thetas.len(),
+        1,
+        "θ at the start of round 1 is kept"
+    );
     let w = std::fs::read(straight.join("grasp-quick.theta0.f32")).unwrap();
 
     let stopped = command::tmp("pretrain", "rounds-stopped");
     let o = args(&stopped, &["--stop-after", "2"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let m = manifest(&stopped);
-    assert_eq!((m["epochs_done"].clone(), m["complete"].clone()), (2.into(), false.into()));
+    assert_eq!(
+        (m["epochs_done"].clone(), m["complete"].clone()),
+        (2.into(), false.into())
+    );
     assert_eq!(m["rounds_started"], 1);
     let mut a = vec![
-        "pretrain", "grasp", "--quick", "--rounds", "2", "--examples", "8", "--epochs", "2",
-        "--batch", "4", "--seed", "3",
+        "pretrain",
+        "grasp",
+        "--quick",
+        "--rounds",
+        "2",
+        "--examples",
+        "8",
+        "--epochs",
+        "2",
+        "--batch",
+        "4",
+        "--seed",
+        "3",
     ];
     a.extend_from_slice(&["--resume", stopped.to_str().unwrap()]);
     let o = failmode(&a);
@@ -154,7 +189,14 @@ fn other_targets_are_refused_with_a_clear_error() {
         let e = stderr(&o);
         assert!(e.contains(&format!("pretrain {t}: not available")), "{e}");
     }
-    let o = failmode(&["pretrain", "grasp", "--epochs", "0", "--out", out.to_str().unwrap()]);
+    let o = failmode(&[
+        "pretrain",
+        "grasp",
+        "--epochs",
+        "0",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--epochs"), "{}", stderr(&o));
     let o = failmode(&["pretrain", "cartpole", "--out", out.to_str().unwrap()]);

@@ -18,8 +18,8 @@ use crate::report::OutDir;
 use crate::report::compare::cpu_model;
 use std::io::IsTerminal;
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// The targets `pretrain` knows, in order.
 pub const TARGETS: [&str; 4] = ["highway", "intersection", "drone", "grasp"];
@@ -124,8 +124,10 @@ struct Writer<'a> {
 
 impl Writer<'_> {
     fn write_files(&self, s: &State, complete: bool) -> Result<()> {
-        self.out
-            .write(&format!("{}.theta0.f32", self.name), weights::encode(&s.theta))?;
+        self.out.write(
+            &format!("{}.theta0.f32", self.name),
+            weights::encode(&s.theta),
+        )?;
         let mut m = self.manifest.clone();
         m["epochs_done"] = s.epochs_done.into();
         m["rounds_started"] = (s.round + 1).into();
@@ -303,7 +305,10 @@ pub fn run(a: &PretrainArgs) -> Result<()> {
         if complete {
             String::new()
         } else {
-            format!(" (incomplete: continue with --resume {})", out.path.display())
+            format!(
+                " (incomplete: continue with --resume {})",
+                out.path.display()
+            )
         }
     );
     Ok(())

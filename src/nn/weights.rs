@@ -85,7 +85,9 @@ mod tests {
     fn refuses_wrong_length_and_non_finite() {
         let e = decode(&[0u8; 12], 4, "w.f32").unwrap_err().to_string();
         assert!(e.contains("w.f32") && e.contains("12 bytes") && e.contains("4 weights"));
-        let e = decode(&f32::NAN.to_le_bytes(), 1, "w").unwrap_err().to_string();
+        let e = decode(&f32::NAN.to_le_bytes(), 1, "w")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("weight 0"));
     }
 }

@@ -100,8 +100,11 @@ impl State {
 
     /// Parses the file's bytes; `what` names the file in errors.
     pub fn decode(bytes: &[u8], what: &str) -> Result<State> {
-        let bad = |why: &str| Error::input(format!("{what}: not a pre-training checkpoint ({why})"));
-        let rest = bytes.strip_prefix(MAGIC).ok_or_else(|| bad("no header line"))?;
+        let bad =
+            |why: &str| Error::input(format!("{what}: not a pre-training checkpoint ({why})"));
+        let rest = bytes
+            .strip_prefix(MAGIC)
+            .ok_or_else(|| bad("no header line"))?;
         if rest.len() < 8 {
             return Err(bad("truncated"));
         }
@@ -174,7 +177,9 @@ impl State {
             return Ok(());
         }
         if now != &self.config {
-            return Err(Error::input("--resume: the checkpoint's configuration differs"));
+            return Err(Error::input(
+                "--resume: the checkpoint's configuration differs",
+            ));
         }
         Ok(())
     }
@@ -203,7 +208,10 @@ mod tests {
 
     #[test]
     fn round_trips_bit_for_bit() {
-        let mut s = State::new(serde_json::json!({"seed": 3}), vec![0.1, -0.0, f64::MIN_POSITIVE]);
+        let mut s = State::new(
+            serde_json::json!({"seed": 3}),
+            vec![0.1, -0.0, f64::MIN_POSITIVE],
+        );
         s.adam.m = vec![1.0, 2.0, 3.0];
         s.adam.t = 7;
         s.losses = vec![0.5, 1.0 / 3.0];
@@ -214,7 +222,10 @@ mod tests {
         assert_eq!(back.encode(), s.encode());
         assert_eq!(back.round_thetas, s.round_thetas);
         assert!(State::decode(&s.encode()[..40], "x").is_err());
-        let e = back.fits(&serde_json::json!({"seed": 4})).unwrap_err().to_string();
+        let e = back
+            .fits(&serde_json::json!({"seed": 4}))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("seed"), "{e}");
     }
 }
