@@ -10,7 +10,6 @@
 //! with a clear error until their systems and experts exist.
 
 use crate::algo::pretrain::checkpoint::{FILE_NAME, State};
-use crate::algo::pretrain::grasp::GraspTarget;
 use crate::algo::pretrain::{self, Hooks, Progress, Schedule, Target};
 use crate::error::{Error, Result};
 use crate::nn::weights;
@@ -20,9 +19,6 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-
-/// The targets `pretrain` knows, in order.
-pub const TARGETS: [&str; 4] = ["highway", "intersection", "drone", "grasp"];
 
 /// Flags of `failmode pretrain`.
 #[derive(clap::Args, Debug)]
@@ -70,25 +66,33 @@ pub struct PretrainArgs {
 
 /// The target and its schedule after the flags.
 fn resolve(a: &PretrainArgs) -> Result<(Box<dyn Target>, Schedule)> {
-    let (target, mut s): (Box<dyn Target>, Schedule) = match a.target.as_str() {
-        "grasp" => (Box::new(GraspTarget::new(a.quick)), GraspTarget::schedule()),
-        t if TARGETS.contains(&t) => {
-            let why = if crate::registry::entries().iter().any(|e| e.name == t) {
-                "its privileged expert and DAgger collection are not written yet".to_string()
-            } else {
-                format!("this build has no {t} system")
-            };
-            return Err(Error::input(format!(
-                "pretrain {t}: not available ({why}); available: grasp"
-            )));
-        }
-        t => {
-            return Err(Error::input(format!(
-                "pretrain: unknown target `{t}`; the targets are {}",
-                TARGETS.join(", ")
-            )));
-        }
+    let all = pretrain::targets();
+    let names: Vec<&str> = all.iter().map(|e| e.name).collect();
+    let Some(entry) = all.iter().find(|e| e.name == a.target) else {
+        return Err(Error::input(format!(
+            "pretrain: unknown target `{}`; the targets are {}",
+            a.target,
+            names.join(", ")
+        )));
     };
+    let Some(build) = entry.build else {
+        let t = entry.name;
+        let why = if crate::registry::entries().iter().any(|e| e.name == t) {
+            "its privileged expert and DAgger collection are not written yet".to_string()
+        } else {
+            format!("this build has no {t} system")
+        };
+        let ready: Vec<&str> = all
+            .iter()
+            .filter(|e| e.build.is_some())
+            .map(|e| e.name)
+            .collect();
+        return Err(Error::input(format!(
+            "pretrain {t}: not available ({why}); available: {}",
+            ready.join(", ")
+        )));
+    };
+    let (target, mut s) = build(a.quick);
     if let Some(r) = a.rounds {
         s.rounds = r;
     }

@@ -2,7 +2,8 @@
 //! appendix B.1.4) and their `-quick` presets: one depth frame of a box or
 //! a mug on a table, partly hidden by a distractor, goes through the
 //! affordance network, whose output P is scored against the affordance A
-//! rendered from the same frame.
+//! rendered from the same frame. The definitions, with what follows the
+//! authors' reference and what is chosen here: docs/reference/systems.md#grasp.
 //!
 //! - θ: the network's weights (255,745 for the U-net of
 //!   [`crate::nn::policies::grasp()`]; 47,105 for the quick network of

@@ -121,6 +121,37 @@ pub trait Target: Sync {
     ) -> Result<Dataset>;
 }
 
+/// A pre-training target by name, as `failmode pretrain TARGET` takes it.
+pub struct TargetEntry {
+    /// The name on the command line.
+    pub name: &'static str,
+    /// The target and its default schedule (`true`: the quick presets'
+    /// network), or `None` where its expert and collection are not written.
+    pub build: Option<fn(bool) -> (Box<dyn Target>, Schedule)>,
+}
+
+/// The pre-training targets: `grasp` (the network both grasp systems
+/// share), and the DAgger targets `highway`, `intersection` and `drone`,
+/// whose privileged experts are not written yet.
+pub fn targets() -> Vec<TargetEntry> {
+    fn grasp_target(quick: bool) -> (Box<dyn Target>, Schedule) {
+        (
+            Box::new(grasp::GraspTarget::new(quick)),
+            grasp::GraspTarget::schedule(),
+        )
+    }
+    let later = |name| TargetEntry { name, build: None };
+    vec![
+        later("highway"),
+        later("intersection"),
+        later("drone"),
+        TargetEntry {
+            name: "grasp",
+            build: Some(grasp_target),
+        },
+    ]
+}
+
 /// Where training stands, for a progress bar.
 #[derive(Clone, Copy, Debug)]
 pub struct Progress {
