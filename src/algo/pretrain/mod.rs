@@ -121,13 +121,17 @@ pub trait Target: Sync {
     ) -> Result<Dataset>;
 }
 
+/// Builds a target and its default schedule (`true`: the quick presets'
+/// network).
+pub type BuildTarget = fn(bool) -> (Box<dyn Target>, Schedule);
+
 /// A pre-training target by name, as `failmode pretrain TARGET` takes it.
 pub struct TargetEntry {
     /// The name on the command line.
     pub name: &'static str,
     /// The target and its default schedule (`true`: the quick presets'
     /// network), or `None` where its expert and collection are not written.
-    pub build: Option<fn(bool) -> (Box<dyn Target>, Schedule)>,
+    pub build: Option<BuildTarget>,
 }
 
 /// The pre-training targets: `grasp` (the network both grasp systems
