@@ -39,6 +39,7 @@ pub mod plot;
 pub mod posterior;
 pub mod powerflow;
 pub mod predict;
+pub mod pretrain;
 pub mod render;
 pub mod run;
 pub mod sample;
@@ -102,6 +103,8 @@ pub enum Command {
     Posterior(posterior::PosteriorArgs),
     /// Likelihood-ratio anomaly scores of points under a trained diagnosis flow.
     Score(score::ScoreArgs),
+    /// Train a vision policy's θ₀ (the grasp network by supervised learning).
+    Pretrain(pretrain::PretrainArgs),
 }
 
 /// Parses the command line, runs the subcommand and returns the exit code.
@@ -135,6 +138,7 @@ pub fn main() -> i32 {
         Command::Diagnose(a) => diagnose::run(a),
         Command::Posterior(a) => posterior::run(a),
         Command::Score(a) => score::run(a),
+        Command::Pretrain(a) => pretrain::run(a),
     };
     // One process: the error printed, its exit code. Several ranks: bad
     // input found on every rank before the work is printed once by rank 0;

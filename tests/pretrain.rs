@@ -1,0 +1,205 @@
+//! `failmode pretrain`: the small schedule of the quick grasp network
+//! trains (its loss falls), is deterministic, and a run stopped after an
+//! epoch, or after its first collection round, and resumed ends with the
+//! same weights, byte for byte, as one that ran straight through; bad input
+//! exits with code 2. Each schedule here takes well under a second.
+
+use failmode::algo::pretrain::checkpoint::State;
+use failmode::nn::weights;
+use std::path::Path;
+
+#[path = "common/command.rs"]
+mod command;
+use command::{failmode, stderr};
+
+const SMALL: &[&str] = &[
+    "pretrain",
+    "grasp",
+    "--quick",
+    "--examples",
+    "16",
+    "--epochs",
+    "3",
+    "--batch",
+    "4",
+    "--seed",
+    "1",
+];
+
+fn pretrain(out: &Path, extra: &[&str]) -> std::process::Output {
+    let mut a = SMALL.to_vec();
+    a.extend_from_slice(extra);
+    a.extend_from_slice(&["--out", out.to_str().unwrap()]);
+    failmode(&a)
+}
+
+fn manifest(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("manifest.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn the_small_schedule_trains_and_resumes_to_the_same_bytes() {
+    let straight = command::tmp("pretrain", "straight");
+    let o = pretrain(&straight, &["--threads", "1"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let m = manifest(&straight);
+    assert_eq!(m["complete"], true);
+    assert_eq!(m["epochs_done"], 3);
+    assert_eq!(m["dim"], 47_105);
+    let losses: Vec<f64> = m["losses"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|l| l.as_f64().unwrap())
+        .collect();
+    assert!(losses[2] < losses[0], "the loss falls: {losses:?}");
+    let w = std::fs::read(straight.join("grasp-quick.theta0.f32")).unwrap();
+    let theta = weights::decode(&w, 47_105, "weights").unwrap();
+    let ck = State::load(&straight.join("checkpoint.bin")).unwrap();
+    assert_eq!(ck.epochs_done, 3);
+    assert_eq!(weights::encode(&ck.theta), w);
+    assert!(theta.iter().all(|t| t.is_finite()));
+
+    // Interrupted after one epoch, then resumed on another thread count.
+    let resumed = command::tmp("pretrain", "resumed");
+    let o = pretrain(&resumed, &["--stop-after", "1", "--threads", "2"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(manifest(&resumed)["complete"], false);
+    assert_eq!(manifest(&resumed)["epochs_done"], 1);
+    let mut a = SMALL.to_vec();
+    a.extend_from_slice(&["--resume", resumed.to_str().unwrap()]);
+    let o = failmode(&a);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(
+        std::fs::read(resumed.join("grasp-quick.theta0.f32")).unwrap(),
+        w,
+        "resumed weights differ"
+    );
+    let again = State::load(&resumed.join("checkpoint.bin")).unwrap();
+    assert_eq!(again.losses, ck.losses);
+    assert_eq!(again.adam, ck.adam);
+    assert_eq!(manifest(&resumed)["complete"], true);
+
+    // A resume with other flags is refused, naming what differs.
+    let mut bad: Vec<&str> = SMALL
+        .iter()
+        .map(|s| if *s == "1" { "2" } else { s })
+        .collect();
+    bad.extend_from_slice(&["--resume", resumed.to_str().unwrap()]);
+    let o = failmode(&bad);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("seed"), "{}", stderr(&o));
+    for d in [straight, resumed] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
+#[test]
+fn a_run_stopped_after_its_first_round_resumes_to_the_same_bytes() {
+    // Two rounds of 8 rendered scenes, 2 epochs after each.
+    let args = |out: &Path, extra: &[&str]| {
+        let mut a = vec![
+            "pretrain",
+            "grasp",
+            "--quick",
+            "--rounds",
+            "2",
+            "--examples",
+            "8",
+            "--epochs",
+            "2",
+            "--batch",
+            "4",
+            "--seed",
+            "3",
+        ];
+        a.extend_from_slice(extra);
+        a.extend_from_slice(&["--out", out.to_str().unwrap()]);
+        failmode(&a)
+    };
+    let straight = command::tmp("pretrain", "rounds-straight");
+    let o = args(&straight, &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let m = manifest(&straight);
+    assert_eq!(
+        (m["epochs_done"].clone(), m["rounds_started"].clone()),
+        (4.into(), 2.into())
+    );
+    assert!(m["written_utc"].as_str().unwrap().ends_with('Z'));
+    assert!(m["command"].as_str().unwrap().contains("--rounds 2"));
+    let ck = State::load(&straight.join("checkpoint.bin")).unwrap();
+    assert_eq!(
+        ck.round_thetas.len(),
+        1,
+        "θ at the start of round 1 is kept"
+    );
+    let w = std::fs::read(straight.join("grasp-quick.theta0.f32")).unwrap();
+
+    let stopped = command::tmp("pretrain", "rounds-stopped");
+    let o = args(&stopped, &["--stop-after", "2"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let m = manifest(&stopped);
+    assert_eq!(
+        (m["epochs_done"].clone(), m["complete"].clone()),
+        (2.into(), false.into())
+    );
+    assert_eq!(m["rounds_started"], 1);
+    let mut a = vec![
+        "pretrain",
+        "grasp",
+        "--quick",
+        "--rounds",
+        "2",
+        "--examples",
+        "8",
+        "--epochs",
+        "2",
+        "--batch",
+        "4",
+        "--seed",
+        "3",
+    ];
+    a.extend_from_slice(&["--resume", stopped.to_str().unwrap()]);
+    let o = failmode(&a);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(manifest(&stopped)["complete"], true);
+    assert!(
+        std::fs::read(stopped.join("grasp-quick.theta0.f32")).unwrap() == w,
+        "resumed weights differ"
+    );
+    let again = State::load(&stopped.join("checkpoint.bin")).unwrap();
+    // Everything but the seconds spent matches bit for bit.
+    assert_eq!(again.adam, ck.adam);
+    assert_eq!(again.round_thetas, ck.round_thetas);
+    assert_eq!(
+        again.losses.iter().map(|l| l.to_bits()).collect::<Vec<_>>(),
+        ck.losses.iter().map(|l| l.to_bits()).collect::<Vec<_>>()
+    );
+    for d in [straight, stopped] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
+#[test]
+fn other_targets_are_refused_with_a_clear_error() {
+    let out = command::tmp("pretrain", "highway");
+    for t in ["highway", "intersection", "drone"] {
+        let o = failmode(&["pretrain", t, "--out", out.to_str().unwrap()]);
+        assert_eq!(o.status.code(), Some(2));
+        let e = stderr(&o);
+        assert!(e.contains(&format!("pretrain {t}: not available")), "{e}");
+    }
+    let o = failmode(&[
+        "pretrain",
+        "grasp",
+        "--epochs",
+        "0",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--epochs"), "{}", stderr(&o));
+    let o = failmode(&["pretrain", "cartpole", "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(!out.exists(), "no folder is left behind");
+}
