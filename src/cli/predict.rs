@@ -220,7 +220,8 @@ pub fn run_on(comm: &dyn Comm, args: &PredictArgs) -> Result<()> {
         "command": "predict",
         "system": args.system,
         "seed": args.common.seed,
-        "backend": engine.info(),
+        // Described inside the pool: its thread count is `--threads`.
+        "backend": args.common.with_pool(|| engine.info())?,
         "designs": {
             "file": args.design.display().to_string(),
             "count": n_designs,

@@ -438,6 +438,26 @@ pub fn run_with(comm: &dyn Comm, a: &RunArgs) -> Result<()> {
     execute(comm, &rec.args(a, dir), Some(ck))
 }
 
+/// Across ranks the repair phase all-gathers the whole cost matrix, with
+/// its gradients, at every step (`algo::split`): 8 · designs · failures ·
+/// (1 + gradient dimension) bytes, which one MPI collective must hold
+/// ([`crate::dist::MAX_COLLECTIVE_BYTES`]). A population too large for it is
+/// refused before any work.
+fn check_step_gather(sc: &dyn crate::scenario::Scenario, h: &crate::config::Hyper) -> Result<()> {
+    let sp = sc.spec();
+    let dim = sp.design_dim().max(sp.exogenous_dim());
+    let bytes = (8u128 * h.designs as u128 * h.failures as u128) * (1 + dim as u128);
+    if bytes > crate::dist::MAX_COLLECTIVE_BYTES as u128 {
+        return Err(Error::input(format!(
+            "--designs {} --failures {}: across ranks each repair step gathers the {} x {} cost \
+             matrix with its gradients ({bytes} bytes), over MPI's 2 GiB per collective; \
+             use fewer designs or failures per run",
+            h.designs, h.failures, h.designs, h.failures
+        )));
+    }
+    Ok(())
+}
+
 /// Runs the command line `a` on the ranks of `comm`, continuing from
 /// `resume` when given.
 fn execute(comm: &dyn Comm, a: &RunArgs, resume: Option<Checkpoint>) -> Result<()> {
@@ -481,6 +501,7 @@ fn execute(comm: &dyn Comm, a: &RunArgs, resume: Option<Checkpoint>) -> Result<(
         if a.engine.backend.name() == "gpu" {
             return Err(Error::input(format!("--backend gpu: {GPU_ACROSS_RANKS}")));
         }
+        check_step_gather(sc, &r.hyper)?;
         r.engine(&crate::cli::common::EngineFlags {
             backend: crate::cli::common::BackendKind::Cpu,
         })?
@@ -552,4 +573,23 @@ fn execute(comm: &dyn Comm, a: &RunArgs, resume: Option<Checkpoint>) -> Result<(
         );
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::check_step_gather;
+
+    #[test]
+    fn a_population_whose_step_gather_exceeds_one_collective_is_refused() {
+        let sc = crate::registry::build("search-3v5", &[]).unwrap();
+        let mut h = sc.spec().defaults.clone();
+        assert!(check_step_gather(sc.as_ref(), &h).is_ok());
+        // 8 · 10⁴ · 10⁴ · (1 + d) bytes is far over 2³¹ − 1.
+        h.designs = 10_000;
+        h.failures = 10_000;
+        let e = check_step_gather(sc.as_ref(), &h).unwrap_err();
+        assert_eq!(e.exit_code(), 2);
+        let msg = e.to_string();
+        assert!(msg.contains("--designs 10000 --failures 10000"), "{msg}");
+    }
 }

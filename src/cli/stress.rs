@@ -182,9 +182,8 @@ pub fn run_on(comm: &dyn Comm, args: &StressArgs) -> Result<()> {
         None
     };
     let t0 = std::time::Instant::now();
-    let (costs, threads) = args
-        .common
-        .with_pool(|| -> Result<(Option<Vec<f64>>, usize)> {
+    let (costs, threads, info) = args.common.with_pool(
+        || -> Result<(Option<Vec<f64>>, usize, crate::backend::EngineInfo)> {
             let c = stress_costs_on(
                 comm,
                 sc,
@@ -199,8 +198,11 @@ pub fn run_on(comm: &dyn Comm, args: &StressArgs) -> Result<()> {
                     }
                 },
             )?;
-            Ok((c, rayon::current_num_threads()))
-        })??;
+            // The engine describes itself inside the pool, where its thread
+            // count is the one `--threads` chose.
+            Ok((c, rayon::current_num_threads(), engine.info()))
+        },
+    )??;
     let (Some(costs), Some(out)) = (costs, out) else {
         return Ok(());
     };
@@ -266,7 +268,7 @@ pub fn run_on(comm: &dyn Comm, args: &StressArgs) -> Result<()> {
         "seconds": seconds,
         "samples_per_second": costs.len() as f64 / seconds.max(1e-12),
         "threads": threads,
-        "backend": engine.info(),
+        "backend": &info,
     });
     let text = serde_json::to_string_pretty(&summary).expect("serialises") + "\n";
     out.write("stress.json", &text)?;
@@ -284,7 +286,6 @@ pub fn run_on(comm: &dyn Comm, args: &StressArgs) -> Result<()> {
         ),
     )?;
     out.write("histogram.svg", svg)?;
-    let info = engine.info();
     let on = if info.kind == "gpu" {
         format!("GPU {}, {}", info.device, info.driver)
     } else {

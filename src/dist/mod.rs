@@ -171,6 +171,10 @@ pub fn broadcast_f64(comm: &dyn Comm, root: &[f64]) -> Vec<f64> {
     bytes_to_f64s(&comm.broadcast_bytes(&f64s_to_bytes(root)))
 }
 
+/// The most bytes one collective may move in all (over every rank): MPI
+/// counts and displacements are `int`, so 2³¹ − 1.
+pub const MAX_COLLECTIVE_BYTES: usize = i32::MAX as usize;
+
 /// The most values one rank sends in one message of [`gather_f64_pieces`]:
 /// 2²⁶ (512 MiB), well under MPI's limit of 2³¹ − 1 bytes per message.
 pub const PIECE: usize = 1 << 26;
@@ -181,6 +185,9 @@ pub const PIECE: usize = 1 << 26;
 /// in one vector in rank order (no second copy of the whole).
 pub fn gather_f64_pieces(comm: &dyn Comm, mine: &[f64], piece: usize) -> Option<Vec<f64>> {
     assert!(piece > 0, "gather_f64_pieces: piece 0");
+    // Every rank's piece lands in one receive buffer on rank 0, whose
+    // displacements are MPI `int`s: R pieces together stay under the limit.
+    let piece = piece.min((MAX_COLLECTIVE_BYTES / 8 / comm.size()).max(1));
     let lens: Vec<usize> = comm
         .all_gather_bytes(&(mine.len() as u64).to_le_bytes())
         .iter()

@@ -82,7 +82,10 @@ fn displacements(counts: &[i32]) -> Vec<i32> {
         .iter()
         .scan(0i32, |acc, &c| {
             let d = *acc;
-            *acc += c;
+            *acc = acc.checked_add(c).expect(
+                "one MPI collective is limited to 2 GiB over all ranks \
+                 (the commands refuse larger ones before work)",
+            );
             Some(d)
         })
         .collect()
