@@ -75,7 +75,7 @@ pub fn shade<R: Real>(
 }
 
 /// A frame's values and its Jacobian with respect to z: `jac[p·nz + l]` is
-/// ∂image[p]/∂z_l.
+/// ∂image\[p\]/∂z_l.
 pub struct Linearised {
     /// The image, flat.
     pub image: Vec<f64>,
