@@ -443,6 +443,8 @@ mod tests {
             ("highway", 0.70, 1.72),
             ("intersection", 2.22, 6.65),
             ("drone", 0.39, 1.77),
+            ("grasp-box", 0.0045, 0.0049),
+            ("grasp-mug", 0.0045, 0.0049),
         ];
         for (name, without_ad, with_ad) in table {
             assert_eq!(

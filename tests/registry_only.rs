@@ -43,7 +43,13 @@ fn offenders(files: &[(String, String)], names: &[&str]) -> Vec<String> {
         let code = text.split("#[cfg(test)]").next().unwrap_or("");
         for (i, line) in code.lines().enumerate() {
             let line = line.split("//").next().unwrap_or("");
-            let mut hit = line.contains(".as_any()") || line.contains("downcast_ref::<");
+            // Downcasting a panic's payload (`&str` or `String`) is not a
+            // lookup of a system; any other downcast is.
+            let downcast = line.match_indices("downcast_ref::<").any(|(at, m)| {
+                let ty = &line[at + m.len()..];
+                !(ty.starts_with("&str>") || ty.starts_with("String>"))
+            });
+            let mut hit = line.contains(".as_any()") || downcast;
             for name in names {
                 let family = name.split('-').next().unwrap_or(name);
                 hit |= patterns(name, family).iter().any(|p| line.contains(p));
