@@ -59,7 +59,7 @@ pub struct PretrainArgs {
     /// Train the quick presets' smaller network (16 × 16 images).
     #[arg(long)]
     pub quick: bool,
-    /// Stop after this many epochs of this session (checkpointed; --resume continues).
+    /// Stop after this many epochs of this invocation (checkpointed; --resume continues).
     #[arg(long, value_name = "N")]
     pub stop_after: Option<usize>,
 }
@@ -121,7 +121,7 @@ struct Writer<'a> {
     bar: Option<indicatif::ProgressBar>,
     epochs: usize,
     stop_after: Option<usize>,
-    session_epochs: usize,
+    epochs_this_call: usize,
     last_epoch: usize,
     interrupted: Arc<AtomicBool>,
 }
@@ -171,7 +171,7 @@ impl Hooks for Writer<'_> {
         self.write_files(s, false)?;
         if s.epochs_done > self.last_epoch {
             self.last_epoch = s.epochs_done;
-            self.session_epochs += 1;
+            self.epochs_this_call += 1;
             let line = format!(
                 "epoch {}/{}: loss {:.6} ({:.0} s fitting so far)",
                 s.epochs_done,
@@ -188,7 +188,7 @@ impl Hooks for Writer<'_> {
     }
     fn stop(&mut self) -> bool {
         self.interrupted.load(Ordering::SeqCst)
-            || self.stop_after.is_some_and(|n| self.session_epochs >= n)
+            || self.stop_after.is_some_and(|n| self.epochs_this_call >= n)
     }
 }
 
@@ -263,7 +263,7 @@ pub fn run(a: &PretrainArgs) -> Result<()> {
         "config": config,
         "dim": target.network().dim(),
         "machine": cpu_model(),
-        "session_started_utc": utc_now(),
+        "started_utc": utc_now(),
         "threads": pool.current_num_threads(),
         "version": env!("CARGO_PKG_VERSION"),
         "weights": format!("{}.theta0.f32", target.name()),
@@ -276,7 +276,7 @@ pub fn run(a: &PretrainArgs) -> Result<()> {
         bar,
         epochs,
         stop_after: a.stop_after,
-        session_epochs: 0,
+        epochs_this_call: 0,
         last_epoch: done_before,
         interrupted: crate::cli::run::interrupt_flag(),
     };
@@ -298,7 +298,7 @@ pub fn run(a: &PretrainArgs) -> Result<()> {
     w.write_files(&state, complete)?;
     state.save(&out.file(FILE_NAME))?;
     outln!(
-        "pretrain {}: {}/{} epochs, loss {:.6}, {:.1} s this session; wrote {}.theta0.f32 and manifest.json to {}{}",
+        "pretrain {}: {}/{} epochs, loss {:.6}, {:.1} s this invocation; wrote {}.theta0.f32 and manifest.json to {}{}",
         target.name(),
         state.epochs_done,
         epochs,

@@ -36,7 +36,7 @@ pub struct State {
     pub losses: Vec<f64>,
     /// θ at the start of rounds 1, 2, … (the weights DAgger rolled out).
     pub round_thetas: Vec<Vec<f64>>,
-    /// Seconds spent fitting, over every session of the run.
+    /// Seconds spent fitting, over every invocation of the run (the first and each --resume).
     pub seconds: f64,
 }
 
