@@ -18,26 +18,9 @@ fn temp(name: &str) -> PathBuf {
     d
 }
 
-/// A designs.csv of two prior designs of search-3v5, the second chosen.
-fn designs_csv(dir: &Path) -> PathBuf {
-    let sc = failmode::registry::build("search-3v5", &[]).unwrap();
-    let spec = sc.spec();
-    let th =
-        failmode::algo::radium::draw_prior(&spec.design_prior, 2, 3, failmode::rng::Stream::Prior)
-            .unwrap();
-    let d = spec.design_dim();
-    let mut s = format!("index,chosen,{}\n", spec.design_names.join(","));
-    for r in 0..2 {
-        let row: Vec<String> = th[r * d..(r + 1) * d]
-            .iter()
-            .map(|x| x.to_string())
-            .collect();
-        s.push_str(&format!("{r},{r},{}\n", row.join(",")));
-    }
-    let p = dir.join("designs.csv");
-    std::fs::write(&p, s).unwrap();
-    p
-}
+#[path = "common/designs.rs"]
+mod designs;
+use designs::designs_csv;
 
 /// Runs a sharded command line on the ranks of `comm`; its error's exit
 /// code and message.
@@ -72,7 +55,7 @@ fn line(command: &str, design: &Path, out: &Path) -> Vec<String> {
 #[test]
 fn a_failing_rank_ends_every_rank_with_the_same_error() {
     let dir = temp("fault");
-    let design = designs_csv(&dir);
+    let design = designs_csv(&dir, "search-3v5");
     let cases = [
         (
             "stress",

@@ -17,26 +17,9 @@ fn temp(name: &str) -> PathBuf {
     d
 }
 
-/// A designs.csv of two prior designs of search-3v5, the second chosen.
-fn designs_csv(dir: &Path) -> PathBuf {
-    let sc = failmode::registry::build("search-3v5", &[]).unwrap();
-    let spec = sc.spec();
-    let th =
-        failmode::algo::radium::draw_prior(&spec.design_prior, 2, 3, failmode::rng::Stream::Prior)
-            .unwrap();
-    let d = spec.design_dim();
-    let mut s = format!("index,chosen,{}\n", spec.design_names.join(","));
-    for r in 0..2 {
-        let row: Vec<String> = th[r * d..(r + 1) * d]
-            .iter()
-            .map(|x| x.to_string())
-            .collect();
-        s.push_str(&format!("{r},{r},{}\n", row.join(",")));
-    }
-    let p = dir.join("designs.csv");
-    std::fs::write(&p, s).unwrap();
-    p
-}
+#[path = "common/designs.rs"]
+mod designs;
+use designs::designs_csv;
 
 /// Every file of a folder, with the timings taken out: the `seconds` and
 /// `samples_per_second` fields of JSON files and the `seconds` column of
@@ -119,7 +102,7 @@ fn strings(xs: &[&str]) -> Vec<String> {
 #[test]
 fn stress_files_do_not_depend_on_the_number_of_ranks() {
     let dir = temp("stress-design");
-    let design = designs_csv(&dir);
+    let design = designs_csv(&dir, "search-3v5");
     same_bytes_for_every_rank_count("stress", |out| {
         let mut l = strings(&[
             "failmode",
@@ -149,7 +132,7 @@ fn stress_files_do_not_depend_on_the_number_of_ranks() {
 #[test]
 fn predict_files_do_not_depend_on_the_number_of_ranks() {
     let dir = temp("predict-design");
-    let design = designs_csv(&dir);
+    let design = designs_csv(&dir, "search-3v5");
     same_bytes_for_every_rank_count("predict", |out| {
         let mut l = strings(&[
             "failmode",
@@ -194,7 +177,7 @@ fn gpu_predict_files_do_not_depend_on_the_number_of_ranks() {
         return;
     }
     let dir = temp("gpu-predict-design");
-    let design = designs_csv(&dir);
+    let design = designs_csv(&dir, "search-3v5");
     same_bytes_for_ranks("gpu-predict", &[2, 3], |out| {
         let mut l = strings(&[
             "failmode",
@@ -260,7 +243,7 @@ fn stress_costs_on_ranks_are_the_single_process_costs_bit_for_bit() {
 #[test]
 fn bad_input_is_the_same_error_on_every_rank() {
     let dir = temp("bad-input");
-    let design = designs_csv(&dir);
+    let design = designs_csv(&dir, "search-3v5");
     let out = dir.join("out");
     let codes = LocalRanks::run(3, |c| {
         let line = vec![

@@ -27,26 +27,9 @@ fn temp(name: &str) -> PathBuf {
     d
 }
 
-/// A designs.csv of two prior designs of `system`, the second chosen.
-fn designs_csv(dir: &Path, system: &str) -> PathBuf {
-    let sc = failmode::registry::build(system, &[]).unwrap();
-    let spec = sc.spec();
-    let th =
-        failmode::algo::radium::draw_prior(&spec.design_prior, 2, 3, failmode::rng::Stream::Prior)
-            .unwrap();
-    let d = spec.design_dim();
-    let mut s = format!("index,chosen,{}\n", spec.design_names.join(","));
-    for r in 0..2 {
-        let row: Vec<String> = th[r * d..(r + 1) * d]
-            .iter()
-            .map(|x| x.to_string())
-            .collect();
-        s.push_str(&format!("{r},{r},{}\n", row.join(",")));
-    }
-    let p = dir.join(format!("{system}-designs.csv"));
-    std::fs::write(&p, s).unwrap();
-    p
-}
+#[path = "common/designs.rs"]
+mod designs;
+use designs::designs_csv;
 
 /// What a finished job left: its exit code (`None` when killed by a
 /// signal), standard error, and how long it took.
