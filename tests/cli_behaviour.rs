@@ -324,6 +324,35 @@ fn a_refused_command_leaves_no_output_folder_behind() {
     for args in &cases {
         assert_refused(args, &["--threads 0"], Some(&top));
     }
+    // A count no machine has is refused before a pool of that many threads
+    // is started, by the same commands and by those with their own pools.
+    let mut huge: Vec<Vec<&str>> = cases
+        .iter()
+        .map(|a| {
+            a.iter()
+                .map(|&w| if w == "0" { "1000000" } else { w })
+                .collect()
+        })
+        .collect();
+    huge.push(vec![
+        "diagnose",
+        "two-moons",
+        "--threads",
+        "1000000",
+        "--out",
+        o,
+    ]);
+    huge.push(vec![
+        "pretrain",
+        "grasp",
+        "--threads",
+        "1000000",
+        "--out",
+        o,
+    ]);
+    for args in &huge {
+        assert_refused(args, &["--threads 1000000", "at most 4096"], Some(&top));
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -494,18 +494,15 @@ fn a_population_that_does_not_fit_is_refused_up_front() {
         "run",
         "highway-quick",
         "--threads",
-        "100000000",
+        "2",
         "--set",
-        "test_size=100000000",
+        "test_size=1000000000",
         "--out",
         dir.to_str().unwrap(),
     ]);
     assert_eq!(o.status.code(), Some(2), "{}", command::stderr(&o));
     let e = command::stderr(&o);
-    assert!(
-        e.contains("--threads 100000000") && e.contains("bytes"),
-        "{e}"
-    );
+    assert!(e.contains("test_size") && e.contains("bytes"), "{e}");
     assert!(!dir.exists());
     let o = command::failmode(&[
         "run",

@@ -61,6 +61,24 @@ pub struct EngineFlags {
     pub backend: BackendKind,
 }
 
+/// The most worker threads `--threads` may ask for. A pool is started before
+/// any work, so a count far beyond any machine's cores would spend minutes
+/// and gigabytes starting threads; it is refused instead.
+pub const MAX_THREADS: usize = 4096;
+
+/// Refuses a `--threads` value of 0 or above [`MAX_THREADS`] (`None` means
+/// all cores), naming the flag and the value, before any work.
+pub fn check_thread_count(threads: Option<usize>) -> Result<()> {
+    match threads {
+        Some(0) => Err(Error::input("--threads 0: must be positive")),
+        Some(n) if n > MAX_THREADS => Err(Error::input(format!(
+            "--threads {n}: at most {MAX_THREADS} worker threads (this machine has {} cores)",
+            std::thread::available_parallelism().map_or(1, |c| c.get())
+        ))),
+        _ => Ok(()),
+    }
+}
+
 /// Refuses a RADIUM run (`run`, `compare`) whose populations, test set,
 /// confirmation draws, round records or rollouts in flight cannot fit in the
 /// memory available, naming the flag at fault ([`crate::budget`]), before
@@ -216,13 +234,10 @@ impl Common {
         })
     }
 
-    /// Refuses `--threads 0` (checked by [`Common::resolve`], before any
-    /// output exists).
+    /// Refuses `--threads 0` and more than [`MAX_THREADS`] (checked by
+    /// [`Common::resolve`], before any output exists).
     pub fn check_threads(&self) -> Result<()> {
-        if self.threads == Some(0) {
-            return Err(Error::input("--threads 0: must be positive"));
-        }
-        Ok(())
+        check_thread_count(self.threads)
     }
 
     /// The worker threads `--threads` asks for (all cores by default).

@@ -353,11 +353,7 @@ pub fn run(a: &DiagnoseArgs) -> Result<()> {
     if a.seeds == 0 {
         return Err(Error::input("--seeds: must be at least 1"));
     }
-    if let Some(t) = a.threads {
-        if t == 0 {
-            return Err(Error::input("--threads: must be at least 1"));
-        }
-    }
+    crate::cli::common::check_thread_count(a.threads)?;
     // An existing sweep of the same configuration is continued.
     let mut resume = false;
     if a.out.is_dir() {

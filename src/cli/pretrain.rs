@@ -218,6 +218,7 @@ fn utc_now() -> String {
 
 /// Runs the command.
 pub fn run(a: &PretrainArgs) -> Result<()> {
+    crate::cli::common::check_thread_count(a.threads)?;
     let (target, schedule) = resolve(a)?;
     let config = serde_json::json!({
         "target": a.target,
