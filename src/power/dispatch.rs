@@ -242,7 +242,7 @@ impl Dispatch {
             .with(
                 "line_mean",
                 LINE_MEAN,
-                "prior mean of a line state y (P(y < 0) = 0.05)",
+                "prior mean of a line state y (P(y < 0) = 0.05, the thesis; the authors' code behind Figs. 5.11-5.13 draws P(y < 0) = 0.01: --set line_mean=2.3263478740408408)",
             )
             .with("line_std", 1.0, "prior standard deviation of a line state")
             .with("max_it", 10.0, "most Newton iterations of a power flow")

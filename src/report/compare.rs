@@ -11,7 +11,7 @@ use crate::algo::compare::simtime::SimTime;
 use crate::algo::compare::stress::{Overconfidence, RunStress};
 use crate::algo::compare::{Job, MethodSummary, aggregate};
 use crate::config::{Algo, Hyper};
-use crate::stats::empirical::{mean_sd, quantile};
+use crate::stats::empirical::mean_sd;
 use std::fmt::Write as _;
 
 /// The thesis's Table 5.1 for one system: seconds per rollout without and
@@ -214,15 +214,19 @@ pub fn compare_md(info: &SweepInfo, algos: &[Algo], jobs: &[Job]) -> String {
 }
 
 /// `overconfidence.csv`: per run, its chosen design's test failure rate,
-/// non-finite count and box quantiles, and its predicted failure costs.
+/// non-finite count and box quantiles, the smallest, mean and largest of its
+/// predicted failure costs, the share of test samples above the largest, and
+/// the predicted costs themselves.
 pub fn overconfidence_csv(st: &Overconfidence) -> String {
-    let mut s =
-        String::from("algo,seed,failure_rate,nonfinite,p1,p25,p50,p75,p99,max,predicted_costs\n");
+    let mut s = String::from(
+        "algo,seed,failure_rate,nonfinite,p1,p25,p50,p75,p99,max,\
+         predicted_min,predicted_mean,predicted_max,beyond_predicted,predicted_costs\n",
+    );
     for r in &st.runs {
         let pred: Vec<String> = r.predicted.iter().map(|&c| fmt_num(c)).collect();
         let _ = writeln!(
             s,
-            "{},{},{},{},{},\"{}\"",
+            "{},{},{},{},{},{},{},\"{}\"",
             r.algo.name(),
             r.seed,
             fmt_num(r.failure_rate),
@@ -232,6 +236,12 @@ pub fn overconfidence_csv(st: &Overconfidence) -> String {
                 .map(|&v| fmt_num(v))
                 .collect::<Vec<_>>()
                 .join(","),
+            r.predicted_range
+                .iter()
+                .map(|&v| fmt_num(v))
+                .collect::<Vec<_>>()
+                .join(","),
+            fmt_num(r.beyond_predicted),
             pred.join(";")
         );
     }
@@ -239,45 +249,44 @@ pub fn overconfidence_csv(st: &Overconfidence) -> String {
 }
 
 /// The Fig. 5.11 section of `compare.md`: per method, mean ± sd over seeds of
-/// the test failure rate, p99 test cost, median predicted cost and share of
-/// predicted failures above J*.
+/// the test failure rate, p99 test cost, the smallest, mean and largest
+/// predicted failure cost (the thesis's markers), the share of test samples
+/// costlier than the largest predicted failure, and the share of predicted
+/// failures above J*.
 pub fn overconfidence_md(st: &Overconfidence, n: usize, threshold: f64) -> String {
     let mut s = format!(
         "\n### Predicted failures against {n} test samples per run (Fig. 5.11)\n\n\
-         Failure rate of each chosen design on {n} further prior samples, its p99 test cost, \
-         and its predicted failures' median cost and the share of them above J* = {threshold} \
-         (mean ± sd over seeds). A method whose predicted failures cost much less than the \
-         test set's tail is overconfident. Figure: `overconfidence.svg`.\n\n\
-         | method | failure rate | p99 test cost | median predicted cost | predicted above J* |\n\
-         |---|---|---|---|---|\n"
+         Per method, mean ± sd over seeds: the failure rate of each chosen design on {n} \
+         further prior samples and its p99 test cost; the smallest, mean and largest cost of \
+         the failures it predicted against that design (the thesis's markers); the share of \
+         the {n} test samples that cost more than its largest predicted failure; and the share \
+         of its predicted failures above J* = {threshold}. A method whose largest predicted \
+         failure lies below much of the test set's tail is overconfident. \
+         Figure: `overconfidence.svg`.\n\n\
+         | method | failure rate | p99 test cost | smallest predicted | mean predicted | largest predicted | test samples above the largest predicted | predicted above J* |\n\
+         |---|---|---|---|---|---|---|---|\n"
     );
     for m in &st.methods {
         let rs: Vec<&RunStress> = st.runs.iter().filter(|r| r.algo == m.algo).collect();
-        let fr = mean_sd(&rs.iter().map(|r| r.failure_rate).collect::<Vec<_>>());
-        let p99 = mean_sd(&rs.iter().map(|r| r.quantiles[4]).collect::<Vec<_>>());
-        let med = mean_sd(
-            &rs.iter()
-                .map(|r| quantile(&r.predicted, 0.5))
-                .collect::<Vec<_>>(),
-        );
-        let above = mean_sd(
-            &rs.iter()
-                .map(|r| {
-                    r.predicted
-                        .iter()
-                        .filter(|&&v| v > threshold || v.is_nan())
-                        .count() as f64
-                        / r.predicted.len().max(1) as f64
-                })
-                .collect::<Vec<_>>(),
-        );
+        let col =
+            |f: &dyn Fn(&RunStress) -> f64| mean_sd(&rs.iter().map(|r| f(r)).collect::<Vec<_>>());
+        let above = col(&|r| {
+            r.predicted
+                .iter()
+                .filter(|&&v| v > threshold || v.is_nan())
+                .count() as f64
+                / r.predicted.len().max(1) as f64
+        });
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} |",
             m.algo.name(),
-            pm(fr, 4),
-            pm(p99, 3),
-            pm(med, 3),
+            pm(col(&|r| r.failure_rate), 4),
+            pm(col(&|r| r.quantiles[4]), 3),
+            pm(col(&|r| r.predicted_range[0]), 3),
+            pm(col(&|r| r.predicted_range[1]), 3),
+            pm(col(&|r| r.predicted_range[2]), 3),
+            pm(col(&|r| r.beyond_predicted), 4),
             pm(above, 2)
         );
     }

@@ -13,6 +13,7 @@ pub mod diagnose;
 pub mod files;
 pub mod manifest;
 pub mod power;
+pub mod r1_ablation;
 pub mod radium;
 pub mod samplers;
 pub mod satellite;

@@ -16,6 +16,7 @@
 pub mod certificates;
 pub mod design_ablation;
 pub mod orderings;
+pub mod r1_ablation;
 pub mod samplers;
 pub mod satellite;
 pub mod simtime;

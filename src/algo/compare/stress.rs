@@ -172,6 +172,39 @@ pub struct RunStress {
     pub quantiles: [f64; 6],
     /// Costs of the failures the run predicted against its chosen design.
     pub predicted: Vec<f64>,
+    /// [`predicted_range`] of `predicted`: smallest, mean and largest.
+    pub predicted_range: [f64; 3],
+    /// Share of the test samples that cost more than the largest predicted
+    /// failure ([`share_above`]): how much of the tail the method missed.
+    pub beyond_predicted: f64,
+}
+
+/// The smallest, mean and largest of the finite predicted failure costs
+/// (the three markers of each method in the thesis's Fig. 5.11); NaN
+/// everywhere when none is finite.
+pub fn predicted_range(predicted: &[f64]) -> [f64; 3] {
+    let f: Vec<f64> = predicted
+        .iter()
+        .copied()
+        .filter(|c| c.is_finite())
+        .collect();
+    if f.is_empty() {
+        return [f64::NAN; 3];
+    }
+    let lo = f.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = f.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    [lo, f.iter().sum::<f64>() / f.len() as f64, hi]
+}
+
+/// Share of `costs` strictly above `level`; a non-finite cost (a power flow
+/// that did not converge) counts as above every finite level. NaN for an
+/// empty slice or a NaN level.
+pub fn share_above(costs: &[f64], level: f64) -> f64 {
+    if costs.is_empty() || level.is_nan() {
+        return f64::NAN;
+    }
+    let n = costs.iter().filter(|&&c| c.is_nan() || c > level).count();
+    n as f64 / costs.len() as f64
 }
 
 /// One method's runs pooled: a column of Fig. 5.11.
@@ -220,7 +253,10 @@ pub fn overconfidence(
                 .filter(|&&c| c > threshold || c.is_nan())
                 .count();
             let nonfinite = costs.iter().filter(|c| !c.is_finite()).count();
+            let predicted_range = predicted_range(&j.result.failure_costs);
             runs.push(RunStress {
+                predicted_range,
+                beyond_predicted: share_above(&costs, predicted_range[2]),
                 algo: al,
                 seed: j.seed,
                 failure_rate: fails as f64 / n as f64,
@@ -250,6 +286,19 @@ mod tests {
         assert_eq!(worst_indices(&c, 3), vec![2, 1, 4]);
         assert_eq!(worst_indices(&c, 10).len(), 6);
         assert!(worst_indices(&c, 0).is_empty());
+    }
+
+    #[test]
+    fn predicted_range_and_share_above_count_what_they_say() {
+        let p = [3.0, f64::INFINITY, 1.0, 8.0];
+        assert_eq!(predicted_range(&p), [1.0, 4.0, 8.0]);
+        assert!(predicted_range(&[f64::NAN]).iter().all(|v| v.is_nan()));
+        // Above 8: 9 and the non-converged sample; 8 itself is not above.
+        let c = [1.0, 8.0, 9.0, f64::INFINITY, 2.0];
+        assert_eq!(share_above(&c, 8.0), 0.4);
+        assert_eq!(share_above(&c, 0.5), 1.0);
+        assert!(share_above(&[], 1.0).is_nan());
+        assert!(share_above(&c, f64::NAN).is_nan());
     }
 
     #[test]

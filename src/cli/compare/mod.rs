@@ -19,6 +19,7 @@
 pub mod certificates;
 pub mod counterexample;
 pub mod design_ablation;
+pub mod r1_ablation;
 pub mod samplers;
 pub mod studies;
 
@@ -47,7 +48,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
 /// Flags of `failmode compare`.
-#[derive(clap::Args, Debug)]
+#[derive(clap::Args, Debug, Clone)]
 pub struct CompareArgs {
     /// The system (see `failmode list`).
     pub system: String,
@@ -272,6 +273,7 @@ pub fn run_with(comm: &dyn Comm, dispatch: &Dispatch, a: &CompareArgs) -> Result
     match a.study.study.as_deref() {
         Some("certificates") => return certificates::run(a, &out_path),
         Some("design-ablation") => return design_ablation::run(a, &out_path),
+        Some("r1-ablation") => return r1_ablation::run(a, &out_path),
         Some(_) => return samplers::run(a, &out_path),
         None => {}
     }

@@ -9,7 +9,9 @@
 //!   finite-difference gradients and with against without variance
 //!   regularisation, per seed, as bars;
 //! * `samplers` ([`super::samplers`], Figs. 5.1b, 5.2 and 5.3): gradient
-//!   descent, MALA and RMH from one start, with convergence traces.
+//!   descent, MALA and RMH from one start, with convergence traces;
+//! * `r1-ablation` ([`super::r1_ablation`], section 5.2): R1 with and
+//!   without quenching and tempering, and other step sizes, over seeds.
 //!
 //! Each study reads the flags below and, of `compare`'s own, `--seeds`,
 //! `--seed`, `--algos`, `--threads`, `--backend`, `--set`, `--out` and
@@ -20,12 +22,18 @@ use super::CompareArgs;
 use crate::error::Result;
 
 /// The flags of the studies.
-#[derive(clap::Args, Debug, Default)]
+#[derive(clap::Args, Debug, Default, Clone)]
 pub struct StudyFlags {
     /// Run a study instead of the RADIUM sweep: certificates (Fig. 3.5b),
-    /// design-ablation (Fig. 3.9) or samplers (Figs. 5.1b, 5.3).
-    #[arg(long, value_parser = ["certificates", "design-ablation", "samplers"])]
+    /// design-ablation (Fig. 3.9), samplers (Figs. 5.1b, 5.3) or
+    /// r1-ablation (quenching, tempering and step sizes of R1, section 5.2).
+    #[arg(long, value_parser = ["certificates", "design-ablation", "samplers", "r1-ablation"])]
     pub study: Option<String>,
+    /// r1-ablation: the variants, comma-separated: defaults, no-quench,
+    /// tempered, tempered-no-quench, step-design=V, step-exogenous=V
+    /// (default the first four).
+    #[arg(long, value_delimiter = ',')]
+    pub variants: Vec<String>,
     /// certificates: a design to certify beside the nominal one, as
     /// LABEL=FILE or FILE (a designs.csv or design.csv); repeatable.
     #[arg(long = "design", value_name = "[LABEL=]FILE")]
