@@ -95,6 +95,28 @@ fn compare_power_overconfidence_matches_stress() {
     let oc = std::fs::read_to_string(dir.join("overconfidence.csv")).unwrap();
     let rows: Vec<Vec<&str>> = oc.lines().skip(1).map(|l| l.split(',').collect()).collect();
     assert_eq!(rows.len(), 2 * 2, "{oc}");
+    // Fig. 5.11's markers are the smallest, mean and largest predicted cost,
+    // and the share above the largest is a share.
+    let head: Vec<&str> = oc.lines().next().unwrap().split(',').collect();
+    let col = |name: &str| head.iter().position(|h| *h == name).unwrap();
+    for r in &rows {
+        let pred: Vec<f64> = r[col("predicted_costs")]
+            .trim_matches('"')
+            .split(';')
+            .map(|v| v.parse().unwrap())
+            .collect();
+        let num = |name: &str| r[col(name)].parse::<f64>().unwrap();
+        let lo = pred.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = pred.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let mean = pred.iter().sum::<f64>() / pred.len() as f64;
+        assert_eq!(num("predicted_min"), lo, "{oc}");
+        assert_eq!(num("predicted_max"), hi, "{oc}");
+        assert!(
+            (num("predicted_mean") - mean).abs() <= 1e-12 * mean.abs(),
+            "{oc}"
+        );
+        assert!((0.0..=1.0).contains(&num("beyond_predicted")), "{oc}");
+    }
     let svg = std::fs::read_to_string(dir.join("overconfidence.svg")).unwrap();
     assert!(svg.contains("<svg") && svg.contains("gd-r") && svg.contains("J* = 4"));
     let conv = std::fs::read_to_string(dir.join("convergence.svg")).unwrap();

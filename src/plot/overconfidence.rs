@@ -245,7 +245,7 @@ mod tests {
             assert!(s.contains(t), "missing text {t}");
         }
         // Two triangles per run plus the legend's.
-        assert!(s.matches("<polygon").count() >= 2 * 3 + 1, "{s}");
+        assert!(s.matches("<polygon").count() > 2 * 3, "{s}");
     }
 
     #[test]
