@@ -55,12 +55,18 @@ pub fn run(a: &CompareArgs, out_path: &Path) -> Result<()> {
         let dir = out_path.join(v.label());
         let mut expected = defaults.clone();
         v.apply(&mut expected);
-        let runs = match finished(&dir, algo, &seeds, &expected)? {
-            Some(runs) if !a.overwrite => {
+        // With --overwrite every variant runs again, a stale folder included.
+        let kept = if a.overwrite {
+            None
+        } else {
+            finished(&dir, algo, &seeds, &expected)?
+        };
+        let runs = match kept {
+            Some(runs) => {
                 eprintln!("{}: finished, kept", dir.display());
                 runs
             }
-            _ => {
+            None => {
                 super::run_with(
                     &dist::Solo,
                     &Dispatch::shared(),
