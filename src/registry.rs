@@ -25,6 +25,7 @@ use crate::scenario::grasp::{self, Grasp};
 use crate::scenario::manipulation::Manipulation;
 use crate::scenario::satellite::{Satellite, SatelliteScenario};
 use crate::scenario::search::{self, Search};
+use crate::scenario::vision::trace::Tracing;
 use crate::scenario::vision::{drone, highway, intersection};
 use crate::scenario::{Constants, Generic, Scenario};
 use std::path::Path;
@@ -49,7 +50,14 @@ pub struct Capabilities {
     pub study: Option<Study>,
     /// The thesis's Table 5.1 for it, printed beside `compare`'s timings.
     pub thesis_rollout: Option<ThesisRollout>,
+    /// How to trace its rollouts (states and the frames its policy saw) for
+    /// `failmode plot` and `failmode render --run`; `None`: no camera.
+    pub trace: Option<Tracer>,
 }
+
+/// Builds a system whose rollouts can be traced, from constant overrides
+/// `(name, value)` (a run's manifest constants).
+pub type Tracer = fn(&[(String, f64)]) -> Result<Box<dyn Tracing>>;
 
 /// A study a system declares.
 #[derive(Clone, Copy)]
@@ -116,6 +124,7 @@ const PLAIN: Capabilities = Capabilities {
     pictures: None,
     study: None,
     thesis_rollout: None,
+    trace: None,
 };
 
 macro_rules! power_entry {
@@ -135,6 +144,7 @@ macro_rules! power_entry {
                 pictures: Some(|run| crate::plot::power::plot(run, &build_dispatch)),
                 study: None,
                 thesis_rollout: $table,
+                trace: None,
             },
         }
     };
@@ -157,6 +167,7 @@ macro_rules! search_entry {
                 pictures: Some(|run| crate::plot::search::plot(&search::PRESETS[$i], run)),
                 study: None,
                 thesis_rollout: $table,
+                trace: None,
             },
         }
     };
@@ -179,6 +190,7 @@ macro_rules! formation_entry {
                 pictures: Some(|run| crate::plot::formation::plot(&formation::PRESETS[$i], run)),
                 study: None,
                 thesis_rollout: $table,
+                trace: None,
             },
         }
     };
@@ -197,6 +209,15 @@ macro_rules! vision_entry {
             },
             caps: Capabilities {
                 thesis_rollout: $table,
+                trace: Some(|o| {
+                    let mut c = $module::$plant::constants(&$module::PRESETS[$i]);
+                    set_all(&mut c, o)?;
+                    Ok(Box::new($module::$plant::scenario(
+                        &$module::PRESETS[$i],
+                        c,
+                    )?))
+                }),
+                pictures: Some(vision_pictures),
                 ..PLAIN
             },
         }
@@ -211,10 +232,43 @@ macro_rules! grasp_entry {
             build: |c| Ok(Box::new(Grasp::new(&grasp::PRESETS[$i], c)?)),
             caps: Capabilities {
                 thesis_rollout: $table,
+                trace: Some(|o| {
+                    let mut c = Grasp::constants();
+                    set_all(&mut c, o)?;
+                    Ok(Box::new(Grasp::new(&grasp::PRESETS[$i], c)?))
+                }),
+                pictures: Some(vision_pictures),
                 ..PLAIN
             },
         }
     };
+}
+
+/// Applies constant overrides `(name, value)`; an unknown name is an input
+/// error.
+fn set_all(c: &mut Constants, overrides: &[(String, f64)]) -> Result<()> {
+    for (k, v) in overrides {
+        c.set(k, *v)?;
+    }
+    Ok(())
+}
+
+/// The system of a run folder as its tracer builds it, from the run's
+/// constants; a system without a camera is an input error naming the file.
+pub fn tracing(system: &str, constants: &[(String, f64)], dir: &Path) -> Result<Box<dyn Tracing>> {
+    let trace = entry(system)?.caps.trace.ok_or_else(|| {
+        Error::input(format!(
+            "{}: system '{system}' has no camera whose rollouts could be traced",
+            dir.join("manifest.json").display()
+        ))
+    })?;
+    trace(constants)
+}
+
+/// The Fig. 5.9 pictures of a vision run ([`crate::plot::vision`]).
+fn vision_pictures(run: &crate::plot::RunFolder) -> Result<crate::plot::Pictures> {
+    let tr = tracing(&run.system, &run.constants, &run.dir)?;
+    crate::plot::vision::plot(run, tr.as_ref())
 }
 
 /// The built-in systems.

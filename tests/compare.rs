@@ -264,7 +264,8 @@ fn user_plotter(
             "<svg xmlns=\"http://www.w3.org/2000/svg\"><text>{} {}</text></svg>\n",
             run.system,
             run.failures.rows.len()
-        ),
+        )
+        .into_bytes(),
     )])
 }
 

@@ -263,9 +263,36 @@ pub fn read_init(sc: &dyn Scenario, path: &std::path::Path) -> Result<(Vec<f64>,
 }
 
 /// A progress display: a bar on a terminal, one line per round otherwise.
+/// Both show the finished round's acceptance rates of the two populations
+/// and the time left, estimated from the rounds this invocation has run (a
+/// resumed run does not count the rounds before its checkpoint). On a
+/// terminal the bar ticks every second, so a long round shows its elapsed
+/// time while it runs.
 pub struct Progress {
     bar: Option<indicatif::ProgressBar>,
     total: usize,
+    started: std::time::Instant,
+    /// The rounds done before this invocation's first round (`usize::MAX`
+    /// until a round is reported).
+    before: std::sync::atomic::AtomicUsize,
+}
+
+/// Seconds left after `done` of this invocation's rounds took `elapsed`
+/// seconds, with `left` rounds to go; `None` before any round is done.
+pub fn eta_seconds(elapsed: f64, done: usize, left: usize) -> Option<f64> {
+    (done > 0).then(|| elapsed / done as f64 * left as f64)
+}
+
+/// Seconds as `45s`, `3m 20s` or `2h 05m`.
+pub fn human_seconds(s: f64) -> String {
+    let s = s.max(0.0).round() as u64;
+    if s < 60 {
+        format!("{s}s")
+    } else if s < 3600 {
+        format!("{}m {:02}s", s / 60, s % 60)
+    } else {
+        format!("{}h {:02}m", s / 3600, (s % 3600) / 60)
+    }
 }
 
 impl Progress {
@@ -275,22 +302,37 @@ impl Progress {
             let b = indicatif::ProgressBar::new(total as u64);
             b.set_style(
                 indicatif::ProgressStyle::with_template(
-                    "{prefix} [{bar:30}] round {pos}/{len} eta {eta} {msg}",
+                    "{prefix} [{bar:30}] round {pos}/{len} {elapsed} {msg}",
                 )
                 .expect("valid template")
                 .progress_chars("=> "),
             );
             b.set_prefix(label.to_string());
+            b.set_message("first round running");
+            b.enable_steady_tick(std::time::Duration::from_secs(1));
             Some(b)
         } else {
             None
         };
-        Progress { bar, total }
+        Progress {
+            bar,
+            total,
+            started: std::time::Instant::now(),
+            before: std::sync::atomic::AtomicUsize::new(usize::MAX),
+        }
     }
     /// Shows one finished round.
     pub fn round(&self, m: &RoundMetrics) {
+        use std::sync::atomic::Ordering::Relaxed;
+        let _ =
+            self.before
+                .compare_exchange(usize::MAX, m.round.saturating_sub(1), Relaxed, Relaxed);
+        let done = m.round.saturating_sub(self.before.load(Relaxed));
+        let left = self.total.saturating_sub(m.round);
+        let eta = eta_seconds(self.started.elapsed().as_secs_f64(), done, left)
+            .map_or_else(|| "?".to_string(), human_seconds);
         let msg = format!(
-            "tau {:.3} accept θ {:.2} φ {:.2} test FR {:.3} p99 {:.3}",
+            "tau {:.3} accept θ {:.2} φ {:.2} test FR {:.3} p99 {:.3} eta {eta}",
             m.tau,
             m.design_stats.rate(),
             m.exogenous_stats.rate(),

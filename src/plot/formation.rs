@@ -238,5 +238,5 @@ pub fn plot(preset: &formation::Preset, run: &RunFolder) -> Result<Pictures> {
         }
         root.present().map_err(draw_err)?;
     }
-    Ok(vec![("formation.svg".into(), out)])
+    Ok(vec![("formation.svg".into(), out.into_bytes())])
 }

@@ -4,7 +4,8 @@
 //! 3.10), the behaviour of a design before and after optimisation (Figs. 3.4a
 //! and 3.7), the satellite trajectories (Fig. 4.4), and the result of a run of
 //! a system that declares pictures (search: Fig. 5.14; power: Fig. 5.12;
-//! formation: drone paths, wind, weak links).
+//! formation: drone paths, wind, weak links; the vision systems: Fig. 5.9,
+//! top-down paths and the camera frames the policy saw, with PNG strips).
 //!
 //! Rendering uses `plotters` with only its SVG backend: text is written as SVG
 //! `<text>` elements with a generic font family, so no system font library is
@@ -32,6 +33,7 @@ pub mod power;
 pub mod samplers;
 pub mod satellite;
 pub mod search;
+pub mod vision;
 
 use crate::error::{Error, Result};
 use crate::report::csv::{self, Table};
@@ -111,8 +113,8 @@ impl RunFolder {
     }
 }
 
-/// Pictures of one run: (file name, SVG text).
-pub type Pictures = Vec<(String, String)>;
+/// Pictures of one run: (file name, its bytes: SVG text, or a PNG image).
+pub type Pictures = Vec<(String, Vec<u8>)>;
 
 /// The plotter of a run folder: what a system declares as its `pictures`
 /// capability in the registry. Any function of this type works, including
@@ -130,9 +132,9 @@ pub fn write_pictures(
     let target = out.unwrap_or(&run.dir);
     std::fs::create_dir_all(target).map_err(|e| Error::io(target, e))?;
     let mut written = Vec::new();
-    for (name, svg) in pictures {
+    for (name, bytes) in pictures {
         let path = target.join(&name);
-        crate::report::write_atomic(&path, svg.as_bytes())?;
+        crate::report::write_atomic(&path, &bytes)?;
         written.push(path);
     }
     Ok(written)

@@ -37,10 +37,10 @@ pub fn plot(run: &RunFolder, rebuild: crate::report::power::Rebuild) -> Result<P
         if worst.as_ref().is_none_or(|(c, _)| key > *c) {
             worst = Some((key, svg.clone()));
         }
-        pics.push((format!("network_failure_{k}.svg"), svg));
+        pics.push((format!("network_failure_{k}.svg"), svg.into_bytes()));
     }
     if let Some((_, svg)) = worst {
-        pics.push(("network.svg".to_string(), svg));
+        pics.push(("network.svg".to_string(), svg.into_bytes()));
     }
     Ok(pics)
 }

@@ -137,5 +137,5 @@ pub fn plot(preset: &search::Preset, run: &RunFolder) -> Result<Pictures> {
             .map_err(draw_err)?;
         root.present().map_err(draw_err)?;
     }
-    Ok(vec![("search.svg".into(), out)])
+    Ok(vec![("search.svg".into(), out.into_bytes())])
 }

@@ -27,7 +27,8 @@
 //! - [`lqr`]: bicycle cars, waypoint tracking, the Riccati gain;
 //! - [`highway`], [`intersection`], [`drone`]: the three plants and their
 //!   presets (full and `-quick`);
-//! - [`networks`]: the quick presets' smaller policies.
+//! - [`networks`]: the quick presets' smaller policies;
+//! - [`trace`]: a rollout's states, frames and top-down plan, for pictures.
 
 pub mod drone;
 pub mod frame;
@@ -36,6 +37,7 @@ pub mod intersection;
 pub mod lqr;
 pub mod networks;
 pub mod rollout;
+pub mod trace;
 
 use super::{Constants, Scenario, Spec, Wrt};
 use crate::ad::{Real, Var};
