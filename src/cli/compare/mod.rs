@@ -109,12 +109,18 @@ pub struct CompareArgs {
 }
 
 /// Whole-sweep progress: a bar on a terminal, a line per finished run and per
-/// tenth of the rounds otherwise; Ctrl-C stops every run after its round.
+/// tenth of the rounds otherwise, each with the acceptance rates of both
+/// populations in the last round finished; Ctrl-C stops every run after its
+/// round.
 struct Sweep {
     /// False on the ranks other than 0, which report nothing.
     speaks: bool,
     bar: Option<indicatif::ProgressBar>,
     total: usize,
+    runs: usize,
+    runs_done: AtomicUsize,
+    /// The last round finished: its run and acceptance rates.
+    last: std::sync::Mutex<String>,
     rounds_done: AtomicUsize,
     start: Instant,
     stop: Arc<AtomicBool>,
@@ -139,6 +145,9 @@ impl Sweep {
             speaks,
             bar,
             total,
+            runs,
+            runs_done: AtomicUsize::new(0),
+            last: std::sync::Mutex::new(String::new()),
             rounds_done: AtomicUsize::new(0),
             start: Instant::now(),
             stop,
@@ -149,6 +158,27 @@ impl Sweep {
             b.finish_and_clear();
         }
     }
+    /// Round `m` of run (`algo`, `seed`) finished: shows its acceptance
+    /// rates and counts it.
+    fn round_of(&self, algo: Algo, seed: u64, m: &radium::RoundMetrics) {
+        *self.last.lock().expect("no poisoned lock") = format!(
+            "; {} seed {seed} round {}: accept θ {:.2} φ {:.2}",
+            algo.name(),
+            m.round,
+            m.design_stats.rate(),
+            m.exogenous_stats.rate()
+        );
+        self.round();
+    }
+    /// "k/n runs done" and the last round's rates.
+    fn message(&self) -> String {
+        format!(
+            "{}/{} runs done{}",
+            self.runs_done.load(Ordering::SeqCst),
+            self.runs,
+            self.last.lock().expect("no poisoned lock")
+        )
+    }
 }
 
 impl Progress for Sweep {
@@ -158,14 +188,18 @@ impl Progress for Sweep {
             return;
         }
         match &self.bar {
-            Some(b) => b.set_position(k as u64),
+            Some(b) => {
+                b.set_position(k as u64);
+                b.set_message(self.message());
+            }
             None => {
                 let tenth = (self.total / 10).max(1);
                 if k % tenth == 0 {
                     eprintln!(
-                        "sweep: {k}/{} rounds ({:.0} s)",
+                        "sweep: {k}/{} rounds ({:.0} s{})",
                         self.total,
-                        self.start.elapsed().as_secs_f64()
+                        self.start.elapsed().as_secs_f64(),
+                        self.last.lock().expect("no poisoned lock")
                     );
                 }
             }
@@ -185,9 +219,10 @@ impl Progress for Sweep {
             r.final_test.percentiles[5],
             r.seconds
         );
+        self.runs_done.fetch_max(k, Ordering::SeqCst);
         match &self.bar {
             Some(b) => {
-                b.set_message(format!("{k}/{runs} runs done"));
+                b.set_message(self.message());
                 b.println(line);
             }
             None => eprintln!("{line}"),
@@ -398,8 +433,8 @@ pub fn run_with(comm: &dyn Comm, dispatch: &Dispatch, a: &CompareArgs) -> Result
                 b.engine.as_ref(),
                 &h,
                 &opts,
-                &mut |_| {
-                    sweep.round();
+                &mut |m| {
+                    sweep.round_of(algo, seed, m);
                     if sweep.stop() {
                         Control::Stop
                     } else {
