@@ -19,6 +19,7 @@ use failmode::scenario::grasp::{self, Grasp};
 use failmode::scenario::vision::Plant;
 use failmode::scenario::vision::drone::{self, Drone};
 use failmode::scenario::vision::highway::{self, Highway};
+use failmode::scenario::vision::intersection::{self, Intersection};
 use failmode::scenario::vision::trace::Tracing;
 use std::path::Path;
 
@@ -160,6 +161,12 @@ fn a_trace_is_the_rollouts_own_states_and_the_frames_its_policy_saw() {
     let hw = Highway::scenario(p, c).unwrap();
     let phi = failmode::render::SceneKind::Highway.nominal_exogenous();
     check("highway-quick", &hw, &phi, 3);
+    let p = &intersection::PRESETS[1];
+    let mut c = Intersection::constants(p);
+    c.set("horizon", 6.0).unwrap();
+    let is = Intersection::scenario(p, c).unwrap();
+    let phi = failmode::render::SceneKind::Intersection.nominal_exogenous();
+    check("intersection-quick", &is, &phi, 4);
     let p = &drone::PRESETS[1];
     let mut c = Drone::constants(p);
     c.set("horizon", 6.0).unwrap();
