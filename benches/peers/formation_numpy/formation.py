@@ -33,11 +33,17 @@ Modes:
                       of designs (straight lines, some with noise) and prior
                       draws of phi, with the peer's J of row k with row k;
   rate [--samples N]  the failure rate J > 10 at the noise-free straight-line
-                      design over N prior draws of phi (seeded), with the
-                      spread of J.
+                      design (or the rows of --design CSV, columns
+                      droneI_cpC_x/y) over N prior draws of phi (seeded),
+                      with the spread of J; --integrator explicit steps the
+                      position with the old velocity (explicit Euler, as the
+                      authors' code does) and --links symmetrised draws an
+                      n x n matrix of N(mu, 1) and averages it with its
+                      transpose (the authors' code: per pair N(mu, 1/2)).
 """
 
 import argparse
+import csv
 import math
 import os
 
@@ -81,11 +87,14 @@ def link_mean():
     return 0.5 * (lo + hi)
 
 
-def draw_phi(rng, n, m):
+def draw_phi(rng, n, m, links="pair"):
     ne = n * (n - 1) // 2
     wind = rng.standard_normal((m, 4))
-    links = link_mean() + rng.standard_normal((m, ne))
-    return np.concatenate([wind, links], axis=1)
+    z = rng.standard_normal((m, ne))
+    if links == "symmetrised":
+        # (Z_ij + Z_ji)/2 of an n x n standard normal matrix, per pair.
+        z = 0.5 * (z + rng.standard_normal((m, ne)))
+    return np.concatenate([wind, link_mean() + z], axis=1)
 
 
 def wind_force(p, phi, form, f_max):
@@ -113,7 +122,7 @@ def lse(x, axis):
     return np.squeeze(mx, axis) + np.log(np.sum(np.exp(x - mx), axis=axis))
 
 
-def cost(theta, phi, n, form="reference", wind="plume", f_max=1.0):
+def cost(theta, phi, n, form="reference", wind="plume", f_max=1.0, integrator="semi-implicit"):
     """theta: (m, 6n) or (6n,); phi: (m, dim). J per row, (m,)."""
     m = phi.shape[0]
     theta = np.broadcast_to(theta, (m, 6 * n)).reshape(m, n, 3, 2)
@@ -130,8 +139,11 @@ def cost(theta, phi, n, form="reference", wind="plume", f_max=1.0):
         ref = np.einsum("c,mncd->mnd", bw, theta)
         f = wind_force(p, phi, wind, f_max)
         u = -KP * (p - ref) - KD * v
-        v = v + DT * (u + f) / MASS
-        p = p + DT * v
+        if integrator == "explicit":
+            p, v = p + DT * v, v + DT * (u + f) / MASS
+        else:
+            v = v + DT * (u + f) / MASS
+            p = p + DT * v
         diff = p[:, iu, :] - p[:, ju, :]
         d2 = np.sum(diff * diff, axis=-1)
         a = s_link / (1 + np.exp(-20.0 * (R * R - d2)))
@@ -179,23 +191,34 @@ def fixture(out):
             fh.write("%.17g\n" % x)
 
 
-def rate(samples, seed, form, wind, f_max):
+def read_designs(path, n):
+    with open(path) as fh:
+        rows = list(csv.DictReader(fh))
+    names = [f"drone{i}_cp{c}_{k}" for i in range(n) for c in range(3) for k in "xy"]
+    return [np.array([float(r[x]) for x in names]) for r in rows]
+
+
+def rate(samples, seed, form, wind, f_max, design=None, integrator="semi-implicit", links="pair"):
     n = 5
-    rng = np.random.default_rng(seed)
-    theta = straight_line(n)
-    js = []
-    for lo in range(0, samples, 2000):
-        phi = draw_phi(rng, n, min(2000, samples - lo))
-        js.append(cost(theta, phi, n, form, wind, f_max))
-    j = np.concatenate(js)
-    fail = np.mean(j > THRESHOLD)
-    se = math.sqrt(fail * (1 - fail) / len(j))
-    q = np.quantile(j, [0.0, 0.5, 0.9, 0.99, 1.0])
-    print(
-        f"formation-5, straight-line design, cost {form}, wind {wind} F_max {f_max}: "
-        f"{len(j)} draws (seed {seed}), failure rate J > {THRESHOLD:g}: {fail:.4f} +- {se:.4f}"
-    )
-    print("J min/median/p90/p99/max: " + " ".join(f"{x:.4g}" for x in q))
+    designs = read_designs(design, n) if design else [straight_line(n)]
+    for k, theta in enumerate(designs):
+        # The same draws for every design.
+        rng = np.random.default_rng(seed)
+        js = []
+        for lo in range(0, samples, 2000):
+            phi = draw_phi(rng, n, min(2000, samples - lo), links)
+            js.append(cost(theta, phi, n, form, wind, f_max, integrator))
+        j = np.concatenate(js)
+        fail = np.mean(j > THRESHOLD)
+        se = math.sqrt(fail * (1 - fail) / len(j))
+        q = np.quantile(j, [0.0, 0.5, 0.9, 0.99, 1.0])
+        what = f"{design} row {k}" if design else "straight-line design"
+        print(
+            f"formation-5, {what}, cost {form}, wind {wind} F_max {f_max}, "
+            f"{integrator} Euler, links {links}: "
+            f"{len(j)} draws (seed {seed}), failure rate J > {THRESHOLD:g}: {fail:.4f} +- {se:.4f}"
+        )
+        print("J min/median/p90/p99/max: " + " ".join(f"{x:.4g}" for x in q))
 
 
 def main():
@@ -209,11 +232,14 @@ def main():
     r.add_argument("--cost", choices=["reference", "printed"], default="reference")
     r.add_argument("--wind", choices=["plume", "gaussian"], default="plume")
     r.add_argument("--wind-force", type=float, default=1.0)
+    r.add_argument("--design", help="CSV of designs (one per row) instead of the straight line")
+    r.add_argument("--integrator", choices=["semi-implicit", "explicit"], default="semi-implicit")
+    r.add_argument("--links", choices=["pair", "symmetrised"], default="pair")
     a = ap.parse_args()
     if a.mode == "fixture":
         fixture(a.out)
     else:
-        rate(a.samples, a.seed, a.cost, a.wind, a.wind_force)
+        rate(a.samples, a.seed, a.cost, a.wind, a.wind_force, a.design, a.integrator, a.links)
 
 
 if __name__ == "__main__":
