@@ -56,6 +56,7 @@ pub struct Drone {
     dt: f64,
     substeps: usize,
     cfg: RenderConfig,
+    start: [f64; 4],
 }
 
 impl Drone {
@@ -88,6 +89,7 @@ impl Drone {
                 march_steps: count(&c, "march_steps", 1)?,
                 ..scene::CONFIG
             },
+            start: scene::START,
         };
         let net = if p.quick {
             networks::drone_quick()
@@ -139,6 +141,23 @@ impl Drone {
         let (sc, _) = self.frame(&self.frame_params(s, phi));
         sc.dist([s[0], s[1], s[2]])
     }
+    /// The scene's signed distance at the drone with the soft union's
+    /// sharpness replaced by `sharpness` (the expert's smoother d).
+    pub fn distance_with<R: Real>(&self, s: &[R], phi: &[R], sharpness: f64) -> R {
+        let (mut sc, _) = self.frame(&self.frame_params(s, phi));
+        sc.sharpness = sharpness;
+        sc.dist([s[0], s[1], s[2]])
+    }
+    /// The substep (s).
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+    /// The same plant started at `s0`.
+    pub fn with_start(&self, s0: &[f64]) -> Drone {
+        let mut p = self.clone();
+        p.start.copy_from_slice(s0);
+        p
+    }
 }
 
 impl Plant for Drone {
@@ -152,7 +171,7 @@ impl Plant for Drone {
         self.horizon
     }
     fn start(&self) -> Vec<f64> {
-        scene::START.to_vec()
+        self.start.to_vec()
     }
     fn render_config(&self) -> RenderConfig {
         self.cfg

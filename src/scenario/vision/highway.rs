@@ -89,6 +89,7 @@ pub struct Highway {
     sharpness: f64,
     cfg: RenderConfig,
     gain: Gain,
+    start: [f64; 12],
 }
 
 impl Highway {
@@ -125,6 +126,7 @@ impl Highway {
                 ..scene::CONFIG
             },
             gain: lqr::lqr_gain(&a, &b),
+            start: scene::START,
         };
         let net = if p.quick {
             networks::driving_quick()
@@ -262,6 +264,23 @@ impl Highway {
     pub fn gain(&self) -> Gain {
         self.gain
     }
+    /// The time step (s).
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+    /// d: the least signed distance from the ego's upper corners (at
+    /// 1.075 m) to the cars and walls of state `s`.
+    pub fn distance<R: Real>(&self, s: &[R]) -> R {
+        let obstacles = scene::obstacles(&scene::HighwayPose::from_state(s));
+        corner_distance(&obstacles, &s[0..3], 1.075)
+    }
+    /// The same plant started at `s0` (the non-ego cars then aim at their
+    /// own starts plus the waypoint offsets).
+    pub fn with_start(&self, s0: &[f64]) -> Highway {
+        let mut p = self.clone();
+        p.start.copy_from_slice(s0);
+        p
+    }
 }
 
 impl Plant for Highway {
@@ -275,7 +294,7 @@ impl Plant for Highway {
         self.horizon
     }
     fn start(&self) -> Vec<f64> {
-        scene::START.to_vec()
+        self.start.to_vec()
     }
     fn render_config(&self) -> RenderConfig {
         self.cfg
@@ -304,20 +323,18 @@ impl Plant for Highway {
         let t = tau(k, self.horizon);
         for i in 0..2 {
             let car = &s[4 * (i + 1)..4 * (i + 2)];
-            let s0 = &scene::START[4 * (i + 1)..4 * (i + 2)];
+            let s0 = &self.start[4 * (i + 1)..4 * (i + 2)];
             let w = &phi[10 * i..10 * (i + 1)];
             next.extend(non_ego(&self.gain, car, s0, w, t, &LIMITS, self.dt));
         }
         next
     }
     fn reward<R: Real>(&self, s: &[R], next: &[R], _phi: &[R]) -> R {
-        let obstacles = scene::obstacles(&scene::HighwayPose::from_state(next));
-        let d = corner_distance(&obstacles, &next[0..3], 1.075);
+        let d = self.distance(next);
         R::cst(0.1 / self.dt) * (next[0] - s[0]) - R::cst(10.0) * smooth::sigmoid(R::cst(-5.0) * d)
     }
     fn done(&self, next: &[f64], _phi: &[f64]) -> bool {
-        let obstacles = scene::obstacles(&scene::HighwayPose::from_state(next));
-        corner_distance(&obstacles, &next[0..3], 1.075) < 0.0 || next[0] > 90.0
+        self.distance(next) < 0.0 || next[0] > 90.0
     }
     fn cost<R: Real>(&self, rewards: &[R], _last: &[R]) -> R {
         -smooth::softmin(rewards, self.sharpness)

@@ -83,6 +83,7 @@ pub struct Intersection {
     cfg: RenderConfig,
     /// K₋ (heading below 0) and K₊.
     gains: [Gain; 2],
+    start: [f64; 16],
 }
 
 impl Intersection {
@@ -120,6 +121,7 @@ impl Intersection {
                 ..scene::CONFIG
             },
             gains: [gain(-FRAC_PI_2), gain(FRAC_PI_2)],
+            start: scene::START,
         };
         let net = if p.quick {
             networks::driving_quick()
@@ -160,7 +162,19 @@ impl Intersection {
         self.gains
     }
 
-    fn distance<R: Real>(&self, next: &[R]) -> R {
+    /// The time step (s).
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+    /// The same plant started at `s0`.
+    pub fn with_start(&self, s0: &[f64]) -> Intersection {
+        let mut p = self.clone();
+        p.start.copy_from_slice(s0);
+        p
+    }
+    /// d: the least signed distance from the ego's corners (at 1.6125 m)
+    /// to the cars and walls of state `next`.
+    pub fn distance<R: Real>(&self, next: &[R]) -> R {
         let obstacles = scene::obstacles(&scene::IntersectionPose::from_state(next));
         corner_distance(&obstacles, &next[0..3], CAMERA_HEIGHT)
     }
@@ -177,7 +191,7 @@ impl Plant for Intersection {
         self.horizon
     }
     fn start(&self) -> Vec<f64> {
-        scene::START.to_vec()
+        self.start.to_vec()
     }
     fn render_config(&self) -> RenderConfig {
         self.cfg
@@ -213,7 +227,7 @@ impl Plant for Intersection {
             } else {
                 &self.gains[1]
             };
-            let s0 = &scene::START[4 * (i + 1)..4 * (i + 2)];
+            let s0 = &self.start[4 * (i + 1)..4 * (i + 2)];
             let w = &phi[10 * i..10 * (i + 1)];
             next.extend(non_ego(gain, car, s0, w, t, &LIMITS, self.dt));
         }

@@ -27,9 +27,13 @@
 //! - [`lqr`]: bicycle cars, waypoint tracking, the Riccati gain;
 //! - [`highway`], [`intersection`], [`drone`]: the three plants and their
 //!   presets (full and `-quick`);
-//! - [`networks`]: the quick presets' smaller policies.
+//! - [`networks`]: the quick presets' smaller policies;
+//! - [`expert`]: the privileged experts that label θ₀'s training data, and
+//!   [`domain`]: the randomised starts and looks of its episodes.
 
+pub mod domain;
 pub mod drone;
+pub mod expert;
 pub mod frame;
 pub mod highway;
 pub mod intersection;
