@@ -94,6 +94,14 @@ pub struct Hyper {
     pub clip: f64,
     /// Potential weight L of the ELU potentials (eqs. 5.3–5.4).
     pub potential: f64,
+    /// L_θ, the weight of the repair potential (eq. 5.4) where it differs
+    /// from L; written to manifests only when set.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub potential_design: Option<f64>,
+    /// L_φ, the weight of the failure potential (eq. 5.3) where it differs
+    /// from L; written to manifests only when set.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub potential_exogenous: Option<f64>,
     /// Failure threshold J*.
     pub threshold: f64,
     /// Size of the fixed test set drawn from the exogenous prior.
@@ -117,6 +125,8 @@ impl Default for Hyper {
             quench_both: false,
             clip: f64::INFINITY,
             potential: 1.0,
+            potential_design: None,
+            potential_exogenous: None,
             threshold: 0.0,
             test_size: 1000,
         }
@@ -139,6 +149,8 @@ pub const HYPER_NAMES: &[&str] = &[
     "quench_both",
     "clip",
     "potential",
+    "potential_design",
+    "potential_exogenous",
     "threshold",
     "test_size",
 ];
@@ -196,6 +208,12 @@ impl Hyper {
             "alpha" => self.alpha = positive(name, parse_f64(name, v)?)?,
             "clip" => self.clip = positive(name, parse_f64(name, v)?)?,
             "potential" => self.potential = positive(name, parse_f64(name, v)?)?,
+            "potential_design" => {
+                self.potential_design = Some(positive(name, parse_f64(name, v)?)?)
+            }
+            "potential_exogenous" => {
+                self.potential_exogenous = Some(positive(name, parse_f64(name, v)?)?)
+            }
             "threshold" => self.threshold = finite(name, parse_f64(name, v)?)?,
             "temper" => self.temper = parse_bool(name, v)?,
             "temper_r1_only" => self.temper_r1_only = parse_bool(name, v)?,
@@ -229,6 +247,27 @@ impl Hyper {
             "the default quench R = {was} exceeds the {} rounds: quenching all {} rounds (pass --quench to choose)",
             self.rounds, self.rounds
         ))
+    }
+    /// L_θ: the repair potential's weight, L unless set on its own.
+    pub fn potential_design(&self) -> f64 {
+        self.potential_design.unwrap_or(self.potential)
+    }
+    /// L_φ: the failure potential's weight, L unless set on its own.
+    pub fn potential_exogenous(&self) -> f64 {
+        self.potential_exogenous.unwrap_or(self.potential)
+    }
+    /// The weights as `failmode list` and reports show them: `L=1`, or
+    /// `L_θ=53123 L_φ=20` where a role has its own.
+    pub fn potential_label(&self) -> String {
+        if self.potential_design.is_none() && self.potential_exogenous.is_none() {
+            format!("L={}", self.potential)
+        } else {
+            format!(
+                "L_θ={} L_φ={}",
+                self.potential_design(),
+                self.potential_exogenous()
+            )
+        }
     }
     /// Whether this run's method is tempered: `temper` is on and, with
     /// `temper_r1_only`, the method is R1.

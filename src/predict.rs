@@ -235,7 +235,7 @@ pub fn predict_on(
             step_size: h.step_exogenous,
             clip: h.clip,
             tau: t,
-            potential: h.potential,
+            potential: h.potential_exogenous(),
             threshold: h.threshold,
             counterpart: designs,
             seed,

@@ -1,8 +1,9 @@
-//! `failmode pretrain`: the small schedule of the quick grasp network
-//! trains (its loss falls), is deterministic, and a run stopped after an
-//! epoch, or after its first collection round, and resumed ends with the
-//! same weights, byte for byte, as one that ran straight through; bad input
-//! exits with code 2. Each schedule here takes well under a second.
+//! `failmode pretrain`: the small schedules of the quick grasp network and
+//! of DAgger on highway-quick train (their loss falls), are deterministic,
+//! and a run stopped after an epoch, or after its first collection round,
+//! and resumed (on another thread count) ends with the same weights, byte
+//! for byte, as one that ran straight through; the drone target collects
+//! and fits; bad input exits with code 2.
 
 use failmode::algo::pretrain::checkpoint::State;
 use failmode::nn::weights;
@@ -181,14 +182,19 @@ fn a_run_stopped_after_its_first_round_resumes_to_the_same_bytes() {
 }
 
 #[test]
-fn other_targets_are_refused_with_a_clear_error() {
-    let out = command::tmp("pretrain", "highway");
-    for t in ["highway", "intersection", "drone"] {
-        let o = failmode(&["pretrain", t, "--out", out.to_str().unwrap()]);
-        assert_eq!(o.status.code(), Some(2));
-        let e = stderr(&o);
-        assert!(e.contains(&format!("pretrain {t}: not available")), "{e}");
-    }
+fn bad_pretrain_input_is_refused_with_a_clear_error() {
+    let out = command::tmp("pretrain", "refused");
+    let o = failmode(&[
+        "pretrain",
+        "highway",
+        "--quick",
+        "--expert-plans",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--expert-plans"), "{}", stderr(&o));
     let o = failmode(&[
         "pretrain",
         "grasp",
@@ -202,4 +208,114 @@ fn other_targets_are_refused_with_a_clear_error() {
     let o = failmode(&["pretrain", "cartpole", "--out", out.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
     assert!(!out.exists(), "no folder is left behind");
+}
+
+/// The stated small DAgger schedule: highway-quick, 2 rounds of 4 episodes
+/// (T = 20), 2 epochs after each, minibatch 16, random shooting with 32 plans.
+fn dagger(out: &Path, extra: &[&str]) -> std::process::Output {
+    let mut a = vec![
+        "pretrain",
+        "highway",
+        "--quick",
+        "--rounds",
+        "2",
+        "--examples",
+        "4",
+        "--epochs",
+        "2",
+        "--batch",
+        "16",
+        "--expert-plans",
+        "32",
+        "--seed",
+        "2",
+    ];
+    a.extend_from_slice(extra);
+    if !extra.contains(&"--resume") {
+        a.extend_from_slice(&["--out", out.to_str().unwrap()]);
+    }
+    failmode(&a)
+}
+
+#[test]
+fn a_small_dagger_schedule_trains_and_resumes_to_the_same_bytes() {
+    let straight = command::tmp("pretrain", "dagger-straight");
+    let o = dagger(&straight, &["--threads", "1"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let m = manifest(&straight);
+    assert_eq!(m["complete"], true);
+    assert_eq!(m["dim"], 43_907);
+    assert_eq!(m["rounds_started"], 2);
+    let losses: Vec<f64> = m["losses"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|l| l.as_f64().unwrap())
+        .collect();
+    assert_eq!(losses.len(), 4);
+    assert!(losses.iter().all(|l| l.is_finite()), "{losses:?}");
+    assert!(
+        losses[1] < losses[0] && losses[3] < losses[2],
+        "the loss falls within each round: {losses:?}"
+    );
+    // Round 0 acted with the noisy expert, round 1 with the network: both
+    // rounds kept their examples (every state before done, at most T = 20
+    // per episode).
+    for r in 0..2 {
+        let bytes = std::fs::read(straight.join(format!("round-{r}.examples"))).unwrap();
+        let d = failmode::algo::pretrain::Dataset::decode(&bytes).unwrap();
+        assert!(d.len() >= 4 && d.len() <= 80, "round {r}: {} examples", d.len());
+        assert_eq!(d.input_lens, vec![4 * 16 * 16, 1]);
+    }
+    let w = std::fs::read(straight.join("highway-quick.theta0.f32")).unwrap();
+
+    // Stopped after round 0's epochs, resumed on another thread count.
+    let stopped = command::tmp("pretrain", "dagger-stopped");
+    let o = dagger(&stopped, &["--stop-after", "2", "--threads", "2"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(manifest(&stopped)["complete"], false);
+    let o = dagger(&stopped, &["--resume", stopped.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(manifest(&stopped)["complete"], true);
+    assert!(
+        std::fs::read(stopped.join("highway-quick.theta0.f32")).unwrap() == w,
+        "resumed weights differ"
+    );
+    let (a, b) = (
+        State::load(&straight.join("checkpoint.bin")).unwrap(),
+        State::load(&stopped.join("checkpoint.bin")).unwrap(),
+    );
+    assert_eq!(a.adam, b.adam);
+    assert_eq!(a.round_thetas, b.round_thetas);
+    for d in [straight, stopped] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
+#[test]
+fn the_drone_target_collects_and_fits() {
+    let out = command::tmp("pretrain", "dagger-drone");
+    let o = failmode(&[
+        "pretrain",
+        "drone",
+        "--quick",
+        "--rounds",
+        "1",
+        "--examples",
+        "2",
+        "--epochs",
+        "2",
+        "--batch",
+        "8",
+        "--expert-iterations",
+        "4",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let m = manifest(&out);
+    assert_eq!(m["dim"], 43_683);
+    assert_eq!(m["complete"], true);
+    assert!(m["final_loss"].as_f64().unwrap().is_finite());
+    let _ = std::fs::remove_dir_all(out);
 }

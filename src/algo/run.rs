@@ -209,7 +209,11 @@ fn make_phase<'a>(
         },
         clip: hyper.clip,
         tau,
-        potential: hyper.potential,
+        potential: if role == Role::Exogenous {
+            hyper.potential_exogenous()
+        } else {
+            hyper.potential_design()
+        },
         threshold: hyper.threshold,
         counterpart,
         seed,

@@ -112,7 +112,11 @@ pub fn time_round(sc: &dyn Scenario, engine: &dyn Engine, reps: usize, seed: u64
                 step_size,
                 clip: h.clip,
                 tau: 1.0,
-                potential: h.potential,
+                potential: if role == Role::Exogenous {
+                    h.potential_exogenous()
+                } else {
+                    h.potential_design()
+                },
                 threshold: h.threshold,
                 counterpart,
                 seed: s,

@@ -1,5 +1,6 @@
 //! `failmode list`: every system with its dimensions, threshold and defaults,
-//! and the bytes of one rollout where a system states them.
+//! the bytes of one rollout where a system states them, and the size of the
+//! confirmation sample where it is not the usual 10,000.
 
 use crate::error::Result;
 use crate::registry;
@@ -32,14 +33,14 @@ pub fn run(args: &ListArgs) -> Result<()> {
             (true, true) => format!("α={} (R1)", h.alpha),
         };
         let defaults = format!(
-            "{}×{}, {}×{}, {:e}/{:e}, L={}, {}",
+            "{}×{}, {}×{}, {:e}/{:e}, {}, {}",
             h.rounds,
             h.steps,
             h.designs,
             h.failures,
             h.step_design,
             h.step_exogenous,
-            h.potential,
+            h.potential_label(),
             tempering
         );
         outln!(
@@ -56,6 +57,10 @@ pub fn run(args: &ListArgs) -> Result<()> {
                 "    memory: {bytes} bytes ({}) per rollout with gradients, one per worker thread",
                 crate::budget::human(bytes)
             );
+        }
+        let confirm = s.confirm_draws();
+        if confirm != crate::scenario::DEFAULT_CONFIRM_DRAWS {
+            outln!("    confirm: the chosen design on {confirm} further prior draws by default (--confirm)");
         }
         if args.constants {
             for c in &sp.constants.0 {

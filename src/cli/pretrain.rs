@@ -6,11 +6,13 @@
 //! `--resume DIR` continues an interrupted run to the same bytes.
 //!
 //! TARGET `grasp` trains the network both grasp systems share; `highway`,
-//! `intersection` and `drone` (DAgger with privileged experts) are refused
-//! with a clear error until their systems and experts exist.
+//! `intersection` and `drone` train the camera-driven policies by DAgger
+//! with privileged experts. Each round's examples are kept in
+//! `DIR/round-R.examples`, so `--resume` does not collect them again.
 
 use crate::algo::pretrain::checkpoint::{FILE_NAME, State};
-use crate::algo::pretrain::{self, Hooks, Progress, Schedule, Target};
+use crate::algo::pretrain::dagger::ExpertEffort;
+use crate::algo::pretrain::{self, Dataset, Hooks, Progress, Schedule, Target};
 use crate::error::{Error, Result};
 use crate::nn::weights;
 use crate::report::OutDir;
@@ -23,7 +25,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 /// Flags of `failmode pretrain`.
 #[derive(clap::Args, Debug)]
 pub struct PretrainArgs {
-    /// What to train: grasp (highway, intersection and drone are not yet available).
+    /// What to train: highway, intersection, drone (DAgger) or grasp.
     pub target: String,
     /// Seed of the examples, the initial weights and the shuffles.
     #[arg(long, default_value_t = 0)]
@@ -40,22 +42,30 @@ pub struct PretrainArgs {
     /// Replace the results in a non-empty --out folder.
     #[arg(long)]
     pub overwrite: bool,
-    /// Collection rounds (grasp default 1; each round renders --examples
-    /// fresh scenes and the fit runs on all rounds so far).
+    /// Collection rounds (grasp default 1, DAgger 6; the fit runs on all
+    /// rounds so far).
     #[arg(long)]
     pub rounds: Option<usize>,
-    /// Examples each round collects (grasp default 4800).
+    /// What each round collects: scenes for grasp (default 4800), episodes
+    /// for DAgger (default 60).
     #[arg(long)]
     pub examples: Option<usize>,
-    /// Epochs after each round (grasp default 100).
+    /// Epochs after each round (grasp default 100; DAgger 4, and 16 more
+    /// after the last round unless this is given).
     #[arg(long)]
     pub epochs: Option<usize>,
-    /// Examples per minibatch (grasp default 32).
+    /// Examples per minibatch (grasp default 32, DAgger 64).
     #[arg(long)]
     pub batch: Option<usize>,
-    /// Adam's learning rate (grasp default 1e-3).
+    /// Adam's learning rate (grasp default 1e-3, DAgger 3e-4).
     #[arg(long)]
     pub lr: Option<f64>,
+    /// Random shooting's plans per step M (highway, intersection; default 1024).
+    #[arg(long, value_name = "M")]
+    pub expert_plans: Option<usize>,
+    /// The drone expert's Adam steps per control step (default 50).
+    #[arg(long, value_name = "N")]
+    pub expert_iterations: Option<usize>,
     /// Train the quick presets' smaller network (16 × 16 images).
     #[arg(long)]
     pub quick: bool,
@@ -75,6 +85,10 @@ fn resolve(a: &PretrainArgs) -> Result<(Box<dyn Target>, Schedule)> {
             names.join(", ")
         )));
     };
+    let effort = ExpertEffort {
+        plans: a.expert_plans,
+        iterations: a.expert_iterations,
+    };
     let Some(build) = entry.build else {
         let t = entry.name;
         let why = if crate::registry::entries().iter().any(|e| e.name == t) {
@@ -92,7 +106,7 @@ fn resolve(a: &PretrainArgs) -> Result<(Box<dyn Target>, Schedule)> {
             ready.join(", ")
         )));
     };
-    let (target, mut s) = build(a.quick);
+    let (target, mut s) = build(a.quick, &effort)?;
     if let Some(r) = a.rounds {
         s.rounds = r;
     }
@@ -124,6 +138,12 @@ struct Writer<'a> {
     epochs_this_call: usize,
     last_epoch: usize,
     interrupted: Arc<AtomicBool>,
+    resuming: bool,
+}
+
+/// The file that keeps round r's examples.
+fn round_file(r: usize) -> String {
+    format!("round-{r}.examples")
 }
 
 impl Writer<'_> {
@@ -190,6 +210,16 @@ impl Hooks for Writer<'_> {
         self.interrupted.load(Ordering::SeqCst)
             || self.stop_after.is_some_and(|n| self.epochs_this_call >= n)
     }
+    fn cached_round(&mut self, round: usize) -> Option<Dataset> {
+        if !self.resuming {
+            return None;
+        }
+        let bytes = std::fs::read(self.out.file(&round_file(round))).ok()?;
+        Dataset::decode(&bytes)
+    }
+    fn round_collected(&mut self, round: usize, data: &Dataset) -> Result<()> {
+        self.out.write(&round_file(round), data.encode())
+    }
 }
 
 /// The current time as `YYYY-MM-DDTHH:MM:SSZ` (UTC), for the manifest.
@@ -225,6 +255,8 @@ pub fn run(a: &PretrainArgs) -> Result<()> {
         "quick": a.quick,
         "seed": a.seed,
         "schedule": serde_json::to_value(&schedule).expect("a schedule serialises"),
+        "expert_plans": a.expert_plans,
+        "expert_iterations": a.expert_iterations,
     });
     let (dir, resume) = match (&a.resume, &a.out) {
         (Some(r), Some(o)) if r != o => {
@@ -241,6 +273,12 @@ pub fn run(a: &PretrainArgs) -> Result<()> {
         (None, None) => return Err(Error::input("pretrain: give --out DIR (or --resume DIR)")),
     };
     let out = OutDir::prepare(&dir, a.overwrite || resume.is_some())?;
+    if resume.is_none() {
+        // A fresh run in a reused folder must not resume an older run's rounds.
+        for r in 0..schedule.rounds.max(64) {
+            let _ = std::fs::remove_file(out.file(&round_file(r)));
+        }
+    }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(a.threads.unwrap_or(0))
         .build()
@@ -279,6 +317,7 @@ pub fn run(a: &PretrainArgs) -> Result<()> {
         epochs_this_call: 0,
         last_epoch: done_before,
         interrupted: crate::cli::run::interrupt_flag(),
+        resuming: resume.is_some(),
     };
     let t0 = std::time::Instant::now();
     let state = pool.install(|| {

@@ -51,9 +51,11 @@ pub struct RunArgs {
     /// thesis's p_θ0(θ; θ₀) for repairing an existing design.
     #[arg(long, value_name = "STD", requires = "init_design")]
     pub centred_prior: Option<f64>,
-    /// Further prior samples to confirm the chosen design's failure rate on.
-    #[arg(long, default_value_t = 10_000)]
-    pub confirm: usize,
+    /// Further prior samples to confirm the chosen design's failure rate on
+    /// (default: the system's, 10,000; 1,000 for the vision systems; see
+    /// `failmode list`).
+    #[arg(long)]
+    pub confirm: Option<usize>,
     /// Output folder (default: results/SYSTEM-ALGO-seedS).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -73,9 +75,6 @@ pub struct RunArgs {
 
 /// The system when none is named.
 pub const DEFAULT_SYSTEM: &str = "search-3v5";
-
-/// The default of `--confirm`.
-const DEFAULT_CONFIRM: usize = 10_000;
 
 /// The flags of a `failmode run` that shape its results, as its checkpoint
 /// records them (everything but the output folder, threads and checkpoint
@@ -107,15 +106,16 @@ pub struct RunRecord {
 }
 
 impl RunRecord {
-    /// The record of a command line.
-    pub fn of(a: &RunArgs) -> RunRecord {
+    /// The record of a command line, with `--confirm` resolved to
+    /// `confirm` (the flag, or the system's default).
+    pub fn of(a: &RunArgs, confirm: usize) -> RunRecord {
         RunRecord {
             system: a.system.clone().unwrap_or_else(|| DEFAULT_SYSTEM.into()),
             algo: a.algo.clone(),
             radium: a.radium.clone(),
             init_design: a.init_design.clone(),
             centred_prior: a.centred_prior,
-            confirm: a.confirm,
+            confirm,
             seed: a.common.seed,
             config: a.common.config.clone(),
             set: a.common.set.clone(),
@@ -165,9 +165,11 @@ impl RunRecord {
             };
             return Some((show(a.centred_prior), show(self.centred_prior)));
         }
-        if a.confirm != DEFAULT_CONFIRM && a.confirm != self.confirm {
+        if let Some(c) = a.confirm
+            && c != self.confirm
+        {
             return Some((
-                format!("--confirm {}", a.confirm),
+                format!("--confirm {c}"),
                 format!("--confirm {}", self.confirm),
             ));
         }
@@ -220,7 +222,7 @@ impl RunRecord {
             radium: self.radium.clone(),
             init_design: self.init_design.clone(),
             centred_prior: self.centred_prior,
-            confirm: self.confirm,
+            confirm: Some(self.confirm),
             out: Some(out.to_path_buf()),
             overwrite: true,
             resume: ResumeFlags {
@@ -462,11 +464,13 @@ fn check_step_gather(sc: &dyn crate::scenario::Scenario, h: &crate::config::Hype
 /// `resume` when given.
 fn execute(comm: &dyn Comm, a: &RunArgs, resume: Option<Checkpoint>) -> Result<()> {
     let root = dist::is_root(comm);
-    let rec = RunRecord::of(a);
-    let system = rec.system.as_str();
+    let system = a.system.clone().unwrap_or_else(|| DEFAULT_SYSTEM.into());
+    let system = system.as_str();
     let mut r = a.common.resolve(system)?;
     apply_flags(&mut r.hyper, a, &r.overrides)?;
     let sc = r.scenario.as_ref();
+    let confirm = a.confirm.unwrap_or_else(|| sc.confirm_draws());
+    let rec = RunRecord::of(a, confirm);
     if sc.spec().exogenous_dim() == 0 {
         return Err(Error::input(format!(
             "{system} has no exogenous parameters: RADIUM needs failures to predict; use `failmode sample`"
@@ -474,7 +478,7 @@ fn execute(comm: &dyn Comm, a: &RunArgs, resume: Option<Checkpoint>) -> Result<(
     }
     let mut opts = RunOptions {
         seed: a.common.seed,
-        confirm: a.confirm,
+        confirm,
         ..RunOptions::default()
     };
     if let Some(p) = &a.init_design {
@@ -508,7 +512,7 @@ fn execute(comm: &dyn Comm, a: &RunArgs, resume: Option<Checkpoint>) -> Result<(
     } else {
         r.engine(&a.engine)?
     };
-    super::common::check_run_memory(sc, &r.hyper, a.confirm, engine.as_ref(), a.common.workers())?;
+    super::common::check_run_memory(sc, &r.hyper, confirm, engine.as_ref(), a.common.workers())?;
     let mut out_dir = None;
     from_root(comm, || {
         out_dir = Some(OutDir::prepare(&out_path, a.overwrite)?);

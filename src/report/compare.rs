@@ -135,7 +135,7 @@ pub fn compare_md(info: &SweepInfo, algos: &[Algo], jobs: &[Job]) -> String {
     let _ = writeln!(
         s,
         "{} seeds ({}..{}), {} rounds × {} steps, populations {} × {}, ε_θ = {:e}, ε_φ = {:e}, \
-         α = {}{}, quench {} (R1), clip {}, L = {}, J* = {}, test set {} prior samples per seed.  ",
+         α = {}{}, quench {} (R1), clip {}, {}, J* = {}, test set {} prior samples per seed.  ",
         n_seeds,
         info.first_seed,
         info.first_seed + n_seeds as u64 - 1,
@@ -153,7 +153,15 @@ pub fn compare_md(info: &SweepInfo, algos: &[Algo], jobs: &[Job]) -> String {
         },
         h.quench,
         h.clip,
-        h.potential,
+        if h.potential_design.is_none() && h.potential_exogenous.is_none() {
+            format!("L = {}", h.potential)
+        } else {
+            format!(
+                "L_θ = {}, L_φ = {}",
+                h.potential_design(),
+                h.potential_exogenous()
+            )
+        },
         h.threshold,
         h.test_size
     );

@@ -60,4 +60,7 @@ impl Scenario for WithDesignPrior<'_> {
     fn rollout_bytes(&self) -> Option<u64> {
         self.inner.rollout_bytes()
     }
+    fn confirm_draws(&self) -> usize {
+        self.inner.confirm_draws()
+    }
 }

@@ -555,4 +555,7 @@ impl Scenario for Grasp {
         }
         Some(out)
     }
+    fn confirm_draws(&self) -> usize {
+        super::VISION_CONFIRM_DRAWS
+    }
 }

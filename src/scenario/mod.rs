@@ -249,7 +249,19 @@ pub trait Scenario: Send + Sync {
     fn rollout_bytes(&self) -> Option<u64> {
         None
     }
+    /// How many further prior draws `failmode run` confirms the chosen
+    /// design's failure rate on when `--confirm` is not given: 10,000 by
+    /// default; the vision systems, whose rollouts are slow, 1,000.
+    fn confirm_draws(&self) -> usize {
+        DEFAULT_CONFIRM_DRAWS
+    }
 }
+
+/// The default of [`Scenario::confirm_draws`].
+pub const DEFAULT_CONFIRM_DRAWS: usize = 10_000;
+
+/// The vision systems' [`Scenario::confirm_draws`].
+pub const VISION_CONFIRM_DRAWS: usize = 1_000;
 
 /// The default batched evaluation: every pair on its own, in parallel.
 pub fn pairwise<S: Scenario + ?Sized>(sc: &S, thetas: &[f64], phis: &[f64], wrt: Wrt) -> Evals {

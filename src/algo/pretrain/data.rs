@@ -86,9 +86,87 @@ impl Dataset {
     }
 }
 
+/// The first line of a dataset file.
+pub const MAGIC: &[u8] = b"failmode-examples 1\n";
+
+impl Dataset {
+    /// The file's bytes: the line `failmode-examples 1`, then as
+    /// little-endian u64 the number of inputs, each input's length, the
+    /// label's length and the number of examples, then every input's values
+    /// and the labels as little-endian `f32`.
+    pub fn encode(&self) -> Vec<u8> {
+        let mut out = MAGIC.to_vec();
+        let mut word = |v: usize| out.extend((v as u64).to_le_bytes());
+        word(self.input_lens.len());
+        for &n in &self.input_lens {
+            word(n);
+        }
+        word(self.label_len);
+        word(self.len());
+        for buf in self.inputs.iter().chain(std::iter::once(&self.labels)) {
+            for v in buf {
+                out.extend(v.to_le_bytes());
+            }
+        }
+        out
+    }
+
+    /// Parses [`Dataset::encode`]'s bytes; `None` when they are not a whole
+    /// dataset file.
+    pub fn decode(bytes: &[u8]) -> Option<Dataset> {
+        let mut rest = bytes.strip_prefix(MAGIC)?;
+        let mut word = || -> Option<usize> {
+            let (w, r) = rest.split_at_checked(8)?;
+            rest = r;
+            Some(u64::from_le_bytes(w.try_into().ok()?) as usize)
+        };
+        let k = word()?;
+        if k > 64 {
+            return None;
+        }
+        let lens: Vec<usize> = (0..k).map(|_| word()).collect::<Option<_>>()?;
+        let label_len = word()?;
+        let n = word()?;
+        let floats = |len: usize| len.checked_mul(n);
+        let mut sizes: Vec<usize> = lens.iter().map(|&l| floats(l)).collect::<Option<_>>()?;
+        sizes.push(floats(label_len)?);
+        if sizes.iter().try_fold(0usize, |a, &b| a.checked_add(b))?.checked_mul(4)? != rest.len() {
+            return None;
+        }
+        let mut arrays = Vec::with_capacity(sizes.len());
+        for size in sizes {
+            let (a, r) = rest.split_at(size * 4);
+            rest = r;
+            arrays.push(
+                a.chunks_exact(4)
+                    .map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes")))
+                    .collect::<Vec<f32>>(),
+            );
+        }
+        let labels = arrays.pop()?;
+        Some(Dataset {
+            input_lens: lens,
+            label_len,
+            inputs: arrays,
+            labels,
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_dataset_file_round_trips() {
+        let mut a = Dataset::new(&[2, 1], 2);
+        a.push(&[&[1.0, -2.5], &[3.0]], &[4.0, 1e-7]);
+        a.push(&[&[5.0, 6.0], &[7.0]], &[8.0, -0.0]);
+        let bytes = a.encode();
+        assert_eq!(Dataset::decode(&bytes), Some(a.clone()));
+        assert_eq!(Dataset::decode(&bytes[..bytes.len() - 1]), None);
+        assert_eq!(Dataset::decode(b"nonsense"), None);
+    }
 
     #[test]
     fn push_append_and_gather_keep_rows_together() {

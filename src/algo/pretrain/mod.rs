@@ -7,7 +7,7 @@
 //! which network is trained, from which initial weights, and how a round's
 //! examples are collected (for DAgger: roll the current network out, label
 //! every visited state with the expert; for the grasp network: render the
-//! scenes once, [`grasp`]). Round r's examples are appended to the earlier
+//! scenes once, [`grasp`]; the driving and drone policies, [`dagger`]). Round r's examples are appended to the earlier
 //! rounds' ([`Dataset::append`]) and the network is fitted to the aggregate
 //! by minibatch Adam for the round's epochs ([`fit`]).
 //!
@@ -19,6 +19,7 @@
 //! checkpoint therefore ends with the same bytes as one never interrupted.
 
 pub mod checkpoint;
+pub mod dagger;
 pub mod data;
 pub mod fit;
 pub mod grasp;
@@ -122,8 +123,8 @@ pub trait Target: Sync {
 }
 
 /// Builds a target and its default schedule (`true`: the quick presets'
-/// network).
-pub type BuildTarget = fn(bool) -> (Box<dyn Target>, Schedule);
+/// network; the expert's effort where the command line changes it).
+pub type BuildTarget = fn(bool, &dagger::ExpertEffort) -> Result<(Box<dyn Target>, Schedule)>;
 
 /// A pre-training target by name, as `failmode pretrain TARGET` takes it.
 pub struct TargetEntry {
@@ -134,25 +135,34 @@ pub struct TargetEntry {
     pub build: Option<BuildTarget>,
 }
 
-/// The pre-training targets: `grasp` (the network both grasp systems
-/// share), and the DAgger targets `highway`, `intersection` and `drone`,
-/// whose privileged experts are not written yet.
+/// The pre-training targets: the DAgger targets `highway`, `intersection`
+/// and `drone` ([`dagger`]), and `grasp` (the network both grasp systems
+/// share, [`grasp`]).
 pub fn targets() -> Vec<TargetEntry> {
-    fn grasp_target(quick: bool) -> (Box<dyn Target>, Schedule) {
-        (
+    fn grasp_target(quick: bool, _: &dagger::ExpertEffort) -> Result<(Box<dyn Target>, Schedule)> {
+        Ok((
             Box::new(grasp::GraspTarget::new(quick)),
             grasp::GraspTarget::schedule(),
-        )
+        ))
     }
-    let later = |name| TargetEntry { name, build: None };
+    fn highway(quick: bool, e: &dagger::ExpertEffort) -> Result<(Box<dyn Target>, Schedule)> {
+        Ok((dagger::highway(quick, e)?, dagger::schedule()))
+    }
+    fn intersection(quick: bool, e: &dagger::ExpertEffort) -> Result<(Box<dyn Target>, Schedule)> {
+        Ok((dagger::intersection(quick, e)?, dagger::schedule()))
+    }
+    fn drone(quick: bool, e: &dagger::ExpertEffort) -> Result<(Box<dyn Target>, Schedule)> {
+        Ok((dagger::drone(quick, e)?, dagger::schedule()))
+    }
+    let entry = |name, build: BuildTarget| TargetEntry {
+        name,
+        build: Some(build),
+    };
     vec![
-        later("highway"),
-        later("intersection"),
-        later("drone"),
-        TargetEntry {
-            name: "grasp",
-            build: Some(grasp_target),
-        },
+        entry("highway", highway),
+        entry("intersection", intersection),
+        entry("drone", drone),
+        entry("grasp", grasp_target),
     ]
 }
 
@@ -185,6 +195,16 @@ pub trait Hooks {
     /// Whether to stop after the current epoch (e.g. on Ctrl-C).
     fn stop(&mut self) -> bool {
         false
+    }
+    /// Round `round`'s examples as an earlier invocation of this run kept
+    /// them ([`Hooks::round_collected`]), so that a resumed run need not
+    /// collect them again; `None` to collect.
+    fn cached_round(&mut self, _round: usize) -> Option<Dataset> {
+        None
+    }
+    /// Called once a round's examples are collected.
+    fn round_collected(&mut self, _round: usize, _data: &Dataset) -> Result<()> {
+        Ok(())
     }
 }
 
@@ -233,9 +253,19 @@ pub fn train(
         } else {
             state.round_thetas[r - 1].clone()
         };
-        let round = target.collect(r, &theta_r, schedule, seed, &mut |d, t| {
-            hooks.collecting(r, d, t)
-        })?;
+        let cached = hooks
+            .cached_round(r)
+            .filter(|d| d.input_lens == net.input_lens() && d.label_len == net.output_len());
+        let round = match cached {
+            Some(d) => d,
+            None => {
+                let d = target.collect(r, &theta_r, schedule, seed, &mut |d, t| {
+                    hooks.collecting(r, d, t)
+                })?;
+                hooks.round_collected(r, &d)?;
+                d
+            }
+        };
         data.append(&round);
         state.round = r;
         if entering {

@@ -122,7 +122,7 @@ pub fn seconds_per_step(
         step_size: h.step_exogenous,
         clip: h.clip,
         tau: 1.0,
-        potential: h.potential,
+        potential: h.potential_exogenous(),
         threshold: h.threshold,
         counterpart: &th,
         seed: 3,

@@ -23,7 +23,9 @@
 //!   MLP (dim θ 43,907), J* = 5.30, seeded θ₀.
 
 use super::lqr::{self, Gain, Limits};
-use super::{Plant, Theta0, VisionScenario, defaults, networks, theta0, waypoint_names};
+use super::{
+    Plant, Theta0, VisionScenario, defaults, networks, scaled_by_dimension, theta0, waypoint_names,
+};
 use crate::ad::{Real, smooth};
 use crate::error::{Error, Result};
 use crate::nn::policies::{self, Policy};
@@ -144,6 +146,7 @@ impl Highway {
         } else {
             defaults(10, 10, 5, 2e-5, 1e-2, 20.0, 1.0, 1.0, threshold, test)
         };
+        let hyper = scaled_by_dimension(hyper, net.dim(), 20);
         Ok(VisionScenario::new(
             p.name,
             "ego car with a camera-driven CNN policy overtaking two LQR-tracked cars (thesis B.1.6)",

@@ -21,7 +21,7 @@
 
 use super::highway::{corner_distance, count, non_ego, positive, start_weights, tau};
 use super::lqr::{self, Gain, Limits};
-use super::{Plant, VisionScenario, defaults, networks, waypoint_names};
+use super::{Plant, VisionScenario, defaults, networks, scaled_by_dimension, waypoint_names};
 use crate::ad::{Real, smooth};
 use crate::error::Result;
 use crate::nn::policies::{self, Policy};
@@ -144,6 +144,7 @@ impl Intersection {
         } else {
             defaults(10, 10, 5, 1e-4, 1e-2, 20.0, 1.0, 1.0, threshold, 1000)
         };
+        let hyper = scaled_by_dimension(hyper, net.dim(), 30);
         Ok(VisionScenario::new(
             p.name,
             "ego car with a camera-driven CNN policy crossing an intersection past three LQR-tracked cars (thesis B.1.6)",

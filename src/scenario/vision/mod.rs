@@ -230,9 +230,20 @@ pub fn defaults(
         quench_both: false,
         clip,
         potential,
+        potential_design: None,
+        potential_exogenous: None,
         threshold,
         test_size,
     }
+}
+
+/// The driving systems' potential weights (reference: scaled by dimension
+/// in the driving scripts only): L_θ = L·dim θ for repair, L_φ = L·dim φ for
+/// prediction.
+pub fn scaled_by_dimension(mut h: Hyper, dim_theta: usize, dim_phi: usize) -> Hyper {
+    h.potential_design = Some(h.potential * dim_theta as f64);
+    h.potential_exogenous = Some(h.potential * dim_phi as f64);
+    h
 }
 
 /// A plant closed by its policy network: the [`Scenario`] the engine drives.
@@ -358,6 +369,9 @@ impl<P: Plant> Scenario for VisionScenario<P> {
     }
     fn rollout_bytes(&self) -> Option<u64> {
         Some(self.footprint().total() as u64)
+    }
+    fn confirm_draws(&self) -> usize {
+        super::VISION_CONFIRM_DRAWS
     }
 }
 
