@@ -348,4 +348,24 @@ mod tests {
         assert!(h.validate().is_ok());
         assert!(h.clamp_default_quench(false).is_none());
     }
+
+    #[test]
+    fn each_role_weighs_with_l_unless_set_and_manifests_name_only_what_is_set() {
+        let mut h = Hyper::default();
+        h.set("potential", "3").unwrap();
+        assert_eq!((h.potential_design(), h.potential_exogenous()), (3.0, 3.0));
+        assert_eq!(h.potential_label(), "L=3");
+        let json = serde_json::to_string(&h).unwrap();
+        assert!(!json.contains("potential_design"), "{json}");
+        assert!(h.set("potential_design", "53123").unwrap());
+        assert!(h.set("potential_exogenous", "20").unwrap());
+        assert_eq!(
+            (h.potential_design(), h.potential_exogenous()),
+            (53123.0, 20.0)
+        );
+        assert_eq!(h.potential_label(), "L_θ=53123 L_φ=20");
+        let back: Hyper = serde_json::from_str(&serde_json::to_string(&h).unwrap()).unwrap();
+        assert_eq!(back, h);
+        assert!(h.set("potential_exogenous", "0").is_err());
+    }
 }

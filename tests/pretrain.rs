@@ -264,7 +264,11 @@ fn a_small_dagger_schedule_trains_and_resumes_to_the_same_bytes() {
     for r in 0..2 {
         let bytes = std::fs::read(straight.join(format!("round-{r}.examples"))).unwrap();
         let d = failmode::algo::pretrain::Dataset::decode(&bytes).unwrap();
-        assert!(d.len() >= 4 && d.len() <= 80, "round {r}: {} examples", d.len());
+        assert!(
+            d.len() >= 4 && d.len() <= 80,
+            "round {r}: {} examples",
+            d.len()
+        );
         assert_eq!(d.input_lens, vec![4 * 16 * 16, 1]);
     }
     let w = std::fs::read(straight.join("highway-quick.theta0.f32")).unwrap();

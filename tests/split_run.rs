@@ -190,7 +190,12 @@ fn stopped_run(comm: &dyn Comm, dir: &Path, rounds: usize) {
         checkpoint: Some(CheckpointPlan {
             path: dir.join(FILE_NAME),
             every: 1,
-            config: serde_json::to_value(RunRecord::of(&a)).unwrap(),
+            config: serde_json::to_value(RunRecord::of(
+                &a,
+                a.confirm
+                    .unwrap_or(failmode::scenario::DEFAULT_CONFIRM_DRAWS),
+            ))
+            .unwrap(),
         }),
         ..RunOptions::default()
     };

@@ -557,6 +557,50 @@ fn list_shows_the_vision_systems_and_their_bytes_per_rollout() {
     }
 }
 
+/// The driving systems weigh repair by dim θ and prediction by dim φ (L = 1);
+/// the drone keeps one L = 10; every vision system confirms on 1,000 further
+/// draws by default and `failmode list` says so, while the other systems keep
+/// one weight and 10,000.
+#[test]
+fn potential_weights_per_role_and_the_confirmation_size() {
+    let want = [
+        ("highway", 53_123.0, 20.0),
+        ("highway-quick", 43_907.0, 20.0),
+        ("intersection", 53_123.0, 30.0),
+        ("intersection-quick", 43_907.0, 30.0),
+        ("drone", 10.0, 10.0),
+        ("drone-quick", 10.0, 10.0),
+    ];
+    let o = command::failmode(&["list"]);
+    assert!(o.status.success());
+    let out = String::from_utf8_lossy(&o.stdout).into_owned();
+    let lines: Vec<&str> = out.lines().collect();
+    for (name, lt, lp) in want {
+        let sc = registry::build(name, &[]).unwrap();
+        let h = &sc.spec().defaults;
+        assert_eq!(h.potential, if lt == 10.0 { 10.0 } else { 1.0 }, "{name}");
+        assert_eq!(
+            (h.potential_design(), h.potential_exogenous()),
+            (lt, lp),
+            "{name}"
+        );
+        assert_eq!(sc.confirm_draws(), 1000, "{name}");
+        let row = lines
+            .iter()
+            .position(|l| l.starts_with(&format!("{name} ")))
+            .unwrap();
+        assert!(
+            lines[row + 2].contains("1000 further prior draws"),
+            "{name}: {}",
+            lines[row + 2]
+        );
+    }
+    let sc = registry::build("search-3v5", &[]).unwrap();
+    let h = &sc.spec().defaults;
+    assert!(h.potential_design.is_none() && h.potential_exogenous.is_none());
+    assert_eq!(sc.confirm_draws(), 10_000);
+}
+
 /// A NaN in a rollout (in θ, in φ, or an overflow of the dynamics) gives a
 /// non-finite cost and gradient, never a panic; the sampler rejects such a
 /// proposal and keeps its chain.

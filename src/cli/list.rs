@@ -60,7 +60,9 @@ pub fn run(args: &ListArgs) -> Result<()> {
         }
         let confirm = s.confirm_draws();
         if confirm != crate::scenario::DEFAULT_CONFIRM_DRAWS {
-            outln!("    confirm: the chosen design on {confirm} further prior draws by default (--confirm)");
+            outln!(
+                "    confirm: the chosen design on {confirm} further prior draws by default (--confirm)"
+            );
         }
         if args.constants {
             for c in &sp.constants.0 {

@@ -96,7 +96,10 @@ fn check_effort(e: &ExpertEffort) -> Result<()> {
 pub fn highway(quick: bool, effort: &ExpertEffort) -> Result<Box<dyn Target>> {
     check_effort(effort)?;
     let p = &highway::PRESETS[quick as usize];
-    let system = built(highway::Highway::scenario(p, seeded(highway::Highway::constants(p))));
+    let system = built(highway::Highway::scenario(
+        p,
+        seeded(highway::Highway::constants(p)),
+    ));
     let mut expert = RandomShooting::highway();
     if let Some(m) = effort.plans {
         expert.plans = m;
@@ -137,7 +140,10 @@ pub fn intersection(quick: bool, effort: &ExpertEffort) -> Result<Box<dyn Target
 pub fn drone(quick: bool, effort: &ExpertEffort) -> Result<Box<dyn Target>> {
     check_effort(effort)?;
     let p = &drone::PRESETS[quick as usize];
-    let system = built(drone::Drone::scenario(p, seeded(drone::Drone::constants(p))));
+    let system = built(drone::Drone::scenario(
+        p,
+        seeded(drone::Drone::constants(p)),
+    ));
     let mut expert = GradientMpc::drone();
     if let Some(n) = effort.iterations {
         expert.iterations = n;

@@ -130,7 +130,12 @@ impl Dataset {
         let floats = |len: usize| len.checked_mul(n);
         let mut sizes: Vec<usize> = lens.iter().map(|&l| floats(l)).collect::<Option<_>>()?;
         sizes.push(floats(label_len)?);
-        if sizes.iter().try_fold(0usize, |a, &b| a.checked_add(b))?.checked_mul(4)? != rest.len() {
+        if sizes
+            .iter()
+            .try_fold(0usize, |a, &b| a.checked_add(b))?
+            .checked_mul(4)?
+            != rest.len()
+        {
             return None;
         }
         let mut arrays = Vec::with_capacity(sizes.len());

@@ -144,7 +144,11 @@ mod tests {
         let z = plant.frame_params(&plant.start(), &[0.0; 20]);
         let (mut scene, _) = plant.frame(&z);
         let before = scene.shapes.len();
-        assert_eq!(before, 2 * SHAPES_PER_CAR + 3, "two cars, two walls, the ground");
+        assert_eq!(
+            before,
+            2 * SHAPES_PER_CAR + 3,
+            "two cars, two walls, the ground"
+        );
         plant.restyle(&mut scene, &look);
         assert_eq!(scene.shapes.len(), before);
         assert_eq!(scene.light, look.light);

@@ -17,7 +17,8 @@
 //!   (dim θ 83,619); `drone-quick`: T = 20, 16 × 16 frames, 5 × 5 kernels
 //!   (dim θ 43,683), J* = 5.25, seeded θ₀.
 
-use super::highway::{count, positive, start_weights};
+pub use super::preset::Preset;
+use super::preset::{self, count, positive};
 use super::{Plant, UniformBox, VisionScenario, defaults, networks};
 use crate::ad::{Real, smooth};
 use crate::error::Result;
@@ -27,15 +28,6 @@ use crate::render::scenes::drone as scene;
 use crate::render::vec;
 use crate::render::{Camera, RenderConfig, Scene};
 use crate::scenario::Constants;
-
-/// A drone preset.
-#[derive(Clone, Copy, Debug)]
-pub struct Preset {
-    /// Registry name.
-    pub name: &'static str,
-    /// The quick preset.
-    pub quick: bool,
-}
 
 /// The two presets.
 pub const PRESETS: [Preset; 2] = [
@@ -62,7 +54,7 @@ pub struct Drone {
 impl Drone {
     /// The default constants of a preset.
     pub fn constants(p: &Preset) -> Constants {
-        let trained = !p.quick && crate::nn::weights::policy_path("drone").exists();
+        let trained = preset::trained_by_default("drone", p);
         Constants::default()
             .with("horizon", if p.quick { 20.0 } else { 70.0 }, "T, control steps per rollout")
             .with("dt", 0.1, "substep (s)")
@@ -78,25 +70,21 @@ impl Drone {
 
     /// Builds a preset's scenario.
     pub fn scenario(p: &Preset, c: Constants) -> Result<VisionScenario<Drone>> {
-        let side = if p.quick { 16 } else { 32 };
         let plant = Drone {
             horizon: count(&c, "horizon", 2)?,
             dt: positive(&c, "dt")?,
             substeps: count(&c, "substeps", 1)?,
-            cfg: RenderConfig {
-                height: side,
-                width: side,
-                march_steps: count(&c, "march_steps", 1)?,
-                ..scene::CONFIG
-            },
+            cfg: preset::frame_config(&c, p, scene::CONFIG)?,
             start: scene::START,
         };
-        let net = if p.quick {
-            networks::drone_quick()
-        } else {
-            policies::drone()
-        };
-        let th0 = start_weights("drone", &c, p.quick, &net, Policy::Drone.init_stream())?;
+        let (net, th0) = preset::policy(
+            "drone",
+            &c,
+            p,
+            policies::drone,
+            networks::drone_quick,
+            Policy::Drone.init_stream(),
+        )?;
         let wind = positive(&c, "wind_std")?;
         let trees = UniformBox(SmoothBox::new(
             [-8.0, -4.0].repeat(5),
@@ -117,13 +105,8 @@ impl Drone {
             .flat_map(|i| [format!("tree{i}.x"), format!("tree{i}.y")])
             .collect();
         names.extend(["wind.x".to_string(), "wind.y".to_string()]);
-        let threshold = if p.quick { 5.25 } else { 6.5 };
-        let inf = f64::INFINITY;
-        let hyper = if p.quick {
-            defaults(2, 2, 2, 1e-2, 1e-2, 40.0, inf, 10.0, threshold, 32)
-        } else {
-            defaults(5, 5, 5, 1e-2, 1e-2, 40.0, inf, 10.0, threshold, 1000)
-        };
+        let full = defaults(5, 5, 5, 1e-2, 1e-2, 40.0, f64::INFINITY, 10.0, 6.5, 1000);
+        let hyper = preset::hyper(p, full, 5.25);
         Ok(VisionScenario::new(
             p.name,
             "drone with a camera-driven CNN policy flying past five trees to a landing pad in wind (thesis B.1.5)",

@@ -23,11 +23,11 @@
 //!   MLP (dim θ 43,907), J* = 5.30, seeded θ₀.
 
 use super::lqr::{self, Gain, Limits};
-use super::{
-    Plant, Theta0, VisionScenario, defaults, networks, scaled_by_dimension, theta0, waypoint_names,
-};
+pub use super::preset::Preset;
+use super::preset::{self, count, positive};
+use super::{Plant, VisionScenario, defaults, networks, scaled_by_dimension, waypoint_names};
 use crate::ad::{Real, smooth};
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::nn::policies::{self, Policy};
 use crate::prior;
 use crate::render::scenes::car::CarPose;
@@ -62,15 +62,6 @@ pub fn linearisation() -> (lqr::M4, lqr::M42) {
     (a, b)
 }
 
-/// A highway preset.
-#[derive(Clone, Copy, Debug)]
-pub struct Preset {
-    /// Registry name.
-    pub name: &'static str,
-    /// The quick preset (smaller frames and network, seeded θ₀).
-    pub quick: bool,
-}
-
 /// The two presets.
 pub const PRESETS: [Preset; 2] = [
     Preset {
@@ -97,7 +88,7 @@ pub struct Highway {
 impl Highway {
     /// The default constants of a preset.
     pub fn constants(p: &Preset) -> Constants {
-        let trained = !p.quick && crate::nn::weights::policy_path("highway").exists();
+        let trained = preset::trained_by_default("highway", p);
         Constants::default()
             .with("horizon", if p.quick { 20.0 } else { 60.0 }, "T, control steps per rollout")
             .with("dt", 0.1, "time step (s)")
@@ -113,40 +104,28 @@ impl Highway {
 
     /// Builds a preset's scenario.
     pub fn scenario(p: &Preset, c: Constants) -> Result<VisionScenario<Highway>> {
-        let horizon = count(&c, "horizon", 2)?;
-        let march = count(&c, "march_steps", 1)?;
-        let side = if p.quick { 16 } else { 32 };
         let (a, b) = linearisation();
         let plant = Highway {
-            horizon,
+            horizon: count(&c, "horizon", 2)?,
             dt: positive(&c, "dt")?,
             sharpness: positive(&c, "softmin_sharpness")?,
-            cfg: RenderConfig {
-                height: side,
-                width: side,
-                march_steps: march,
-                ..scene::CONFIG
-            },
+            cfg: preset::frame_config(&c, p, scene::CONFIG)?,
             gain: lqr::lqr_gain(&a, &b),
             start: scene::START,
         };
-        let net = if p.quick {
-            networks::driving_quick()
-        } else {
-            policies::driving()
-        };
-        let th0 = start_weights("highway", &c, p.quick, &net, Policy::Highway.init_stream())?;
+        let (net, th0) = preset::policy(
+            "highway",
+            &c,
+            p,
+            policies::driving,
+            networks::driving_quick,
+            Policy::Highway.init_stream(),
+        )?;
         let var = positive(&c, "phi_variance")?;
         let nominal = crate::render::SceneKind::Highway.nominal_exogenous();
         let prior = prior::gaussian(nominal, vec![var.sqrt(); 20]);
-        let threshold = if p.quick { 5.30 } else { 7.5 };
-        let test = if p.quick { 32 } else { 1000 };
-        let hyper = if p.quick {
-            defaults(2, 2, 2, 2e-5, 1e-2, 20.0, 1.0, 1.0, threshold, test)
-        } else {
-            defaults(10, 10, 5, 2e-5, 1e-2, 20.0, 1.0, 1.0, threshold, test)
-        };
-        let hyper = scaled_by_dimension(hyper, net.dim(), 20);
+        let full = defaults(10, 10, 5, 2e-5, 1e-2, 20.0, 1.0, 1.0, 7.5, 1000);
+        let hyper = scaled_by_dimension(preset::hyper(p, full, 5.30), net.dim(), 20);
         Ok(VisionScenario::new(
             p.name,
             "ego car with a camera-driven CNN policy overtaking two LQR-tracked cars (thesis B.1.6)",
@@ -159,59 +138,6 @@ impl Highway {
             c,
         ))
     }
-}
-
-/// A positive integer constant.
-pub(super) fn count(c: &Constants, name: &str, min: usize) -> Result<usize> {
-    let v = c.get(name);
-    if v.fract() != 0.0 || v < min as f64 || v > 1e6 {
-        return Err(Error::input(format!(
-            "--set {name}={v}: expected an integer of at least {min}"
-        )));
-    }
-    Ok(v as usize)
-}
-
-/// A positive constant.
-pub(super) fn positive(c: &Constants, name: &str) -> Result<f64> {
-    let v = c.get(name);
-    if v > 0.0 && v.is_finite() {
-        Ok(v)
-    } else {
-        Err(Error::input(format!("--set {name}={v}: must be positive")))
-    }
-}
-
-/// θ₀ by the `theta0_trained` constant: the committed weights (an error if
-/// asked for and missing), or the seeded initialisation; quick presets are
-/// always seeded.
-pub(super) fn start_weights(
-    name: &str,
-    c: &Constants,
-    quick: bool,
-    net: &crate::nn::Network,
-    stream: u32,
-) -> Result<(Vec<f64>, Theta0)> {
-    let want = c.get("theta0_trained");
-    if want != 0.0 && want != 1.0 {
-        return Err(Error::input(format!(
-            "--set theta0_trained={want}: expected 0 or 1"
-        )));
-    }
-    if quick && want == 1.0 {
-        return Err(Error::input(
-            "--set theta0_trained=1: a quick preset always starts from the seeded initialisation"
-                .to_string(),
-        ));
-    }
-    let got = theta0(name, net, stream, want == 1.0)?;
-    if want == 1.0 && got.1 != Theta0::Trained {
-        return Err(Error::input(format!(
-            "--set theta0_trained=1: no trained weights at {}",
-            crate::nn::weights::policy_path(name).display()
-        )));
-    }
-    Ok(got)
 }
 
 /// Least signed distance from a car's upper corners (at `height`) to an

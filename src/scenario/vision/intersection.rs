@@ -19,8 +19,10 @@
 //! - `intersection-quick`: T = 20, 16 × 16 frames, the quick driving
 //!   network, J* = 8.49, seeded θ₀.
 
-use super::highway::{corner_distance, count, non_ego, positive, start_weights, tau};
+use super::highway::{corner_distance, non_ego, tau};
 use super::lqr::{self, Gain, Limits};
+pub use super::preset::Preset;
+use super::preset::{self, count, positive};
 use super::{Plant, VisionScenario, defaults, networks, scaled_by_dimension, waypoint_names};
 use crate::ad::{Real, smooth};
 use crate::error::Result;
@@ -53,15 +55,6 @@ pub fn linearisation(psi: f64) -> (lqr::M4, lqr::M42) {
     (a, b)
 }
 
-/// An intersection preset.
-#[derive(Clone, Copy, Debug)]
-pub struct Preset {
-    /// Registry name.
-    pub name: &'static str,
-    /// The quick preset.
-    pub quick: bool,
-}
-
 /// The two presets.
 pub const PRESETS: [Preset; 2] = [
     Preset {
@@ -89,7 +82,7 @@ pub struct Intersection {
 impl Intersection {
     /// The default constants of a preset.
     pub fn constants(p: &Preset) -> Constants {
-        let trained = !p.quick && crate::nn::weights::policy_path("intersection").exists();
+        let trained = preset::trained_by_default("intersection", p);
         Constants::default()
             .with("horizon", if p.quick { 20.0 } else { 70.0 }, "T, control steps per rollout")
             .with("dt", 0.1, "time step (s)")
@@ -105,7 +98,6 @@ impl Intersection {
 
     /// Builds a preset's scenario.
     pub fn scenario(p: &Preset, c: Constants) -> Result<VisionScenario<Intersection>> {
-        let side = if p.quick { 16 } else { 32 };
         let gain = |psi: f64| {
             let (a, b) = linearisation(psi);
             lqr::lqr_gain(&a, &b)
@@ -114,37 +106,23 @@ impl Intersection {
             horizon: count(&c, "horizon", 2)?,
             dt: positive(&c, "dt")?,
             sharpness: positive(&c, "softmin_sharpness")?,
-            cfg: RenderConfig {
-                height: side,
-                width: side,
-                march_steps: count(&c, "march_steps", 1)?,
-                ..scene::CONFIG
-            },
+            cfg: preset::frame_config(&c, p, scene::CONFIG)?,
             gains: [gain(-FRAC_PI_2), gain(FRAC_PI_2)],
             start: scene::START,
         };
-        let net = if p.quick {
-            networks::driving_quick()
-        } else {
-            policies::driving()
-        };
-        let th0 = start_weights(
+        let (net, th0) = preset::policy(
             "intersection",
             &c,
-            p.quick,
-            &net,
+            p,
+            policies::driving,
+            networks::driving_quick,
             Policy::Intersection.init_stream(),
         )?;
         let var = positive(&c, "phi_variance")?;
         let nominal = crate::render::SceneKind::Intersection.nominal_exogenous();
         let prior = prior::gaussian(nominal, vec![var.sqrt(); 30]);
-        let threshold = if p.quick { 8.49 } else { 11.0 };
-        let hyper = if p.quick {
-            defaults(2, 2, 2, 1e-4, 1e-2, 20.0, 1.0, 1.0, threshold, 32)
-        } else {
-            defaults(10, 10, 5, 1e-4, 1e-2, 20.0, 1.0, 1.0, threshold, 1000)
-        };
-        let hyper = scaled_by_dimension(hyper, net.dim(), 30);
+        let full = defaults(10, 10, 5, 1e-4, 1e-2, 20.0, 1.0, 1.0, 11.0, 1000);
+        let hyper = scaled_by_dimension(preset::hyper(p, full, 8.49), net.dim(), 30);
         Ok(VisionScenario::new(
             p.name,
             "ego car with a camera-driven CNN policy crossing an intersection past three LQR-tracked cars (thesis B.1.6)",

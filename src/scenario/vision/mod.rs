@@ -27,7 +27,8 @@
 //! - [`lqr`]: bicycle cars, waypoint tracking, the Riccati gain;
 //! - [`highway`], [`intersection`], [`drone`]: the three plants and their
 //!   presets (full and `-quick`);
-//! - [`networks`]: the quick presets' smaller policies;
+//! - [`networks`]: the quick presets' smaller policies, and [`preset`]: what
+//!   the three plants build their presets from;
 //! - [`expert`]: the privileged experts that label θ₀'s training data, and
 //!   [`domain`]: the randomised starts and looks of its episodes.
 
@@ -39,6 +40,7 @@ pub mod highway;
 pub mod intersection;
 pub mod lqr;
 pub mod networks;
+pub mod preset;
 pub mod rollout;
 
 use super::{Constants, Scenario, Spec, Wrt};

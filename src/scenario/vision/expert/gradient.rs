@@ -94,7 +94,14 @@ impl VectorFn for PlanCost<'_> {
 
 impl GradientMpc {
     /// C and ∇C of `plan` from state `s` at step k.
-    pub fn cost_grad(&self, plant: &Drone, k: usize, s: &[f64], phi: &[f64], plan: &[f64]) -> (f64, Vec<f64>) {
+    pub fn cost_grad(
+        &self,
+        plant: &Drone,
+        k: usize,
+        s: &[f64],
+        phi: &[f64],
+        plan: &[f64],
+    ) -> (f64, Vec<f64>) {
         let f = PlanCost {
             plant,
             k,

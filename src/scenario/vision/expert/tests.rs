@@ -60,7 +60,14 @@ fn a_constant_plan_on_a_clear_road_costs_its_closed_form() {
         ..RandomShooting::highway()
     };
     let mut memory = Vec::new();
-    let u = e.act(&plant, 0, &s, &phi, &mut memory, Philox::new(0, 0, 0, PLAN_STREAM));
+    let u = e.act(
+        &plant,
+        0,
+        &s,
+        &phi,
+        &mut memory,
+        Philox::new(0, 0, 0, PLAN_STREAM),
+    );
     assert!(u[0] > 0.5, "{u:?}");
     assert_eq!(memory.len(), 60);
 }
@@ -75,7 +82,10 @@ fn candidates_shift_the_last_plan_keep_zero_and_hold_blocks() {
     let bounds = [[-2.0, 2.0], [-0.1, 0.1]];
     let first = e.candidates(&bounds, &[], Philox::new(1, 2, 3, PLAN_STREAM));
     assert_eq!(first.len(), 6 * 24);
-    assert!(first[..48].iter().all(|&v| v == 0.0), "plans 0 and 1 start at zero");
+    assert!(
+        first[..48].iter().all(|&v| v == 0.0),
+        "plans 0 and 1 start at zero"
+    );
     for plan in first.chunks(24).skip(2) {
         for h in 0..12 {
             let b0 = (h / 5) * 5;
@@ -188,7 +198,9 @@ fn the_drone_plan_gradient_matches_finite_differences() {
     }
     // Adam never returns a plan worse than where it started.
     let (_, best) = e.plan(sc.plant(), 3, &s, &phi);
-    let start = e.cost_grad(sc.plant(), 3, &s, &phi, &[1.0, 0.0].repeat(6)).0;
+    let start = e
+        .cost_grad(sc.plant(), 3, &s, &phi, &[1.0, 0.0].repeat(6))
+        .0;
     assert!(best <= start);
 }
 
