@@ -27,15 +27,21 @@
 //! - [`lqr`]: bicycle cars, waypoint tracking, the Riccati gain;
 //! - [`highway`], [`intersection`], [`drone`]: the three plants and their
 //!   presets (full and `-quick`);
-//! - [`networks`]: the quick presets' smaller policies;
+//! - [`networks`]: the quick presets' smaller policies, and [`preset`]: what
+//!   the three plants build their presets from;
+//! - [`expert`]: the privileged experts that label θ₀'s training data, and
+//!   [`domain`]: the randomised starts and looks of its episodes;
 //! - [`trace`]: a rollout's states, frames and top-down plan, for pictures.
 
+pub mod domain;
 pub mod drone;
+pub mod expert;
 pub mod frame;
 pub mod highway;
 pub mod intersection;
 pub mod lqr;
 pub mod networks;
+pub mod preset;
 pub mod rollout;
 pub mod trace;
 
@@ -228,9 +234,20 @@ pub fn defaults(
         quench_both: false,
         clip,
         potential,
+        potential_design: None,
+        potential_exogenous: None,
         threshold,
         test_size,
     }
+}
+
+/// The driving systems' potential weights (reference: scaled by dimension
+/// in the driving scripts only): L_θ = L·dim θ for repair, L_φ = L·dim φ for
+/// prediction.
+pub fn scaled_by_dimension(mut h: Hyper, dim_theta: usize, dim_phi: usize) -> Hyper {
+    h.potential_design = Some(h.potential * dim_theta as f64);
+    h.potential_exogenous = Some(h.potential * dim_phi as f64);
+    h
 }
 
 /// A plant closed by its policy network: the [`Scenario`] the engine drives.
@@ -356,6 +373,9 @@ impl<P: Plant> Scenario for VisionScenario<P> {
     }
     fn rollout_bytes(&self) -> Option<u64> {
         Some(self.footprint().total() as u64)
+    }
+    fn confirm_draws(&self) -> usize {
+        super::VISION_CONFIRM_DRAWS
     }
 }
 
