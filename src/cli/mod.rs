@@ -36,6 +36,7 @@ pub mod list;
 pub mod optimize;
 pub mod output;
 pub mod plot;
+pub mod plot_comparisons;
 pub mod posterior;
 pub mod powerflow;
 pub mod predict;

@@ -1,6 +1,9 @@
 //! `failmode plot DIR`: SVG pictures of a run folder (or of every run of a
 //! `compare` folder), drawn by the plotter its system declares in the
 //! registry (its `pictures` capability; module [`crate::plot`]).
+//! `failmode plot --comparisons DIR... --out OUT` draws the thesis's
+//! Figs. 5.6 and 5.8 across several `compare` folders
+//! ([`super::plot_comparisons`]).
 
 use crate::error::{Error, Result};
 use crate::plot::{self, Plotter, RunFolder};
@@ -12,26 +15,48 @@ use std::path::{Path, PathBuf};
 pub struct PlotArgs {
     /// A run folder (`failmode run --out`), or a `compare` folder, whose runs
     /// under `runs/` are all drawn.
-    pub dir: PathBuf,
-    /// Write the pictures into this folder instead of the run folder.
+    #[arg(
+        required_unless_present = "comparisons",
+        conflicts_with = "comparisons"
+    )]
+    pub dir: Option<PathBuf>,
+    /// Write the pictures into this folder instead of the run folder (with
+    /// --comparisons: the folder of the figures, required).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// `compare` folders, one per system: draw Fig. 5.6 (`comparison.svg`:
+    /// failure rate on a log axis, mean and p99 cost normalised by the
+    /// largest over methods) and Fig. 5.8 (`convergence.svg`: normalised mean
+    /// cost per round) across them into --out, with the numbers drawn in
+    /// `comparison.csv`.
+    #[arg(long, num_args = 1.., value_name = "DIR", requires = "out")]
+    pub comparisons: Vec<PathBuf>,
+    /// With --comparisons: replace the figures of a non-empty --out folder.
+    #[arg(long, requires = "comparisons")]
+    pub overwrite: bool,
 }
 
 /// Runs the command.
 pub fn run(a: &PlotArgs) -> Result<()> {
+    let Some(dir) = &a.dir else {
+        let out = a.out.as_deref().unwrap_or(Path::new(""));
+        for f in super::plot_comparisons::run(&a.comparisons, out, a.overwrite)? {
+            outln!("wrote {}", f.display());
+        }
+        return Ok(());
+    };
     // A diagnosis folder (`failmode diagnose`) has its own pictures.
-    if super::diagnose::is_diagnose_folder(&a.dir) {
-        for f in super::diagnose::plot(&a.dir, a.out.as_deref())? {
+    if super::diagnose::is_diagnose_folder(dir) {
+        for f in super::diagnose::plot(dir, a.out.as_deref())? {
             outln!("wrote {}", f.display());
         }
         return Ok(());
     }
-    let dirs: Vec<PathBuf> = if a.dir.join("manifest.json").is_file() {
-        vec![a.dir.clone()]
-    } else if a.dir.join("runs").is_dir() {
-        let mut v: Vec<PathBuf> = std::fs::read_dir(a.dir.join("runs"))
-            .map_err(|e| Error::io(a.dir.join("runs"), e))?
+    let dirs: Vec<PathBuf> = if dir.join("manifest.json").is_file() {
+        vec![dir.clone()]
+    } else if dir.join("runs").is_dir() {
+        let mut v: Vec<PathBuf> = std::fs::read_dir(dir.join("runs"))
+            .map_err(|e| Error::io(dir.join("runs"), e))?
             .filter_map(|e| e.ok().map(|e| e.path()))
             .filter(|p| p.join("manifest.json").is_file())
             .collect();
@@ -40,18 +65,15 @@ pub fn run(a: &PlotArgs) -> Result<()> {
     } else {
         return Err(Error::input(format!(
             "{}: not a run folder (no manifest.json) nor a compare folder (no runs/)",
-            a.dir.display()
+            dir.display()
         )));
     };
     if dirs.is_empty() {
-        return Err(Error::input(format!(
-            "{}: no runs to draw",
-            a.dir.display()
-        )));
+        return Err(Error::input(format!("{}: no runs to draw", dir.display())));
     }
     for d in dirs {
         let out = a.out.as_ref().map(|o| {
-            if d == a.dir {
+            if d == *dir {
                 o.clone()
             } else {
                 o.join(d.file_name().unwrap_or_default())

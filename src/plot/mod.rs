@@ -22,6 +22,7 @@ pub mod boxplot;
 pub mod certificate;
 pub mod certificates;
 pub mod chart;
+pub mod comparison;
 pub mod convergence;
 pub mod diagnose;
 pub mod formation;

@@ -6,6 +6,7 @@
 pub mod certificate;
 pub mod certificates;
 pub mod compare;
+pub mod compare_folder;
 pub mod csv;
 pub mod design;
 pub mod design_ablation;
