@@ -14,7 +14,7 @@ use super::chart::{CONTEXT, colour};
 use super::draw_err;
 use crate::config::Algo;
 use crate::error::Result;
-use crate::report::compare_folder::{FIGURE_ORDER, MeanSd, MethodBars};
+use crate::report::compare_folder::{FIGURE_ORDER, MeanSd, MethodBars, MethodCurve};
 use plotters::prelude::*;
 use std::fmt::Write as _;
 
@@ -254,7 +254,7 @@ pub struct SystemCurves {
     /// Panel title.
     pub label: String,
     /// Per method, its points.
-    pub curves: Vec<(Algo, Vec<(f64, f64, f64)>)>,
+    pub curves: Vec<MethodCurve>,
 }
 
 /// Fig. 5.8 as an SVG document: one panel per system, two per row, the
@@ -281,8 +281,10 @@ pub fn convergence_grid_svg(title: &str, y_label: &str, panels: &[SystemCurves])
                     hi = hi.max(m + sd);
                 }
             }
-            if !lo.is_finite() || !hi.is_finite() || hi - lo < 1e-12 {
-                (lo, hi) = (lo.min(0.0).max(-1.0), lo.max(0.0) + 1.0);
+            if !lo.is_finite() || !hi.is_finite() {
+                (lo, hi) = (0.0, 1.0);
+            } else if hi - lo < 1e-12 {
+                (lo, hi) = (lo - 0.5, lo + 0.5);
             }
             let pad = 0.05 * (hi - lo);
             let mut chart = ChartBuilder::on(area)

@@ -59,9 +59,18 @@ pub struct CompareFolder {
     pub rounds: Option<Vec<RoundRow>>,
 }
 
-/// The rows of a CSV file written by failmode, as (line number, fields),
-/// with the header checked for `needed` columns, whose indices are returned.
-fn read_rows(path: &Path, needed: &[&str]) -> Result<(Vec<usize>, Vec<(usize, Vec<String>)>)> {
+/// Rows of a CSV file as (line number, fields).
+type Rows = Vec<(usize, Vec<String>)>;
+
+/// A statistic per round: (round, mean, sd over seeds), rounds from 1.
+pub type PerRound = Vec<(f64, f64, f64)>;
+
+/// One method's curve of Fig. 5.8.
+pub type MethodCurve = (Algo, PerRound);
+
+/// The rows of a CSV file written by failmode, with the header checked for
+/// `needed` columns, whose indices are returned.
+fn read_rows(path: &Path, needed: &[&str]) -> Result<(Vec<usize>, Rows)> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
     let mut lines = text
         .lines()
@@ -290,9 +299,9 @@ pub fn figure_bars(f: &CompareFolder) -> Vec<MethodBars> {
 /// round, (round, mean, sd) over the seeds that reached the round of the
 /// mean test cost, divided by the largest |seed-mean| over methods and rounds
 /// (non-finite values left out). `None` without `convergence.csv`.
-pub fn convergence_curves(f: &CompareFolder) -> Option<Vec<(Algo, Vec<(f64, f64, f64)>)>> {
+pub fn convergence_curves(f: &CompareFolder) -> Option<Vec<MethodCurve>> {
     let rounds = f.rounds.as_ref()?;
-    let raw: Vec<(Algo, Vec<(f64, f64, f64)>)> = f
+    let raw: Vec<MethodCurve> = f
         .methods()
         .into_iter()
         .map(|a| {
