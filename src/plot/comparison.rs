@@ -366,7 +366,8 @@ mod tests {
                 bars(Algo::R1, 0.0148, 0.3),
             ],
         }];
-        assert_eq!(log_floor(&rows), 1e-2);
+        // The smallest positive rate is 0.0148, but the axis reaches 10⁻³ at least.
+        assert_eq!(log_floor(&rows), 1e-3);
         let s = failure_and_costs_svg("Fig. 5.6", &rows);
         for t in [
             "power-14",
@@ -413,6 +414,7 @@ mod tests {
         for t in ["Fig. 5.8", "search-6v10", "power-57", "round", "r1", "r0"] {
             assert!(s.contains(t), "missing {t}");
         }
-        assert_eq!(s.matches(">round<").count(), 3);
+        // plotters writes each text on a line of its own: one x label per panel.
+        assert_eq!(s.lines().filter(|l| l.trim() == "round").count(), 3);
     }
 }
