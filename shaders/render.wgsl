@@ -6,7 +6,8 @@
 // Bindings: 0 the RenderParams uniform (prelude), 1 the shapes of every
 // image (P.shapes records of SHAPE floats per image), 2 the cameras (12
 // floats per image: origin, forward, right, down), 3 the output
-// [image][channel][row][col].
+// [image][channel][row][col]. shaders/render_grad.wgsl adds the tangents
+// to the same functions.
 
 @group(0) @binding(0) var<uniform> P: RenderParams;
 @group(0) @binding(1) var<storage, read> shapes: array<f32>;
@@ -89,7 +90,9 @@ fn scene_dist(p: vec3<f32>) -> f32 {
     return m - log(sum) / s;
 }
 
-fn softplus(x: f32) -> f32 {
+// A colour weight's softplus (named apart from dual.wgsl's, which the
+// gradient kernel concatenates with this file).
+fn softplus_w(x: f32) -> f32 {
     return max(x, 0.0) + log(1.0 + exp(-abs(x)));
 }
 
@@ -111,7 +114,7 @@ fn shape_colour(k: u32, p: vec3<f32>) -> vec3<f32> {
 fn colour(p: vec3<f32>) -> vec3<f32> {
     var c = vec3<f32>(0.0);
     for (var k = 0u; k < P.shapes; k = k + 1u) {
-        c = c + softplus(-P.sharpness * shape_dist(k, p)) * shape_colour(k, p);
+        c = c + softplus_w(-P.sharpness * shape_dist(k, p)) * shape_colour(k, p);
     }
     return c;
 }
@@ -127,6 +130,27 @@ fn shadow(p: vec3<f32>) -> f32 {
         t = clamp(t + h, -200.0, 200.0);
     }
     return eta;
+}
+
+// The coefficients (a, b, c) of pixel (i, j)'s unit ray a·S + b·D + c·F.
+fn ray_coeffs(i: u32, j: u32) -> vec3<f32> {
+    let u = -0.1 + 0.2 * f32(j) / f32(P.width - 1u);
+    let v = -0.1 + 0.2 * f32(i) / f32(P.height - 1u);
+    let inv = 1.0 / sqrt(u * u + v * v + 0.01);
+    return vec3<f32>(u * inv, v * inv, 0.1 * inv);
+}
+
+// Sphere tracing from t = 0.01 for P.steps steps, stopping at a fixed point.
+fn march(o: vec3<f32>, r: vec3<f32>) -> f32 {
+    var t = 0.01;
+    for (var k = 0u; k < P.steps; k = k + 1u) {
+        let next = clamp(t + scene_dist(o + t * r), 0.0, P.t_max);
+        if next == t {
+            break;
+        }
+        t = next;
+    }
+    return t;
 }
 
 @compute @workgroup_size(64)
@@ -146,18 +170,9 @@ fn render_frames(@builtin(global_invocation_id) id: vec3<u32>) {
     let fw = vec3<f32>(cams[cb + 3u], cams[cb + 4u], cams[cb + 5u]);
     let rt = vec3<f32>(cams[cb + 6u], cams[cb + 7u], cams[cb + 8u]);
     let dn = vec3<f32>(cams[cb + 9u], cams[cb + 10u], cams[cb + 11u]);
-    let u = -0.1 + 0.2 * f32(j) / f32(P.width - 1u);
-    let v = -0.1 + 0.2 * f32(i) / f32(P.height - 1u);
-    let inv = 1.0 / sqrt(u * u + v * v + 0.01);
-    let r = (u * inv) * rt + (v * inv) * dn + (0.1 * inv) * fw;
-    var t = 0.01;
-    for (var k = 0u; k < P.steps; k = k + 1u) {
-        let next = clamp(t + scene_dist(o + t * r), 0.0, P.t_max);
-        if next == t {
-            break;
-        }
-        t = next;
-    }
+    let a = ray_coeffs(i, j);
+    let r = a.x * rt + a.y * dn + a.z * fw;
+    let t = march(o, r);
     let p = o + t * r;
     let zeta = t * dot(r, fw);
     var depth = 0.0;

@@ -1,12 +1,22 @@
 #![cfg(feature = "gpu")]
 //! The GPU renderer (shaders/render.wgsl) against the CPU `f64` reference
-//! on fresh random poses of every scene: the `f32` error of depth and colour.
+//! on fresh random poses of every scene: the `f32` error of depth and colour;
+//! the gradient kernel (shaders/render_grad.wgsl) against the CPU `f64`
+//! `Dual` frame, its frame VJP on the device, a NaN pose, and the frames
+//! feeding the driving policy's GPU kernels without a read-back.
 
 mod common;
 
+use failmode::ad::Dual;
+use failmode::backend::gpu::nn::GpuNetwork;
 use failmode::backend::gpu::render::render_gpu;
+use failmode::backend::gpu::render_grad::render_grad_gpu;
+use failmode::backend::resident::Device;
+use failmode::nn::policies::driving;
 use failmode::render::fast::max_abs_diff;
-use failmode::render::{RenderConfig, SceneKind, render_par};
+use failmode::render::fast_grad::frame_vjp;
+use failmode::render::{Camera, RenderConfig, Scene, SceneKind, render_par};
+use failmode::rng::Philox;
 
 /// A deterministic spread of numbers in [−1, 1).
 fn jitter(k: usize) -> f64 {
@@ -68,4 +78,263 @@ fn gpu_frames_match_the_f64_reference() {
             );
         }
     }
+}
+
+/// `n` uniforms in [−1, 1) from a Philox stream.
+fn uniforms(n: usize, seed: u64, stream: u32) -> Vec<f64> {
+    let mut u = vec![0.0; n];
+    Philox::new(seed, 0, 0, stream).uniforms(&mut u);
+    u.iter().map(|x| 2.0 * x - 1.0).collect()
+}
+
+/// A fresh random state and φ of a scene near its start and nominal values:
+/// cars moved by up to ±2 m and turned by up to ±0.2 rad, the drone moved
+/// by up to ±0.3, the grasp object by ±5 cm and ±0.3 rad.
+fn random_pose(kind: SceneKind, k: u32) -> (Vec<f64>, Vec<f64>) {
+    let mut s = kind.start_state();
+    let mut phi = kind.nominal_exogenous();
+    let u = uniforms(s.len() + phi.len(), 23, 300 + k);
+    match kind {
+        SceneKind::Highway | SceneKind::Intersection => {
+            for (i, x) in s.iter_mut().enumerate() {
+                *x += match i % 4 {
+                    0 | 1 => 2.0 * u[i],
+                    2 => 0.2 * u[i],
+                    _ => 0.0,
+                };
+            }
+        }
+        SceneKind::Drone => {
+            for (i, x) in s.iter_mut().enumerate() {
+                *x += 0.3 * u[i];
+            }
+        }
+        SceneKind::GraspBox | SceneKind::GraspMug => {
+            phi[0] += 0.05 * u[0];
+            phi[1] += 0.05 * u[1];
+            phi[2] += 0.3 * u[2];
+        }
+    }
+    (s, phi)
+}
+
+/// The four pose coordinates (indices into state ++ φ) that get a tangent
+/// lane: positions and headings of the ego and other cars, the drone's
+/// x, z, ψ and one tree, the grasp object's whole pose.
+fn lanes(kind: SceneKind) -> [usize; 4] {
+    match kind {
+        SceneKind::Highway => [0, 2, 5, 10],
+        SceneKind::Intersection => [1, 2, 4, 9],
+        SceneKind::Drone => [0, 2, 3, 4],
+        SceneKind::GraspBox | SceneKind::GraspMug => [0, 1, 2, 3],
+    }
+}
+
+/// The scene and camera at (state, φ) with lanes on `lanes`.
+fn dual_frame<const N: usize>(
+    kind: SceneKind,
+    s: &[f64],
+    phi: &[f64],
+    lanes: &[usize],
+) -> (Scene<Dual<N>>, Camera<Dual<N>>) {
+    let x: Vec<Dual<N>> = s
+        .iter()
+        .chain(phi)
+        .enumerate()
+        .map(|(i, &v)| match lanes.iter().position(|&l| l == i) {
+            Some(lane) => Dual::variable(v, lane),
+            None => Dual::constant(v),
+        })
+        .collect();
+    kind.build(&x[..s.len()], &x[s.len()..])
+}
+
+/// Measured on lavapipe (f32 GPU against the CPU f64 `Dual` frame marched
+/// in f64 with shadows through all 40 steps), over 2 random poses of every
+/// scene at 16 × 16 (4 lanes): on pixels whose values agree within 2·10⁻³
+/// (a silhouette pixel may see another surface after an f32 march), the
+/// tangents' error relative to 1 + |reference|. Bounds asserted: at most
+/// 0.5 % of the tangents beyond 10⁻², and at most 2 % of the pixels apart.
+const TANGENT_TOL: f64 = 1e-2;
+
+#[test]
+fn gpu_tangents_match_the_f64_reference() {
+    let Some(engine) = common::gpu() else { return };
+    let (mut bad, mut total) = (0usize, 0usize);
+    for kind in SceneKind::ALL {
+        let cfg = RenderConfig {
+            height: 16,
+            width: 16,
+            ..kind.config()
+        };
+        let ls = lanes(kind);
+        let frames: Vec<_> = (0..2)
+            .map(|k| {
+                let (s, phi) = random_pose(kind, k);
+                dual_frame::<4>(kind, &s, &phi, &ls)
+            })
+            .collect();
+        let gpu = render_grad_gpu(engine, &frames, &cfg).expect("GPU gradient render");
+        let back = gpu.read(engine).expect("read-back");
+        let ybar_all: Vec<f32> = (0..frames.len() * 4 * 256)
+            .map(|i| ((i as f32) * 0.37).cos())
+            .collect();
+        let ybar_dev = Device::upload(&engine.gpu, "ybar", &ybar_all);
+        let pose_bar = Device::read(&engine.gpu, &gpu.vjp(engine, &ybar_dev).unwrap()).unwrap();
+        for (b, ((scene, cam), g)) in frames.iter().zip(&back).enumerate() {
+            assert!(!g.rejected, "{}: a finite pose rejected", kind.name());
+            let reference = render_par(scene, cam, &cfg);
+            let n = cfg.height * cfg.width;
+            let mut apart = vec![false; n];
+            for (i, (a, r)) in g.frame.image.data.iter().zip(&reference.image.data).enumerate() {
+                apart[i % n] |= !((a.v - r.v).abs() < 2e-3);
+            }
+            let far = apart.iter().filter(|&&a| a).count();
+            let (mut worst, mut off) = (0.0f64, 0usize);
+            for (i, (a, r)) in g.frame.image.data.iter().zip(&reference.image.data).enumerate() {
+                if apart[i % n] {
+                    continue;
+                }
+                for l in 0..4 {
+                    assert!(a.d[l].is_finite(), "{}: a non-finite tangent", kind.name());
+                    let err = (a.d[l] - r.d[l]).abs() / (1.0 + r.d[l].abs());
+                    worst = worst.max(err);
+                    off += (err > TANGENT_TOL) as usize;
+                    total += 1;
+                }
+            }
+            bad += off;
+            // The frame VJP on the device against the CPU contraction of
+            // the reference tangents (pixels apart left out of neither: ȳ
+            // is the same, so a few silhouette pixels weigh in).
+            let ybar: Vec<f64> = ybar_all[b * 4 * n..][..4 * n].iter().map(|&y| y as f64).collect();
+            let ybar_kept: Vec<f64> = ybar
+                .iter()
+                .enumerate()
+                .map(|(i, &y)| if apart[i % n] { 0.0 } else { y })
+                .collect();
+            let want = frame_vjp(&reference.image, &ybar_kept);
+            let got_kept = frame_vjp(&g.frame.image, &ybar_kept);
+            let got_all = frame_vjp(&g.frame.image, &ybar);
+            let scale = want.iter().fold(1.0f64, |m, w| m.max(w.abs()));
+            for l in 0..4 {
+                assert!(
+                    (got_kept[l] - want[l]).abs() < 2e-2 * scale,
+                    "{}: VJP lane {l}: {} vs {}",
+                    kind.name(),
+                    got_kept[l],
+                    want[l]
+                );
+                let dev = pose_bar[b * 4 + l] as f64;
+                assert!(
+                    (dev - got_all[l]).abs() < 1e-4 * (1.0 + got_all[l].abs()),
+                    "{}: device VJP lane {l}: {dev} vs {}",
+                    kind.name(),
+                    got_all[l]
+                );
+            }
+            eprintln!(
+                "{} #{b}: GPU f32 tangents vs CPU f64: {far} of {n} pixels apart; worst relative \
+                 error {worst:.2e}, {off} beyond {TANGENT_TOL}; floored rays GPU {} CPU {}; \
+                 {:.2} dual shadow steps per pixel",
+                kind.name(),
+                g.frame.floored_rays,
+                reference.floored_rays,
+                g.stats.shadow_steps as f64 / n as f64
+            );
+            assert!(50 * far <= n, "{}: {far} pixels apart", kind.name());
+            assert!(
+                g.frame.floored_rays.abs_diff(reference.floored_rays) <= 2 + n / 50,
+                "{}: floored rays GPU {} CPU {}",
+                kind.name(),
+                g.frame.floored_rays,
+                reference.floored_rays
+            );
+        }
+    }
+    eprintln!("all scenes: {bad} of {total} tangents beyond {TANGENT_TOL}");
+    assert!(total > 4000, "only {total} tangents compared");
+    assert!(200 * bad <= total, "{bad} of {total} tangents beyond {TANGENT_TOL}");
+}
+
+/// A NaN in one image's pose rejects that image (NaN values and tangents),
+/// renders its neighbour in the batch as alone, and panics nowhere.
+#[test]
+fn a_nan_pose_is_rejected_on_the_gpu() {
+    let Some(engine) = common::gpu() else { return };
+    let kind = SceneKind::Highway;
+    let cfg = RenderConfig {
+        height: 8,
+        width: 8,
+        ..kind.config()
+    };
+    let (s, phi) = random_pose(kind, 9);
+    let mut s_nan = s.clone();
+    s_nan[4] = f64::NAN;
+    let ls = lanes(kind);
+    let frames = [
+        dual_frame::<4>(kind, &s_nan, &phi, &ls),
+        dual_frame::<4>(kind, &s, &phi, &ls),
+    ];
+    let both = render_grad_gpu(engine, &frames, &cfg)
+        .unwrap()
+        .read(engine)
+        .unwrap();
+    let alone = render_grad_gpu(engine, &frames[1..], &cfg)
+        .unwrap()
+        .read(engine)
+        .unwrap();
+    assert!(both[0].rejected && !both[1].rejected && !alone[0].rejected);
+    assert!(
+        both[0]
+            .frame
+            .image
+            .data
+            .iter()
+            .all(|p| p.v.is_nan() && p.d.iter().all(|d| d.is_nan()))
+    );
+    assert_eq!(both[1].frame.image.data, alone[0].frame.image.data);
+    assert!(both[1].frame.image.data.iter().all(|p| p.v.is_finite()));
+}
+
+/// Renderer and policy composed on the device: the highway frame's values
+/// feed the driving policy's forward pass and VJP on the GPU, and the
+/// policy's image adjoint is contracted with the frame's tangents on the
+/// GPU, one read-back at the end; against the same chain on the CPU in f64
+/// (the reference `Dual` frame, the f64 network, the CPU contraction).
+#[test]
+fn renderer_tangents_compose_with_the_gpu_policy() {
+    let Some(engine) = common::gpu() else { return };
+    let kind = SceneKind::Highway;
+    let cfg = kind.config();
+    let net = driving();
+    let theta = net.init(5, 80);
+    let (s, phi) = random_pose(kind, 11);
+    let frames = [dual_frame::<4>(kind, &s, &phi, &lanes(kind))];
+    let gpu = &engine.gpu;
+    let rendered = render_grad_gpu(engine, &frames, &cfg).unwrap();
+    let g = GpuNetwork::new(engine, &net);
+    let th = Device::upload(gpu, "theta", &theta.iter().map(|&t| t as f32).collect::<Vec<_>>());
+    let speed = Device::upload(gpu, "speed", &[s[3] as f32]);
+    let trace = g.forward(&th, &[&rendered.values, &speed]).unwrap();
+    let ybar = [0.7, -1.3];
+    let yb = Device::upload(gpu, "ybar", &ybar.map(|y| y as f32));
+    let pull = g.vjp(&th, &trace, &yb).unwrap();
+    let pose = Device::read(gpu, &rendered.vjp(engine, &pull.inputs[0]).unwrap()).unwrap();
+
+    let reference = render_par(&frames[0].0, &frames[0].1, &cfg);
+    let x: Vec<f64> = reference.image.data.iter().map(|p| p.v).collect();
+    let tr = net.forward(&theta, &[&x, &[s[3]]]);
+    let pb = net.vjp(&theta, &tr, &ybar);
+    let want = frame_vjp(&reference.image, &pb.inputs[0]);
+    let scale = want.iter().fold(1e-12f64, |m, w| m.max(w.abs()));
+    let err = (0..4)
+        .map(|l| (pose[l] as f64 - want[l]).abs())
+        .fold(0.0f64, f64::max)
+        / scale;
+    eprintln!(
+        "highway → driving policy on the GPU: ∂(ȳ·policy)/∂pose {pose:?} vs CPU f64 {want:?}, \
+         relative error {err:.2e}"
+    );
+    assert!(err < 2e-2, "relative error {err}");
 }

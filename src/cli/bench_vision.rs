@@ -11,7 +11,9 @@
 //! the driving policy: value (frame, policy forward) and gradient (frame
 //! with tangents, policy forward and VJP of a random ȳ, and the image
 //! adjoint contracted with the frame's tangents, so both ∂/∂θ and ∂/∂pose
-//! are formed). `nn` times the driving, drone and grasp networks alone
+//! are formed). With `--backend gpu` the same figures come from the GPU
+//! kernels instead ([`super::bench_render_gpu`]); `cpu` and `auto` time the
+//! CPU paths. `nn` times the driving, drone and grasp networks alone
 //! (`f32`, forward and forward + VJP) on random inputs. Figures are medians
 //! over `--reps` batches after one warm-up batch.
 
@@ -30,7 +32,7 @@ use rayon::prelude::*;
 use std::time::Instant;
 
 /// Frames per call when `--batch` is not given.
-const DEFAULT_FRAMES: usize = 32;
+pub(super) const DEFAULT_FRAMES: usize = 32;
 /// The pose coordinates that get a tangent lane: (x, y, ψ) of each car.
 const LANES: [usize; 9] = [0, 1, 2, 4, 5, 6, 8, 9, 10];
 
@@ -52,7 +54,7 @@ fn states(seed: u64, rep: usize, n: usize) -> Vec<Vec<f64>> {
         .collect()
 }
 
-fn dual_state(s: &[f64]) -> Vec<Dual<9>> {
+pub(super) fn dual_state(s: &[f64]) -> Vec<Dual<9>> {
     s.iter()
         .enumerate()
         .map(|(k, &x)| match LANES.iter().position(|&l| l == k) {
@@ -62,14 +64,14 @@ fn dual_state(s: &[f64]) -> Vec<Dual<9>> {
         .collect()
 }
 
-fn build<R: crate::ad::Real>(s: &[R]) -> (Scene<R>, Camera<R>) {
+pub(super) fn build<R: crate::ad::Real>(s: &[R]) -> (Scene<R>, Camera<R>) {
     let pose = HighwayPose::from_state(s);
     (highway::scene(&pose), highway::camera(&pose))
 }
 
 /// Frames per second of `f` over `reps` fresh batches of `batch` states
 /// (median seconds per batch, after one warm-up batch).
-fn fps(batch: usize, reps: usize, seed: u64, f: impl Fn(&[Vec<f64>]) -> f64) -> f64 {
+pub(super) fn fps(batch: usize, reps: usize, seed: u64, f: impl Fn(&[Vec<f64>]) -> f64) -> f64 {
     let mut times = Vec::with_capacity(reps);
     for rep in 0..=reps {
         let s = states(seed, rep, batch);
@@ -118,8 +120,16 @@ fn policy_gradient(net: &Network, theta: &[f32], states: &[Vec<f64>]) -> f64 {
     pose + pb.theta.iter().map(|&t| t as f64).sum::<f64>()
 }
 
-/// `failmode bench render`.
+/// `failmode bench render` (`--backend gpu`: [`super::bench_render_gpu`]).
 pub fn render_mode(a: &BenchArgs) -> Result<()> {
+    if a.engine.backend == super::common::BackendKind::Gpu {
+        #[cfg(feature = "gpu")]
+        return super::bench_render_gpu::render_mode(a);
+        #[cfg(not(feature = "gpu"))]
+        return Err(Error::input(
+            "--backend gpu: this failmode was built without the gpu feature",
+        ));
+    }
     let batch = a.batch.unwrap_or(DEFAULT_FRAMES);
     check(batch, a.reps)?;
     let (reps, seed) = (a.reps, a.common.seed);
@@ -308,7 +318,7 @@ pub fn nn_mode(a: &BenchArgs) -> Result<()> {
     Ok(())
 }
 
-fn check(batch: usize, reps: usize) -> Result<()> {
+pub(super) fn check(batch: usize, reps: usize) -> Result<()> {
     if batch == 0 || reps == 0 {
         return Err(Error::input("--batch and --reps must be positive"));
     }

@@ -23,6 +23,8 @@ macro_rules! out {
 
 pub mod bench;
 pub mod bench_args;
+#[cfg(feature = "gpu")]
+pub mod bench_render_gpu;
 pub mod bench_vision;
 pub mod certify;
 pub mod common;

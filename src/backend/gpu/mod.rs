@@ -29,6 +29,7 @@ pub mod nn;
 pub mod phase;
 pub mod power;
 pub mod render;
+pub mod render_grad;
 pub mod search;
 pub mod shaders;
 pub mod system;

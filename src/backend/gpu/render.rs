@@ -2,14 +2,18 @@
 //! per image, `f32` values of a batch of frames, with the scenes flattened
 //! into records of [`SHAPE_FLOATS`] floats. It follows `crate::render`'s
 //! definitions (docs/reference/semantics.md#renderer); tests/render_gpu.rs
-//! measures its error against the CPU `f64` reference.
+//! measures its error against the CPU `f64` reference. The frames can stay
+//! on the device ([`render_gpu_resident`]) for the policy kernels; the
+//! gradient kernel is [`super::render_grad`].
 
 use super::GpuEngine;
-use super::buffers::grid;
+use super::buffers::{GpuBuffer, grid};
+use crate::backend::resident::Device;
 use super::layout::WgslStruct;
 use crate::error::{Error, Result};
 use crate::render::image::{CHANNELS, Image};
 use crate::render::sdf::{Colour, Sdf};
+use crate::ad::Real;
 use crate::render::{Camera, RenderConfig, Scene};
 
 /// The kernel's source.
@@ -20,7 +24,7 @@ const PRIM_FLOATS: usize = 20;
 /// Most shapes a GPU scene may have.
 pub const MAX_SHAPES: usize = 32;
 /// Invocations per workgroup.
-const WG: u32 = 64;
+pub(super) const WG: u32 = 64;
 
 crate::gpu_struct! {
     /// The uniform parameters of render.wgsl.
@@ -106,7 +110,7 @@ fn prim(out: &mut [f32], sdf: &Sdf<f64>) -> Result<()> {
 }
 
 /// The flat record of one top-level shape.
-fn shape_record(sdf: &Sdf<f64>, colour: &Colour<f64>) -> Result<[f32; SHAPE_FLOATS]> {
+pub(super) fn shape_record(sdf: &Sdf<f64>, colour: &Colour<f64>) -> Result<[f32; SHAPE_FLOATS]> {
     let mut r = [0.0f32; SHAPE_FLOATS];
     match sdf {
         Sdf::Subtract { a, b, sharpness } => {
@@ -155,15 +159,12 @@ fn shape_record(sdf: &Sdf<f64>, colour: &Colour<f64>) -> Result<[f32; SHAPE_FLOA
     Ok(r)
 }
 
-/// Renders a batch of frames on the GPU in `f32`. Every scene must have the
-/// same number of shapes, sharpness and light (the frames of one system).
-pub fn render_gpu(
-    engine: &GpuEngine,
-    frames: &[(Scene<f64>, Camera<f64>)],
-    cfg: &RenderConfig,
-) -> Result<Vec<Image<f32>>> {
+/// Checks that the frames of a batch can share one dispatch (the same
+/// number of shapes, at most [`MAX_SHAPES`], sharpness and light) and
+/// returns their number of shapes.
+pub(super) fn shapes_of<R: Real>(frames: &[(Scene<R>, Camera<R>)]) -> Result<usize> {
     let Some((first, _)) = frames.first() else {
-        return Ok(Vec::new());
+        return Ok(0);
     };
     let n_shapes = first.shapes.len();
     if n_shapes > MAX_SHAPES {
@@ -171,9 +172,7 @@ pub fn render_gpu(
             "GPU renderer: {n_shapes} shapes, more than {MAX_SHAPES}"
         )));
     }
-    let mut shapes = Vec::with_capacity(frames.len() * n_shapes * SHAPE_FLOATS);
-    let mut cams = Vec::with_capacity(frames.len() * 12);
-    for (scene, cam) in frames {
+    for (scene, _) in frames {
         if scene.shapes.len() != n_shapes
             || scene.sharpness != first.sharpness
             || scene.light != first.light
@@ -182,24 +181,42 @@ pub fn render_gpu(
                 "GPU renderer: the frames of a batch must share their shape count, sharpness and light",
             ));
         }
-        for s in &scene.shapes {
-            shapes.extend_from_slice(&shape_record(&s.sdf, &s.colour)?);
-        }
-        for v in [cam.origin, cam.forward, cam.right, cam.down] {
-            cams.extend(v.iter().map(|&x| x as f32));
-        }
     }
-    let gpu = &engine.gpu;
-    let n_pix = cfg.height * cfg.width;
-    let total = n_pix * frames.len();
-    let (groups, stride) = grid(total, WG, gpu.limits.max_compute_workgroups_per_dimension)?;
+    Ok(n_shapes)
+}
+
+/// Appends one frame's shape records and its camera (origin, forward,
+/// right, down) to `shapes` and `cams`.
+pub(super) fn push_records(
+    scene: &Scene<f64>,
+    cam: &Camera<f64>,
+    shapes: &mut Vec<f32>,
+    cams: &mut Vec<f32>,
+) -> Result<()> {
+    for s in &scene.shapes {
+        shapes.extend_from_slice(&shape_record(&s.sdf, &s.colour)?);
+    }
+    for v in [cam.origin, cam.forward, cam.right, cam.down] {
+        cams.extend(v.iter().map(|&x| x as f32));
+    }
+    Ok(())
+}
+
+/// The kernel's parameters for `images` frames like `first`.
+pub(super) fn params_of<R: Real>(
+    first: &Scene<R>,
+    n_shapes: usize,
+    images: usize,
+    cfg: &RenderConfig,
+    stride: u32,
+) -> RenderParams {
     let light = first.light.unwrap_or([0.0; 3]);
-    let params = RenderParams {
+    RenderParams {
         height: cfg.height as u32,
         width: cfg.width as u32,
         steps: cfg.march_steps as u32,
         shapes: n_shapes as u32,
-        images: frames.len() as u32,
+        images: images as u32,
         has_light: first.light.is_some() as u32,
         stride,
         t_max: cfg.t_max as f32,
@@ -209,22 +226,81 @@ pub fn render_gpu(
         light_y: light[1] as f32,
         light_z: light[2] as f32,
         _pad: [0; 3],
+    }
+}
+
+/// Renders a batch of frames on the GPU in `f32` and leaves them there:
+/// `[image][channel][row][col]`, the layout of a policy's image input
+/// (`frames` × 4·H·W). Every scene must have the same number of shapes,
+/// sharpness and light (the frames of one system).
+pub fn render_gpu_resident(
+    engine: &GpuEngine,
+    frames: &[(Scene<f64>, Camera<f64>)],
+    cfg: &RenderConfig,
+) -> Result<GpuBuffer<f32>> {
+    let Some((first, _)) = frames.first() else {
+        return Err(Error::input("GPU renderer: an empty batch"));
     };
+    if cfg.height < 2 || cfg.width < 2 {
+        return Err(Error::input(
+            "GPU renderer: images need at least 2 × 2 pixels",
+        ));
+    }
+    let n_shapes = shapes_of(frames)?;
+    let mut shapes = Vec::with_capacity(frames.len() * n_shapes * SHAPE_FLOATS);
+    let mut cams = Vec::with_capacity(frames.len() * 12);
+    for (scene, cam) in frames {
+        push_records(scene, cam, &mut shapes, &mut cams)?;
+    }
+    let gpu = &engine.gpu;
+    let total = cfg.height * cfg.width * frames.len();
+    let (groups, stride) = grid(total, WG, gpu.limits.max_compute_workgroups_per_dimension)?;
+    let params = params_of(first, n_shapes, frames.len(), cfg, stride);
     let src = format!("{}\n{}", RenderParams::wgsl(), RENDER);
     let pipeline = engine.pipeline_of(src, "render_frames");
     let ubuf = gpu.uniform("render params", &params);
     let sbuf = gpu.storage("render shapes", &shapes);
     let cbuf = gpu.storage("render cameras", &cams);
-    let obuf = gpu.storage_zeroed("render frames", (total * CHANNELS * 4) as u64);
-    let bind = gpu.bind(&pipeline, &[(0, &ubuf), (1, &sbuf), (2, &cbuf), (3, &obuf)]);
+    let out: GpuBuffer<f32> = Device::zeros(gpu, "render frames", total * CHANNELS);
+    let bind = gpu.bind(
+        &pipeline,
+        &[(0, &ubuf), (1, &sbuf), (2, &cbuf), (3, out.raw())],
+    );
     gpu.dispatch(&[(&pipeline, &bind, groups)]);
-    let out: Vec<f32> = gpu.read(&obuf, total * CHANNELS)?;
+    Ok(out)
+}
+
+/// Renders a batch of frames on the GPU in `f32` and reads them back
+/// ([`render_gpu_resident`]).
+pub fn render_gpu(
+    engine: &GpuEngine,
+    frames: &[(Scene<f64>, Camera<f64>)],
+    cfg: &RenderConfig,
+) -> Result<Vec<Image<f32>>> {
+    if frames.is_empty() {
+        return Ok(Vec::new());
+    }
+    let out = Device::read(&engine.gpu, &render_gpu_resident(engine, frames, cfg)?)?;
     Ok(out
-        .chunks(n_pix * CHANNELS)
+        .chunks(cfg.height * cfg.width * CHANNELS)
         .map(|c| Image {
             height: cfg.height,
             width: cfg.width,
             data: c.to_vec(),
         })
         .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::layout::WgslStruct;
+
+    #[test]
+    fn the_module_validates() {
+        super::super::naga_check::validate(&format!(
+            "{}\n{}",
+            super::RenderParams::wgsl(),
+            super::RENDER
+        ));
+    }
 }
