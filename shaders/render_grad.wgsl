@@ -8,7 +8,8 @@
 //     ray at t_max gets a zero tangent. One dual evaluation gives both f~'s
 //     tangents (lanes 0..NP) and c (lane NP, seeded with r);
 //   - colour weights and fog in duals, with the soft minimum's and the
-//     colour's terms below e^-20 dropped, decided on the plain values;
+//     colour's terms below e^-20 dropped, decided on the plain values
+//     (the soft minimum shifted by its plain minimum, the same number);
 //   - the soft shadow is marched on the plain values, which finds the step
 //     k whose h_k/t_k is eta's final value (none when eta stayed 1 or the
 //     ambient floor binds); only steps 0..=k are repeated in duals.
@@ -176,44 +177,43 @@ fn softmin2_dual(x: Dual, y: Dual, s: f32) -> Dual {
     return dual_sub(m, dual_scale(dual_ln(dual_add(ex, ey)), 1.0 / s));
 }
 
+// One call site of prim_dual (lavapipe inlines every call: the kernel's
+// size, and its compile time, grow with the call sites).
 fn shape_dist_dual(k: u32, p: D3) -> Dual {
     let o = scene_base + k * SHAPE;
-    let da = prim_dual(o, p);
     let sub = shapes[o + 2u * PRIM];
-    if sub > 0.0 {
-        return dual_neg(softmin2_dual(dual_neg(da), prim_dual(o + PRIM, p), sub));
+    var d: array<Dual, 2>;
+    for (var i = 0u; i < select(1u, 2u, sub > 0.0); i++) {
+        d[i] = prim_dual(o + i * PRIM, p);
     }
-    return da;
+    if sub > 0.0 {
+        return dual_neg(softmin2_dual(dual_neg(d[0]), d[1], sub));
+    }
+    return d[0];
 }
 
 // The scene's soft minimum in duals over the shapes with s·(d − min d) < 20
-// on the plain values (src/render/flat.rs, dist_cut).
+// on the plain values (src/render/flat.rs, dist_cut), shifted by the plain
+// minimum m: m − ln Σ e^{−s(dᵢ − m)}/s, whose tangent is the soft-min
+// weights' mix of the dᵢ's (the same number as dist_cut's shift by the
+// nearest shape's dual distance), with one call site of shape_dist_dual.
 fn scene_dist_dual(p: D3) -> Dual {
     let pv = d3_val(p);
     var d: array<f32, MAX_SHAPES>;
     var m = 3.0e38;
-    var nearest = 0u;
     for (var k = 0u; k < P.shapes; k++) {
         d[k] = shape_dist(k, pv);
-        if d[k] < m {
-            m = d[k];
-            nearest = k;
-        }
+        m = min(m, d[k]);
     }
     let s = P.sharpness;
-    let md = shape_dist_dual(nearest, p);
-    var sum = dual_cst(1.0);
-    var others = 0u;
+    var sum = dual_cst(0.0);
     for (var k = 0u; k < P.shapes; k++) {
-        if k != nearest && s * (d[k] - m) < CUT {
-            sum = dual_add(sum, dual_exp(dual_scale(dual_sub(shape_dist_dual(k, p), md), -s)));
-            others++;
+        if s * (d[k] - m) < CUT {
+            let e = dual_scale(dual_add_cst(shape_dist_dual(k, p), -m), -s);
+            sum = dual_add(sum, dual_exp(e));
         }
     }
-    if others == 0u {
-        return md;
-    }
-    return dual_sub(md, dual_scale(dual_ln(sum), 1.0 / s));
+    return dual_add_cst(dual_scale(dual_ln(sum), -1.0 / s), m);
 }
 
 fn shape_colour_dual(k: u32, p: D3) -> D3 {
@@ -229,11 +229,11 @@ fn shape_colour_dual(k: u32, p: D3) -> D3 {
     var near: Dual;
     for (var s = 0u; s < count; s++) {
         let e = d3_sub(q, d3_cst(v3(o + 17u + 3u * s)));
-        let dist = dual_sqrt(d3_dot(e, e));
+        let gap = dual_sqrt(d3_dot(e, e));
         if s == 0u {
-            near = dist;
+            near = gap;
         } else {
-            near = dual_min(near, dist);
+            near = dual_min(near, gap);
         }
     }
     let w = dual_exp(dual_scale(near, -shapes[o + 23u]));
@@ -279,12 +279,12 @@ fn shadow_argmin(p: vec3<f32>) -> vec2<f32> {
     for (var k = 0u; k < 40u; k++) {
         let h = scene_dist(p + t * dir);
         let ratio = h / t;
-        var step = AMBIENT;
+        var lowered = AMBIENT;
         if ratio > AMBIENT {
-            step = ratio;
+            lowered = ratio;
         }
-        if step < eta {
-            eta = step;
+        if lowered < eta {
+            eta = lowered;
             at = select(-1.0, f32(k), ratio > AMBIENT);
         }
         if eta <= AMBIENT {
@@ -299,15 +299,21 @@ fn shadow_argmin(p: vec3<f32>) -> vec2<f32> {
     return vec2<f32>(eta, at);
 }
 
-// Steps 0..=k of the soft shadow in duals: h_k/t_k.
+// Steps 0..=k of the soft shadow in duals: h_k/t_k (one call site of
+// scene_dist_dual).
 fn shadow_step_dual(p: D3, k: u32) -> Dual {
     let dir = light_dir();
     var t = dual_cst(0.01);
-    for (var j = 0u; j < k; j++) {
+    var ratio: Dual;
+    for (var j = 0u; j <= k; j++) {
         let h = scene_dist_dual(d3_along(p, t, dir));
-        t = dual_min(dual_max(dual_add(t, h), dual_cst(-200.0)), dual_cst(200.0));
+        if j == k {
+            ratio = dual_div(h, t);
+        } else {
+            t = dual_min(dual_max(dual_add(t, h), dual_cst(-200.0)), dual_cst(200.0));
+        }
     }
-    return dual_div(scene_dist_dual(d3_along(p, t, dir)), t);
+    return ratio;
 }
 
 fn put(img: u32, pix: u32, ch: u32, x: Dual) {

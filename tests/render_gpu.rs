@@ -15,6 +15,7 @@ use failmode::backend::resident::Device;
 use failmode::nn::policies::driving;
 use failmode::render::fast::max_abs_diff;
 use failmode::render::fast_grad::frame_vjp;
+use failmode::render::sdf::Sdf;
 use failmode::render::{Camera, RenderConfig, Scene, SceneKind, render_par};
 use failmode::rng::Philox;
 
@@ -186,12 +187,26 @@ fn gpu_tangents_match_the_f64_reference() {
             let reference = render_par(scene, cam, &cfg);
             let n = cfg.height * cfg.width;
             let mut apart = vec![false; n];
-            for (i, (a, r)) in g.frame.image.data.iter().zip(&reference.image.data).enumerate() {
+            for (i, (a, r)) in g
+                .frame
+                .image
+                .data
+                .iter()
+                .zip(&reference.image.data)
+                .enumerate()
+            {
                 apart[i % n] |= !((a.v - r.v).abs() < 2e-3);
             }
             let far = apart.iter().filter(|&&a| a).count();
             let (mut worst, mut off) = (0.0f64, 0usize);
-            for (i, (a, r)) in g.frame.image.data.iter().zip(&reference.image.data).enumerate() {
+            for (i, (a, r)) in g
+                .frame
+                .image
+                .data
+                .iter()
+                .zip(&reference.image.data)
+                .enumerate()
+            {
                 if apart[i % n] {
                     continue;
                 }
@@ -207,7 +222,10 @@ fn gpu_tangents_match_the_f64_reference() {
             // The frame VJP on the device against the CPU contraction of
             // the reference tangents (pixels apart left out of neither: ȳ
             // is the same, so a few silhouette pixels weigh in).
-            let ybar: Vec<f64> = ybar_all[b * 4 * n..][..4 * n].iter().map(|&y| y as f64).collect();
+            let ybar: Vec<f64> = ybar_all[b * 4 * n..][..4 * n]
+                .iter()
+                .map(|&y| y as f64)
+                .collect();
             let ybar_kept: Vec<f64> = ybar
                 .iter()
                 .enumerate()
@@ -254,7 +272,10 @@ fn gpu_tangents_match_the_f64_reference() {
     }
     eprintln!("all scenes: {bad} of {total} tangents beyond {TANGENT_TOL}");
     assert!(total > 4000, "only {total} tangents compared");
-    assert!(200 * bad <= total, "{bad} of {total} tangents beyond {TANGENT_TOL}");
+    assert!(
+        200 * bad <= total,
+        "{bad} of {total} tangents beyond {TANGENT_TOL}"
+    );
 }
 
 /// A NaN in one image's pose rejects that image (NaN values and tangents),
@@ -314,7 +335,11 @@ fn renderer_tangents_compose_with_the_gpu_policy() {
     let gpu = &engine.gpu;
     let rendered = render_grad_gpu(engine, &frames, &cfg).unwrap();
     let g = GpuNetwork::new(engine, &net);
-    let th = Device::upload(gpu, "theta", &theta.iter().map(|&t| t as f32).collect::<Vec<_>>());
+    let th = Device::upload(
+        gpu,
+        "theta",
+        &theta.iter().map(|&t| t as f32).collect::<Vec<_>>(),
+    );
     let speed = Device::upload(gpu, "speed", &[s[3] as f32]);
     let trace = g.forward(&th, &[&rendered.values, &speed]).unwrap();
     let ybar = [0.7, -1.3];
@@ -337,4 +362,53 @@ fn renderer_tangents_compose_with_the_gpu_policy() {
          relative error {err:.2e}"
     );
     assert!(err < 2e-2, "relative error {err}");
+}
+
+/// Floored rays are counted as on the CPU: a level camera over the ground
+/// with 3 march steps, whose rays above the horizon have not run out to
+/// t_max and have a slope above −10⁻³ (the CPU reference's grazing case),
+/// with the camera height on lane 0; their depth tangents are bounded by
+/// 10³ and equal the CPU's.
+#[test]
+fn floored_rays_are_counted_as_on_the_cpu() {
+    let Some(engine) = common::gpu() else { return };
+    let mut scene = Scene::<Dual<4>>::new(100.0, None);
+    scene.push_flat(Sdf::ground(0.0), [0.5, 0.5, 0.5]);
+    let cam = Camera::level(
+        [
+            Dual::constant(0.0),
+            Dual::constant(0.0),
+            Dual::variable(1.0, 0),
+        ],
+        Dual::constant(0.0),
+    );
+    let cfg = RenderConfig {
+        height: 64,
+        width: 4,
+        march_steps: 3,
+        t_max: 200.0,
+        z_max: 1e9,
+    };
+    let frames = [(scene, cam)];
+    let g = render_grad_gpu(engine, &frames, &cfg)
+        .unwrap()
+        .read(engine)
+        .unwrap();
+    let reference = render_par(&frames[0].0, &frames[0].1, &cfg);
+    eprintln!(
+        "grazing: floored rays GPU {} CPU {}",
+        g[0].frame.floored_rays, reference.floored_rays
+    );
+    assert!(reference.floored_rays > 0);
+    assert_eq!(g[0].frame.floored_rays, reference.floored_rays);
+    let n = cfg.height * cfg.width;
+    for (a, r) in g[0].frame.image.data[..n].iter().zip(&reference.image.data) {
+        assert!(a.d[0].abs() <= 1e3 * (1.0 + 1e-5), "tangent {}", a.d[0]);
+        assert!(
+            (a.d[0] - r.d[0]).abs() <= 1e-3 * (1.0 + r.d[0].abs()),
+            "depth tangent {} vs {}",
+            a.d[0],
+            r.d[0]
+        );
+    }
 }

@@ -8,12 +8,12 @@
 
 use super::GpuEngine;
 use super::buffers::{GpuBuffer, grid};
-use crate::backend::resident::Device;
 use super::layout::WgslStruct;
+use crate::ad::Real;
+use crate::backend::resident::Device;
 use crate::error::{Error, Result};
 use crate::render::image::{CHANNELS, Image};
 use crate::render::sdf::{Colour, Sdf};
-use crate::ad::Real;
 use crate::render::{Camera, RenderConfig, Scene};
 
 /// The kernel's source.

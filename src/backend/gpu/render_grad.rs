@@ -94,7 +94,9 @@ pub fn render_grad_gpu<const N: usize>(
         return Err(Error::input("GPU renderer: an empty batch"));
     };
     if cfg.height < 2 || cfg.width < 2 {
-        return Err(Error::input("GPU renderer: images need at least 2 × 2 pixels"));
+        return Err(Error::input(
+            "GPU renderer: images need at least 2 × 2 pixels",
+        ));
     }
     let n_shapes = shapes_of(frames)?;
     let per_image = n_shapes * super::render::SHAPE_FLOATS;
@@ -105,7 +107,12 @@ pub fn render_grad_gpu<const N: usize>(
     let mut counts = vec![0u32; frames.len() * COUNTS];
     for (img, (scene, cam)) in frames.iter().enumerate() {
         let (s0, c0) = (shapes.len(), cams.len());
-        push_records(&scene.values(), &cam.map(&|x: Dual<N>| x.v), &mut shapes, &mut cams)?;
+        push_records(
+            &scene.values(),
+            &cam.map(&|x: Dual<N>| x.v),
+            &mut shapes,
+            &mut cams,
+        )?;
         let mut ok = finite(&shapes[s0..]) && finite(&cams[c0..]);
         for lane in 0..N {
             let (mut s, mut c) = (Vec::with_capacity(per_image), Vec::with_capacity(12));
