@@ -141,6 +141,14 @@ pub fn time_round(sc: &dyn Scenario, engine: &dyn Engine, reps: usize, seed: u64
 /// Runs the command.
 pub fn run(a: &BenchArgs) -> Result<()> {
     match a.system.as_str() {
+        "render" if a.engine.backend == super::common::BackendKind::Gpu => {
+            #[cfg(feature = "gpu")]
+            return super::bench_render_gpu::render_mode(a);
+            #[cfg(not(feature = "gpu"))]
+            return Err(Error::input(
+                "--backend gpu: this failmode was built without the gpu feature",
+            ));
+        }
         "render" => return super::bench_vision::render_mode(a),
         "nn" => return super::bench_vision::nn_mode(a),
         _ => {}

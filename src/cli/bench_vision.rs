@@ -12,7 +12,7 @@
 //! with tangents, policy forward and VJP of a random ȳ, and the image
 //! adjoint contracted with the frame's tangents, so both ∂/∂θ and ∂/∂pose
 //! are formed). With `--backend gpu` the same figures come from the GPU
-//! kernels instead ([`super::bench_render_gpu`]); `cpu` and `auto` time the
+//! kernels instead (`cli::bench_render_gpu`); `cpu` and `auto` time the
 //! CPU paths. `nn` times the driving, drone and grasp networks alone
 //! (`f32`, forward and forward + VJP) on random inputs. Figures are medians
 //! over `--reps` batches after one warm-up batch.
@@ -120,16 +120,9 @@ fn policy_gradient(net: &Network, theta: &[f32], states: &[Vec<f64>]) -> f64 {
     pose + pb.theta.iter().map(|&t| t as f64).sum::<f64>()
 }
 
-/// `failmode bench render` (`--backend gpu`: [`super::bench_render_gpu`]).
+/// `failmode bench render` on the CPU (`--backend gpu`:
+/// `cli::bench_render_gpu`).
 pub fn render_mode(a: &BenchArgs) -> Result<()> {
-    if a.engine.backend == super::common::BackendKind::Gpu {
-        #[cfg(feature = "gpu")]
-        return super::bench_render_gpu::render_mode(a);
-        #[cfg(not(feature = "gpu"))]
-        return Err(Error::input(
-            "--backend gpu: this failmode was built without the gpu feature",
-        ));
-    }
     let batch = a.batch.unwrap_or(DEFAULT_FRAMES);
     check(batch, a.reps)?;
     let (reps, seed) = (a.reps, a.common.seed);
