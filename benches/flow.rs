@@ -1,7 +1,10 @@
 //! Speed of the conditional flows' evaluations: the flow work of one CALNF
 //! training step, or with `--cnf H` of one W2-baseline step (the continuous
 //! flow of thesis §6.3.2, hidden (H, H), 32 RK4 steps, its gradients with
-//! the exact trace and with Hutchinson's).
+//! the exact trace and with Hutchinson's; the exact trace three ways: dense
+//! products everywhere with the stages recomputed in the reverse pass, then
+//! the thin kernels of the narrow layers, then the stages kept as well, the
+//! default; all three give the same numbers to rounding).
 //!
 //! Measures, for a seeded `Nsf` (hidden (64, 64), 3 transforms, 8 bins) or
 //! `Cnf` on `--rows` rows with one context:
@@ -17,7 +20,7 @@
 //! repetitions after one warm-up, in milliseconds, wall-clock and process
 //! CPU time.
 
-use failmode::flow::cnf::{Cnf, Trace};
+use failmode::flow::cnf::{Cnf, Kernels, Trace};
 use failmode::flow::{ConditionalFlow, Nsf, NsfConfig};
 use failmode::rng::Philox;
 use std::time::Instant;
@@ -117,9 +120,28 @@ fn main() {
         measure("nsf", &flow, &a);
     } else {
         let mut flow = Cnf::new(d, k, a.cnf, 0, 99);
-        measure("cnf, exact trace", &flow, &a);
+        let (kernels, keep) = (flow.kernels, flow.keep_bytes);
+        flow.kernels = Kernels::Dense;
+        flow.keep_bytes = 0;
+        measure(
+            "cnf, exact trace, dense kernels, stages recomputed",
+            &flow,
+            &a,
+        );
+        flow.kernels = kernels;
+        measure(
+            "cnf, exact trace, thin kernels, stages recomputed",
+            &flow,
+            &a,
+        );
+        flow.keep_bytes = keep;
+        measure(
+            "cnf, exact trace, thin kernels, stages kept (default)",
+            &flow,
+            &a,
+        );
         flow.gradient_trace = Trace::Hutchinson;
-        measure("cnf, Hutchinson gradients", &flow, &a);
+        measure("cnf, Hutchinson gradients (default kernels)", &flow, &a);
     }
 }
 

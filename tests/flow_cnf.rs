@@ -422,3 +422,82 @@ fn the_batched_gradients_match_the_generic_reference_on_the_tape() {
         );
     }
 }
+
+/// Every value and gradient of one configuration of the flow's kernels: the
+/// log-densities, log q's vector–Jacobian product (φ, x, c), the sample and
+/// its log q, the sampler's product (φ, c), and the W2 penalty with its
+/// gradient.
+fn all_outputs(f: &Cnf, x: &[f64], c: &[f64]) -> Vec<Vec<f64>> {
+    let (d, k) = (f.dim(), f.context_dim());
+    let n = x.len() / d;
+    let np = f.params().len();
+    let w: Vec<f64> = (0..n).map(|r| 1.0 - 0.03 * r as f64).collect();
+    let mut lp = vec![0.0; n];
+    f.log_prob(x, c, &mut lp);
+    let mut out = vec![0.0; n];
+    let (mut gp, mut gx, mut gc) = (vec![0.0; np], vec![0.0; n * d], vec![0.0; k]);
+    f.log_prob_and_vjp(x, c, &w, &mut out, &mut gp, Some(&mut gx), Some(&mut gc));
+    let (mut u, mut lq) = (vec![0.0; n * d], vec![0.0; n]);
+    f.rsample_and_log_prob(x, c, &mut u, &mut lq);
+    let ub: Vec<f64> = (0..n * d).map(|j| (j as f64 * 0.7).sin()).collect();
+    let (mut gs, mut gsc) = (vec![0.0; np], vec![0.0; k]);
+    f.rsample_vjp(x, c, &ub, &w, &mut gs, Some(&mut gsc));
+    let mut gpen = vec![0.0; np];
+    let pen = f.penalty(17, 3, 4, 9, 0.5, &mut gpen);
+    vec![lp, out, gp, gx, gc, u, lq, gs, gsc, vec![pen], gpen]
+}
+
+/// The fast paths of the continuous flow against the generic one on fresh
+/// random inputs: keeping the forward pass's stage activations gives the
+/// same bits as recomputing them, and the thin kernels of the narrow layers
+/// agree with dense products everywhere to 1e-12 (relative to each output's
+/// largest entry), under both traces.
+#[test]
+fn the_thin_kernels_and_kept_stages_match_the_dense_recomputing_path() {
+    use failmode::flow::cnf::Kernels;
+    use failmode::rng::Philox;
+    for (trace, seed) in [(Trace::Exact, 1u64), (Trace::Hutchinson, 2)] {
+        let mut f = bent(24, 4, 1.3);
+        f.gradient_trace = trace;
+        // Fresh parameters and inputs.
+        Philox::new(seed, 0, 0, 5).normals(f.params_mut());
+        for p in f.params_mut() {
+            *p *= 0.3;
+        }
+        let mut x = vec![0.0; 2 * 37];
+        Philox::new(seed, 1, 0, 5).normals(&mut x);
+        let mut c = vec![0.0; 3];
+        Philox::new(seed, 2, 0, 5).normals(&mut c);
+        let mut dense = f.clone();
+        dense.kernels = Kernels::Dense;
+        dense.keep_bytes = 0;
+        let reference = all_outputs(&dense, &x, &c);
+        dense.keep_bytes = usize::MAX;
+        assert_eq!(
+            all_outputs(&dense, &x, &c),
+            reference,
+            "{trace:?}: kept stages"
+        );
+        let mut thin = f.clone();
+        thin.kernels = Kernels::Thin;
+        thin.keep_bytes = 0;
+        let recomputed = all_outputs(&thin, &x, &c);
+        thin.keep_bytes = usize::MAX;
+        assert_eq!(
+            all_outputs(&thin, &x, &c),
+            recomputed,
+            "{trace:?}: thin, kept stages"
+        );
+        for (i, (a, b)) in recomputed.iter().zip(&reference).enumerate() {
+            let scale = b.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+            let err = a
+                .iter()
+                .zip(b)
+                .fold(0.0f64, |m, (p, q)| m.max((p - q).abs()));
+            assert!(
+                err <= 1e-12 * scale,
+                "{trace:?}: output {i}: thin vs dense differ by {err} (scale {scale})"
+            );
+        }
+    }
+}

@@ -15,10 +15,13 @@
 //! default; stage times t, t + h/2, t + h/2, t + h) on (x, ℓ) jointly, and
 //! gradients differentiate the discrete steps (discretise, then
 //! differentiate): the reverse pass runs the RK4 steps backwards from
-//! checkpoints at each step start, recomputing that step's four stages and
-//! pulling the cotangents back through them layer by layer (dense matrix
-//! products over the whole batch), so the numbers are the exact gradients of
-//! the computed values and memory grows with the steps, not the stages.
+//! the activations of every stage kept by the forward pass (or, past
+//! [`Cnf::keep_bytes`], from checkpoints at each step start, recomputing
+//! that step's four stages: the same numbers) and pulls the cotangents back
+//! through them layer by layer (dense matrix products over the whole batch
+//! for the hidden layers, direct loops for the narrow layers to and from
+//! the features, [`Kernels`]), so the numbers are the exact gradients of
+//! the computed values.
 //!
 //! The exact divergence ([`Trace::Exact`]) uses the MLP's shape: with D₁,
 //! D₂ the diagonal ELU derivatives and W₁ₓ the x columns of W₁,
@@ -39,6 +42,7 @@
 
 use super::ConditionalFlow;
 use super::made::gemm;
+use super::thin;
 use crate::rng::Philox;
 
 /// Time-embedding width: three frequencies, cosines then sines.
@@ -67,6 +71,24 @@ pub enum Trace {
     Hutchinson,
 }
 
+/// How the layers to and from the D features are computed (the numbers agree
+/// to rounding either way).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Kernels {
+    /// Direct loops over the feature columns, the time embedding and the
+    /// context folded into the first layer's bias ([`super::thin`]).
+    #[default]
+    Thin,
+    /// Every layer one dense matrix product over the batch: the reference
+    /// the thin kernels are tested against.
+    Dense,
+}
+
+/// Stage activations a reverse pass keeps by default instead of recomputing
+/// them: 256 MiB per call (two-moons' 128-row chunks at hidden 128 need
+/// about 120 MiB).
+pub const KEEP_BYTES: usize = 256 << 20;
+
 /// The continuous flow: architecture and flat parameters φ =
 /// [W₁, b₁, W₂, b₂, W₃, b₃] (each W row-major, output × input, as torch stores it).
 #[derive(Clone, Debug)]
@@ -78,6 +100,12 @@ pub struct Cnf {
     pub steps: usize,
     /// The trace the vector–Jacobian products differentiate.
     pub gradient_trace: Trace,
+    /// The kernels of the narrow layers.
+    pub kernels: Kernels,
+    /// The most bytes of stage activations a reverse pass keeps from its
+    /// forward integration instead of recomputing them (0: always
+    /// recompute; the numbers are identical either way).
+    pub keep_bytes: usize,
     /// The noise round of the Hutchinson probes.
     round: u64,
     params: Vec<f64>,
@@ -208,6 +236,8 @@ struct TraceMatrix {
 struct Acts {
     n: usize,
     m: usize,
+    /// Every row has the same time embedding and context.
+    shared: bool,
     a0: Vec<f64>,
     h1: Vec<f64>,
     a1: Vec<f64>,
@@ -243,6 +273,8 @@ impl Cnf {
             hidden,
             steps: 32,
             gradient_trace: Trace::Exact,
+            kernels: Kernels::Thin,
+            keep_bytes: KEEP_BYTES,
             round: 0,
             params,
         }
@@ -349,27 +381,42 @@ impl Cnf {
     }
 
     /// The MLP on input rows `a0` (n × I) and tangent channels along the
-    /// probes' x directions.
-    fn forward(&self, a0: Vec<f64>, n: usize, probes: Option<&Probes>) -> Acts {
+    /// probes' x directions. `shared`: every row has the same time embedding
+    /// and context (a field evaluation), so the thin kernels may fold them.
+    fn forward(&self, a0: Vec<f64>, n: usize, probes: Option<&Probes>, shared: bool) -> Acts {
         let l = self.layout();
         let p = &self.params;
         let (h, d, i) = (l.h, l.d, l.i);
         let m = probes.map_or(0, |q| q.m);
         let rows = n * (1 + m);
+        let thin = self.kernels == Kernels::Thin;
         let mut h1 = vec![0.0; rows * h];
-        linear(&a0, n, i, &p[l.w1..l.b1], i, h, &mut h1[..n * h]);
-        add_bias(&mut h1, n, &p[l.b1..l.w2]);
+        let first = (thin && shared && n > 0).then(|| self.first_layer(&a0));
+        if let Some(fl) = &first {
+            let x: Vec<f64> = a0
+                .chunks_exact(i)
+                .flat_map(|r| r[EMBED..EMBED + d].iter().copied())
+                .collect();
+            fl.apply(&x, true, &mut h1[..n * h]);
+        } else {
+            linear(&a0, n, i, &p[l.w1..l.b1], i, h, &mut h1[..n * h]);
+            add_bias(&mut h1, n, &p[l.b1..l.w2]);
+        }
         if let Some(q) = probes.filter(|q| q.m > 0) {
             // ḣ₁ = W₁[:, x] v: the tangent enters through the x slots only.
-            linear(
-                &q.v,
-                n * m,
-                d,
-                &p[l.w1 + EMBED..l.b1],
-                i,
-                h,
-                &mut h1[n * h..],
-            );
+            if let Some(fl) = &first {
+                fl.apply(&q.v, false, &mut h1[n * h..]);
+            } else {
+                linear(
+                    &q.v,
+                    n * m,
+                    d,
+                    &p[l.w1 + EMBED..l.b1],
+                    i,
+                    h,
+                    &mut h1[n * h..],
+                );
+            }
         }
         let (a1, d1) = activate(&h1, n, m, h);
         let mut h2 = vec![0.0; rows * h];
@@ -377,8 +424,12 @@ impl Cnf {
         add_bias(&mut h2, n, &p[l.b2..l.w3]);
         let (a2, d2) = activate(&h2, n, m, h);
         let mut out = vec![0.0; rows * d];
-        linear(&a2, rows, h, &p[l.w3..l.b3], h, d, &mut out);
-        add_bias(&mut out, n, &p[l.b3..l.len]);
+        if thin {
+            thin::last_apply(&a2, h, &p[l.w3..l.b3], &p[l.b3..l.len], n, &mut out);
+        } else {
+            linear(&a2, rows, h, &p[l.w3..l.b3], h, d, &mut out);
+            add_bias(&mut out, n, &p[l.b3..l.len]);
+        }
         let mut e = Vec::new();
         if let Some(tm) = probes.and_then(|q| q.exact.as_ref()) {
             e = vec![0.0; n * h];
@@ -387,6 +438,7 @@ impl Cnf {
         Acts {
             n,
             m,
+            shared,
             a0,
             h1,
             a1,
@@ -399,9 +451,18 @@ impl Cnf {
         }
     }
 
+    /// The first layer with the shared inputs of `a0`'s first row folded
+    /// into its bias.
+    fn first_layer(&self, a0: &[f64]) -> thin::FirstLayer {
+        let l = self.layout();
+        let p = &self.params;
+        thin::FirstLayer::new(&p[l.w1..l.b1], &p[l.b1..l.w2], l.i, EMBED, l.d, &a0[..l.i])
+    }
+
     /// Backpropagates cotangents on the outputs (`out_bar`, laid out as
     /// `acts.out`) and, under the exact trace, on each row's trace
-    /// (`tr_bar`) into `d_params`; returns ā₀ (n × I).
+    /// (`tr_bar`) into `d_params`; with `inputs_bar` = (x̄, c̄) also writes
+    /// x̄ (n × D) and adds the context's cotangent to c̄.
     fn backward(
         &self,
         acts: &Acts,
@@ -409,17 +470,30 @@ impl Cnf {
         out_bar: &[f64],
         tr_bar: Option<&[f64]>,
         d_params: &mut [f64],
-    ) -> Vec<f64> {
+        inputs_bar: Option<(&mut [f64], &mut [f64])>,
+    ) {
         let l = self.layout();
         let p = &self.params;
         let (n, m, h, d, i) = (acts.n, acts.m, l.h, l.d, l.i);
         let rows = n * (1 + m);
+        let thin = self.kernels == Kernels::Thin;
         let dp = &mut d_params[..l.len];
         // Layer 3.
-        linear_w_bar(out_bar, rows, d, &acts.a2, h, &mut dp[l.w3..l.b3], h);
-        add_column_sums(out_bar, n, d, &mut dp[l.b3..l.len]);
         let mut a2_bar = vec![0.0; rows * h];
-        linear_x_bar(out_bar, rows, d, &p[l.w3..l.b3], h, &mut a2_bar);
+        if thin {
+            thin::last_vjp(
+                out_bar,
+                &acts.a2,
+                h,
+                &p[l.w3..l.b3],
+                &mut dp[l.w3..l.b3],
+                &mut a2_bar,
+            );
+        } else {
+            linear_w_bar(out_bar, rows, d, &acts.a2, h, &mut dp[l.w3..l.b3], h);
+            linear_x_bar(out_bar, rows, d, &p[l.w3..l.b3], h, &mut a2_bar);
+        }
+        add_column_sums(out_bar, n, d, &mut dp[l.b3..l.len]);
         let mut h2_bar = activate_vjp(&acts.h2, &acts.d2, &a2_bar, n, m, h);
         // The exact trace Σ_u d₂[u] E[u]: its cotangent on d₂ is τ̄ E (into
         // h₂ through elu″), on d₁ it is F = (τ̄ d₂) A, and on A it is
@@ -459,6 +533,10 @@ impl Cnf {
                 *hb += fb * elu_dd(z, dz);
             }
         }
+        if thin && acts.shared && n > 0 {
+            self.first_layer_vjp(acts, probes, &h1_bar, dp, inputs_bar);
+            return;
+        }
         // Layer 1: the primal rows from a₀, the tangent rows from the probes.
         linear_w_bar(&h1_bar[..n * h], n, h, &acts.a0, i, &mut dp[l.w1..l.b1], i);
         if let Some(q) = probes.filter(|q| q.m > 0) {
@@ -473,9 +551,65 @@ impl Cnf {
             );
         }
         add_column_sums(&h1_bar, n, h, &mut dp[l.b1..l.w2]);
-        let mut a0_bar = vec![0.0; n * i];
-        linear_x_bar(&h1_bar[..n * h], n, h, &p[l.w1..l.b1], i, &mut a0_bar);
-        a0_bar
+        if let Some((xb, d_c)) = inputs_bar {
+            let mut a0b = vec![0.0; n * i];
+            linear_x_bar(&h1_bar[..n * h], n, h, &p[l.w1..l.b1], i, &mut a0b);
+            for r in 0..n {
+                xb[r * d..(r + 1) * d].copy_from_slice(&a0b[r * i + EMBED..r * i + EMBED + d]);
+                for (a, b) in d_c.iter_mut().zip(&a0b[r * i + EMBED + d..(r + 1) * i]) {
+                    *a += b;
+                }
+            }
+        }
+    }
+
+    /// The first layer's cotangents when every row shares its time
+    /// embedding and context (the thin kernels): the shared columns' weights
+    /// and the context take the column sums of h̄₁, the feature columns the
+    /// products with the features (and the probes' tangent rows).
+    fn first_layer_vjp(
+        &self,
+        acts: &Acts,
+        probes: Option<&Probes>,
+        h1_bar: &[f64],
+        dp: &mut [f64],
+        inputs_bar: Option<(&mut [f64], &mut [f64])>,
+    ) {
+        let l = self.layout();
+        let p = &self.params;
+        let (n, h, d, i) = (acts.n, l.h, l.d, l.i);
+        let mut sums = vec![0.0; h];
+        add_column_sums(h1_bar, n, h, &mut sums);
+        let row0 = &acts.a0[..i];
+        for (u, &s) in sums.iter().enumerate() {
+            dp[l.b1 + u] += s;
+            let wb = &mut dp[l.w1 + u * i..l.w1 + (u + 1) * i];
+            for j in (0..EMBED).chain(EMBED + d..i) {
+                wb[j] += s * row0[j];
+            }
+        }
+        let x: Vec<f64> = acts
+            .a0
+            .chunks_exact(i)
+            .flat_map(|r| r[EMBED..EMBED + d].iter().copied())
+            .collect();
+        let mut wx_bar = vec![0.0; d * h];
+        thin::feature_weight_bar(&h1_bar[..n * h], &x, d, h, &mut wx_bar);
+        if let Some(q) = probes.filter(|q| q.m > 0) {
+            thin::feature_weight_bar(&h1_bar[n * h..], &q.v, d, h, &mut wx_bar);
+        }
+        for u in 0..h {
+            for j in 0..d {
+                dp[l.w1 + u * i + EMBED + j] += wx_bar[j * h + u];
+            }
+        }
+        if let Some((xb, d_c)) = inputs_bar {
+            self.first_layer(&acts.a0).x_bar(&h1_bar[..n * h], xb);
+            for (k, a) in d_c.iter_mut().enumerate() {
+                let col = EMBED + d + k;
+                *a += (0..h).map(|u| sums[u] * p[l.w1 + u * i + col]).sum::<f64>();
+            }
+        }
     }
 
     /// Input rows [embed(t), x_n, c].
@@ -505,18 +639,21 @@ impl Cnf {
     fn field_acts(&self, t: f64, x: &[f64], c: &[f64], q: &Probes) -> (Vec<f64>, Vec<f64>, Acts) {
         let d = self.dim;
         let n = x.len() / d;
-        let acts = self.forward(self.inputs(t, x, c), n, Some(q));
+        let acts = self.forward(self.inputs(t, x, c), n, Some(q), true);
         let g = acts.out[..n * d].to_vec();
         let mut tr = vec![0.0; n];
         if q.exact.is_some() {
             let h = self.hidden;
             for (r, t) in tr.iter_mut().enumerate() {
                 let row = r * h..(r + 1) * h;
-                *t = acts.d2[row.clone()]
-                    .iter()
-                    .zip(&acts.e[row])
-                    .map(|(a, b)| a * b)
-                    .sum();
+                *t = match self.kernels {
+                    Kernels::Thin => thin::dot(&acts.d2[row.clone()], &acts.e[row]),
+                    Kernels::Dense => acts.d2[row.clone()]
+                        .iter()
+                        .zip(&acts.e[row])
+                        .map(|(a, b)| a * b)
+                        .sum(),
+                };
             }
         }
         for p in 0..q.m {
@@ -555,20 +692,32 @@ impl Cnf {
                 }
             }
         }
-        let a0b = self.backward(acts, Some(q), &ob, Some(tr_bar), d_params);
-        let i = EMBED + d + self.context;
         let mut xb = vec![0.0; n * d];
-        for r in 0..n {
-            xb[r * d..(r + 1) * d].copy_from_slice(&a0b[r * i + EMBED..r * i + EMBED + d]);
-            for (a, b) in d_c.iter_mut().zip(&a0b[r * i + EMBED + d..(r + 1) * i]) {
-                *a += b;
-            }
-        }
+        self.backward(
+            acts,
+            Some(q),
+            &ob,
+            Some(tr_bar),
+            d_params,
+            Some((&mut xb, d_c)),
+        );
         xb
     }
 
+    /// Bytes of the activations of every stage of an integration over `n`
+    /// rows with the probes `q` (what a reverse pass keeps instead of
+    /// recomputing them).
+    fn stage_bytes(&self, n: usize, q: &Probes) -> usize {
+        let l = self.layout();
+        let rows = n * (1 + q.m);
+        let exact = if q.exact.is_some() { n * l.h } else { 0 };
+        let per = n * l.i + rows * (4 * l.h + l.d) + 2 * n * l.h + exact;
+        8 * per * 4 * self.steps
+    }
+
     /// RK4 from `x` at t0 with step h: the state at every step start and the
-    /// end (steps + 1 states) and ℓ at the end.
+    /// end (steps + 1 states), ℓ at the end and, with `keep`, the
+    /// activations of every stage in order (four per step).
     fn integrate(
         &self,
         x: &[f64],
@@ -576,20 +725,29 @@ impl Cnf {
         t0: f64,
         h: f64,
         q: &Probes,
-    ) -> (Vec<Vec<f64>>, Vec<f64>) {
+        keep: bool,
+    ) -> (Vec<Vec<f64>>, Vec<f64>, Vec<Acts>) {
         let n = x.len() / self.dim;
         let mut states = vec![x.to_vec()];
         let mut ell = vec![0.0; n];
+        let mut kept = Vec::with_capacity(if keep { 4 * self.steps } else { 0 });
+        let mut stage = |t: f64, x: &[f64]| {
+            let (k, tr, acts) = self.field_acts(t, x, c, q);
+            if keep {
+                kept.push(acts);
+            }
+            (k, tr)
+        };
         for s in 0..self.steps {
             let t = t0 + h * s as f64;
             let x0 = states.last().expect("a state");
-            let (k1, t1, _) = self.field_acts(t, x0, c, q);
+            let (k1, t1) = stage(t, x0);
             let x2: Vec<f64> = x0.iter().zip(&k1).map(|(a, k)| a + 0.5 * h * k).collect();
-            let (k2, t2, _) = self.field_acts(t + 0.5 * h, &x2, c, q);
+            let (k2, t2) = stage(t + 0.5 * h, &x2);
             let x3: Vec<f64> = x0.iter().zip(&k2).map(|(a, k)| a + 0.5 * h * k).collect();
-            let (k3, t3, _) = self.field_acts(t + 0.5 * h, &x3, c, q);
+            let (k3, t3) = stage(t + 0.5 * h, &x3);
             let x4: Vec<f64> = x0.iter().zip(&k3).map(|(a, k)| a + h * k).collect();
-            let (k4, t4, _) = self.field_acts(t + h, &x4, c, q);
+            let (k4, t4) = stage(t + h, &x4);
             let next: Vec<f64> = (0..x0.len())
                 .map(|j| x0[j] + h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]))
                 .collect();
@@ -598,15 +756,32 @@ impl Cnf {
             }
             states.push(next);
         }
-        (states, ell)
+        (states, ell, kept)
+    }
+
+    /// The integration of a reverse pass: keeps the stages' activations
+    /// when they fit in [`Cnf::keep_bytes`].
+    fn integrate_for_vjp(
+        &self,
+        x: &[f64],
+        c: &[f64],
+        t0: f64,
+        h: f64,
+        q: &Probes,
+    ) -> (Vec<Vec<f64>>, Vec<f64>, Vec<Acts>) {
+        let keep = self.stage_bytes(x.len() / self.dim, q) <= self.keep_bytes;
+        self.integrate(x, c, t0, h, q, keep)
     }
 
     /// Backpropagates x̄ at the end and ℓ̄ (per row) through the RK4 steps
-    /// recorded in `states`; adds to `d_params`, `d_c`; returns x̄ at the start.
+    /// recorded in `states`, with the stages' activations `kept` by the
+    /// forward pass (empty: recomputed here, the same numbers); adds to
+    /// `d_params`, `d_c`; returns x̄ at the start.
     #[allow(clippy::too_many_arguments)]
     fn integrate_vjp(
         &self,
         states: &[Vec<f64>],
+        mut kept: Vec<Acts>,
         c: &[f64],
         t0: f64,
         h: f64,
@@ -620,16 +795,22 @@ impl Cnf {
         let tb1: Vec<f64> = ell_bar.iter().map(|l| h / 6.0 * l).collect();
         let tb2: Vec<f64> = ell_bar.iter().map(|l| h / 3.0 * l).collect();
         for s in (0..self.steps).rev() {
-            let t = t0 + h * s as f64;
-            let x0 = &states[s];
-            // Recompute the stages, keeping their activations.
-            let (k1, _, a1) = self.field_acts(t, x0, c, q);
-            let x2: Vec<f64> = x0.iter().zip(&k1).map(|(a, k)| a + 0.5 * h * k).collect();
-            let (k2, _, a2) = self.field_acts(t + 0.5 * h, &x2, c, q);
-            let x3: Vec<f64> = x0.iter().zip(&k2).map(|(a, k)| a + 0.5 * h * k).collect();
-            let (k3, _, a3) = self.field_acts(t + 0.5 * h, &x3, c, q);
-            let x4: Vec<f64> = x0.iter().zip(&k3).map(|(a, k)| a + h * k).collect();
-            let (_, _, a4) = self.field_acts(t + h, &x4, c, q);
+            let [a1, a2, a3, a4] = if kept.len() >= 4 {
+                let tail = kept.split_off(kept.len() - 4);
+                <[Acts; 4]>::try_from(tail).ok().expect("four stages")
+            } else {
+                // Recompute the stages, keeping their activations.
+                let t = t0 + h * s as f64;
+                let x0 = &states[s];
+                let (k1, _, a1) = self.field_acts(t, x0, c, q);
+                let x2: Vec<f64> = x0.iter().zip(&k1).map(|(a, k)| a + 0.5 * h * k).collect();
+                let (k2, _, a2) = self.field_acts(t + 0.5 * h, &x2, c, q);
+                let x3: Vec<f64> = x0.iter().zip(&k2).map(|(a, k)| a + 0.5 * h * k).collect();
+                let (k3, _, a3) = self.field_acts(t + 0.5 * h, &x3, c, q);
+                let x4: Vec<f64> = x0.iter().zip(&k3).map(|(a, k)| a + h * k).collect();
+                let (_, _, a4) = self.field_acts(t + h, &x4, c, q);
+                [a1, a2, a3, a4]
+            };
             let mut k1b: Vec<f64> = xb.iter().map(|v| h / 6.0 * v).collect();
             let mut k2b: Vec<f64> = xb.iter().map(|v| h / 3.0 * v).collect();
             let mut k3b = k2b.clone();
@@ -663,7 +844,7 @@ impl Cnf {
     pub fn log_prob_with(&self, x: &[f64], c: &[f64], trace: Trace, out: &mut [f64]) {
         let d = self.dim;
         let q = self.probes(x, trace);
-        let (states, ell) = self.integrate(x, c, 0.0, 1.0 / self.steps as f64, &q);
+        let (states, ell, _) = self.integrate(x, c, 0.0, 1.0 / self.steps as f64, &q, false);
         let z = states.last().expect("a state");
         for (r, o) in out.iter_mut().enumerate() {
             *o = log_normal(&z[r * d..(r + 1) * d]) + ell[r];
@@ -681,7 +862,7 @@ impl Cnf {
     ) {
         let d = self.dim;
         let q = self.probes(z, trace);
-        let (states, ell) = self.integrate(z, c, 1.0, -1.0 / self.steps as f64, &q);
+        let (states, ell, _) = self.integrate(z, c, 1.0, -1.0 / self.steps as f64, &q, false);
         u.copy_from_slice(states.last().expect("a state"));
         for (r, o) in log_q.iter_mut().enumerate() {
             *o = log_normal(&z[r * d..(r + 1) * d]) - ell[r];
@@ -702,14 +883,14 @@ impl Cnf {
         let l = self.layout();
         let mut xi = vec![0.0; n * l.i];
         Philox::new(seed, 0, step, stream).normals(&mut xi);
-        let acts = self.forward(xi, n, None);
+        let acts = self.forward(xi, n, None, false);
         let p = acts.out.iter().map(|v| v * v).sum::<f64>() / n as f64;
         let ob: Vec<f64> = acts
             .out
             .iter()
             .map(|v| weight * 2.0 * v / n as f64)
             .collect();
-        self.backward(&acts, None, &ob, None, d_params);
+        self.backward(&acts, None, &ob, None, d_params, None);
         p
     }
 }
@@ -804,14 +985,14 @@ impl ConditionalFlow for Cnf {
         let d = self.dim;
         let h = 1.0 / self.steps as f64;
         let q = self.probes(x, self.gradient_trace);
-        let (states, ell) = self.integrate(x, c, 0.0, h, &q);
+        let (states, ell, kept) = self.integrate_for_vjp(x, c, 0.0, h, &q);
         let z = states.last().expect("a state");
         for (r, o) in out.iter_mut().enumerate() {
             *o = log_normal(&z[r * d..(r + 1) * d]) + ell[r];
         }
         let zb: Vec<f64> = (0..z.len()).map(|j| -w[j / d] * z[j]).collect();
         let mut dc = vec![0.0; self.context];
-        let xb = self.integrate_vjp(&states, c, 0.0, h, &q, &zb, w, d_params, &mut dc);
+        let xb = self.integrate_vjp(&states, kept, c, 0.0, h, &q, &zb, w, d_params, &mut dc);
         if let Some(dx) = d_x {
             for (a, b) in dx.iter_mut().zip(&xb) {
                 *a += b;
@@ -837,10 +1018,10 @@ impl ConditionalFlow for Cnf {
     ) {
         let h = -1.0 / self.steps as f64;
         let q = self.probes(z, self.gradient_trace);
-        let (states, _) = self.integrate(z, c, 1.0, h, &q);
+        let (states, _, kept) = self.integrate_for_vjp(z, c, 1.0, h, &q);
         let lb: Vec<f64> = log_q_bar.iter().map(|v| -v).collect();
         let mut dc = vec![0.0; self.context];
-        self.integrate_vjp(&states, c, 1.0, h, &q, u_bar, &lb, d_params, &mut dc);
+        self.integrate_vjp(&states, kept, c, 1.0, h, &q, u_bar, &lb, d_params, &mut dc);
         if let Some(out) = d_c {
             for (a, b) in out.iter_mut().zip(&dc) {
                 *a += b;

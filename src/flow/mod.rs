@@ -17,13 +17,15 @@
 //!
 //! The implementations: [`nsf::Nsf`], the conditional neural spline flow
 //! (masked autoregressive conditioners [`made`], rational-quadratic splines
-//! [`rqs`], weights files [`store`]).
+//! [`rqs`], weights files [`store`]); [`cnf::Cnf`], the continuous flow of
+//! the W2 baseline (its narrow layers by the direct loops of [`thin`]).
 
 pub mod cnf;
 pub mod made;
 pub mod nsf;
 pub mod rqs;
 pub mod store;
+pub mod thin;
 
 pub use nsf::{Nsf, NsfConfig};
 
