@@ -12,6 +12,9 @@
 //! - `log_prob` alone;
 //! - `log_prob` + `log_prob_vjp` (parameters and context): the density term
 //!   of a training step (two-moons: 1,000 rows, D = 2, K = 5);
+//! - `rsample_and_log_prob` alone: sampling with the density (with
+//!   `log_prob`, the throughput a batched sampling or scoring path at
+//!   `--rows 100000` or more is measured by);
 //! - `rsample_and_log_prob` + `rsample_vjp`: a reparameterised term (the KL
 //!   balance term, the pathwise ELBO of an inverse problem).
 //!
@@ -164,6 +167,9 @@ fn measure(label: &str, flow: &dyn ConditionalFlow, a: &Args) {
     let mut u = vec![0.0; n * d];
     let mut lq = vec![0.0; n];
     let ub = vec![0.0; n * d];
+    let t_sample = median_ms(a.reps, || {
+        flow.rsample_and_log_prob(&x, &c, &mut u, &mut lq)
+    });
     let t_rs = median_ms(a.reps, || {
         flow.rsample_and_log_prob(&x, &c, &mut u, &mut lq);
         let mut dp = vec![0.0; np];
@@ -174,6 +180,7 @@ fn measure(label: &str, flow: &dyn ConditionalFlow, a: &Args) {
     for (name, (wall, cpu)) in [
         ("log_prob", t_lp),
         ("log_prob_and_vjp", t_lp_vjp),
+        ("rsample_and_log_prob", t_sample),
         ("rsample_and_log_prob + rsample_vjp", t_rs),
     ] {
         println!("  {name:<36} {wall:>9.2} {cpu:>9.2}");

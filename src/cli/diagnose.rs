@@ -666,5 +666,11 @@ pub fn plot(dir: &Path, out: Option<&Path>) -> Result<Vec<PathBuf>> {
         crate::report::write_atomic(&p, svg.as_bytes())?;
         written.push(p);
     }
+    if let Some(problems::Pictures::StormReading) = pictures {
+        let md = crate::report::storm::storm_markdown(&seeds)?;
+        let p = target.join("storm.md");
+        crate::report::write_atomic(&p, md.as_bytes())?;
+        written.push(p);
+    }
     Ok(written)
 }

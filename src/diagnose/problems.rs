@@ -53,6 +53,9 @@ pub enum Pictures {
     /// and calibrated labels) over the extent (x₀ min, x₀ max, x₁ min,
     /// x₁ max), drawn when the flow is 2-D.
     LabelGrid([f64; 4]),
+    /// The storm reading of an `atc-nyc` posterior with its weather check
+    /// (`storm.md`, [`crate::report::storm`]).
+    StormReading,
 }
 
 /// One registered diagnosis problem.
@@ -90,7 +93,7 @@ pub const PROBLEMS: &[Entry] = &[
         build: build_atc_nyc,
         reads_points: false,
         cnf_hidden: 64,
-        pictures: Pictures::Curves,
+        pictures: Pictures::StormReading,
     },
     Entry {
         name: "density",

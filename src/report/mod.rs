@@ -16,5 +16,6 @@ pub mod power;
 pub mod radium;
 pub mod samplers;
 pub mod satellite;
+pub mod storm;
 
 pub use files::{OutDir, write_atomic};

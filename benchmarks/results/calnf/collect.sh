@@ -1,10 +1,12 @@
 #!/bin/sh
 # Copies the small files of run.sh's folders here (the summaries, each seed's
 # manifest, training curve and label; not the weights or samples) and
-# rebuilds results.md.   sh collect.sh RUNS_DIR
+# rebuilds results.md.   sh collect.sh RUNS_DIR [DEST PROBLEM]
+# (atc-nyc: sh collect.sh runs/calnf-atc-nyc benchmarks/results/calnf-atc-nyc atc-nyc)
 set -eu
 RUNS=${1:-runs/calnf}
-HERE=$(dirname "$0")
+HERE=${2:-$(dirname "$0")}
+PROBLEM=${3:-two-moons}
 for d in "$RUNS"/*/; do
   n=$(basename "$d")
   [ -f "$d/seed-0/manifest.json" ] || continue
@@ -16,4 +18,4 @@ for d in "$RUNS"/*/; do
     cp "$s/manifest.json" "$s/curve.csv" "$s/label.csv" "$t/"
   done
 done
-python3 "$HERE/tables.py" "$RUNS" > "$HERE/results.md"
+python3 "$(dirname "$0")/tables.py" "$HERE" "$PROBLEM" > "$HERE/results.md"

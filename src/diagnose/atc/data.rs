@@ -360,11 +360,94 @@ pub fn read_daily_precipitation(file: &str, text: &str) -> Result<HashMap<(Strin
     Ok(out)
 }
 
+/// One airport's weather over one day, from the hourly rows.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct DayWeather {
+    /// Hourly rows.
+    pub hours: usize,
+    /// Summed `precip`, inches.
+    pub precip_in: f64,
+    /// Hours with `precip` > 0.
+    pub wet_hours: usize,
+    /// Largest `wind_speed`, mph.
+    pub max_wind_mph: f64,
+    /// Largest `wind_gust`, mph (0 when no row reports a gust).
+    pub max_gust_mph: f64,
+    /// Smallest `visib`, miles.
+    pub min_visibility_mi: f64,
+}
+
+/// Reads the hourly weather into per-(airport, date) summaries: summed and
+/// wet hours of `precip`, the largest `wind_speed` and `wind_gust` (an empty
+/// gust is no gust), the smallest `visib`.
+pub fn read_daily_weather(file: &str, text: &str) -> Result<HashMap<(String, Date), DayWeather>> {
+    let t = Table::parse(file, text)?;
+    let col = |n: &'static str| -> Result<(usize, &'static str)> { Ok((t.column(n)?, n)) };
+    let (origin, date, precip) = (col("origin")?, col("date")?, col("precip")?);
+    let (wind, gust, visib) = (col("wind_speed")?, col("wind_gust")?, col("visib")?);
+    let mut out: HashMap<(String, Date), DayWeather> = HashMap::new();
+    for (line, cells) in &t.rows {
+        let c = Cells {
+            table: &t,
+            line: *line,
+            cells,
+        };
+        let p = c.float(precip)?;
+        if p < 0.0 {
+            return Err(t.bad(
+                *line,
+                "precip",
+                cells[precip.0],
+                "expected a precipitation ≥ 0",
+            ));
+        }
+        let g = if cells[gust.0].is_empty() || cells[gust.0] == "NA" {
+            0.0
+        } else {
+            c.float(gust)?
+        };
+        let w = out
+            .entry((c.text(origin)?.to_string(), c.date(date)?))
+            .or_insert(DayWeather {
+                min_visibility_mi: f64::INFINITY,
+                ..DayWeather::default()
+            });
+        w.hours += 1;
+        w.precip_in += p;
+        w.wet_hours += usize::from(p > 0.0);
+        w.max_wind_mph = w.max_wind_mph.max(c.float(wind)?);
+        w.max_gust_mph = w.max_gust_mph.max(g);
+        w.min_visibility_mi = w.min_visibility_mi.min(c.float(visib)?);
+    }
+    Ok(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     const HEAD: &str = "date,carrier,flight,tailnum,origin,dest,sched_dep,dep_time,sched_arr,arr_time,dep_delay,arr_delay,air_time,distance,cancelled,diverted_or_no_arr\n";
+
+    #[test]
+    fn daily_weather_sums_and_extremes() {
+        let text = "origin,date,hour,wind_speed,wind_gust,precip,visib\nEWR,2013-02-08,0,10,,0.1,2\nEWR,2013-02-08,1,20,31,0,0.5\nJFK,2013-02-08,0,5,,0,10\n";
+        let w = read_daily_weather("w.csv", text).unwrap();
+        let d = Date::parse("2013-02-08").unwrap();
+        let e = &w[&("EWR".to_string(), d)];
+        assert_eq!((e.hours, e.wet_hours), (2, 1));
+        assert_eq!(
+            (e.precip_in, e.max_wind_mph, e.max_gust_mph),
+            (0.1, 20.0, 31.0)
+        );
+        assert_eq!(e.min_visibility_mi, 0.5);
+        assert_eq!(w[&("JFK".to_string(), d)].max_gust_mph, 0.0);
+        let bad = "origin,date,hour,wind_speed,wind_gust,precip,visib\nEWR,2013-02-08,0,x,,0,1\n";
+        let err = read_daily_weather("w.csv", bad).unwrap_err().to_string();
+        assert!(
+            err.contains("w.csv:2") && err.contains("wind_speed"),
+            "{err}"
+        );
+    }
 
     #[test]
     fn clocks_and_flags_parse() {

@@ -11,7 +11,8 @@
 //! - [`layout`] places the latents in u, with their priors and names;
 //! - [`queue`] simulates one day, generic over [`crate::ad::Real`];
 //! - [`objective`] adds up the log-joint (default or reference objective);
-//! - [`storm`] summarises posterior service times per airport.
+//! - [`storm`] summarises posterior service times per airport;
+//! - [`weather`] sets that reading beside the data's weather.
 //!
 //! Use: `AtcNyc::new(AtcOptions::default())` loads the embedded data;
 //! [`AtcNyc::day_sets`] gives the item indices of the nominal (9),
@@ -33,6 +34,7 @@ pub mod network;
 pub mod objective;
 pub mod queue;
 pub mod storm;
+pub mod weather;
 
 use crate::ad::{Dual, Real};
 use crate::diagnose::latent::{LatentModel, NoiseKey};
