@@ -224,6 +224,26 @@ mod tests {
     }
 
     #[test]
+    fn the_embedded_storm_training_days_had_storm_weather_at_every_origin() {
+        let fd = crate::diagnose::atc::FlightData::embedded().unwrap();
+        let w = crate::diagnose::atc::data::read_daily_weather(
+            crate::diagnose::atc::data::WEATHER_NAME,
+            crate::diagnose::atc::data::WEATHER_CSV,
+        )
+        .unwrap();
+        for o in ["EWR", "JFK", "LGA"] {
+            let nominal = days_weather(o, &fd.split.nominal, &w, &fd.records);
+            let storm = days_weather(o, &fd.split.anomaly, &w, &fd.records);
+            assert!(stormy(&storm, &nominal), "{o}: {storm:?} vs {nominal:?}");
+            assert!(storm.precip_in > 0.35 && nominal.precip_in < 0.05, "{o}");
+            assert!(
+                storm.cancelled_share > 0.2 && nominal.cancelled_share < 0.02,
+                "{o}"
+            );
+        }
+    }
+
+    #[test]
     fn the_check_sets_the_posterior_beside_the_weather() {
         let mut w = HashMap::new();
         let dry = DayWeather {
