@@ -1,7 +1,10 @@
 //! Speed of the conditional flows' evaluations: the flow work of one CALNF
 //! training step, or with `--cnf H` of one W2-baseline step (the continuous
 //! flow of thesis §6.3.2, hidden (H, H), 32 RK4 steps, its gradients with
-//! the exact trace and with Hutchinson's).
+//! the exact trace and with Hutchinson's; the exact trace three ways: dense
+//! products everywhere with the stages recomputed in the reverse pass, then
+//! the thin kernels of the narrow layers, then the stages kept as well, the
+//! default; all three give the same numbers to rounding).
 //!
 //! Measures, for a seeded `Nsf` (hidden (64, 64), 3 transforms, 8 bins) or
 //! `Cnf` on `--rows` rows with one context:
@@ -9,6 +12,9 @@
 //! - `log_prob` alone;
 //! - `log_prob` + `log_prob_vjp` (parameters and context): the density term
 //!   of a training step (two-moons: 1,000 rows, D = 2, K = 5);
+//! - `rsample_and_log_prob` alone: sampling with the density (with
+//!   `log_prob`, the throughput a batched sampling or scoring path at
+//!   `--rows 100000` or more is measured by);
 //! - `rsample_and_log_prob` + `rsample_vjp`: a reparameterised term (the KL
 //!   balance term, the pathwise ELBO of an inverse problem).
 //!
@@ -17,7 +23,7 @@
 //! repetitions after one warm-up, in milliseconds, wall-clock and process
 //! CPU time.
 
-use failmode::flow::cnf::{Cnf, Trace};
+use failmode::flow::cnf::{Cnf, Kernels, Trace};
 use failmode::flow::{ConditionalFlow, Nsf, NsfConfig};
 use failmode::rng::Philox;
 use std::time::Instant;
@@ -117,9 +123,28 @@ fn main() {
         measure("nsf", &flow, &a);
     } else {
         let mut flow = Cnf::new(d, k, a.cnf, 0, 99);
-        measure("cnf, exact trace", &flow, &a);
+        let (kernels, keep) = (flow.kernels, flow.keep_bytes);
+        flow.kernels = Kernels::Dense;
+        flow.keep_bytes = 0;
+        measure(
+            "cnf, exact trace, dense kernels, stages recomputed",
+            &flow,
+            &a,
+        );
+        flow.kernels = kernels;
+        measure(
+            "cnf, exact trace, thin kernels, stages recomputed",
+            &flow,
+            &a,
+        );
+        flow.keep_bytes = keep;
+        measure(
+            "cnf, exact trace, thin kernels, stages kept (default)",
+            &flow,
+            &a,
+        );
         flow.gradient_trace = Trace::Hutchinson;
-        measure("cnf, Hutchinson gradients", &flow, &a);
+        measure("cnf, Hutchinson gradients (default kernels)", &flow, &a);
     }
 }
 
@@ -142,6 +167,9 @@ fn measure(label: &str, flow: &dyn ConditionalFlow, a: &Args) {
     let mut u = vec![0.0; n * d];
     let mut lq = vec![0.0; n];
     let ub = vec![0.0; n * d];
+    let t_sample = median_ms(a.reps, || {
+        flow.rsample_and_log_prob(&x, &c, &mut u, &mut lq)
+    });
     let t_rs = median_ms(a.reps, || {
         flow.rsample_and_log_prob(&x, &c, &mut u, &mut lq);
         let mut dp = vec![0.0; np];
@@ -152,6 +180,7 @@ fn measure(label: &str, flow: &dyn ConditionalFlow, a: &Args) {
     for (name, (wall, cpu)) in [
         ("log_prob", t_lp),
         ("log_prob_and_vjp", t_lp_vjp),
+        ("rsample_and_log_prob", t_sample),
         ("rsample_and_log_prob + rsample_vjp", t_rs),
     ] {
         println!("  {name:<36} {wall:>9.2} {cpu:>9.2}");

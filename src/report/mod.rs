@@ -18,5 +18,6 @@ pub mod r1_ablation;
 pub mod radium;
 pub mod samplers;
 pub mod satellite;
+pub mod storm;
 
 pub use files::{OutDir, write_atomic};
