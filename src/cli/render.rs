@@ -8,7 +8,10 @@
 //! every frame the policy saw in one rollout of a run's system (the thesis's
 //! Fig. 5.9), with design J of the run's `designs.csv` (default: the chosen
 //! one) against failure I of its `failures.csv` (default: the costliest).
-//! SCENE is the run's system or its scene. See [`rollout`] for the files.
+//! SCENE is the run's system or its scene. Writes `colour.png`, `depth.png`
+//! and `frames.png` (the frames left to right), `depth.csv` and `rgb.csv`
+//! with a step column, and `states.csv` (`affordance.csv` for a grasping
+//! system).
 
 use crate::error::{Error, Result};
 use crate::plot::{RunFolder, vision};

@@ -108,7 +108,7 @@ pub fn feature_weight_bar(y_bar: &[f64], x: &[f64], d: usize, out: usize, acc: &
     }
 }
 
-/// The last layer y (rows × D) = x W[:D]ᵀ (+ b on the first `biased` rows),
+/// The last layer y (rows × D) = x W\[:D\]ᵀ (+ b on the first `biased` rows),
 /// W row-major D × `inp`.
 pub fn last_apply(x: &[f64], inp: usize, w: &[f64], b: &[f64], biased: usize, y: &mut [f64]) {
     let d = b.len();
