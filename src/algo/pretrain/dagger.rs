@@ -100,18 +100,39 @@ pub fn highway(quick: bool, effort: &ExpertEffort) -> Result<Box<dyn Target>> {
         p,
         seeded(highway::Highway::constants(p)),
     ));
-    let mut expert = RandomShooting::highway();
+    Ok(driving(
+        p.name,
+        system,
+        RandomShooting::highway(),
+        effort,
+        Policy::Highway,
+    ))
+}
+
+/// A driving target (highway, intersection): the random-shooting expert with
+/// `--expert-plans` applied, the driving network's stream, noise σ = (0.2,
+/// 0.01) on (a, δ) in round 0 and the loss scaled by (2, 0.1).
+fn driving<P: Randomised + 'static>(
+    name: &str,
+    system: VisionScenario<P>,
+    mut expert: RandomShooting,
+    effort: &ExpertEffort,
+    policy: Policy,
+) -> Box<dyn Target>
+where
+    RandomShooting: Expert<P>,
+{
     if let Some(m) = effort.plans {
         expert.plans = m;
     }
-    Ok(Box::new(DaggerTarget {
-        name: p.name.to_string(),
+    Box::new(DaggerTarget {
+        name: name.to_string(),
         system,
         expert,
-        stream: Policy::Highway.init_stream(),
+        stream: policy.init_stream(),
         noise: vec![0.2, 0.01],
         scale: vec![2.0, 0.1],
-    }))
+    })
 }
 
 /// The intersection target.
@@ -122,18 +143,13 @@ pub fn intersection(quick: bool, effort: &ExpertEffort) -> Result<Box<dyn Target
         p,
         seeded(intersection::Intersection::constants(p)),
     ));
-    let mut expert = RandomShooting::intersection();
-    if let Some(m) = effort.plans {
-        expert.plans = m;
-    }
-    Ok(Box::new(DaggerTarget {
-        name: p.name.to_string(),
+    Ok(driving(
+        p.name,
         system,
-        expert,
-        stream: Policy::Intersection.init_stream(),
-        noise: vec![0.2, 0.01],
-        scale: vec![2.0, 0.1],
-    }))
+        RandomShooting::intersection(),
+        effort,
+        Policy::Intersection,
+    ))
 }
 
 /// The drone target.
