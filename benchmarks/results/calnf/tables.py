@@ -54,7 +54,14 @@ for name in sorted(os.listdir(out)):
 unit = "nats/flight" if problem == "atc-nyc" else "nats/sample"
 print(f"| run | seeds | E* ({unit}) | E*/D (nats/dim) | E_{{S-1}} | AUROC | s per run | ms per step | thesis |")
 print("|---|---|---|---|---|---|---|---|---|")
+def tf(p):
+    return f"{p[0]:.1f} ± {p[1]:.1f}" if math.isfinite(p[1]) else f"{p[0]:.1f}"
 for name, n, e, last, au, t, step, dim in rows:
-    f = lambda p: f"{p[0]:.3f} ± {p[1]:.3f}"
+    # A missing value (no AUROC on atc-nyc: it has no labelled test points) and
+    # the sd of a single seed print as a dash, not as nan.
+    def f(p):
+        if not math.isfinite(p[0]):
+            return "—"
+        return f"{p[0]:.3f} ± {p[1]:.3f}" if math.isfinite(p[1]) else f"{p[0]:.3f}"
     part = "" if n == 4 else f" (partial: {n} of 4)"
-    print(f"| {name}{part} | {n} | {f(e)} | {e[0]/dim:.3f} | {f(last)} | {f(au)} | {t[0]:.1f} ± {t[1]:.1f} | {step[0]:.0f} | {thesis.get(name, '—')} |")
+    print(f"| {name}{part} | {n} | {f(e)} | {e[0]/dim:.3f} | {f(last)} | {f(au)} | {tf(t)} | {step[0]:.0f} | {thesis.get(name, '—')} |")
