@@ -2,6 +2,8 @@
 
 #[path = "common/command.rs"]
 mod command;
+#[cfg(feature = "gpu")]
+mod common;
 
 use command::{failmode, stderr, tmp};
 
@@ -129,4 +131,102 @@ fn bench_render_and_nn_report_every_figure() {
     let o = failmode(&["bench", "render", "--batch", "0"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--batch"), "{}", stderr(&o));
+}
+
+/// The frame dimensions a bench's JSON reports: the highway camera's, and
+/// the policy's (name, camera frame).
+fn bench_frames(b: &serde_json::Value) -> ([u64; 3], String, [u64; 3]) {
+    let dims = |f: &serde_json::Value| {
+        ["height", "width", "channels"].map(|k| f[k].as_u64().unwrap_or_else(|| panic!("{k}: {f}")))
+    };
+    let p = &b["with_policy"];
+    (
+        dims(&b["frame"]),
+        p["policy"].as_str().unwrap_or("").to_string(),
+        dims(&p["frame"]),
+    )
+}
+
+/// `--size` reaches the renderer: the frames the CPU fast paths rendered
+/// are 32 × 32 by default (into the driving policy) and 64 × 64 with
+/// `--size 64` (into the grasp policy); a side other than 32 or 64, or
+/// `--size` on another bench mode, exits 2 naming the flag.
+#[test]
+fn bench_render_size_sets_the_frames() {
+    let o = failmode(&["bench", "render", "--batch", "1", "--reps", "1", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let b: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(b["size"], 32);
+    assert_eq!(
+        bench_frames(&b),
+        ([32, 32, 4], "driving".into(), [32, 32, 4])
+    );
+    let o = failmode(&[
+        "bench", "render", "--size", "64", "--batch", "1", "--reps", "1", "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let b: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(b["size"], 64);
+    assert_eq!(bench_frames(&b), ([64, 64, 4], "grasp".into(), [64, 64, 4]));
+    for k in [
+        "renderer_value_fps",
+        "renderer_grad_fps",
+        "with_policy_value_fps",
+        "with_policy_grad_fps",
+    ] {
+        let x = b[k].as_f64().unwrap_or(f64::NAN);
+        assert!(
+            x.is_finite() && x > 0.0,
+            "bench render --size 64: {k} = {x}"
+        );
+    }
+    for args in [
+        &["bench", "render", "--size", "48"][..],
+        &["bench", "render", "--size", "0", "--backend", "gpu"],
+        &["bench", "nn", "--size", "64"],
+        &["bench", "search-3v5", "--size", "32"],
+    ] {
+        let o = failmode(args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains("--size"), "{args:?}: {}", stderr(&o));
+    }
+}
+
+/// The GPU path honours `--size` too: at 64 the highway frames its kernels
+/// rendered and the grasp camera's frames are 64 × 64 (lavapipe in CI;
+/// without an adapter the test skips loudly, or fails under
+/// FAILMODE_REQUIRE_GPU=1).
+#[cfg(feature = "gpu")]
+#[test]
+fn bench_render_size_reaches_the_gpu_kernels() {
+    if common::gpu().is_none() {
+        return;
+    }
+    let o = failmode(&[
+        "bench",
+        "render",
+        "--backend",
+        "gpu",
+        "--size",
+        "64",
+        "--batch",
+        "1",
+        "--reps",
+        "1",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let b: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(
+        (b["backend"].as_str(), &b["size"]),
+        (Some("gpu"), &serde_json::json!(64))
+    );
+    assert_eq!(bench_frames(&b), ([64, 64, 4], "grasp".into(), [64, 64, 4]));
+    for k in ["renderer_grad_fps", "with_policy_grad_fps"] {
+        let x = b[k].as_f64().unwrap_or(f64::NAN);
+        assert!(
+            x.is_finite() && x > 0.0,
+            "bench render --backend gpu --size 64: {k} = {x}"
+        );
+    }
 }

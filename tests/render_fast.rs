@@ -11,42 +11,13 @@ use failmode::render::fast_grad::{frame_vjp, render_grad, render_grad_par};
 use failmode::render::image::{CHANNELS, Image};
 use failmode::render::march::march;
 use failmode::render::{RenderConfig, SceneKind, render_par};
-use failmode::rng::Philox;
 
-/// `n` uniforms in [−1, 1) from a Philox stream.
-fn uniforms(n: usize, stream: u32) -> Vec<f64> {
-    let mut u = vec![0.0; n];
-    Philox::new(17, 0, 0, stream).uniforms(&mut u);
-    u.iter().map(|x| 2.0 * x - 1.0).collect()
-}
+#[path = "common/poses.rs"]
+mod poses;
 
-/// A random state and φ of a scene near its start and nominal values.
+/// A random pose of `kind` from this file's stream `k` (`poses::random_pose`).
 fn random_pose(kind: SceneKind, k: u32) -> (Vec<f64>, Vec<f64>) {
-    let mut s = kind.start_state();
-    let mut phi = kind.nominal_exogenous();
-    let u = uniforms(s.len() + phi.len(), 100 + k);
-    match kind {
-        SceneKind::Highway | SceneKind::Intersection => {
-            for (i, x) in s.iter_mut().enumerate() {
-                *x += match i % 4 {
-                    0 | 1 => 2.0 * u[i],
-                    2 => 0.2 * u[i],
-                    _ => 0.0,
-                };
-            }
-        }
-        SceneKind::Drone => {
-            for (i, x) in s.iter_mut().enumerate() {
-                *x += 0.3 * u[i];
-            }
-        }
-        SceneKind::GraspBox | SceneKind::GraspMug => {
-            phi[0] += 0.05 * u[0];
-            phi[1] += 0.05 * u[1];
-            phi[2] += 0.3 * u[2];
-        }
-    }
-    (s, phi)
+    poses::random_pose(kind, 17, 100 + k)
 }
 
 /// Pixels whose depth is off by more than 10⁻⁴ m or a colour channel by
@@ -163,15 +134,7 @@ fn compare_gradients<const N: usize>(
 ) -> (usize, usize, f64) {
     let (s, phi) = random_pose(kind, k);
     let ns = s.len();
-    let x: Vec<Dual<N>> = s
-        .iter()
-        .chain(&phi)
-        .enumerate()
-        .map(|(i, &v)| match lanes.iter().position(|&l| l == i) {
-            Some(lane) => Dual::variable(v, lane),
-            None => Dual::constant(v),
-        })
-        .collect();
+    let x = poses::dual_pose::<N>(&s, &phi, lanes);
     let (scene, cam) = kind.build(&x[..ns], &x[ns..]);
     let cfg = small(kind);
     let reference = render_par(&scene, &cam, &cfg);
@@ -278,14 +241,7 @@ fn compare_differences<const N: usize>(kind: SceneKind, lanes: &[usize], k: u32)
     let (s, phi) = random_pose(kind, 40 + k);
     let ns = s.len();
     let x0: Vec<f64> = s.iter().chain(&phi).copied().collect();
-    let xd: Vec<Dual<N>> = x0
-        .iter()
-        .enumerate()
-        .map(|(i, &v)| match lanes.iter().position(|&l| l == i) {
-            Some(lane) => Dual::variable(v, lane),
-            None => Dual::constant(v),
-        })
-        .collect();
+    let xd = poses::dual_pose::<N>(&s, &phi, lanes);
     let cfg = small(kind);
     let (scene, cam) = kind.build(&xd[..ns], &xd[ns..]);
     let (fast, _) = render_grad_par(&scene, &cam, &cfg);

@@ -6,6 +6,8 @@
 //! feeding the driving policy's GPU kernels without a read-back.
 
 mod common;
+#[path = "common/poses.rs"]
+mod poses;
 
 use failmode::ad::Dual;
 use failmode::backend::gpu::nn::GpuNetwork;
@@ -17,7 +19,7 @@ use failmode::render::fast::max_abs_diff;
 use failmode::render::fast_grad::frame_vjp;
 use failmode::render::sdf::Sdf;
 use failmode::render::{Camera, RenderConfig, Scene, SceneKind, render_par};
-use failmode::rng::Philox;
+use poses::dual_frame;
 
 /// A deterministic spread of numbers in [−1, 1).
 fn jitter(k: usize) -> f64 {
@@ -81,42 +83,10 @@ fn gpu_frames_match_the_f64_reference() {
     }
 }
 
-/// `n` uniforms in [−1, 1) from a Philox stream.
-fn uniforms(n: usize, seed: u64, stream: u32) -> Vec<f64> {
-    let mut u = vec![0.0; n];
-    Philox::new(seed, 0, 0, stream).uniforms(&mut u);
-    u.iter().map(|x| 2.0 * x - 1.0).collect()
-}
-
-/// A fresh random state and φ of a scene near its start and nominal values:
-/// cars moved by up to ±2 m and turned by up to ±0.2 rad, the drone moved
-/// by up to ±0.3, the grasp object by ±5 cm and ±0.3 rad.
+/// A fresh random pose of `kind` from this file's stream `k`
+/// (`poses::random_pose`).
 fn random_pose(kind: SceneKind, k: u32) -> (Vec<f64>, Vec<f64>) {
-    let mut s = kind.start_state();
-    let mut phi = kind.nominal_exogenous();
-    let u = uniforms(s.len() + phi.len(), 23, 300 + k);
-    match kind {
-        SceneKind::Highway | SceneKind::Intersection => {
-            for (i, x) in s.iter_mut().enumerate() {
-                *x += match i % 4 {
-                    0 | 1 => 2.0 * u[i],
-                    2 => 0.2 * u[i],
-                    _ => 0.0,
-                };
-            }
-        }
-        SceneKind::Drone => {
-            for (i, x) in s.iter_mut().enumerate() {
-                *x += 0.3 * u[i];
-            }
-        }
-        SceneKind::GraspBox | SceneKind::GraspMug => {
-            phi[0] += 0.05 * u[0];
-            phi[1] += 0.05 * u[1];
-            phi[2] += 0.3 * u[2];
-        }
-    }
-    (s, phi)
+    poses::random_pose(kind, 23, 300 + k)
 }
 
 /// The four pose coordinates (indices into state ++ φ) that get a tangent
@@ -129,25 +99,6 @@ fn lanes(kind: SceneKind) -> [usize; 4] {
         SceneKind::Drone => [0, 2, 3, 4],
         SceneKind::GraspBox | SceneKind::GraspMug => [0, 1, 2, 3],
     }
-}
-
-/// The scene and camera at (state, φ) with lanes on `lanes`.
-fn dual_frame<const N: usize>(
-    kind: SceneKind,
-    s: &[f64],
-    phi: &[f64],
-    lanes: &[usize],
-) -> (Scene<Dual<N>>, Camera<Dual<N>>) {
-    let x: Vec<Dual<N>> = s
-        .iter()
-        .chain(phi)
-        .enumerate()
-        .map(|(i, &v)| match lanes.iter().position(|&l| l == i) {
-            Some(lane) => Dual::variable(v, lane),
-            None => Dual::constant(v),
-        })
-        .collect();
-    kind.build(&x[..s.len()], &x[s.len()..])
 }
 
 /// Measured on lavapipe (f32 GPU against the CPU f64 `Dual` frame marched
@@ -417,4 +368,49 @@ fn floored_rays_are_counted_as_on_the_cpu() {
             r.d[0]
         );
     }
+}
+
+/// The device copies that feed the grasp policy (`Gpu::copy_runs`): the
+/// depth channel of a resident batch of frames gathered into one run per
+/// image equals channel 0 of the frames read back, and scattering it back
+/// into a zeroed frame layout puts it where it came from; a run outside a
+/// buffer is an error.
+#[test]
+fn depth_channels_gather_and_scatter_on_the_device() {
+    use failmode::backend::gpu::buffers::GpuBuffer;
+    use failmode::backend::gpu::render::render_gpu_resident;
+    let Some(engine) = common::gpu() else { return };
+    let kind = SceneKind::GraspBox;
+    let cfg = RenderConfig {
+        height: 8,
+        width: 8,
+        ..kind.config()
+    };
+    let n = cfg.height * cfg.width;
+    let frames: Vec<_> = (0..3)
+        .map(|k| {
+            let (s, phi) = random_pose(kind, 40 + k);
+            kind.build::<f64>(&s, &phi)
+        })
+        .collect();
+    let g = &engine.gpu;
+    let resident = render_gpu_resident(engine, &frames, &cfg).unwrap();
+    let all = Device::read(g, &resident).unwrap();
+    let depth: GpuBuffer<f32> = Device::zeros(g, "depth", 3 * n);
+    g.copy_runs(&resident, 4 * n, &depth, n, n, 3).unwrap();
+    let got = Device::read(g, &depth).unwrap();
+    for b in 0..3 {
+        assert_eq!(got[b * n..][..n], all[b * 4 * n..][..n], "image {b}");
+        assert!(
+            got[b * n..][..n].iter().any(|&z| z > 0.0),
+            "image {b}: no depth"
+        );
+    }
+    let back: GpuBuffer<f32> = Device::zeros(g, "frames", 3 * 4 * n);
+    g.copy_runs(&depth, n, &back, 4 * n, n, 3).unwrap();
+    let back = Device::read(g, &back).unwrap();
+    for (i, (&x, &y)) in back.iter().zip(&all).enumerate() {
+        assert_eq!(x, if i % (4 * n) < n { y } else { 0.0 }, "entry {i}");
+    }
+    assert!(g.copy_runs(&resident, 4 * n, &depth, n, n, 4).is_err());
 }

@@ -144,6 +144,7 @@ pub fn time_round(sc: &dyn Scenario, engine: &dyn Engine, reps: usize, seed: u64
 
 /// Runs the command.
 pub fn run(a: &BenchArgs) -> Result<()> {
+    a.render_size()?;
     match a.system.as_str() {
         "render" if a.engine.backend == super::common::BackendKind::Gpu => {
             #[cfg(feature = "gpu")]

@@ -2,8 +2,9 @@
 //! camera and the policies of the vision-in-the-loop systems (thesis
 //! §5.3.1), value only and with gradients.
 //!
-//! `render` times the driving-policy camera (the highway scene, 32 × 32
-//! RGB-D with soft shadows) on batches of fresh random states (every car
+//! `render` times the driving-policy camera (the highway scene, RGB-D with
+//! soft shadows, at `--size` 32 or 64 pixels a side) on batches of fresh
+//! random states (every car
 //! moved by up to ±3 m and turned by up to ±0.2 rad), frames over threads:
 //! the `f32` value path and the fast gradient path (`Dual<9>`: every
 //! pixel's derivatives in the (x, y, ψ) of the ego and both cars), each
@@ -11,7 +12,11 @@
 //! the driving policy: value (frame, policy forward) and gradient (frame
 //! with tangents, policy forward and VJP of a random ȳ, and the image
 //! adjoint contracted with the frame's tangents, so both ∂/∂θ and ∂/∂pose
-//! are formed). With `--backend gpu` the same figures come from the GPU
+//! are formed). The driving policy's input is 32 × 32, so at `--size 64`
+//! the renderer + policy figures are the grasp camera (64 × 64) into the
+//! grasp policy instead (`cli::bench_grasp`); the JSON names the policy,
+//! its camera and the dimensions of a frame each camera rendered. With
+//! `--backend gpu` the same figures come from the GPU
 //! kernels instead (`cli::bench_render_gpu`); `cpu` and `auto` time the
 //! CPU paths. `nn` times the driving, drone and grasp networks alone
 //! (`f32`, forward and forward + VJP) on random inputs. Figures are medians
@@ -25,7 +30,7 @@ use crate::nn::policies::{driving, drone, grasp};
 use crate::render::fast::{render_one_f32, render_values};
 use crate::render::fast_grad::{frame_vjp, render_grad};
 use crate::render::scenes::highway::{self, HighwayPose};
-use crate::render::{Camera, Scene, render};
+use crate::render::{Camera, RenderConfig, Scene, render};
 use crate::rng::Philox;
 use crate::stats::empirical::median;
 use rayon::prelude::*;
@@ -69,12 +74,24 @@ pub(super) fn build<R: crate::ad::Real>(s: &[R]) -> (Scene<R>, Camera<R>) {
     (highway::scene(&pose), highway::camera(&pose))
 }
 
-/// Frames per second of `f` over `reps` fresh batches of `batch` states
-/// (median seconds per batch, after one warm-up batch).
+/// Frames per second of `f` over `reps` fresh batches of `batch` highway
+/// states (median seconds per batch, after one warm-up batch).
 pub(super) fn fps(batch: usize, reps: usize, seed: u64, f: impl Fn(&[Vec<f64>]) -> f64) -> f64 {
+    fps_on(batch, reps, |rep| states(seed, rep, batch), f)
+}
+
+/// Frames per second of `f` over `reps` fresh batches `draw(rep)` of
+/// `batch` inputs each (median seconds per batch, after one warm-up batch
+/// `draw(0)`); drawing is not timed.
+pub(super) fn fps_on(
+    batch: usize,
+    reps: usize,
+    draw: impl Fn(usize) -> Vec<Vec<f64>>,
+    f: impl Fn(&[Vec<f64>]) -> f64,
+) -> f64 {
     let mut times = Vec::with_capacity(reps);
     for rep in 0..=reps {
-        let s = states(seed, rep, batch);
+        let s = draw(rep);
         let t = Instant::now();
         let sink = f(&s);
         let dt = t.elapsed().as_secs_f64();
@@ -86,10 +103,47 @@ pub(super) fn fps(batch: usize, reps: usize, seed: u64, f: impl Fn(&[Vec<f64>]) 
     batch as f64 / median(&times)
 }
 
+/// The highway camera at `size` × `size` (its own settings otherwise).
+pub(super) fn highway_config(size: usize) -> RenderConfig {
+    RenderConfig {
+        height: size,
+        width: size,
+        ..highway::CONFIG
+    }
+}
+
+/// What the JSON calls the highway camera at `size`.
+pub(super) fn highway_camera(size: usize) -> String {
+    format!("highway (driving policy camera), {size}x{size} RGB-D, soft shadows")
+}
+
+/// The policy rows' description at `size`: the policy, its camera, and its
+/// forward and forward + VJP GFLOP per frame (from its multiply–adds).
+pub(super) fn policy_json(size: usize, net: &Network, dims: [usize; 3]) -> serde_json::Value {
+    let macs = net.macs() as f64;
+    serde_json::json!({
+        "policy": if size == 64 { "grasp" } else { "driving" },
+        "camera": if size == 64 {
+            super::bench_grasp::CAMERA.to_string()
+        } else {
+            highway_camera(32)
+        },
+        "frame": frame_json(dims),
+        "dim_theta": net.dim(),
+        "forward_gflop_per_frame": 2.0 * macs / 1e9,
+        "forward_backward_gflop_per_frame": 6.0 * macs / 1e9,
+    })
+}
+
+/// A rendered frame's (height, width, channels) as JSON.
+pub(super) fn frame_json([height, width, channels]: [usize; 3]) -> serde_json::Value {
+    serde_json::json!({ "height": height, "width": width, "channels": channels })
+}
+
 /// The renderer with the driving policy, gradients included (module doc):
 /// returns a sum so that nothing is optimised away.
 fn policy_gradient(net: &Network, theta: &[f32], states: &[Vec<f64>]) -> f64 {
-    let cfg = highway::CONFIG;
+    let cfg = highway_config(32);
     let frames: Vec<_> = states
         .par_iter()
         .map(|s| {
@@ -120,16 +174,50 @@ fn policy_gradient(net: &Network, theta: &[f32], states: &[Vec<f64>]) -> f64 {
     pose + pb.theta.iter().map(|&t| t as f64).sum::<f64>()
 }
 
+/// The driving policy's (value, gradient) frames per second behind the
+/// highway camera at 32 × 32 on the CPU fast paths, and the (height, width,
+/// channels) of a frame it saw.
+fn driving_rows(seed: u64, batch: usize, reps: usize, net: &Network) -> ((f64, f64), [usize; 3]) {
+    let cfg = highway_config(32);
+    let theta: Vec<f32> = net.init(seed, 80).iter().map(|&t| t as f32).collect();
+    let probe = {
+        let (sc, cam) = build::<f64>(&states(seed, 0, 1)[0]);
+        render_one_f32(&sc, &cam, &cfg)
+    };
+    let dims = [probe.height, probe.width, probe.data.len() / (32 * 32)];
+    let value = fps(batch, reps, seed, |st| {
+        let x: Vec<f32> = st
+            .par_iter()
+            .map(|s| {
+                let (sc, cam) = build::<f64>(s);
+                render_one_f32(&sc, &cam, &cfg).data
+            })
+            .collect::<Vec<_>>()
+            .concat();
+        let v: Vec<f32> = st.iter().map(|s| s[3] as f32).collect();
+        let tr = net.forward(&theta, &[&x, &v]);
+        net.outputs(&tr).iter().map(|&y| y as f64).sum()
+    });
+    let grad = fps(batch, reps, seed, |st| policy_gradient(net, &theta, st));
+    ((value, grad), dims)
+}
+
 /// `failmode bench render` on the CPU (`--backend gpu`:
-/// `cli::bench_render_gpu`).
+/// `cli::bench_render_gpu`): the highway camera at `--size`, then the
+/// policy that takes frames of that size (32: driving; 64: grasp,
+/// `cli::bench_grasp`).
 pub fn render_mode(a: &BenchArgs) -> Result<()> {
     let batch = a.batch.unwrap_or(DEFAULT_FRAMES);
     check(batch, a.reps)?;
+    let size = a.render_size()?;
     let (reps, seed) = (a.reps, a.common.seed);
     let out = a.common.with_pool(|| {
-        let cfg = highway::CONFIG;
-        let net = driving();
-        let theta: Vec<f32> = net.init(seed, 80).iter().map(|&t| t as f32).collect();
+        let cfg = highway_config(size);
+        let probe = {
+            let (sc, cam) = build::<f64>(&states(seed, 0, 1)[0]);
+            render_one_f32(&sc, &cam, &cfg)
+        };
+        let frame = [probe.height, probe.width, probe.data.len() / (size * size)];
         let values = fps(batch, reps, seed, |st| {
             st.par_iter()
                 .map(|s| {
@@ -163,23 +251,18 @@ pub fn render_mode(a: &BenchArgs) -> Result<()> {
                 })
                 .sum()
         });
-        let with_policy = fps(batch, reps, seed, |st| {
-            let x: Vec<f32> = st
-                .par_iter()
-                .map(|s| {
-                    let (sc, cam) = build::<f64>(s);
-                    render_one_f32(&sc, &cam, &cfg).data
-                })
-                .collect::<Vec<_>>()
-                .concat();
-            let v: Vec<f32> = st.iter().map(|s| s[3] as f32).collect();
-            let tr = net.forward(&theta, &[&x, &v]);
-            net.outputs(&tr).iter().map(|&y| y as f64).sum()
-        });
-        let with_policy_grads = fps(batch, reps, seed, |st| policy_gradient(&net, &theta, st));
+        let (net, ((with_policy, with_policy_grads), policy_frame)) = if size == 64 {
+            (grasp(), super::bench_grasp::cpu(seed, batch, reps))
+        } else {
+            let net = driving();
+            let rows = driving_rows(seed, batch, reps, &net);
+            (net, rows)
+        };
         serde_json::json!({
             "bench": "render",
-            "camera": "highway (driving policy), 32x32 RGB-D, soft shadows",
+            "camera": highway_camera(size),
+            "size": size,
+            "frame": frame_json(frame),
             "threads": rayon::current_num_threads(),
             "batch": batch,
             "reps": reps,
@@ -187,6 +270,7 @@ pub fn render_mode(a: &BenchArgs) -> Result<()> {
             "renderer_value_generic_f32_fps": generic_values,
             "renderer_grad_fps": grads,
             "renderer_grad_generic_fps": generic_grads,
+            "with_policy": policy_json(size, &net, policy_frame),
             "with_policy_value_fps": with_policy,
             "with_policy_grad_fps": with_policy_grads,
         })
@@ -204,7 +288,7 @@ pub fn render_mode(a: &BenchArgs) -> Result<()> {
         out["camera"].as_str().unwrap_or(""),
         out["threads"]
     );
-    outln!("  frames/s                  value (f32)   with gradients (Dual<9>)");
+    outln!("  frames/s                  value (f32)   with gradients (Dual<N>)");
     outln!(
         "  renderer, fast path     {:>12.1} {:>14.1}",
         f("renderer_value_fps"),
@@ -216,9 +300,11 @@ pub fn render_mode(a: &BenchArgs) -> Result<()> {
         f("renderer_grad_generic_fps")
     );
     outln!(
-        "  renderer + policy       {:>12.1} {:>14.1}",
+        "  renderer + policy       {:>12.1} {:>14.1}   ({} policy; camera {})",
         f("with_policy_value_fps"),
-        f("with_policy_grad_fps")
+        f("with_policy_grad_fps"),
+        out["with_policy"]["policy"].as_str().unwrap_or(""),
+        out["with_policy"]["camera"].as_str().unwrap_or("")
     );
     Ok(())
 }

@@ -23,6 +23,7 @@ macro_rules! out {
 
 pub mod bench;
 pub mod bench_args;
+pub mod bench_grasp;
 #[cfg(feature = "gpu")]
 pub mod bench_render_gpu;
 pub mod bench_vision;

@@ -21,6 +21,13 @@
 //! - [`check_non_finite`]: NaN and ±∞ entries in θ or φ: no panic, and
 //!   non-finite exactly where the reference is non-finite.
 //!
+//! Implementations whose result is not a cost but a vector (the renderer: a
+//! pose to a frame's pixels and their tangents, `tests/parity_render.rs`)
+//! use the same [`Tolerance`]s on their flattened results, with
+//! [`Comparison::excused`] for the entries a documented approximation may
+//! move arbitrarily (a pixel whose `f32` march lands on another surface),
+//! whose number the caller bounds.
+//!
 //! Inputs come from [`Population::drawn`] in the [`Regime`]s from tiny values
 //! through prior draws and the prior's bounds to far outside it; each test
 //! adds its system's near-degenerate geometry with [`Population::push`].
@@ -104,6 +111,7 @@ impl Tolerance {
             want,
             row: 1,
             extra: None,
+            excused: None,
             label: None,
         }
     }
@@ -170,10 +178,19 @@ pub struct Comparison<'a> {
     want: &'a [f64],
     row: usize,
     extra: Option<&'a [f64]>,
+    excused: Option<&'a [bool]>,
     label: Option<&'a dyn Fn(usize) -> String>,
 }
 
 impl<'a> Comparison<'a> {
+    /// Entries where `excused` is true are not compared (a pixel of a frame
+    /// that sees another surface than the reference's: the caller bounds
+    /// and reports how many there are; see [`count_excused`]).
+    pub fn excused(mut self, excused: &'a [bool]) -> Self {
+        self.excused = Some(excused);
+        self
+    }
+
     /// Entries come in rows of `row` (one gradient each).
     pub fn rows(mut self, row: usize) -> Self {
         self.row = row.max(1);
@@ -208,6 +225,9 @@ impl<'a> Comparison<'a> {
                 .fold(0.0f64, |a, x| a.max(x.abs()));
             for (k, (&got, &want)) in g.iter().zip(w).enumerate() {
                 let index = r * self.row + k;
+                if self.excused.is_some_and(|e| e[index]) {
+                    continue;
+                }
                 let extra = self.extra.map_or(0.0, |e| e[index]);
                 let allowed = self.tol.allowed(want, row_max) + extra;
                 let ok = if want.is_finite() {
@@ -247,9 +267,10 @@ impl<'a> Comparison<'a> {
         }
         let t = self.tol;
         let mut msg = format!(
-            "{what}: {} of {} entries outside abs {:e} + rel {:e}·|ref| + {:e}·max|ref row|{}; first {}:",
+            "{what}: {} of {} entries ({} excused) outside abs {:e} + rel {:e}·|ref| + {:e}·max|ref row|{}; first {}:",
             bad.len(),
             self.got.len(),
+            self.excused.map_or(0, count_excused),
             t.abs,
             t.rel,
             t.of_row,
@@ -274,6 +295,11 @@ impl<'a> Comparison<'a> {
         }
         panic!("{msg}");
     }
+}
+
+/// How many entries a [`Comparison::excused`] mask leaves out.
+pub fn count_excused(mask: &[bool]) -> usize {
+    mask.iter().filter(|&&e| e).count()
 }
 
 /// Asserts that two result vectors are the same bits.

@@ -122,6 +122,55 @@ impl Gpu {
         }
         self.queue.submit(Some(enc.finish()));
     }
+    /// Copies `runs` runs of `len` values from `src` to `dst` on the device,
+    /// in one submission and without a kernel: run k starts at value
+    /// k·`src_stride` of `src` and lands at value k·`dst_stride` of `dst`
+    /// (one channel of a batch of frames gathered into a policy's input, or
+    /// a policy's input adjoint scattered back into a frame's layout). An
+    /// error if a run falls outside either buffer or is not a whole number
+    /// of 4-byte words.
+    pub fn copy_runs<T: bytemuck::Pod>(
+        &self,
+        src: &GpuBuffer<T>,
+        src_stride: usize,
+        dst: &GpuBuffer<T>,
+        dst_stride: usize,
+        len: usize,
+        runs: usize,
+    ) -> Result<()> {
+        let size = std::mem::size_of::<T>();
+        let fits =
+            |stride: usize, buf_len: usize| runs == 0 || (runs - 1) * stride + len <= buf_len;
+        if (len * size) % 4 != 0 || (src_stride * size) % 4 != 0 || (dst_stride * size) % 4 != 0 {
+            return Err(Error::runtime(format!(
+                "device copy: runs of {len} values of {size} bytes are not whole words"
+            )));
+        }
+        if !fits(src_stride, src.len) || !fits(dst_stride, dst.len) {
+            return Err(Error::runtime(format!(
+                "device copy: {runs} runs of {len} values (strides {src_stride}, {dst_stride}) \
+                 do not fit buffers of {} and {} values",
+                src.len, dst.len
+            )));
+        }
+        if runs == 0 || len == 0 {
+            return Ok(());
+        }
+        let mut enc = self
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: None });
+        for k in 0..runs {
+            enc.copy_buffer_to_buffer(
+                &src.raw,
+                (k * src_stride * size) as u64,
+                &dst.raw,
+                (k * dst_stride * size) as u64,
+                (len * size) as u64,
+            );
+        }
+        self.queue.submit(Some(enc.finish()));
+        Ok(())
+    }
     /// Copies `count` values of type T from the start of `src` to the host.
     pub fn read<T: bytemuck::Pod>(&self, src: &wgpu::Buffer, count: usize) -> Result<Vec<T>> {
         let bytes = (count * std::mem::size_of::<T>()) as u64;

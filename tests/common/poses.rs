@@ -1,0 +1,71 @@
+//! Fresh random poses of the renderer's scenes, shared by the renderer's
+//! test files: a state and φ near each scene's start and nominal values, and
+//! the scene with `Dual` tangent lanes on chosen pose coordinates.
+// Each test binary uses part of these helpers.
+#![allow(dead_code)]
+
+use failmode::ad::Dual;
+use failmode::render::{Camera, Scene, SceneKind};
+use failmode::rng::Philox;
+
+/// `n` uniforms in [−1, 1) from Philox stream (`seed`, `stream`).
+pub fn uniforms(n: usize, seed: u64, stream: u32) -> Vec<f64> {
+    let mut u = vec![0.0; n];
+    Philox::new(seed, 0, 0, stream).uniforms(&mut u);
+    u.iter().map(|x| 2.0 * x - 1.0).collect()
+}
+
+/// A random state and φ of a scene near its start and nominal values, from
+/// Philox stream (`seed`, `stream`): cars moved by up to ±2 m and turned by
+/// up to ±0.2 rad (speeds unchanged), the drone's state moved by up to ±0.3,
+/// the grasp object by up to ±5 cm and ±0.3 rad.
+pub fn random_pose(kind: SceneKind, seed: u64, stream: u32) -> (Vec<f64>, Vec<f64>) {
+    let mut s = kind.start_state();
+    let mut phi = kind.nominal_exogenous();
+    let u = uniforms(s.len() + phi.len(), seed, stream);
+    match kind {
+        SceneKind::Highway | SceneKind::Intersection => {
+            for (i, x) in s.iter_mut().enumerate() {
+                *x += match i % 4 {
+                    0 | 1 => 2.0 * u[i],
+                    2 => 0.2 * u[i],
+                    _ => 0.0,
+                };
+            }
+        }
+        SceneKind::Drone => {
+            for (i, x) in s.iter_mut().enumerate() {
+                *x += 0.3 * u[i];
+            }
+        }
+        SceneKind::GraspBox | SceneKind::GraspMug => {
+            phi[0] += 0.05 * u[0];
+            phi[1] += 0.05 * u[1];
+            phi[2] += 0.3 * u[2];
+        }
+    }
+    (s, phi)
+}
+
+/// State ++ φ as `Dual<N>`, with tangent lane l on coordinate `lanes[l]`.
+pub fn dual_pose<const N: usize>(s: &[f64], phi: &[f64], lanes: &[usize]) -> Vec<Dual<N>> {
+    s.iter()
+        .chain(phi)
+        .enumerate()
+        .map(|(i, &v)| match lanes.iter().position(|&l| l == i) {
+            Some(lane) => Dual::variable(v, lane),
+            None => Dual::constant(v),
+        })
+        .collect()
+}
+
+/// The scene and camera at (state, φ) with lanes on `lanes`.
+pub fn dual_frame<const N: usize>(
+    kind: SceneKind,
+    s: &[f64],
+    phi: &[f64],
+    lanes: &[usize],
+) -> (Scene<Dual<N>>, Camera<Dual<N>>) {
+    let x = dual_pose::<N>(s, phi, lanes);
+    kind.build(&x[..s.len()], &x[s.len()..])
+}
