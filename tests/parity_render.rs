@@ -234,7 +234,7 @@ fn check(
             (0..CHANNELS).any(|c| {
                 let k = c * n + q;
                 let d = (got.values[k] - case.values[k]).abs();
-                !(d <= APART[(c > 0) as usize])
+                d.is_nan() || d > APART[(c > 0) as usize]
             })
         })
         .collect();

@@ -7,8 +7,8 @@
 //! gradients: the frame with tangents in all four φ (`Dual<4>`), policy
 //! forward and VJP of a fixed ȳ, and the depth adjoint contracted with the
 //! frame's tangents (colour channels adjoint zero), so both ∂/∂θ and ∂/∂φ
-//! are formed. On the CPU by the fast paths ([`cpu`]), on the GPU by the
-//! kernels with every buffer on the device ([`gpu`]: the depth channel is
+//! are formed. On the CPU by the fast paths (`cpu`), on the GPU by the
+//! kernels with every buffer on the device (`gpu`: the depth channel is
 //! gathered into the policy's input, and its adjoint scattered back, by
 //! device copies). The driving policy takes 32 × 32 RGB-D, so `--size 32`
 //! keeps it ([`super::bench_vision`]).
