@@ -240,7 +240,9 @@ impl Search {
     }
 
     /// The appendix's values (B.1.2) of the settings whose defaults are
-    /// those of the runs behind Fig. 5.6: step sizes 1e-3, no tempering.
+    /// those of the runs behind Fig. 5.6: step sizes 1e-3, no tempering,
+    /// both populations quenched (the text quenches R1's solution, the
+    /// designs, only).
     pub fn appendix_settings() -> Vec<RunSetting> {
         vec![
             RunSetting::new(
@@ -257,6 +259,11 @@ impl Search {
                 "temper",
                 "true",
                 "appendix B.1.2: tempering with α = 5; the figures' runs: none, the default",
+            ),
+            RunSetting::new(
+                "quench_both",
+                "false",
+                "§5.2.3, B.1.2: R1's solution (the designs) is quenched; the figures' runs: both populations, the default",
             ),
         ]
     }
@@ -328,5 +335,34 @@ impl System for Search {
             .map(|r| self.path(&phi[r * PER_ROBOT..(r + 1) * PER_ROBOT], self.start_hide[r]))
             .collect();
         self.cost_from_paths(&seek, &hide)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_appendix_settings_differ_from_the_figures_defaults() {
+        // Every appendix value is a hyper-parameter that the defaults (the
+        // runs behind Fig. 5.6) set otherwise; applied together they give the
+        // appendix's run: ε = 1e-2 for both populations, tempering, and only
+        // the designs quenched.
+        let s = Search::new(&PRESETS[2], Search::constants(&PRESETS[2])).unwrap();
+        let defaults = s.spec.defaults.clone();
+        let mut h = defaults.clone();
+        for r in Search::appendix_settings() {
+            let mut one = defaults.clone();
+            assert!(one.set(r.name, &r.appendix).unwrap(), "{}", r.name);
+            assert_ne!(
+                one, defaults,
+                "{} = {} is already the default",
+                r.name, r.appendix
+            );
+            h.set(r.name, &r.appendix).unwrap();
+        }
+        assert_eq!((h.step_design, h.step_exogenous), (1e-2, 1e-2));
+        assert!(h.temper && !h.quench_both);
+        assert_eq!((h.quench, h.alpha), (40, 5.0));
     }
 }
