@@ -268,6 +268,23 @@ impl Bench {
     }
 }
 
+/// Refuses `--resume DIR` where DIR holds nothing to resume (missing, not a
+/// folder, or empty): a mistyped path would otherwise start the whole
+/// comparison afresh in a new folder.
+fn check_resumable(dir: &std::path::Path) -> Result<()> {
+    let empty = match std::fs::read_dir(dir) {
+        Ok(mut entries) => entries.next().is_none(),
+        Err(_) => true,
+    };
+    if empty {
+        return Err(Error::input(format!(
+            "--resume {}: no comparison there to resume (start one with --out {0})",
+            dir.display()
+        )));
+    }
+    Ok(())
+}
+
 /// Runs the command on the ranks of `comm`, every rank with the same `a`
 /// and `dispatch`: the grid systems × methods × seeds is handed out one run
 /// at a time ([`Dispatch`]), each run computed whole on the rank that takes
@@ -282,6 +299,9 @@ pub fn run_with(comm: &dyn Comm, dispatch: &Dispatch, a: &CompareArgs) -> Result
         .clone()
         .or_else(|| a.out.clone())
         .unwrap_or_default();
+    if let Some(dir) = &a.resume.resume {
+        check_resumable(dir)?;
+    }
     let systems = systems_of(a);
     let sweep_only = |what: &str| -> Result<()> {
         if systems.len() > 1 {
