@@ -18,6 +18,7 @@
 pub mod bench;
 pub mod buffers;
 pub mod device;
+pub mod flow;
 pub mod formation;
 pub mod layout;
 #[cfg(test)]
