@@ -182,7 +182,11 @@ fn forward(sp: Spline, v: f32) -> vec2<f32> {
 }
 
 // x with forward(x).y = v: the root of the bin's quadratic with the
-// discriminant clamped at 0 (round-off), or the identity tail.
+// discriminant clamped at 0 (round-off), or the identity tail. The root is
+// the CPU's, 2 a0 / (-a1 - sqrt(disc)) = (-a1 + sqrt(disc)) / (2 a2), taken
+// in the form whose denominator or numerator adds terms of one sign: for
+// a1 < 0 the first cancels (near the top of a bin whose end slope is far
+// above its mean slope), which f32 turns into a division by 0.
 fn inverse(sp: Spline, v: f32) -> f32 {
     let kb = bin_of(sp.ys, v);
     if (kb < 0) { return v; }
@@ -199,8 +203,13 @@ fn inverse(sp: Spline, v: f32) -> f32 {
     let a2 = dy * (s - d0) + e * g;
     let a1 = dy * d0 - e * g;
     let a0 = -s * e;
-    let disc = max(a1 * a1 - 4.0 * a2 * a0, 0.0);
-    let xi = 2.0 * a0 / (-a1 - sqrt(disc));
+    let root = sqrt(max(a1 * a1 - 4.0 * a2 * a0, 0.0));
+    var xi: f32;
+    if (a1 >= 0.0) {
+        xi = 2.0 * a0 / (-a1 - root);
+    } else {
+        xi = (-a1 + root) / (2.0 * a2);
+    }
     return x0 + xi * dx;
 }
 

@@ -33,6 +33,7 @@ pub mod diagnose;
 pub mod eval;
 pub mod explain;
 pub mod flags;
+pub mod flow_backend;
 pub mod gev;
 pub mod list;
 pub mod optimize;

@@ -2,7 +2,11 @@
 //! samples of a trained diagnosis flow q(· | c) (thesis §6.2) at the nominal
 //! label 0_K, the calibrated label c* or a subset's one-hot label e_I, as CSV
 //! with the problem's column names on standard output (or `--out FILE`).
+//! With `--backend gpu` a spline flow's samples come from the GPU kernels
+//! in `f32`, mapping the same base draws.
 
+use crate::cli::common::BackendKind;
+use crate::cli::flow_backend::{self, FlowBackend};
 use crate::diagnose::posterior::draw;
 use crate::error::{Error, Result};
 use crate::flow::ConditionalFlow;
@@ -29,6 +33,10 @@ pub struct PosteriorArgs {
     /// Write the CSV here instead of standard output.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Where to sample: cpu (f64), gpu (a spline flow's f32 kernels, for
+    /// large --count), or auto (a hardware GPU if any, else the CPU).
+    #[arg(long, value_enum, default_value_t = BackendKind::Cpu)]
+    pub backend: BackendKind,
 }
 
 /// The label a `--label` value names, with the chain its samples draw from.
@@ -72,7 +80,16 @@ pub fn run(a: &PosteriorArgs) -> Result<()> {
             label.len()
         )));
     }
-    let u = draw(&flow, &label, a.count, a.sample_seed, chain);
+    let u = match flow_backend::select(a.backend, &flow)? {
+        FlowBackend::Cpu => draw(&flow, &label, a.count, a.sample_seed, chain),
+        #[cfg(feature = "gpu")]
+        FlowBackend::Gpu(engine) => {
+            let gpu = crate::backend::gpu::flow::GpuNsf::new(&engine, flow_backend::spline(&flow)?)?;
+            let z = crate::diagnose::posterior::base_draws(flow.dim(), a.count, a.sample_seed, chain);
+            let (u, _) = gpu.sample(&z, &label)?;
+            u.into_iter().map(f64::from).collect()
+        }
+    };
     let csv = samples_csv(&m.names(), &u);
     match &a.out {
         Some(p) => crate::report::write_atomic(p, csv.as_bytes()),

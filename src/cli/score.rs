@@ -2,7 +2,11 @@
 //! points under a trained diagnosis flow (thesis §6.2),
 //! s(x) = log q(x | c*) − log q(x | 0_K), with both log-densities, as CSV
 //! on standard output (or `--out FILE`). Higher means more anomalous.
+//! With `--backend gpu` a spline flow's log-densities come from the GPU
+//! kernels in `f32` (the score is their difference).
 
+use crate::cli::common::BackendKind;
+use crate::cli::flow_backend::{self, FlowBackend};
 use crate::diagnose::density::scores;
 use crate::diagnose::objective::log_prob_rows;
 use crate::error::{Error, Result};
@@ -25,6 +29,10 @@ pub struct ScoreArgs {
     /// Write the CSV here instead of standard output.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Where to score: cpu (f64), gpu (a spline flow's f32 kernels, for
+    /// large files), or auto (a hardware GPU if any, else the CPU).
+    #[arg(long, value_enum, default_value_t = BackendKind::Cpu)]
+    pub backend: BackendKind,
 }
 
 /// Runs the command.
@@ -59,9 +67,23 @@ pub fn run(a: &ScoreArgs) -> Result<()> {
             dir.display()
         )));
     }
-    let s = scores(&flow, &x, &label);
-    let la = log_prob_rows(&flow, &x, &label);
-    let ln = log_prob_rows(&flow, &x, &vec![0.0; label.len()]);
+    let nominal = vec![0.0; label.len()];
+    let (s, la, ln) = match flow_backend::select(a.backend, &flow)? {
+        FlowBackend::Cpu => (
+            scores(&flow, &x, &label),
+            log_prob_rows(&flow, &x, &label),
+            log_prob_rows(&flow, &x, &nominal),
+        ),
+        #[cfg(feature = "gpu")]
+        FlowBackend::Gpu(engine) => {
+            let gpu = crate::backend::gpu::flow::GpuNsf::new(&engine, flow_backend::spline(&flow)?)?;
+            let wide = |v: Vec<f32>| -> Vec<f64> { v.into_iter().map(f64::from).collect() };
+            let la = wide(gpu.log_prob(&x, &label)?);
+            let ln = wide(gpu.log_prob(&x, &nominal)?);
+            let s = la.iter().zip(&ln).map(|(a, b)| a - b).collect();
+            (s, la, ln)
+        }
+    };
     let mut csv = String::from("score,log_q_anomaly,log_q_nominal\n");
     for i in 0..s.len() {
         csv.push_str(&format!(

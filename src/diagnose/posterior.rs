@@ -6,6 +6,25 @@ use crate::flow::ConditionalFlow;
 use crate::rng::Philox;
 use rayon::prelude::*;
 
+/// The base noise of sample `index`: one row of `out.len()` standard
+/// normals from Philox (seed, chain = `chain`, step = `index`, stream
+/// POSTERIOR).
+fn base_row(seed: u64, chain: u32, index: usize, out: &mut [f64]) {
+    Philox::new(seed, chain, index as u32, super::stream::POSTERIOR).normals(out);
+}
+
+/// The base draws z of [`draw`]'s `count` samples (`count × d`), for a
+/// sampler elsewhere (the GPU) to map through the flow.
+pub fn base_draws(d: usize, count: usize, seed: u64, chain: u32) -> Vec<f64> {
+    let mut z = vec![0.0; count * d];
+    if d > 0 {
+        z.par_chunks_mut(d)
+            .enumerate()
+            .for_each(|(r, row)| base_row(seed, chain, r, row));
+    }
+    z
+}
+
 /// `count` samples of q(· | `label`), base noise from Philox (seed, chain =
 /// `chain`, step = sample, stream POSTERIOR), in chunks.
 pub fn draw(
@@ -23,8 +42,7 @@ pub fn draw(
             let n = chunk.len() / d;
             let mut z = vec![0.0; n * d];
             for r in 0..n {
-                Philox::new(seed, chain, (b * 256 + r) as u32, super::stream::POSTERIOR)
-                    .normals(&mut z[r * d..(r + 1) * d]);
+                base_row(seed, chain, b * 256 + r, &mut z[r * d..(r + 1) * d]);
             }
             let mut lq = vec![0.0; n];
             flow.rsample_and_log_prob(&z, label, chunk, &mut lq);

@@ -327,7 +327,11 @@ impl<'a> GpuNsf<'a> {
         let hid = gpu.storage_zeroed("flow hidden", (4 * rows * self.hl) as u64);
         let ladj = gpu.storage_zeroed("flow ladj", (4 * rows * d) as u64);
         let out = gpu.storage_zeroed("flow out", (4 * rows) as u64);
-        let dummy = gpu.storage_zeroed("flow unused", 16);
+        // Stand-ins for the state (binding 3) and the targets (binding 4)
+        // where an entry reads neither: two, since one buffer may not be
+        // bound read-write and read-only in one dispatch.
+        let dummy = gpu.storage_zeroed("flow unused state", 16);
+        let dummy_y = gpu.storage_zeroed("flow unused targets", 16);
         // (entry, params, x at binding 3, y at binding 4)
         let mut passes: Vec<(usize, FlowParams, &wgpu::Buffer, &wgpu::Buffer)> = Vec::new();
         let base = FlowParams {
@@ -350,8 +354,8 @@ impl<'a> GpuNsf<'a> {
                     block: u(self.blocks[t]),
                     ..p
                 };
-                passes.push((CONDITIONER, at(per_row), &input, &dummy));
-                passes.push((SPLINE_FORWARD, at(per_cell), &input, &dummy));
+                passes.push((CONDITIONER, at(per_row), &input, &dummy_y));
+                passes.push((SPLINE_FORWARD, at(per_cell), &input, &dummy_y));
             }
             passes.push((LOG_NORMAL, per_row, &dummy, &input));
             result = &input;
@@ -383,7 +387,7 @@ impl<'a> GpuNsf<'a> {
             }
             result = src;
         }
-        passes.push((ADD_LADJ, per_row, &dummy, &dummy));
+        passes.push((ADD_LADJ, per_row, &dummy, &dummy_y));
         let mut groups = Vec::with_capacity(passes.len());
         for (entry, params, xb, yb) in passes {
             let pipe = &self.pipes[entry];
