@@ -18,10 +18,17 @@
 //! - `rsample_and_log_prob` + `rsample_vjp`: a reparameterised term (the KL
 //!   balance term, the pathwise ELBO of an inverse problem).
 //!
+//! With `--gpu`, the spline flow's GPU kernels (`backend::gpu::flow`, `f32`)
+//! beside the CPU's `log_prob` and `rsample_and_log_prob`: each call from
+//! host rows to host values (upload, the dispatches, read-back), as
+//! `failmode posterior` and `score --backend gpu` pay it, the weights
+//! uploaded once before; the time to compile the kernels and upload the
+//! weights is printed apart.
+//!
 //! Run: `cargo bench --bench flow -- [--dim 2] [--context 5] [--rows 1000]
-//! [--reps 30] [--threads N] [--cnf 128]`. Figures are medians over `--reps`
-//! repetitions after one warm-up, in milliseconds, wall-clock and process
-//! CPU time.
+//! [--reps 30] [--threads N] [--cnf 128] [--gpu]`. Figures are medians over
+//! `--reps` repetitions after one warm-up, in milliseconds, wall-clock and
+//! process CPU time.
 
 use failmode::flow::cnf::{Cnf, Kernels, Trace};
 use failmode::flow::{ConditionalFlow, Nsf, NsfConfig};
@@ -36,6 +43,8 @@ struct Args {
     threads: usize,
     /// The continuous flow's hidden width (0: the spline flow).
     cnf: usize,
+    /// Time the spline flow's GPU kernels too.
+    gpu: bool,
 }
 
 fn parse() -> Args {
@@ -46,6 +55,7 @@ fn parse() -> Args {
         reps: 30,
         threads: 0,
         cnf: 0,
+        gpu: false,
     };
     let argv: Vec<String> = std::env::args().skip(1).collect();
     let mut i = 0;
@@ -62,6 +72,11 @@ fn parse() -> Args {
             "--reps" => a.reps = val(i),
             "--threads" => a.threads = val(i),
             "--cnf" => a.cnf = val(i),
+            "--gpu" => {
+                a.gpu = true;
+                i += 1;
+                continue;
+            }
             "--bench" => {
                 i += 1;
                 continue;
@@ -121,6 +136,9 @@ fn main() {
     if a.cnf == 0 {
         let flow = Nsf::new(NsfConfig::new(d, k), 0).unwrap();
         measure("nsf", &flow, &a);
+        if a.gpu {
+            measure_gpu(&flow, &a);
+        }
     } else {
         let mut flow = Cnf::new(d, k, a.cnf, 0, 99);
         let (kernels, keep) = (flow.kernels, flow.keep_bytes);
@@ -185,4 +203,40 @@ fn measure(label: &str, flow: &dyn ConditionalFlow, a: &Args) {
     ] {
         println!("  {name:<36} {wall:>9.2} {cpu:>9.2}");
     }
+}
+
+/// Times the spline flow's GPU kernels on the inputs [`measure`] uses.
+#[cfg(feature = "gpu")]
+fn measure_gpu(flow: &Nsf, a: &Args) {
+    use failmode::backend::gpu::GpuEngine;
+    use failmode::backend::gpu::device::Want;
+    use failmode::backend::gpu::flow::GpuNsf;
+    let Some(engine) = GpuEngine::open(Want::Any, false).expect("opening the GPU") else {
+        println!("nsf on the GPU: no adapter");
+        return;
+    };
+    let (d, k, n) = (a.dim, a.context, a.rows);
+    let mut x = vec![0.0; n * d];
+    Philox::new(1, 0, 0, 1).normals(&mut x);
+    let mut c = vec![0.0; k];
+    c[0] = 1.0;
+    let start = Instant::now();
+    let g = GpuNsf::new(&engine, flow).expect("the GPU flow");
+    let setup = start.elapsed().as_secs_f64() * 1e3;
+    let (device, _) = engine.gpu.describe();
+    println!("nsf on the GPU ({device}, f32): kernels and weights {setup:.1} ms");
+    let t_lp = median_ms(a.reps, || {
+        g.log_prob(&x, &c).expect("log_prob");
+    });
+    let t_sample = median_ms(a.reps, || {
+        g.sample(&x, &c).expect("sample");
+    });
+    for (name, (wall, cpu)) in [("log_prob", t_lp), ("rsample_and_log_prob", t_sample)] {
+        println!("  {name:<36} {wall:>9.2} {cpu:>9.2}");
+    }
+}
+
+#[cfg(not(feature = "gpu"))]
+fn measure_gpu(_: &Nsf, _: &Args) {
+    println!("nsf on the GPU: this build has no gpu feature");
 }

@@ -87,6 +87,10 @@ fn the_same_run_twice_writes_the_same_bytes() {
     let bad = failmode(&["posterior", a.to_str().unwrap(), "--label", "subset:9"]);
     assert_eq!(bad.status.code(), Some(2));
     assert!(stderr(&bad).contains("subset:9"));
+    // The continuous flow has no GPU kernels: refused before any work.
+    let gpu = failmode(&["posterior", a.to_str().unwrap(), "--backend", "gpu"]);
+    assert_eq!(gpu.status.code(), Some(2));
+    assert!(stderr(&gpu).contains("--backend gpu"), "{}", stderr(&gpu));
     let data = a.join("points.csv");
     std::fs::write(&data, "x0,x1\n0.5,-0.2\n-0.5,0.3\n").unwrap();
     let s = failmode(&[

@@ -15,9 +15,9 @@
 //! held to 10⁻³·(1 + |log q|), samples to 10⁻³·(1 + |u|) (an inverse
 //! divides the error by the slope, at least ~0.1 for these flows).
 
-mod common;
 #[path = "common/command.rs"]
 mod command;
+mod common;
 
 use failmode::backend::gpu::flow::GpuNsf;
 use failmode::flow::{ConditionalFlow, Nsf, NsfConfig};
@@ -147,6 +147,20 @@ fn samples_match_the_cpus_inverse_and_round_trip() {
 }
 
 #[test]
+fn chunks_do_not_change_the_values() {
+    let Some(engine) = common::gpu() else { return };
+    let f = flow(3, 2, &[16, 16], 3, 7, 2.0);
+    let (x, c) = (points(300, 3, 1), normals(2, 1, 13, 1.0));
+    let whole = GpuNsf::new(engine, &f).unwrap();
+    let parts = GpuNsf::new(engine, &f).unwrap().with_chunk_rows(64);
+    assert_eq!(
+        whole.log_prob(&x, &c).unwrap(),
+        parts.log_prob(&x, &c).unwrap()
+    );
+    assert_eq!(whole.sample(&x, &c).unwrap(), parts.sample(&x, &c).unwrap());
+}
+
+#[test]
 fn extreme_splines_stay_finite() {
     // Parameters ×25: knot slopes near the clip's limits (10⁻⁴ … 10⁴) and
     // bins of very different sizes, where the inverse's discriminant rounds
@@ -217,7 +231,14 @@ fn posterior_and_score_on_the_gpu_match_the_cpu() {
     };
     let post = |backend: &str| {
         failmode_ok(&[
-            "posterior", d, "--label", "subset:1", "--count", "200", "--backend", backend,
+            "posterior",
+            d,
+            "--label",
+            "subset:1",
+            "--count",
+            "200",
+            "--backend",
+            backend,
         ])
     };
     let (pc, pg) = (post("cpu"), post("gpu"));
@@ -254,7 +275,10 @@ fn posterior_and_score_on_the_gpu_match_the_cpu() {
     for (a, b) in sg.iter().zip(&sc) {
         assert!((a[0] - (a[1] - a[2])).abs() < 1e-12);
         for j in 1..3 {
-            assert!((a[j] - b[j]).abs() < TOL * (1.0 + b[j].abs()), "{a:?} {b:?}");
+            assert!(
+                (a[j] - b[j]).abs() < TOL * (1.0 + b[j].abs()),
+                "{a:?} {b:?}"
+            );
         }
     }
     // Bad input is still refused with exit code 2.

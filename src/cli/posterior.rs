@@ -84,8 +84,10 @@ pub fn run(a: &PosteriorArgs) -> Result<()> {
         FlowBackend::Cpu => draw(&flow, &label, a.count, a.sample_seed, chain),
         #[cfg(feature = "gpu")]
         FlowBackend::Gpu(engine) => {
-            let gpu = crate::backend::gpu::flow::GpuNsf::new(&engine, flow_backend::spline(&flow)?)?;
-            let z = crate::diagnose::posterior::base_draws(flow.dim(), a.count, a.sample_seed, chain);
+            let gpu =
+                crate::backend::gpu::flow::GpuNsf::new(&engine, flow_backend::spline(&flow)?)?;
+            let z =
+                crate::diagnose::posterior::base_draws(flow.dim(), a.count, a.sample_seed, chain);
             let (u, _) = gpu.sample(&z, &label)?;
             u.into_iter().map(f64::from).collect()
         }

@@ -76,7 +76,8 @@ pub fn run(a: &ScoreArgs) -> Result<()> {
         ),
         #[cfg(feature = "gpu")]
         FlowBackend::Gpu(engine) => {
-            let gpu = crate::backend::gpu::flow::GpuNsf::new(&engine, flow_backend::spline(&flow)?)?;
+            let gpu =
+                crate::backend::gpu::flow::GpuNsf::new(&engine, flow_backend::spline(&flow)?)?;
             let wide = |v: Vec<f32>| -> Vec<f64> { v.into_iter().map(f64::from).collect() };
             let la = wide(gpu.log_prob(&x, &label)?);
             let ln = wide(gpu.log_prob(&x, &nominal)?);

@@ -23,9 +23,10 @@ use std::sync::Arc;
 /// The kernels' source (after the generated prelude).
 pub const FLOW: &str = include_str!("../../../shaders/flow.wgsl");
 
-/// The most rows one chunk holds (bounds the hidden-layer buffer, rows ×
-/// the last hidden width).
-pub const CHUNK_ROWS: usize = 1 << 16;
+/// The most rows one chunk holds (2¹⁸: enough invocations to fill a large
+/// GPU), fewer where the hidden-layer buffer (rows × the last hidden
+/// width) would pass the adapter's limit per storage buffer.
+pub const CHUNK_ROWS: usize = 1 << 18;
 
 /// Invocations per workgroup.
 const WG: u32 = 64;
@@ -79,6 +80,8 @@ pub struct GpuNsf<'a> {
     /// φ in `f32` on the device.
     weights: wgpu::Buffer,
     pipes: Vec<Arc<wgpu::ComputePipeline>>,
+    /// Rows per chunk asked for ([`GpuNsf::with_chunk_rows`]).
+    chunk: usize,
 }
 
 /// The parameter offsets of a conditioner's layer `l` within its block,
@@ -111,7 +114,8 @@ fn prelude(d: usize, bins: usize, bound: f64, slope: f64, widths: &[usize]) -> S
         let (src, dst) = if in_a { ("a", "b") } else { ("b", "a") };
         deep.push_str(&format!(
             "    dense_relu({src}, {dst}, {}u, {}u, block + {wo}u, block + {bo}u);\n",
-            widths[l], widths[l + 1]
+            widths[l],
+            widths[l + 1]
         ));
         in_a = !in_a;
     }
@@ -237,6 +241,7 @@ impl<'a> GpuNsf<'a> {
             params,
             weights,
             pipes,
+            chunk: CHUNK_ROWS,
         })
     }
 
@@ -256,6 +261,20 @@ impl<'a> GpuNsf<'a> {
             }
         }
         out
+    }
+
+    /// The same kernels with at most `rows` rows per chunk (at least 1):
+    /// every point is computed on its own, so the values do not depend on
+    /// it.
+    pub fn with_chunk_rows(mut self, rows: usize) -> Self {
+        self.chunk = rows.clamp(1, CHUNK_ROWS);
+        self
+    }
+
+    /// Rows per chunk on this adapter.
+    fn chunk_rows(&self) -> usize {
+        let limit = self.engine.gpu.limits.max_storage_buffer_binding_size as usize;
+        (limit / (4 * self.hl.max(self.d))).clamp(1, self.chunk)
     }
 
     fn check(&self, rows: &[f64], c: &[f64], what: &str) -> Result<usize> {
@@ -279,10 +298,14 @@ impl<'a> GpuNsf<'a> {
     /// log q(x_n | c) of every row of `x` (`n × D`, row-major).
     pub fn log_prob(&self, x: &[f64], c: &[f64]) -> Result<Vec<f32>> {
         let n = self.check(x, c, "x")?;
-        let bias = self.engine.gpu.storage("flow folded bias", &self.folded_bias(c));
+        let bias = self
+            .engine
+            .gpu
+            .storage("flow folded bias", &self.folded_bias(c));
         let mut out = Vec::with_capacity(n);
-        for start in (0..n).step_by(CHUNK_ROWS) {
-            let rows = (n - start).min(CHUNK_ROWS);
+        let chunk = self.chunk_rows();
+        for start in (0..n).step_by(chunk) {
+            let rows = (n - start).min(chunk);
             let xs = &x[start * self.d..(start + rows) * self.d];
             out.extend(self.chunk(xs, rows, &bias, false)?.1);
         }
@@ -293,11 +316,15 @@ impl<'a> GpuNsf<'a> {
     /// log q(u_n | c): (u row-major, log q).
     pub fn sample(&self, z: &[f64], c: &[f64]) -> Result<(Vec<f32>, Vec<f32>)> {
         let n = self.check(z, c, "z")?;
-        let bias = self.engine.gpu.storage("flow folded bias", &self.folded_bias(c));
+        let bias = self
+            .engine
+            .gpu
+            .storage("flow folded bias", &self.folded_bias(c));
         let mut u = Vec::with_capacity(n * self.d);
         let mut lq = Vec::with_capacity(n);
-        for start in (0..n).step_by(CHUNK_ROWS) {
-            let rows = (n - start).min(CHUNK_ROWS);
+        let chunk = self.chunk_rows();
+        for start in (0..n).step_by(chunk) {
+            let rows = (n - start).min(chunk);
             let zs = &z[start * self.d..(start + rows) * self.d];
             let (uc, lc) = self.chunk(zs, rows, &bias, true)?;
             u.extend(uc);
