@@ -13,7 +13,7 @@ pub enum FlowBackend {
     Cpu,
     /// A GPU, in `f32`.
     #[cfg(feature = "gpu")]
-    Gpu(crate::backend::gpu::GpuEngine),
+    Gpu(Box<crate::backend::gpu::GpuEngine>),
 }
 
 /// The backend `kind` names for `flow`: `cpu` the CPU; `gpu` any adapter
@@ -29,7 +29,9 @@ pub fn select(kind: BackendKind, flow: &AnyFlow) -> Result<FlowBackend> {
              continuous one (cnf): use --backend cpu",
         )),
         #[cfg(feature = "gpu")]
-        BackendKind::Gpu => Ok(FlowBackend::Gpu(crate::backend::gpu::GpuEngine::require()?)),
+        BackendKind::Gpu => Ok(FlowBackend::Gpu(Box::new(
+            crate::backend::gpu::GpuEngine::require()?,
+        ))),
         #[cfg(not(feature = "gpu"))]
         BackendKind::Gpu => Err(Error::input(
             "--backend gpu: this failmode was built without the gpu feature",
@@ -37,7 +39,8 @@ pub fn select(kind: BackendKind, flow: &AnyFlow) -> Result<FlowBackend> {
         #[cfg(feature = "gpu")]
         BackendKind::Auto if nsf && crate::backend::may_have_hardware_gpu() => {
             use crate::backend::gpu::{GpuEngine, device::Want};
-            Ok(GpuEngine::open(Want::Hardware, false)?.map_or(FlowBackend::Cpu, FlowBackend::Gpu))
+            Ok(GpuEngine::open(Want::Hardware, false)?
+                .map_or(FlowBackend::Cpu, |g| FlowBackend::Gpu(Box::new(g))))
         }
         BackendKind::Auto => Ok(FlowBackend::Cpu),
     }

@@ -350,7 +350,8 @@ impl<'a> GpuNsf<'a> {
         let (g_rows, s_rows) = grid(rows, WG, most)?;
         let (g_cells, s_cells) = grid(rows * d, WG, most)?;
         let input = gpu.storage("flow rows", &v32);
-        let other = gpu.storage_zeroed("flow state", (4 * rows * d) as u64);
+        let other_len = if inverse { 4 * rows * d } else { 16 };
+        let other = gpu.storage_zeroed("flow state", other_len as u64);
         let hid = gpu.storage_zeroed("flow hidden", (4 * rows * self.hl) as u64);
         let ladj = gpu.storage_zeroed("flow ladj", (4 * rows * d) as u64);
         let out = gpu.storage_zeroed("flow out", (4 * rows) as u64);
@@ -373,8 +374,7 @@ impl<'a> GpuNsf<'a> {
             stride: s_cells,
             ..base
         };
-        let result: &wgpu::Buffer;
-        if !inverse {
+        let result = if !inverse {
             for t in 0..self.transforms {
                 let at = |p: FlowParams| FlowParams {
                     t: u(t),
@@ -385,7 +385,7 @@ impl<'a> GpuNsf<'a> {
                 passes.push((SPLINE_FORWARD, at(per_cell), &input, &dummy_y));
             }
             passes.push((LOG_NORMAL, per_row, &dummy, &input));
-            result = &input;
+            &input
         } else {
             passes.push((LOG_NORMAL, per_row, &dummy, &input));
             // Stage t + 1 is in `src`; stage t is built in `dst`.
@@ -412,8 +412,8 @@ impl<'a> GpuNsf<'a> {
                 }
                 std::mem::swap(&mut src, &mut dst);
             }
-            result = src;
-        }
+            src
+        };
         passes.push((ADD_LADJ, per_row, &dummy, &dummy_y));
         let mut groups = Vec::with_capacity(passes.len());
         for (entry, params, xb, yb) in passes {
