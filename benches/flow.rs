@@ -25,8 +25,11 @@
 //! uploaded once before; the time to compile the kernels and upload the
 //! weights is printed apart.
 //!
+//! `--values` skips the two timings with vector–Jacobian products (at 10⁵
+//! rows and D ≈ 20 they take minutes).
+//!
 //! Run: `cargo bench --bench flow -- [--dim 2] [--context 5] [--rows 1000]
-//! [--reps 30] [--threads N] [--cnf 128] [--gpu]`. Figures are medians over
+//! [--reps 30] [--threads N] [--cnf 128] [--gpu] [--values]`. Figures are medians over
 //! `--reps` repetitions after one warm-up, in milliseconds, wall-clock and
 //! process CPU time.
 
@@ -45,6 +48,8 @@ struct Args {
     cnf: usize,
     /// Time the spline flow's GPU kernels too.
     gpu: bool,
+    /// Time the values only (no vector–Jacobian products).
+    values: bool,
 }
 
 fn parse() -> Args {
@@ -56,6 +61,7 @@ fn parse() -> Args {
         threads: 0,
         cnf: 0,
         gpu: false,
+        values: false,
     };
     let argv: Vec<String> = std::env::args().skip(1).collect();
     let mut i = 0;
@@ -72,8 +78,12 @@ fn parse() -> Args {
             "--reps" => a.reps = val(i),
             "--threads" => a.threads = val(i),
             "--cnf" => a.cnf = val(i),
-            "--gpu" => {
-                a.gpu = true;
+            "--gpu" | "--values" => {
+                if argv[i] == "--gpu" {
+                    a.gpu = true;
+                } else {
+                    a.values = true;
+                }
                 i += 1;
                 continue;
             }
@@ -177,23 +187,32 @@ fn measure(label: &str, flow: &dyn ConditionalFlow, a: &Args) {
     let np = flow.params().len();
     let mut lp = vec![0.0; n];
     let t_lp = median_ms(a.reps, || flow.log_prob(&x, &c, &mut lp));
-    let t_lp_vjp = median_ms(a.reps, || {
-        let mut dp = vec![0.0; np];
-        let mut dc = vec![0.0; k];
-        flow.log_prob_and_vjp(&x, &c, &w, &mut lp, &mut dp, None, Some(&mut dc));
-    });
+    let skip = (f64::NAN, f64::NAN);
+    let t_lp_vjp = if a.values {
+        skip
+    } else {
+        median_ms(a.reps, || {
+            let mut dp = vec![0.0; np];
+            let mut dc = vec![0.0; k];
+            flow.log_prob_and_vjp(&x, &c, &w, &mut lp, &mut dp, None, Some(&mut dc));
+        })
+    };
     let mut u = vec![0.0; n * d];
     let mut lq = vec![0.0; n];
     let ub = vec![0.0; n * d];
     let t_sample = median_ms(a.reps, || {
         flow.rsample_and_log_prob(&x, &c, &mut u, &mut lq)
     });
-    let t_rs = median_ms(a.reps, || {
-        flow.rsample_and_log_prob(&x, &c, &mut u, &mut lq);
-        let mut dp = vec![0.0; np];
-        let mut dc = vec![0.0; k];
-        flow.rsample_vjp(&x, &c, &ub, &w, &mut dp, Some(&mut dc));
-    });
+    let t_rs = if a.values {
+        skip
+    } else {
+        median_ms(a.reps, || {
+            flow.rsample_and_log_prob(&x, &c, &mut u, &mut lq);
+            let mut dp = vec![0.0; np];
+            let mut dc = vec![0.0; k];
+            flow.rsample_vjp(&x, &c, &ub, &w, &mut dp, Some(&mut dc));
+        })
+    };
     println!("{label}: params={np}");
     for (name, (wall, cpu)) in [
         ("log_prob", t_lp),
@@ -201,7 +220,9 @@ fn measure(label: &str, flow: &dyn ConditionalFlow, a: &Args) {
         ("rsample_and_log_prob", t_sample),
         ("rsample_and_log_prob + rsample_vjp", t_rs),
     ] {
-        println!("  {name:<36} {wall:>9.2} {cpu:>9.2}");
+        if !wall.is_nan() {
+            println!("  {name:<36} {wall:>9.2} {cpu:>9.2}");
+        }
     }
 }
 
