@@ -39,8 +39,14 @@ pub fn select(kind: BackendKind, flow: &AnyFlow) -> Result<FlowBackend> {
         #[cfg(feature = "gpu")]
         BackendKind::Auto if nsf && crate::backend::may_have_hardware_gpu() => {
             use crate::backend::gpu::{GpuEngine, device::Want};
-            Ok(GpuEngine::open(Want::Hardware, false)?
-                .map_or(FlowBackend::Cpu, |g| FlowBackend::Gpu(Box::new(g))))
+            Ok(match GpuEngine::open(Want::Hardware, false)? {
+                Some(g) => {
+                    let (device, driver) = g.gpu.describe();
+                    eprintln!("backend auto: using GPU {device} ({driver}, f32)");
+                    FlowBackend::Gpu(Box::new(g))
+                }
+                None => FlowBackend::Cpu,
+            })
         }
         BackendKind::Auto => Ok(FlowBackend::Cpu),
     }
