@@ -3,9 +3,8 @@
 //! output side (n − 1)·s + k + p_out, the last p_out rows and columns
 //! holding b only; θ block `W[c_out][c_in][k][k]` then `b[c_out]`.
 
-use super::conv::{bias_grad, fill_bias};
-use super::kernel::{Geometry, correlate, gather, scatter};
-use super::{Float, Layer};
+use super::conv::{Planes, layer_by_planes};
+use super::kernel::Geometry;
 
 /// A 2-D transposed convolution layer.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -64,49 +63,14 @@ impl ConvTranspose2d {
     }
 }
 
-impl Layer for ConvTranspose2d {
-    fn jvp<T: Float>(&self, p: &[T], pdot: &[T], x: &[T], xdot: &[T], _y: &[T], ydot: &mut [T]) {
-        let nw = self.weight_len();
-        let g = self.geometry();
-        let [h, wd] = self.m();
-        fill_bias(&pdot[nw..self.param_len()], h * wd, ydot);
-        scatter(&g, &p[..nw], xdot, ydot);
-        scatter(&g, &pdot[..nw], x, ydot);
-    }
-    fn input_len(&self) -> usize {
-        self.c_in * self.n[0] * self.n[1]
-    }
-    fn output_len(&self) -> usize {
-        let [h, w] = self.m();
-        self.c_out * h * w
-    }
-    fn param_len(&self) -> usize {
-        self.weight_len() + self.c_out
-    }
-    fn macs(&self) -> usize {
-        self.geometry().macs()
-    }
-    fn forward<T: Float>(&self, p: &[T], x: &[T], y: &mut [T]) {
-        let (w, b) = p[..self.param_len()].split_at(self.weight_len());
-        let [h, wd] = self.m();
-        fill_bias(b, h * wd, y);
-        scatter(&self.geometry(), w, x, y);
-    }
-    fn vjp<T: Float>(
-        &self,
-        p: &[T],
-        x: &[T],
-        _y: &[T],
-        ybar: &[T],
-        xbar: &mut [T],
-        pbar: &mut [T],
-    ) {
-        let nw = self.weight_len();
-        let g = self.geometry();
-        gather(&g, &p[..nw], ybar, xbar);
-        let (wbar, bbar) = pbar[..self.param_len()].split_at_mut(nw);
-        correlate(&g, x, ybar, wbar);
-        let [h, wd] = self.m();
-        bias_grad(ybar, h * wd, bbar);
+impl ConvTranspose2d {
+    /// The layer as [`Planes`]: the output is the big plane.
+    pub(crate) fn planes(&self) -> Planes {
+        Planes {
+            g: self.geometry(),
+            up: true,
+        }
     }
 }
+
+layer_by_planes!(ConvTranspose2d);
