@@ -2,6 +2,7 @@
 //! CDF of the fresh block maxima against the GEV at the posterior medians and
 //! at the lower and upper confidence levels, with the bound when there is one.
 
+use super::chart::{bound_line, cdf_chart, key, legend};
 use crate::algo::certify::Certificate;
 use crate::algo::certify::summary::{Bound, fmt_pct};
 use crate::error::{Error, Result};
@@ -41,19 +42,7 @@ pub fn cdf_svg(c: &Certificate) -> Result<String> {
             c.what(),
             c.plan.block_size
         );
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 20))
-            .margin(12)
-            .x_label_area_size(44)
-            .y_label_area_size(56)
-            .build_cartesian_2d(x0..x1, 0.0..1.0)
-            .map_err(|x| e(&x))?;
-        chart
-            .configure_mesh()
-            .x_desc("z")
-            .y_desc("P(max ≤ z)")
-            .draw()
-            .map_err(|x| e(&x))?;
+        let mut chart = cdf_chart(&root, title, 20, x0, x1).map_err(|x| e(&x))?;
         let grid = super::chart::grid(x0, x1, 400);
         let (hi, lo) = (fmt_pct(100.0 * s.level), fmt_pct(100.0 * (1.0 - s.level)));
         let curves = [
@@ -69,9 +58,7 @@ pub fn cdf_svg(c: &Certificate) -> Result<String> {
                 ))
                 .map_err(|x| e(&x))?
                 .label(label)
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
-                });
+                .legend(key(colour.stroke_width(2), 20));
         }
         // The empirical CDF as a step line.
         let steps = super::chart::ecdf_steps(&fresh, x0, x1);
@@ -80,9 +67,7 @@ pub fn cdf_svg(c: &Certificate) -> Result<String> {
             .draw_series(LineSeries::new(steps, green.stroke_width(1)))
             .map_err(|x| e(&x))?
             .label(format!("empirical, {} fresh maxima", fresh.len()))
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], green.stroke_width(1))
-            });
+            .legend(key(green.stroke_width(1), 20));
         if let Bound::UpperEnd(b) = s.bound {
             if b > x1 {
                 // Off the plot: say where it is.
@@ -93,30 +78,19 @@ pub fn cdf_svg(c: &Certificate) -> Result<String> {
                         "bound mu - sigma/xi at {hi}% levels = {} (off the plot)",
                         crate::algo::certify::summary::num(b)
                     ))
-                    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], WHITE));
+                    .legend(key(WHITE.into(), 20));
             } else {
                 let grey = RGBColor(120, 120, 120);
-                chart
-                    .draw_series(DashedLineSeries::new(
-                        vec![(b, 0.0), (b, 1.0)],
-                        6,
-                        4,
-                        grey.stroke_width(1),
-                    ))
-                    .map_err(|x| e(&x))?
-                    .label(format!("bound mu - sigma/xi at {hi}% levels"))
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 20, y)], grey.stroke_width(1))
-                    });
+                bound_line(
+                    &mut chart,
+                    b,
+                    grey.stroke_width(1),
+                    format!("bound mu - sigma/xi at {hi}% levels"),
+                )
+                .map_err(|x| e(&x))?;
             }
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|x| e(&x))?;
+        legend(&mut chart, SeriesLabelPosition::LowerRight, 0.85).map_err(|x| e(&x))?;
         root.present().map_err(|x| e(&x))?;
     }
     Ok(out)

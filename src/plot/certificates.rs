@@ -4,7 +4,7 @@
 //! level (thick), in one colour, with its bound as a dashed line when it has
 //! one on the plot.
 
-use super::chart::colour;
+use super::chart::{bound_line, cdf_chart, colour, key, legend};
 use crate::algo::certify::summary::{Bound, fmt_pct};
 use crate::algo::compare::certificates::Certified;
 use crate::error::{Error, Result};
@@ -54,19 +54,7 @@ pub fn overlay_svg(system: &str, cs: &[Certified]) -> Result<String> {
             first.certificate.what(),
             first.certificate.plan.block_size
         );
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 18))
-            .margin(12)
-            .x_label_area_size(44)
-            .y_label_area_size(56)
-            .build_cartesian_2d(x0..x1, 0.0..1.0)
-            .map_err(|x| e(&x))?;
-        chart
-            .configure_mesh()
-            .x_desc("z")
-            .y_desc("P(max ≤ z)")
-            .draw()
-            .map_err(|x| e(&x))?;
+        let mut chart = cdf_chart(&root, title, 18, x0, x1).map_err(|x| e(&x))?;
         let grid = super::chart::grid(x0, x1, 400);
         for (k, c) in cs.iter().enumerate() {
             let col = colour(k);
@@ -79,9 +67,7 @@ pub fn overlay_svg(system: &str, cs: &[Certified]) -> Result<String> {
                 ))
                 .map_err(|x| e(&x))?
                 .label(format!("{}: GEV at {level}% levels", c.label))
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(3))
-                });
+                .legend(key(col.stroke_width(3), 20));
             let mut fresh = c.certificate.check.values.clone();
             fresh.sort_by(f64::total_cmp);
             let steps = super::chart::ecdf_steps(&fresh, x0, x1);
@@ -93,37 +79,19 @@ pub fn overlay_svg(system: &str, cs: &[Certified]) -> Result<String> {
                     c.label,
                     fresh.len()
                 ))
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(1))
-                });
+                .legend(key(col.stroke_width(1), 20));
             if let Bound::UpperEnd(b) = s.bound {
                 if b.is_finite() && b <= x1 {
-                    chart
-                        .draw_series(DashedLineSeries::new(
-                            vec![(b, 0.0), (b, 1.0)],
-                            6,
-                            4,
-                            col.stroke_width(1),
-                        ))
-                        .map_err(|x| e(&x))?
-                        .label(format!(
-                            "{}: bound {}",
-                            c.label,
-                            crate::algo::certify::summary::num(b)
-                        ))
-                        .legend(move |(x, y)| {
-                            PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(1))
-                        });
+                    let label = format!(
+                        "{}: bound {}",
+                        c.label,
+                        crate::algo::certify::summary::num(b)
+                    );
+                    bound_line(&mut chart, b, col.stroke_width(1), label).map_err(|x| e(&x))?;
                 }
             }
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|x| e(&x))?;
+        legend(&mut chart, SeriesLabelPosition::LowerRight, 0.85).map_err(|x| e(&x))?;
         root.present().map_err(|x| e(&x))?;
     }
     Ok(out)

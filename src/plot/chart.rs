@@ -1,7 +1,17 @@
 //! Shared pieces of the pictures: a colour palette that stays readable when
-//! printed in grey, and sizes.
+//! printed in grey, sizes, and the chart parts several pictures draw alike
+//! (the legend box, a CDF panel and a bound's dashed line).
 
+use plotters::coord::types::RangedCoordf64;
+use plotters::prelude::*;
 use plotters::style::RGBColor;
+
+/// A chart with linear x and y axes.
+pub type Chart<'a, 'b> =
+    ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// What a drawing call on an SVG chart fails with.
+pub type DrawResult<T> = std::result::Result<T, DrawingAreaErrorKind<std::io::Error>>;
 
 /// Eight distinguishable colours (Okabe–Ito, with black for the eighth).
 pub const PALETTE: [RGBColor; 8] = [
@@ -49,4 +59,66 @@ pub fn grid(x0: f64, x1: f64, n: usize) -> Vec<f64> {
     (0..=n)
         .map(|i| x0 + (x1 - x0) * i as f64 / n as f64)
         .collect()
+}
+
+/// The legend of a chart's labelled series: a box at `position` with a
+/// black border, over white at opacity `opacity`.
+pub fn legend<'a, 'b: 'a>(
+    chart: &mut Chart<'a, 'b>,
+    position: SeriesLabelPosition,
+    opacity: f64,
+) -> DrawResult<()> {
+    chart
+        .configure_series_labels()
+        .position(position)
+        .background_style(WHITE.mix(opacity))
+        .border_style(BLACK)
+        .draw()
+}
+
+/// A legend key: a horizontal line `len` px long in `style`.
+pub fn key(
+    style: ShapeStyle,
+    len: i32,
+) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)> + 'static {
+    move |(x, y)| PathElement::new(vec![(x, y), (x + len, y)], style)
+}
+
+/// The panel of a CDF plot of block maxima on `root`: `title` in a
+/// `font`-px caption, z from `x0` to `x1` across, P(max ≤ z) from 0 to 1
+/// up.
+pub fn cdf_chart<'a, 'b: 'a>(
+    root: &'a DrawingArea<SVGBackend<'b>, plotters::coord::Shift>,
+    title: String,
+    font: i32,
+    x0: f64,
+    x1: f64,
+) -> DrawResult<Chart<'a, 'b>> {
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, ("sans-serif", font))
+        .margin(12)
+        .x_label_area_size(44)
+        .y_label_area_size(56)
+        .build_cartesian_2d(x0..x1, 0.0..1.0)?;
+    chart
+        .configure_mesh()
+        .x_desc("z")
+        .y_desc("P(max ≤ z)")
+        .draw()?;
+    Ok(chart)
+}
+
+/// A bound z = `b` on a CDF panel: a dashed vertical line across it in
+/// `style`, labelled `label`.
+pub fn bound_line<'a, 'b: 'a>(
+    chart: &mut Chart<'a, 'b>,
+    b: f64,
+    style: ShapeStyle,
+    label: String,
+) -> DrawResult<()> {
+    chart
+        .draw_series(DashedLineSeries::new(vec![(b, 0.0), (b, 1.0)], 6, 4, style))?
+        .label(label)
+        .legend(key(style, 20));
+    Ok(())
 }
