@@ -1,6 +1,7 @@
 //! Shared pieces of the pictures: a colour palette that stays readable when
 //! printed in grey, sizes, and the chart parts several pictures draw alike
-//! (the legend box, a CDF panel and a bound's dashed line).
+//! (the legend box, a mean ± sd curve, a CDF panel and a bound's dashed
+//! line).
 
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
@@ -82,6 +83,35 @@ pub fn key(
     len: i32,
 ) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)> + 'static {
     move |(x, y)| PathElement::new(vec![(x, y), (x + len, y)], style)
+}
+
+/// A curve of (x, mean, sd) points: a faint band from mean − sd to mean + sd
+/// (a non-finite sd counts as 0) and the mean as a line labelled `label`
+/// with a `key_len` px key, both in `col`; `tf` maps every y (a log axis);
+/// points whose mean is not finite are left out.
+pub fn mean_sd_curve<'a, 'b: 'a>(
+    chart: &mut Chart<'a, 'b>,
+    points: &[(f64, f64, f64)],
+    col: RGBColor,
+    label: impl Into<String>,
+    key_len: i32,
+    tf: impl Fn(f64) -> f64,
+) -> DrawResult<()> {
+    let pts: Vec<(f64, f64, f64)> = points.iter().copied().filter(|q| q.1.is_finite()).collect();
+    let sd = |s: f64| if s.is_finite() { s } else { 0.0 };
+    if pts.len() > 1 {
+        let mut band: Vec<(f64, f64)> = pts.iter().map(|&(x, m, s)| (x, tf(m + sd(s)))).collect();
+        band.extend(pts.iter().rev().map(|&(x, m, s)| (x, tf(m - sd(s)))));
+        chart.draw_series(std::iter::once(Polygon::new(band, col.mix(0.08))))?;
+    }
+    chart
+        .draw_series(LineSeries::new(
+            pts.iter().map(|&(x, m, _)| (x, tf(m))),
+            col.stroke_width(2),
+        ))?
+        .label(label)
+        .legend(key(col.stroke_width(2), key_len));
+    Ok(())
 }
 
 /// The panel of a CDF plot of block maxima on `root`: `title` in a

@@ -10,7 +10,7 @@
 //! written by hand as SVG rectangles (a log axis with bars needs no chart
 //! library), Fig. 5.8 with `plotters` on a grid of drawing areas.
 
-use super::chart::{CONTEXT, colour};
+use super::chart::{CONTEXT, colour, legend, mean_sd_curve};
 use super::draw_err;
 use crate::config::Algo;
 use crate::error::Result;
@@ -303,36 +303,10 @@ pub fn convergence_grid_svg(title: &str, y_label: &str, panels: &[SystemCurves])
                 .draw()
                 .map_err(draw_err)?;
             for (a, pts) in &p.curves {
-                let col = method_colour(*a);
-                let pts: Vec<(f64, f64, f64)> =
-                    pts.iter().copied().filter(|q| q.1.is_finite()).collect();
-                let sd = |q: &(f64, f64, f64)| if q.2.is_finite() { q.2 } else { 0.0 };
-                if pts.len() > 1 {
-                    let mut band: Vec<(f64, f64)> =
-                        pts.iter().map(|q| (q.0, q.1 + sd(q))).collect();
-                    band.extend(pts.iter().rev().map(|q| (q.0, q.1 - sd(q))));
-                    chart
-                        .draw_series(std::iter::once(Polygon::new(band, col.mix(0.08))))
-                        .map_err(draw_err)?;
-                }
-                chart
-                    .draw_series(LineSeries::new(
-                        pts.iter().map(|q| (q.0, q.1)),
-                        col.stroke_width(2),
-                    ))
-                    .map_err(draw_err)?
-                    .label(a.name())
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2))
-                    });
+                mean_sd_curve(&mut chart, pts, method_colour(*a), a.name(), 18, |y| y)
+                    .map_err(draw_err)?;
             }
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .position(SeriesLabelPosition::UpperRight)
-                .draw()
-                .map_err(draw_err)?;
+            legend(&mut chart, SeriesLabelPosition::UpperRight, 0.8).map_err(draw_err)?;
         }
         root.present().map_err(draw_err)?;
     }

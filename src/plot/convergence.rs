@@ -1,7 +1,7 @@
 //! Convergence curves (the thesis's Fig. 5.8): a test-set statistic per round for each
 //! method, the mean over seeds with a band of ± one standard deviation.
 
-use super::chart::{SIZE, colour};
+use super::chart::{SIZE, colour, key, legend, mean_sd_curve};
 use super::draw_err;
 use crate::algo::compare::{self, Job};
 use crate::config::{Algo, Hyper};
@@ -91,48 +91,13 @@ pub fn svg(
                 ))
                 .map_err(draw_err)?
                 .label(m.label.clone())
-                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+                .legend(key(BLACK.into(), 20));
         }
         for (k, c) in curves.iter().enumerate() {
             let col = colour(k);
-            let pts: Vec<(f64, f64, f64)> = c
-                .points
-                .iter()
-                .copied()
-                .filter(|p| p.1.is_finite())
-                .collect();
-            if pts.len() > 1 {
-                let mut band: Vec<(f64, f64)> = pts
-                    .iter()
-                    .map(|&(x, m, s)| (x, tf(m + if s.is_finite() { s } else { 0.0 })))
-                    .collect();
-                band.extend(
-                    pts.iter()
-                        .rev()
-                        .map(|&(x, m, s)| (x, tf(m - if s.is_finite() { s } else { 0.0 }))),
-                );
-                chart
-                    .draw_series(std::iter::once(Polygon::new(band, col.mix(0.08))))
-                    .map_err(draw_err)?;
-            }
-            chart
-                .draw_series(LineSeries::new(
-                    pts.iter().map(|&(x, m, _)| (x, tf(m))),
-                    col.stroke_width(2),
-                ))
-                .map_err(draw_err)?
-                .label(c.label.clone())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2))
-                });
+            mean_sd_curve(&mut chart, &c.points, col, c.label.clone(), 20, tf).map_err(draw_err)?;
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(draw_err)?;
+        legend(&mut chart, SeriesLabelPosition::UpperRight, 0.8).map_err(draw_err)?;
         root.present().map_err(draw_err)?;
     }
     Ok(out)

@@ -13,7 +13,7 @@
 //! is a dashed line. With all costs positive and spanning more than two
 //! decades the axis is log10.
 
-use super::chart::{FAILURE, SIZE, colour};
+use super::chart::{FAILURE, SIZE, colour, legend};
 use super::draw_err;
 use crate::algo::compare::stress::Overconfidence;
 use crate::error::Result;
@@ -208,13 +208,7 @@ pub fn svg(title: &str, columns: &[Column], threshold: f64) -> Result<String> {
             .legend(|(x, y)| {
                 Rectangle::new([(x, y - 5), (x + 20, y + 5)], colour(0).mix(0.25).filled())
             });
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(draw_err)?;
+        legend(&mut chart, SeriesLabelPosition::UpperRight, 0.85).map_err(draw_err)?;
         root.present().map_err(draw_err)?;
     }
     Ok(out)
