@@ -155,6 +155,15 @@ impl<'a> Table<'a> {
         })
     }
 
+    /// A cell reader for each row, in file order.
+    fn each_row(&self) -> impl Iterator<Item = Cells<'_, 'a>> {
+        self.rows.iter().map(move |(line, cells)| Cells {
+            table: self,
+            line: *line,
+            cells,
+        })
+    }
+
     fn column(&self, name: &str) -> Result<usize> {
         self.columns.iter().position(|c| *c == name).ok_or_else(|| {
             Error::input(format!("{}:1: no column `{name}` in the header", self.file))
@@ -209,6 +218,19 @@ impl<'a> Cells<'_, 'a> {
                 self.table
                     .bad(self.line, c.1, v, "expected a finite number")
             })
+    }
+    /// An hourly `precip` (inches), refused when negative.
+    fn precip(&self, c: (usize, &str)) -> Result<f64> {
+        let p = self.float(c)?;
+        if p < 0.0 {
+            return Err(self.table.bad(
+                self.line,
+                "precip",
+                self.cells[c.0],
+                "expected a precipitation ≥ 0",
+            ));
+        }
+        Ok(p)
     }
     fn date(&self, c: (usize, &str)) -> Result<Date> {
         let v = self.cells[c.0];
@@ -315,15 +337,10 @@ pub fn read_airports(file: &str, text: &str) -> Result<HashMap<String, AirportRe
         (t.column("dst")?, "dst"),
     );
     let mut out = HashMap::new();
-    for (line, cells) in &t.rows {
-        let c = Cells {
-            table: &t,
-            line: *line,
-            cells,
-        };
+    for c in t.each_row() {
         let rec = AirportRecord {
             tz: c.float(tz)?,
-            dst: cells[dst.0].to_string(),
+            dst: c.cells[dst.0].to_string(),
         };
         out.insert(c.text(faa)?.to_string(), rec);
     }
@@ -339,21 +356,8 @@ pub fn read_daily_precipitation(file: &str, text: &str) -> Result<HashMap<(Strin
         (t.column("precip")?, "precip"),
     );
     let mut out: HashMap<(String, Date), f64> = HashMap::new();
-    for (line, cells) in &t.rows {
-        let c = Cells {
-            table: &t,
-            line: *line,
-            cells,
-        };
-        let p = c.float(precip)?;
-        if p < 0.0 {
-            return Err(t.bad(
-                *line,
-                "precip",
-                cells[precip.0],
-                "expected a precipitation ≥ 0",
-            ));
-        }
+    for c in t.each_row() {
+        let p = c.precip(precip)?;
         *out.entry((c.text(origin)?.to_string(), c.date(date)?))
             .or_default() += p;
     }
@@ -386,22 +390,9 @@ pub fn read_daily_weather(file: &str, text: &str) -> Result<HashMap<(String, Dat
     let (origin, date, precip) = (col("origin")?, col("date")?, col("precip")?);
     let (wind, gust, visib) = (col("wind_speed")?, col("wind_gust")?, col("visib")?);
     let mut out: HashMap<(String, Date), DayWeather> = HashMap::new();
-    for (line, cells) in &t.rows {
-        let c = Cells {
-            table: &t,
-            line: *line,
-            cells,
-        };
-        let p = c.float(precip)?;
-        if p < 0.0 {
-            return Err(t.bad(
-                *line,
-                "precip",
-                cells[precip.0],
-                "expected a precipitation ≥ 0",
-            ));
-        }
-        let g = if cells[gust.0].is_empty() || cells[gust.0] == "NA" {
+    for c in t.each_row() {
+        let p = c.precip(precip)?;
+        let g = if c.cells[gust.0].is_empty() || c.cells[gust.0] == "NA" {
             0.0
         } else {
             c.float(gust)?
