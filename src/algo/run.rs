@@ -34,15 +34,15 @@ use super::populations::{argmax, costs_of, draw_prior_rows, initial_populations_
 use super::reinforce::{self, Reinforce, ReinforceSteps};
 use super::schedule::{COLLAPSE_RATE, Schedule};
 use super::split::{Split, SplitEvaluate, costs_split, from_root};
-use crate::backend::cpu::streams;
+use crate::backend::cpu::{host_phase_block, phase_target};
 use crate::backend::{Engine, Phase};
 use crate::config::Hyper;
 use crate::dist::{self, Comm, Solo};
 use crate::error::{Error, Result};
 use crate::eval::Evaluate;
 use crate::rng::Stream;
-use crate::sample::targets::{Potential, Role};
-use crate::sample::{self, Chains, Kernel, Stats, StepConfig};
+use crate::sample::targets::Role;
+use crate::sample::{Chains, Kernel, Stats};
 use crate::scenario::Scenario;
 use std::time::Instant;
 
@@ -75,31 +75,10 @@ fn advance_host(
     chains: &mut Chains,
     chain_offset: usize,
 ) -> Result<Stats> {
-    let target = Potential {
-        scenario: sc,
-        engine,
-        role: phase.role,
-        counterpart: phase.counterpart,
-        tau: phase.tau,
-        potential: phase.potential,
-        threshold: phase.threshold,
-    };
     if phase.kernel != Kernel::Reinforce {
-        sample::refresh(&target, chains, phase.kernel, phase.clip)?;
-        let (propose, accept) = streams(phase.role);
-        let cfg = StepConfig {
-            kernel: phase.kernel,
-            steps: phase.steps,
-            step_size: phase.step_size,
-            clip: phase.clip,
-            seed: phase.seed,
-            step_offset: phase.step_offset,
-            propose,
-            accept,
-            chain_offset,
-        };
-        return sample::run(&target, chains, &cfg);
+        return host_phase_block(engine, sc, phase, chains, chain_offset);
     }
+    let target = phase_target(engine, sc, phase);
     let stream = match phase.role {
         Role::Exogenous => PERTURB_EXOGENOUS,
         _ => Stream::Perturb as u32,

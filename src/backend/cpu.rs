@@ -71,15 +71,7 @@ pub fn host_phase_block(
     chains: &mut Chains,
     first: usize,
 ) -> Result<Stats> {
-    let target = Potential {
-        scenario: sc,
-        engine,
-        role: phase.role,
-        counterpart: phase.counterpart,
-        tau: phase.tau,
-        potential: phase.potential,
-        threshold: phase.threshold,
-    };
+    let target = phase_target(engine, sc, phase);
     sample::refresh(&target, chains, phase.kernel, phase.clip)?;
     let (propose, accept) = streams(phase.role);
     let cfg = StepConfig {
@@ -94,6 +86,24 @@ pub fn host_phase_block(
         chain_offset: first,
     };
     sample::run(&target, chains, &cfg)
+}
+
+/// The log-density a phase samples: its role, counterpart, tempering,
+/// potential weight and threshold, with costs from `engine`.
+pub fn phase_target<'a>(
+    engine: &'a dyn Evaluate,
+    sc: &'a dyn Scenario,
+    phase: &Phase<'a>,
+) -> Potential<'a> {
+    Potential {
+        scenario: sc,
+        engine,
+        role: phase.role,
+        counterpart: phase.counterpart,
+        tau: phase.tau,
+        potential: phase.potential,
+        threshold: phase.threshold,
+    }
 }
 
 /// The Philox streams of a role: (proposal noise, accept uniforms).
