@@ -2,14 +2,10 @@
 //! exist, the tables have one row per run, the pictures are SVG with text.
 
 use std::path::Path;
-use std::process::Command;
 
-fn failmode(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_failmode"))
-        .args(args)
-        .output()
-        .expect("failmode runs")
-}
+#[path = "common/command.rs"]
+mod command;
+use command::{failmode, failmode_ok};
 
 fn sweep(system: &str, dir: &Path, algos: &str) {
     sweep_with(system, dir, algos, &[]);
@@ -40,12 +36,7 @@ fn sweep_with(system: &str, dir: &Path, algos: &str, extra: &[&str]) {
         "--overwrite",
     ];
     args.extend_from_slice(extra);
-    let out = failmode(&args);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    failmode_ok(&args);
 }
 
 #[test]
@@ -74,12 +65,7 @@ fn compare_and_plot_search() {
             .unwrap()
             .contains("w/ AD")
     );
-    let out = failmode(&["plot", dir.to_str().unwrap()]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    failmode_ok(&["plot", dir.to_str().unwrap()]);
     let pic = std::fs::read_to_string(dir.join("runs/r1-seed0/search.svg")).unwrap();
     assert!(pic.contains("<text") && pic.contains("escaping hiders"));
     std::fs::remove_dir_all(&dir).ok();
@@ -132,7 +118,7 @@ fn compare_power_overconfidence_matches_stress() {
     // Row of r1, seed 1 against `failmode stress` of its chosen design.
     let r1s1 = rows.iter().find(|r| r[0] == "r1" && r[1] == "1").unwrap();
     let st = dir.join("stress-r1-seed1");
-    let out = failmode(&[
+    failmode_ok(&[
         "stress",
         "power-14",
         "--design",
@@ -147,11 +133,6 @@ fn compare_power_overconfidence_matches_stress() {
         st.to_str().unwrap(),
         "--overwrite",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let js: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(st.join("stress.json")).unwrap()).unwrap();
     let fr: f64 = r1s1[2].parse().unwrap();
@@ -167,12 +148,7 @@ fn compare_and_plot_formation() {
     sweep("formation-5", &dir, "r1,gd-r");
     let csv = std::fs::read_to_string(dir.join("compare.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 2 * 2);
-    let out = failmode(&["plot", dir.join("runs/gd-r-seed1").to_str().unwrap()]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    failmode_ok(&["plot", dir.join("runs/gd-r-seed1").to_str().unwrap()]);
     let pic = std::fs::read_to_string(dir.join("runs/gd-r-seed1/formation.svg")).unwrap();
     assert!(pic.contains("<text") && pic.contains("connectivity"));
     std::fs::remove_dir_all(&dir).ok();
@@ -190,7 +166,7 @@ fn plot_refuses_a_folder_without_a_run() {
 #[test]
 fn run_accepts_the_baselines() {
     let dir = std::env::temp_dir().join(format!("failmode-run-gda-{}", std::process::id()));
-    let out = failmode(&[
+    failmode_ok(&[
         "run",
         "search-3v5",
         "--algo",
@@ -209,11 +185,6 @@ fn run_accepts_the_baselines() {
         dir.to_str().unwrap(),
         "--overwrite",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let m = std::fs::read_to_string(dir.join("manifest.json")).unwrap();
     assert!(m.contains("\"gd-a\""));
     let bad = failmode(&[
@@ -230,7 +201,7 @@ fn run_accepts_the_baselines() {
 
 /// A run folder of the AGV system, which declares no pictures.
 fn agv_run(dir: &Path) {
-    let out = failmode(&[
+    failmode_ok(&[
         "run",
         "agv",
         "--rounds",
@@ -253,11 +224,6 @@ fn agv_run(dir: &Path) {
         dir.to_str().unwrap(),
         "--overwrite",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
 }
 
 #[test]
