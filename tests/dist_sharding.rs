@@ -7,7 +7,6 @@
 use clap::Parser;
 use failmode::cli::{Cli, Command};
 use failmode::dist::{self, Comm, LocalRanks, Solo};
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 fn temp(name: &str) -> PathBuf {
@@ -21,41 +20,9 @@ fn temp(name: &str) -> PathBuf {
 mod designs;
 use designs::designs_csv;
 
-/// Every file of a folder, with the timings taken out: the `seconds` and
-/// `samples_per_second` fields of JSON files and the `seconds` column of
-/// rounds.csv.
-pub fn without_timings(dir: &Path) -> BTreeMap<String, Vec<u8>> {
-    let mut out = BTreeMap::new();
-    for e in std::fs::read_dir(dir).unwrap() {
-        let p = e.unwrap().path();
-        let name = p.file_name().unwrap().to_string_lossy().into_owned();
-        let bytes = std::fs::read(&p).unwrap();
-        let kept = if name.ends_with(".json") {
-            let mut v: serde_json::Value = serde_json::from_slice(&bytes).unwrap();
-            if let Some(o) = v.as_object_mut() {
-                o.remove("seconds");
-                o.remove("samples_per_second");
-            }
-            serde_json::to_vec_pretty(&v).unwrap()
-        } else if name == "rounds.csv" {
-            let text = String::from_utf8(bytes).unwrap();
-            let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
-            let k = header.iter().position(|h| *h == "seconds").unwrap();
-            text.lines()
-                .map(|l| {
-                    let mut f: Vec<&str> = l.split(',').collect();
-                    f.remove(k);
-                    f.join(",") + "\n"
-                })
-                .collect::<String>()
-                .into_bytes()
-        } else {
-            bytes
-        };
-        out.insert(name, kept);
-    }
-    out
-}
+#[path = "common/sharded.rs"]
+mod sharded;
+use sharded::{assert_same_files, strings, without_timings};
 
 /// Runs a `failmode` command line on the ranks of `comm`.
 fn run_on(comm: &dyn Comm, line: &[String]) {
@@ -84,19 +51,9 @@ fn same_bytes_for_ranks(name: &str, counts: &[usize], line: impl Fn(&Path) -> Ve
         let out = dir.join(format!("ranks-{ranks}"));
         LocalRanks::run(ranks, |c| run_on(c, &line(&out)));
         let got = without_timings(&out);
-        assert_eq!(
-            got.keys().collect::<Vec<_>>(),
-            want.keys().collect::<Vec<_>>()
-        );
-        for (f, bytes) in &want {
-            assert!(got[f] == *bytes, "{name}: {f} differs with {ranks} ranks");
-        }
+        assert_same_files(name, ranks, &want, &got);
     }
     let _ = std::fs::remove_dir_all(&dir);
-}
-
-fn strings(xs: &[&str]) -> Vec<String> {
-    xs.iter().map(|s| s.to_string()).collect()
 }
 
 #[test]

@@ -9,7 +9,6 @@
 //! tests/dist_sharding.rs and tests/dist_failures.rs.
 #![cfg(feature = "mpi")]
 
-use std::collections::BTreeMap;
 use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -30,6 +29,10 @@ fn temp(name: &str) -> PathBuf {
 #[path = "common/designs.rs"]
 mod designs;
 use designs::designs_csv;
+
+#[path = "common/sharded.rs"]
+mod sharded;
+use sharded::{assert_same_files, strings, without_timings};
 
 /// What a finished job left: its exit code (`None` when killed by a
 /// signal), standard error, and how long it took.
@@ -91,42 +94,6 @@ fn failmode(ranks: usize, args: &[String], env: &[(&str, &str)]) -> Ended {
     }
 }
 
-/// Every file of a folder, with the timings taken out: the `seconds` and
-/// `samples_per_second` fields of JSON files and the `seconds` column of
-/// rounds.csv.
-fn without_timings(dir: &Path) -> BTreeMap<String, Vec<u8>> {
-    let mut out = BTreeMap::new();
-    for e in std::fs::read_dir(dir).unwrap() {
-        let p = e.unwrap().path();
-        let name = p.file_name().unwrap().to_string_lossy().into_owned();
-        let bytes = std::fs::read(&p).unwrap();
-        let kept = if name.ends_with(".json") {
-            let mut v: serde_json::Value = serde_json::from_slice(&bytes).unwrap();
-            if let Some(o) = v.as_object_mut() {
-                o.remove("seconds");
-                o.remove("samples_per_second");
-            }
-            serde_json::to_vec_pretty(&v).unwrap()
-        } else if name == "rounds.csv" {
-            let text = String::from_utf8(bytes).unwrap();
-            let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
-            let k = header.iter().position(|h| *h == "seconds").unwrap();
-            text.lines()
-                .map(|l| {
-                    let mut f: Vec<&str> = l.split(',').collect();
-                    f.remove(k);
-                    f.join(",") + "\n"
-                })
-                .collect::<String>()
-                .into_bytes()
-        } else {
-            bytes
-        };
-        out.insert(name, kept);
-    }
-    out
-}
-
 fn with_out(line: &[String], out: &Path) -> Vec<String> {
     let mut l = line.to_vec();
     l.push("--out".into());
@@ -147,19 +114,9 @@ fn same_bytes_under_mpirun(name: &str, line: &[String]) {
         let e = failmode(ranks, &with_out(line, &out), &[]);
         assert_eq!(e.code, Some(0), "{ranks} ranks: {}", e.stderr);
         let got = without_timings(&out);
-        assert_eq!(
-            got.keys().collect::<Vec<_>>(),
-            want.keys().collect::<Vec<_>>()
-        );
-        for (f, bytes) in &want {
-            assert!(got[f] == *bytes, "{name}: {f} differs with {ranks} ranks");
-        }
+        assert_same_files(name, ranks, &want, &got);
     }
     let _ = std::fs::remove_dir_all(&dir);
-}
-
-fn strings(xs: &[&str]) -> Vec<String> {
-    xs.iter().map(|s| s.to_string()).collect()
 }
 
 fn stress_line(design: &Path) -> Vec<String> {
