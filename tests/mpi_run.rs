@@ -15,7 +15,7 @@
 
 #![cfg(feature = "mpi")]
 
-use failmode::report::manifest::{Extra, Manifest, Timings};
+use failmode::report::manifest::Manifest;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::Mutex;
@@ -24,6 +24,10 @@ const BIN: &str = env!("CARGO_BIN_EXE_failmode");
 
 /// One MPI job at a time across the tests of this file.
 static ONE_JOB: Mutex<()> = Mutex::new(());
+
+#[path = "common/comparisons.rs"]
+mod comparisons;
+use comparisons::{assert_same_comparison, sans_timings};
 
 fn one_job() -> std::sync::MutexGuard<'static, ()> {
     ONE_JOB.lock().unwrap_or_else(|e| e.into_inner())
@@ -80,20 +84,6 @@ fn with_out(args: &[&str], out: &Path) -> Vec<String> {
 
 fn strs(v: &[String]) -> Vec<&str> {
     v.iter().map(String::as_str).collect()
-}
-
-/// A manifest's text without its timings and without a compare's folder
-/// name.
-fn sans_timings(dir: &Path) -> String {
-    let mut m = Manifest::read(dir).unwrap();
-    m.timings = Timings {
-        total_seconds: 0.0,
-        round_seconds: Vec::new(),
-    };
-    if let Extra::Compare { compare } = &mut m.extra {
-        compare.clear();
-    }
-    m.to_json()
 }
 
 /// Every result file of two run folders agrees, timings aside, and
@@ -276,42 +266,6 @@ const COMPARE: &[&str] = &[
     "cpu",
 ];
 
-/// compare.csv without its last column (seconds per run).
-fn table_sans_seconds(dir: &Path) -> String {
-    std::fs::read_to_string(dir.join("compare.csv"))
-        .unwrap()
-        .lines()
-        .map(|l| l.rsplit_once(',').unwrap().0.to_string() + "\n")
-        .collect()
-}
-
-fn assert_same_comparison(a: &Path, b: &Path) {
-    assert_eq!(table_sans_seconds(a), table_sans_seconds(b));
-    for f in ["convergence.csv", "convergence.svg"] {
-        assert!(
-            std::fs::read(a.join(f)).unwrap() == std::fs::read(b.join(f)).unwrap(),
-            "{f} differs: {} vs {}",
-            a.display(),
-            b.display()
-        );
-    }
-    let names: Vec<_> = std::fs::read_dir(a.join("runs"))
-        .unwrap()
-        .map(|e| e.unwrap().file_name())
-        .collect();
-    assert_eq!(names.len(), 4, "two methods × two seeds");
-    for name in names {
-        let (x, y) = (a.join("runs").join(&name), b.join("runs").join(&name));
-        for f in ["rounds.csv", "designs.csv", "failures.csv"] {
-            assert!(
-                std::fs::read(x.join(f)).unwrap() == std::fs::read(y.join(f)).unwrap(),
-                "{f} of {name:?} differs"
-            );
-        }
-        assert_eq!(sans_timings(&x), sans_timings(&y));
-    }
-}
-
 #[test]
 fn compare_of_two_systems_under_2_and_3_mpi_ranks_writes_the_single_process_folders() {
     let _job = one_job();
@@ -322,7 +276,8 @@ fn compare_of_two_systems_under_2_and_3_mpi_ranks_writes_the_single_process_fold
         let dir = tmp.join(format!("n{ranks}"));
         ok(mpirun(ranks, &strs(&with_out(COMPARE, &dir))));
         for system in ["search-3v5", "search-6v10"] {
-            assert_same_comparison(&whole.join(system), &dir.join(system));
+            // Two methods × two seeds.
+            assert_same_comparison(&whole.join(system), &dir.join(system), 4);
         }
     }
     let _ = std::fs::remove_dir_all(&tmp);

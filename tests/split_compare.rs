@@ -8,8 +8,11 @@ use clap::Parser;
 use failmode::algo::compare::tickets::Dispatch;
 use failmode::cli::compare::{CompareArgs, run_with};
 use failmode::dist::{LocalRanks, Solo};
-use failmode::report::manifest::{Extra, Manifest, Timings};
 use std::path::{Path, PathBuf};
+
+#[path = "common/comparisons.rs"]
+mod comparisons;
+use comparisons::assert_same_comparison;
 
 #[derive(Parser)]
 struct Line {
@@ -56,52 +59,6 @@ fn scratch(name: &str) -> PathBuf {
     d
 }
 
-/// compare.csv without its last column (seconds per run).
-fn table_sans_seconds(dir: &Path) -> String {
-    std::fs::read_to_string(dir.join("compare.csv"))
-        .unwrap()
-        .lines()
-        .map(|l| l.rsplit_once(',').unwrap().0.to_string() + "\n")
-        .collect()
-}
-
-fn sans_timings(dir: &Path) -> String {
-    let mut m = Manifest::read(dir).unwrap();
-    m.timings = Timings {
-        total_seconds: 0.0,
-        round_seconds: Vec::new(),
-    };
-    if let Extra::Compare { compare } = &mut m.extra {
-        compare.clear();
-    }
-    m.to_json()
-}
-
-fn assert_same_comparison(a: &Path, b: &Path) {
-    assert_eq!(table_sans_seconds(a), table_sans_seconds(b));
-    for f in ["convergence.csv", "convergence.svg"] {
-        assert!(
-            std::fs::read(a.join(f)).unwrap() == std::fs::read(b.join(f)).unwrap(),
-            "{f} differs: {} vs {}",
-            a.display(),
-            b.display()
-        );
-    }
-    let runs = std::fs::read_dir(a.join("runs")).unwrap().count();
-    assert_eq!(runs, 6);
-    for run in std::fs::read_dir(a.join("runs")).unwrap() {
-        let name = run.unwrap().file_name();
-        let (x, y) = (a.join("runs").join(&name), b.join("runs").join(&name));
-        for f in ["rounds.csv", "designs.csv", "failures.csv"] {
-            assert!(
-                std::fs::read(x.join(f)).unwrap() == std::fs::read(y.join(f)).unwrap(),
-                "{f} of {name:?} differs"
-            );
-        }
-        assert_eq!(sans_timings(&x), sans_timings(&y));
-    }
-}
-
 #[test]
 fn the_grid_over_2_and_3_ranks_writes_the_single_process_comparison() {
     let solo = scratch("solo");
@@ -111,7 +68,7 @@ fn the_grid_over_2_and_3_ranks_writes_the_single_process_comparison() {
         let dispatch = Dispatch::shared();
         let a = args(&["search-3v5"], &dir);
         LocalRanks::run(ranks, |c| run_with(c, &dispatch, &a).unwrap());
-        assert_same_comparison(&solo, &dir);
+        assert_same_comparison(&solo, &dir, 6);
         let _ = std::fs::remove_dir_all(&dir);
     }
     let _ = std::fs::remove_dir_all(&solo);
@@ -124,7 +81,7 @@ fn several_systems_write_one_comparison_folder_each() {
     let dispatch = Dispatch::shared();
     let a = args(&["search-3v5", "search-6v10"], &two);
     LocalRanks::run(2, |c| run_with(c, &dispatch, &a).unwrap());
-    assert_same_comparison(&one, &two.join("search-6v10"));
+    assert_same_comparison(&one, &two.join("search-6v10"), 6);
     let csv = std::fs::read_to_string(two.join("search-3v5/compare.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 3 * 2);
     assert!(csv.lines().nth(1).unwrap().starts_with("search-3v5,r1,0,"));

@@ -1,0 +1,59 @@
+//! Result folders of `run` and `compare` compared across rank counts,
+//! timings aside: a manifest without its timings, compare.csv without its
+//! seconds, and two comparison folders asserted equal.
+
+use failmode::report::manifest::{Extra, Manifest, Timings};
+use std::path::Path;
+
+/// A manifest's text without its timings and without a compare's folder
+/// name.
+pub fn sans_timings(dir: &Path) -> String {
+    let mut m = Manifest::read(dir).unwrap();
+    m.timings = Timings {
+        total_seconds: 0.0,
+        round_seconds: Vec::new(),
+    };
+    if let Extra::Compare { compare } = &mut m.extra {
+        compare.clear();
+    }
+    m.to_json()
+}
+
+/// compare.csv without its last column (seconds per run).
+pub fn table_sans_seconds(dir: &Path) -> String {
+    std::fs::read_to_string(dir.join("compare.csv"))
+        .unwrap()
+        .lines()
+        .map(|l| l.rsplit_once(',').unwrap().0.to_string() + "\n")
+        .collect()
+}
+
+/// Two comparison folders of `runs` runs agree, timings aside: the table,
+/// the convergence curves and picture, and every run's result files and
+/// manifest.
+pub fn assert_same_comparison(a: &Path, b: &Path, runs: usize) {
+    assert_eq!(table_sans_seconds(a), table_sans_seconds(b));
+    for f in ["convergence.csv", "convergence.svg"] {
+        assert!(
+            std::fs::read(a.join(f)).unwrap() == std::fs::read(b.join(f)).unwrap(),
+            "{f} differs: {} vs {}",
+            a.display(),
+            b.display()
+        );
+    }
+    let names: Vec<_> = std::fs::read_dir(a.join("runs"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(names.len(), runs, "runs of {}", a.display());
+    for name in names {
+        let (x, y) = (a.join("runs").join(&name), b.join("runs").join(&name));
+        for f in ["rounds.csv", "designs.csv", "failures.csv"] {
+            assert!(
+                std::fs::read(x.join(f)).unwrap() == std::fs::read(y.join(f)).unwrap(),
+                "{f} of {name:?} differs"
+            );
+        }
+        assert_eq!(sans_timings(&x), sans_timings(&y));
+    }
+}
