@@ -9,7 +9,7 @@
 //! are not updated), so a bad region cannot poison the state. Adam is not a
 //! descent method, so the returned point is the best one evaluated.
 
-use super::{Solution, check_box, project, projected_gradient_norm};
+use super::{Solution, project, projected_gradient_norm, start_in_box};
 
 /// Settings of [`minimize`].
 #[derive(Clone, Debug, PartialEq)]
@@ -75,10 +75,8 @@ pub fn minimize_with(
     opts: &Options,
     mut on_iter: impl FnMut(&Progress) -> bool,
 ) -> Solution {
-    check_box(x0, lo, hi);
     let n = x0.len();
-    let mut x = x0.to_vec();
-    project(&mut x, lo, hi);
+    let mut x = start_in_box(x0, lo, hi);
     let (mut m, mut v) = (vec![0.0; n], vec![0.0; n]);
     let mut g = vec![0.0; n];
     let mut last_good: Option<Vec<f64>> = None;

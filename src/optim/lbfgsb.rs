@@ -27,7 +27,7 @@
 //! bookkeeping. The projected-gradient steepest-descent fallback guarantees
 //! progress, so the method converges to a KKT point on smooth problems.
 
-use super::{check_box, project, projected_gradient_norm};
+use super::{project, projected_gradient_norm, start_in_box};
 use std::collections::VecDeque;
 
 /// Settings of [`minimize`].
@@ -112,10 +112,8 @@ pub fn minimize_with(
     opts: &Options,
     mut on_iter: impl FnMut(&Progress) -> bool,
 ) -> Solution {
-    check_box(x0, lo, hi);
     let n = x0.len();
-    let mut x = x0.to_vec();
-    project(&mut x, lo, hi);
+    let mut x = start_in_box(x0, lo, hi);
     let mut g = vec![0.0; n];
     let mut fx = f(&x, &mut g);
     let mut evaluations = 1;

@@ -38,9 +38,18 @@ pub fn projected_gradient_norm(x: &[f64], g: &[f64], lo: &[f64], hi: &[f64]) -> 
     m
 }
 
+/// Where both optimisers start: `x0` projected into the box, after checking
+/// the box (see [`check_box`]).
+pub(crate) fn start_in_box(x0: &[f64], lo: &[f64], hi: &[f64]) -> Vec<f64> {
+    check_box(x0, lo, hi);
+    let mut x = x0.to_vec();
+    project(&mut x, lo, hi);
+    x
+}
+
 /// Checks a box: same lengths as `x0`, lo ≤ hi, no NaN. Panics otherwise (a
 /// programming error of the caller, which validates user input first).
-pub(crate) fn check_box(x0: &[f64], lo: &[f64], hi: &[f64]) {
+fn check_box(x0: &[f64], lo: &[f64], hi: &[f64]) {
     assert_eq!(x0.len(), lo.len(), "lower bounds: wrong length");
     assert_eq!(x0.len(), hi.len(), "upper bounds: wrong length");
     for i in 0..x0.len() {
