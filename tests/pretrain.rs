@@ -38,21 +38,33 @@ fn manifest(dir: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("manifest.json")).unwrap()).unwrap()
 }
 
-#[test]
-fn the_small_schedule_trains_and_resumes_to_the_same_bytes() {
-    let straight = command::tmp("pretrain", "straight");
-    let o = pretrain(&straight, &["--threads", "1"]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let m = manifest(&straight);
+/// The manifest of the pretraining in `dir` that ended with `o`: it
+/// succeeded, ran to the end and trained `dim` weights.
+fn completed(o: &std::process::Output, dir: &Path, dim: u64) -> serde_json::Value {
+    assert!(o.status.success(), "{}", stderr(o));
+    let m = manifest(dir);
     assert_eq!(m["complete"], true);
-    assert_eq!(m["epochs_done"], 3);
-    assert_eq!(m["dim"], 47_105);
-    let losses: Vec<f64> = m["losses"]
+    assert_eq!(m["dim"], dim);
+    m
+}
+
+/// The training losses a manifest lists.
+fn losses(m: &serde_json::Value) -> Vec<f64> {
+    m["losses"]
         .as_array()
         .unwrap()
         .iter()
         .map(|l| l.as_f64().unwrap())
-        .collect();
+        .collect()
+}
+
+#[test]
+fn the_small_schedule_trains_and_resumes_to_the_same_bytes() {
+    let straight = command::tmp("pretrain", "straight");
+    let o = pretrain(&straight, &["--threads", "1"]);
+    let m = completed(&o, &straight, 47_105);
+    assert_eq!(m["epochs_done"], 3);
+    let losses = losses(&m);
     assert!(losses[2] < losses[0], "the loss falls: {losses:?}");
     let w = std::fs::read(straight.join("grasp-quick.theta0.f32")).unwrap();
     let theta = weights::decode(&w, 47_105, "weights").unwrap();
@@ -241,17 +253,9 @@ fn dagger(out: &Path, extra: &[&str]) -> std::process::Output {
 fn a_small_dagger_schedule_trains_and_resumes_to_the_same_bytes() {
     let straight = command::tmp("pretrain", "dagger-straight");
     let o = dagger(&straight, &["--threads", "1"]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let m = manifest(&straight);
-    assert_eq!(m["complete"], true);
-    assert_eq!(m["dim"], 43_907);
+    let m = completed(&o, &straight, 43_907);
     assert_eq!(m["rounds_started"], 2);
-    let losses: Vec<f64> = m["losses"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|l| l.as_f64().unwrap())
-        .collect();
+    let losses = losses(&m);
     assert_eq!(losses.len(), 4);
     assert!(losses.iter().all(|l| l.is_finite()), "{losses:?}");
     assert!(
@@ -316,10 +320,7 @@ fn the_drone_target_collects_and_fits() {
         "--out",
         out.to_str().unwrap(),
     ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let m = manifest(&out);
-    assert_eq!(m["dim"], 43_683);
-    assert_eq!(m["complete"], true);
+    let m = completed(&o, &out, 43_683);
     assert!(m["final_loss"].as_f64().unwrap().is_finite());
     let _ = std::fs::remove_dir_all(out);
 }
