@@ -455,10 +455,10 @@ fn bin() -> std::process::Command {
     std::process::Command::new(env!("CARGO_BIN_EXE_failmode"))
 }
 
-#[test]
-fn stress_on_the_gpu_counts_the_same_failures_as_the_cpu() {
-    let Some(_) = gpu() else { return };
-    let d = std::env::temp_dir().join(format!("failmode-gpu-power-{}", std::process::id()));
+/// A fresh folder `failmode-NAME-<pid>` holding design.csv, power-14's case
+/// dispatch as a design: the folder and the file.
+fn case_design(name: &str) -> (std::path::PathBuf, std::path::PathBuf) {
+    let d = std::env::temp_dir().join(format!("failmode-{name}-{}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
     let sys = system("power-14");
     let design = d.join("design.csv");
@@ -468,6 +468,13 @@ fn stress_on_the_gpu_counts_the_same_failures_as_the_cpu() {
         format!("{}\n{}\n", sys.spec().design_names.join(","), v.join(",")),
     )
     .unwrap();
+    (d, design)
+}
+
+#[test]
+fn stress_on_the_gpu_counts_the_same_failures_as_the_cpu() {
+    let Some(_) = gpu() else { return };
+    let (d, design) = case_design("gpu-power");
     let mut out = Vec::new();
     for backend in ["cpu", "gpu"] {
         let dir = d.join(backend);
@@ -646,16 +653,7 @@ fn run_with_a_centred_prior_on_the_gpu_keeps_the_power_kernels() {
     // `run --centred-prior --backend gpu` on power-14 was refused ("no GPU
     // kernels for power-14"): the wrapper hid the system from the engine.
     let Some(_) = gpu() else { return };
-    let d = std::env::temp_dir().join(format!("failmode-gpu-centred-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    let sys = system("power-14");
-    let design = d.join("design.csv");
-    let v: Vec<String> = sys.case_design().iter().map(|x| format!("{x:?}")).collect();
-    std::fs::write(
-        &design,
-        format!("{}\n{}\n", sys.spec().design_names.join(","), v.join(",")),
-    )
-    .unwrap();
+    let (d, design) = case_design("gpu-centred");
     let out = d.join("run");
     let o = bin()
         .args([
