@@ -7,14 +7,7 @@
 use clap::Parser;
 use failmode::cli::{Cli, Command};
 use failmode::dist::{self, Comm, LocalRanks, Solo};
-use std::path::{Path, PathBuf};
-
-fn temp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("failmode-dist-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+use std::path::Path;
 
 #[path = "common/designs.rs"]
 mod designs;
@@ -22,7 +15,7 @@ use designs::designs_csv;
 
 #[path = "common/sharded.rs"]
 mod sharded;
-use sharded::{assert_same_files, strings, without_timings};
+use sharded::{assert_same_files, strings, temp, without_timings};
 
 /// Runs a `failmode` command line on the ranks of `comm`.
 fn run_on(comm: &dyn Comm, line: &[String]) {
@@ -42,7 +35,7 @@ fn same_bytes_for_every_rank_count(name: &str, line: impl Fn(&Path) -> Vec<Strin
 /// The command's folder on Solo and with each of `counts` thread ranks:
 /// identical.
 fn same_bytes_for_ranks(name: &str, counts: &[usize], line: impl Fn(&Path) -> Vec<String> + Sync) {
-    let dir = temp(name);
+    let dir = temp("dist", name);
     let solo = dir.join("solo");
     run_on(&Solo, &line(&solo));
     let want = without_timings(&solo);
@@ -58,7 +51,7 @@ fn same_bytes_for_ranks(name: &str, counts: &[usize], line: impl Fn(&Path) -> Ve
 
 #[test]
 fn stress_files_do_not_depend_on_the_number_of_ranks() {
-    let dir = temp("stress-design");
+    let dir = temp("dist", "stress-design");
     let design = designs_csv(&dir, "search-3v5");
     same_bytes_for_every_rank_count("stress", |out| {
         let mut l = strings(&[
@@ -88,7 +81,7 @@ fn stress_files_do_not_depend_on_the_number_of_ranks() {
 
 #[test]
 fn predict_files_do_not_depend_on_the_number_of_ranks() {
-    let dir = temp("predict-design");
+    let dir = temp("dist", "predict-design");
     let design = designs_csv(&dir, "search-3v5");
     same_bytes_for_every_rank_count("predict", |out| {
         let mut l = strings(&[
@@ -133,7 +126,7 @@ fn gpu_predict_files_do_not_depend_on_the_number_of_ranks() {
         eprintln!("\n!!!!!!!! SKIP: no GPU adapter; GPU sharding test not run !!!!!!!!\n");
         return;
     }
-    let dir = temp("gpu-predict-design");
+    let dir = temp("dist", "gpu-predict-design");
     let design = designs_csv(&dir, "search-3v5");
     same_bytes_for_ranks("gpu-predict", &[2, 3], |out| {
         let mut l = strings(&[
@@ -199,7 +192,7 @@ fn stress_costs_on_ranks_are_the_single_process_costs_bit_for_bit() {
 
 #[test]
 fn bad_input_is_the_same_error_on_every_rank() {
-    let dir = temp("bad-input");
+    let dir = temp("dist", "bad-input");
     let design = designs_csv(&dir, "search-3v5");
     let out = dir.join("out");
     let codes = LocalRanks::run(3, |c| {

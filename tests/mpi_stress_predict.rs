@@ -10,7 +10,7 @@
 #![cfg(feature = "mpi")]
 
 use std::io::Read;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -19,20 +19,13 @@ const BIN: &str = env!("CARGO_BIN_EXE_failmode");
 /// How long one job may take before the test calls it hung.
 const LIMIT: Duration = Duration::from_secs(120);
 
-fn temp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("failmode-mpi-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
 #[path = "common/designs.rs"]
 mod designs;
 use designs::designs_csv;
 
 #[path = "common/sharded.rs"]
 mod sharded;
-use sharded::{assert_same_files, strings, without_timings};
+use sharded::{assert_same_files, strings, temp, without_timings};
 
 /// What a finished job left: its exit code (`None` when killed by a
 /// signal), standard error, and how long it took.
@@ -103,7 +96,7 @@ fn with_out(line: &[String], out: &Path) -> Vec<String> {
 
 /// `line` without mpirun and with 2 and 3 ranks: identical folders.
 fn same_bytes_under_mpirun(name: &str, line: &[String]) {
-    let dir = temp(name);
+    let dir = temp("mpi", name);
     let solo = dir.join("solo");
     let e = failmode(0, &with_out(line, &solo), &[]);
     assert_eq!(e.code, Some(0), "{}", e.stderr);
@@ -164,21 +157,21 @@ fn predict_line(design: &Path) -> Vec<String> {
 
 #[test]
 fn stress_under_mpirun_writes_the_single_process_files() {
-    let dir = temp("stress-design");
+    let dir = temp("mpi", "stress-design");
     let design = designs_csv(&dir, "power-14");
     same_bytes_under_mpirun("stress", &stress_line(&design));
 }
 
 #[test]
 fn predict_under_mpirun_writes_the_single_process_files() {
-    let dir = temp("predict-design");
+    let dir = temp("mpi", "predict-design");
     let design = designs_csv(&dir, "search-3v5");
     same_bytes_under_mpirun("predict", &predict_line(&design));
 }
 
 #[test]
 fn a_failing_rank_ends_the_job_with_a_message_from_rank_0() {
-    let dir = temp("fail");
+    let dir = temp("mpi", "fail");
     let power = designs_csv(&dir, "power-14");
     let search = designs_csv(&dir, "search-3v5");
     let cases = [
@@ -221,7 +214,7 @@ fn a_failing_rank_ends_the_job_with_a_message_from_rank_0() {
 
 #[test]
 fn a_killed_or_vanished_rank_ends_the_job() {
-    let dir = temp("killed");
+    let dir = temp("mpi", "killed");
     let power = designs_csv(&dir, "power-14");
     for fault in ["1:kill", "1:exit"] {
         let out = dir.join(fault.replace(':', "-"));
@@ -243,7 +236,7 @@ fn a_killed_or_vanished_rank_ends_the_job() {
 
 #[test]
 fn bad_input_under_mpirun_is_reported_once_with_exit_code_2() {
-    let dir = temp("bad");
+    let dir = temp("mpi", "bad");
     let design = designs_csv(&dir, "power-14");
     let mut line = stress_line(&design);
     let k = line.iter().position(|a| a == "--samples").unwrap();

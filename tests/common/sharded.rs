@@ -1,9 +1,18 @@
 //! The result folders of the sharded-command tests compared across rank
-//! counts: every file with its timings taken out, and two such folders
-//! asserted equal file by file.
+//! counts: a fresh scratch folder, every file with its timings taken out,
+//! and two such folders asserted equal file by file.
 
 use std::collections::BTreeMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+
+/// A fresh, empty scratch folder `failmode-<suite>-<name>-<pid>` under the
+/// temporary folder.
+pub fn temp(suite: &str, name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("failmode-{suite}-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
 
 /// Every file of a folder, with the timings taken out: the `seconds` and
 /// `samples_per_second` fields of JSON files and the `seconds` column of
