@@ -27,7 +27,7 @@ static ONE_JOB: Mutex<()> = Mutex::new(());
 
 #[path = "common/comparisons.rs"]
 mod comparisons;
-use comparisons::{assert_same_comparison, sans_timings};
+use comparisons::{GRID, assert_same_comparison, sans_timings};
 
 fn one_job() -> std::sync::MutexGuard<'static, ()> {
     ONE_JOB.lock().unwrap_or_else(|e| e.into_inner())
@@ -238,43 +238,28 @@ fn a_run_killed_under_3_ranks_resumes_under_2_to_the_single_process_files() {
 }
 
 /// Two systems × two methods × two seeds: eight runs for the ranks to share.
-const COMPARE: &[&str] = &[
-    "compare",
-    "search-3v5",
-    "search-6v10",
-    "--seeds",
-    "2",
-    "--algos",
-    "r1,gd-a",
-    "--rounds",
-    "2",
-    "--steps",
-    "2",
-    "--designs",
-    "3",
-    "--failures",
-    "4",
-    "--quench",
-    "1",
-    "--set",
-    "test_size=20",
-    "--simtime-trials",
-    "0",
-    "--threads",
-    "1",
-    "--backend",
-    "cpu",
-];
+fn compare() -> Vec<&'static str> {
+    let head = [
+        "compare",
+        "search-3v5",
+        "search-6v10",
+        "--seeds",
+        "2",
+        "--algos",
+        "r1,gd-a",
+    ];
+    [&head[..], GRID, &["--backend", "cpu"]].concat()
+}
 
 #[test]
 fn compare_of_two_systems_under_2_and_3_mpi_ranks_writes_the_single_process_folders() {
     let _job = one_job();
     let tmp = scratch("compare");
     let whole = tmp.join("solo");
-    ok(solo(&strs(&with_out(COMPARE, &whole))));
+    ok(solo(&strs(&with_out(&compare(), &whole))));
     for ranks in [2, 3] {
         let dir = tmp.join(format!("n{ranks}"));
-        ok(mpirun(ranks, &strs(&with_out(COMPARE, &dir))));
+        ok(mpirun(ranks, &strs(&with_out(&compare(), &dir))));
         for system in ["search-3v5", "search-6v10"] {
             // Two methods × two seeds.
             assert_same_comparison(&whole.join(system), &dir.join(system), 4);

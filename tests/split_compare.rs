@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 
 #[path = "common/comparisons.rs"]
 mod comparisons;
-use comparisons::assert_same_comparison;
+use comparisons::{GRID, assert_same_comparison};
 
 #[derive(Parser)]
 struct Line {
@@ -20,34 +20,14 @@ struct Line {
     compare: CompareArgs,
 }
 
-const FLAGS: &[&str] = &[
-    "--seeds",
-    "2",
-    "--algos",
-    "r1,gd-r,l2c",
-    "--rounds",
-    "2",
-    "--steps",
-    "2",
-    "--designs",
-    "3",
-    "--failures",
-    "4",
-    "--quench",
-    "1",
-    "--set",
-    "test_size=20",
-    "--simtime-trials",
-    "0",
-    "--threads",
-    "1",
-];
+const FLAGS: &[&str] = &["--seeds", "2", "--algos", "r1,gd-r,l2c"];
 
 fn args(systems: &[&str], out: &Path) -> CompareArgs {
     let o = out.display().to_string();
     let line: Vec<&str> = std::iter::once("compare")
         .chain(systems.iter().copied())
         .chain(FLAGS.iter().copied())
+        .chain(GRID.iter().copied())
         .chain(["--out", o.as_str()])
         .collect();
     Line::try_parse_from(line).unwrap().compare

@@ -5,6 +5,27 @@
 use failmode::report::manifest::{Extra, Manifest, Timings};
 use std::path::Path;
 
+/// The small grid of a comparison across ranks: two rounds of two steps,
+/// three designs and four failures per run, one thread, no timing trials.
+pub const GRID: &[&str] = &[
+    "--rounds",
+    "2",
+    "--steps",
+    "2",
+    "--designs",
+    "3",
+    "--failures",
+    "4",
+    "--quench",
+    "1",
+    "--set",
+    "test_size=20",
+    "--simtime-trials",
+    "0",
+    "--threads",
+    "1",
+];
+
 /// A manifest's text without its timings and without a compare's folder
 /// name.
 pub fn sans_timings(dir: &Path) -> String {
