@@ -107,25 +107,27 @@ fn the_small_schedule_trains_and_resumes_to_the_same_bytes() {
     }
 }
 
+/// Two rounds of 8 rendered scenes, 2 epochs after each.
+const ROUNDS: &[&str] = &[
+    "pretrain",
+    "grasp",
+    "--quick",
+    "--rounds",
+    "2",
+    "--examples",
+    "8",
+    "--epochs",
+    "2",
+    "--batch",
+    "4",
+    "--seed",
+    "3",
+];
+
 #[test]
 fn a_run_stopped_after_its_first_round_resumes_to_the_same_bytes() {
-    // Two rounds of 8 rendered scenes, 2 epochs after each.
     let args = |out: &Path, extra: &[&str]| {
-        let mut a = vec![
-            "pretrain",
-            "grasp",
-            "--quick",
-            "--rounds",
-            "2",
-            "--examples",
-            "8",
-            "--epochs",
-            "2",
-            "--batch",
-            "4",
-            "--seed",
-            "3",
-        ];
+        let mut a = ROUNDS.to_vec();
         a.extend_from_slice(extra);
         a.extend_from_slice(&["--out", out.to_str().unwrap()]);
         failmode(&a)
@@ -157,21 +159,7 @@ fn a_run_stopped_after_its_first_round_resumes_to_the_same_bytes() {
         (2.into(), false.into())
     );
     assert_eq!(m["rounds_started"], 1);
-    let mut a = vec![
-        "pretrain",
-        "grasp",
-        "--quick",
-        "--rounds",
-        "2",
-        "--examples",
-        "8",
-        "--epochs",
-        "2",
-        "--batch",
-        "4",
-        "--seed",
-        "3",
-    ];
+    let mut a = ROUNDS.to_vec();
     a.extend_from_slice(&["--resume", stopped.to_str().unwrap()]);
     let o = failmode(&a);
     assert!(o.status.success(), "{}", stderr(&o));
