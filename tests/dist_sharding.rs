@@ -7,55 +7,15 @@
 use clap::Parser;
 use failmode::cli::{Cli, Command};
 use failmode::dist::{self, Comm, LocalRanks, Solo};
-use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
-
-fn temp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("failmode-dist-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+use std::path::Path;
 
 #[path = "common/designs.rs"]
 mod designs;
 use designs::designs_csv;
 
-/// Every file of a folder, with the timings taken out: the `seconds` and
-/// `samples_per_second` fields of JSON files and the `seconds` column of
-/// rounds.csv.
-pub fn without_timings(dir: &Path) -> BTreeMap<String, Vec<u8>> {
-    let mut out = BTreeMap::new();
-    for e in std::fs::read_dir(dir).unwrap() {
-        let p = e.unwrap().path();
-        let name = p.file_name().unwrap().to_string_lossy().into_owned();
-        let bytes = std::fs::read(&p).unwrap();
-        let kept = if name.ends_with(".json") {
-            let mut v: serde_json::Value = serde_json::from_slice(&bytes).unwrap();
-            if let Some(o) = v.as_object_mut() {
-                o.remove("seconds");
-                o.remove("samples_per_second");
-            }
-            serde_json::to_vec_pretty(&v).unwrap()
-        } else if name == "rounds.csv" {
-            let text = String::from_utf8(bytes).unwrap();
-            let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
-            let k = header.iter().position(|h| *h == "seconds").unwrap();
-            text.lines()
-                .map(|l| {
-                    let mut f: Vec<&str> = l.split(',').collect();
-                    f.remove(k);
-                    f.join(",") + "\n"
-                })
-                .collect::<String>()
-                .into_bytes()
-        } else {
-            bytes
-        };
-        out.insert(name, kept);
-    }
-    out
-}
+#[path = "common/sharded.rs"]
+mod sharded;
+use sharded::{assert_same_files, strings, temp, without_timings};
 
 /// Runs a `failmode` command line on the ranks of `comm`.
 fn run_on(comm: &dyn Comm, line: &[String]) {
@@ -75,7 +35,7 @@ fn same_bytes_for_every_rank_count(name: &str, line: impl Fn(&Path) -> Vec<Strin
 /// The command's folder on Solo and with each of `counts` thread ranks:
 /// identical.
 fn same_bytes_for_ranks(name: &str, counts: &[usize], line: impl Fn(&Path) -> Vec<String> + Sync) {
-    let dir = temp(name);
+    let dir = temp("dist", name);
     let solo = dir.join("solo");
     run_on(&Solo, &line(&solo));
     let want = without_timings(&solo);
@@ -84,24 +44,14 @@ fn same_bytes_for_ranks(name: &str, counts: &[usize], line: impl Fn(&Path) -> Ve
         let out = dir.join(format!("ranks-{ranks}"));
         LocalRanks::run(ranks, |c| run_on(c, &line(&out)));
         let got = without_timings(&out);
-        assert_eq!(
-            got.keys().collect::<Vec<_>>(),
-            want.keys().collect::<Vec<_>>()
-        );
-        for (f, bytes) in &want {
-            assert!(got[f] == *bytes, "{name}: {f} differs with {ranks} ranks");
-        }
+        assert_same_files(name, ranks, &want, &got);
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-fn strings(xs: &[&str]) -> Vec<String> {
-    xs.iter().map(|s| s.to_string()).collect()
-}
-
 #[test]
 fn stress_files_do_not_depend_on_the_number_of_ranks() {
-    let dir = temp("stress-design");
+    let dir = temp("dist", "stress-design");
     let design = designs_csv(&dir, "search-3v5");
     same_bytes_for_every_rank_count("stress", |out| {
         let mut l = strings(&[
@@ -131,7 +81,7 @@ fn stress_files_do_not_depend_on_the_number_of_ranks() {
 
 #[test]
 fn predict_files_do_not_depend_on_the_number_of_ranks() {
-    let dir = temp("predict-design");
+    let dir = temp("dist", "predict-design");
     let design = designs_csv(&dir, "search-3v5");
     same_bytes_for_every_rank_count("predict", |out| {
         let mut l = strings(&[
@@ -176,7 +126,7 @@ fn gpu_predict_files_do_not_depend_on_the_number_of_ranks() {
         eprintln!("\n!!!!!!!! SKIP: no GPU adapter; GPU sharding test not run !!!!!!!!\n");
         return;
     }
-    let dir = temp("gpu-predict-design");
+    let dir = temp("dist", "gpu-predict-design");
     let design = designs_csv(&dir, "search-3v5");
     same_bytes_for_ranks("gpu-predict", &[2, 3], |out| {
         let mut l = strings(&[
@@ -242,7 +192,7 @@ fn stress_costs_on_ranks_are_the_single_process_costs_bit_for_bit() {
 
 #[test]
 fn bad_input_is_the_same_error_on_every_rank() {
-    let dir = temp("bad-input");
+    let dir = temp("dist", "bad-input");
     let design = designs_csv(&dir, "search-3v5");
     let out = dir.join("out");
     let codes = LocalRanks::run(3, |c| {
