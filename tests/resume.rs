@@ -245,7 +245,10 @@ fn compare_resume_of_a_missing_or_empty_folder_is_refused() {
     let tmp = scratch("compare-none");
     let missing = tmp.join("typo");
     for dir in [&tmp, &missing] {
-        let o = failmode(&["compare", "search-3v5", "--resume", dir.to_str().unwrap()], &[]);
+        let o = failmode(
+            &["compare", "search-3v5", "--resume", dir.to_str().unwrap()],
+            &[],
+        );
         assert_eq!(o.status.code(), Some(2));
         assert!(
             String::from_utf8_lossy(&o.stderr).contains("no comparison there to resume"),
@@ -254,7 +257,11 @@ fn compare_resume_of_a_missing_or_empty_folder_is_refused() {
         );
         assert!(!missing.exists(), "the refused resume made a folder");
     }
-    assert_eq!(std::fs::read_dir(&tmp).unwrap().count(), 0, "nothing written");
+    assert_eq!(
+        std::fs::read_dir(&tmp).unwrap().count(),
+        0,
+        "nothing written"
+    );
     let _ = std::fs::remove_dir_all(&tmp);
 }
 
