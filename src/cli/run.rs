@@ -285,6 +285,17 @@ pub fn eta_seconds(elapsed: f64, done: usize, left: usize) -> Option<f64> {
     (done > 0).then(|| elapsed / done as f64 * left as f64)
 }
 
+/// An acceptance rate as `0.42`, or `—` for a population that no
+/// Metropolis–Hastings step moved this round (GD_r's random failures, L2C,
+/// a quenched phase), whose rate is not a number.
+pub fn acceptance_text(rate: f64) -> String {
+    if rate.is_finite() {
+        format!("{rate:.2}")
+    } else {
+        "—".to_string()
+    }
+}
+
 /// Seconds as `45s`, `3m 20s` or `2h 05m`.
 pub fn human_seconds(s: f64) -> String {
     let s = s.max(0.0).round() as u64;
@@ -334,10 +345,10 @@ impl Progress {
         let eta = eta_seconds(self.started.elapsed().as_secs_f64(), done, left)
             .map_or_else(|| "?".to_string(), human_seconds);
         let msg = format!(
-            "tau {:.3} accept θ {:.2} φ {:.2} test FR {:.3} p99 {:.3} eta {eta}",
+            "tau {:.3} accept θ {} φ {} test FR {:.3} p99 {:.3} eta {eta}",
             m.tau,
-            m.design_stats.rate(),
-            m.exogenous_stats.rate(),
+            acceptance_text(m.design_stats.rate()),
+            acceptance_text(m.exogenous_stats.rate()),
             m.test.failure_rate,
             m.test.percentiles[5]
         );
@@ -623,7 +634,13 @@ fn execute(comm: &dyn Comm, a: &RunArgs, resume: Option<Checkpoint>) -> Result<(
 
 #[cfg(test)]
 mod tests {
-    use super::check_step_gather;
+    use super::{acceptance_text, check_step_gather};
+
+    #[test]
+    fn an_unsampled_population_shows_a_dash_not_nan() {
+        assert_eq!(acceptance_text(0.4242), "0.42");
+        assert_eq!(acceptance_text(f64::NAN), "—");
+    }
 
     #[test]
     fn a_population_whose_step_gather_exceeds_one_collective_is_refused() {

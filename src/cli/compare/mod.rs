@@ -163,11 +163,11 @@ impl Sweep {
     /// rates and counts it.
     fn round_of(&self, algo: Algo, seed: u64, m: &radium::RoundMetrics) {
         *self.last.lock().expect("no poisoned lock") = format!(
-            "; {} seed {seed} round {}: accept θ {:.2} φ {:.2}",
+            "; {} seed {seed} round {}: accept θ {} φ {}",
             algo.name(),
             m.round,
-            m.design_stats.rate(),
-            m.exogenous_stats.rate()
+            crate::cli::run::acceptance_text(m.design_stats.rate()),
+            crate::cli::run::acceptance_text(m.exogenous_stats.rate())
         );
         self.round();
     }
