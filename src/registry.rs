@@ -208,6 +208,12 @@ macro_rules! vision_entry {
                 )?))
             },
             caps: Capabilities {
+                gpu: gpu_kernels!(|c: &Constants| -> Result<GpuPlugin> {
+                    let sc = $module::$plant::scenario(&$module::PRESETS[$i], c.clone())?;
+                    Ok(std::sync::Arc::new(
+                        crate::backend::gpu::vision::VisionGpu::new(sc),
+                    ))
+                }),
                 thesis_rollout: $table,
                 trace: Some(|o| {
                     let mut c = $module::$plant::constants(&$module::PRESETS[$i]);
@@ -539,7 +545,13 @@ mod tests {
                     "power-57",
                     "power",
                     "formation-5",
-                    "formation-10"
+                    "formation-10",
+                    "highway",
+                    "highway-quick",
+                    "intersection",
+                    "intersection-quick",
+                    "drone",
+                    "drone-quick"
                 ]
             );
         } else {

@@ -8,7 +8,8 @@
 //! chain against a fixed counterpart) in one dispatch.
 //!
 //! A system's kernels come as a plug-in ([`system::GpuSystem`]: search,
-//! formation and the power dispatch systems implement it in their modules),
+//! formation, the power dispatch systems and the vision systems implement
+//! it in their modules),
 //! which the registry builds with the system and [`GpuEngine::bind`] binds
 //! to the engine; the engine dispatches every cost matrix, sampler phase and
 //! memory check through it. Without one the engine either refuses
@@ -33,6 +34,7 @@ pub mod render_grad;
 pub mod search;
 pub mod shaders;
 pub mod system;
+pub mod vision;
 
 use super::cpu::Cpu;
 use super::{Engine, EngineInfo, Phase};

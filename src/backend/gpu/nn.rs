@@ -31,7 +31,8 @@ const LINEAR_VJP_W: usize = 6;
 const ACTIVATION: usize = 7;
 const ACTIVATION_VJP: usize = 8;
 const COPY: usize = 9;
-const ENTRIES: [&str; 10] = [
+/// The entry points of nn.wgsl, in the order of the pipeline indices.
+pub(crate) const NN_ENTRIES: [&str; 10] = [
     "gather",
     "scatter",
     "correlate",
@@ -161,7 +162,7 @@ impl<'a> GpuNetwork<'a> {
             buffer(4, storage(false)),
             buffer(5, storage(false)),
         ];
-        let pipes = engine.pipelines(NN, &ENTRIES, Some(&entries));
+        let pipes = engine.pipelines(NN, &NN_ENTRIES, Some(&entries));
         GpuNetwork { engine, net, pipes }
     }
 

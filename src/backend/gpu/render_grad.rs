@@ -37,7 +37,7 @@ const COUNTS: usize = 3;
 /// The module for N lanes: the parameters, N and N + 1 lanes (the extra
 /// lane carries the ray's slope), the dual numbers, the value kernel's
 /// functions and the gradient kernel.
-fn module(n: usize) -> String {
+pub(crate) fn module(n: usize) -> String {
     format!(
         "{}\nconst NP: u32 = {n}u;\nconst NT: u32 = {}u;\n{DUAL}\n{RENDER}\n{RENDER_GRAD}",
         RenderParams::wgsl(),

@@ -220,55 +220,102 @@ fn linearised<P: Plant>(plant: &P, s: &[f64], phi: &[f64], hits: &[f64]) -> Line
     frame::linearise(&Framed(plant), &z, &plant.render_config(), hits)
 }
 
+/// The cost's pullback: (r̄₀…r̄_{T−1}, s̄_T) of J = c(r₀…r_{T−1}, s_T).
+pub fn cost_pullback<P: Plant>(plant: &P, rewards: &[f64], last: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    let t = rewards.len();
+    let mut cost_in = rewards.to_vec();
+    cost_in.extend_from_slice(last);
+    let (_, bar) = compose::vjp(&CostFn { plant, t }, &cost_in, &[1.0]);
+    (bar[..t].to_vec(), bar[t..].to_vec())
+}
+
+/// The adjoints of one step's inputs, (s̄_k, ū_k, φ̄).
+pub struct StepBar {
+    /// s̄_k through the step and reward.
+    pub state: Vec<f64>,
+    /// ū_k, the adjoint of the policy's action.
+    pub action: Vec<f64>,
+    /// φ̄ through the step and reward.
+    pub phi: Vec<f64>,
+}
+
+/// The pullback of step k's dynamics and reward: (s̄_{k+1}, r̄_k) back to
+/// (s_k, u_k, φ).
+pub fn step_pullback<P: Plant>(
+    plant: &P,
+    k: usize,
+    s: &[f64],
+    u: &[f64],
+    phi: &[f64],
+    sbar_next: &[f64],
+    rbar: f64,
+) -> StepBar {
+    let (ds, du) = (s.len(), u.len());
+    let mut x = s.to_vec();
+    x.extend_from_slice(u);
+    x.extend_from_slice(phi);
+    let mut ybar = sbar_next.to_vec();
+    ybar.push(rbar);
+    let (_, b) = compose::vjp(&StepFn { plant, k, ds, du }, &x, &ybar);
+    StepBar {
+        state: b[..ds].to_vec(),
+        action: b[ds..ds + du].to_vec(),
+        phi: b[ds + du..].to_vec(),
+    }
+}
+
+/// The pullback of what the policy senses besides the image and of the
+/// frame's pose: (x̄_k, z̄_k) back to (s̄_k, φ̄).
+pub fn sense_pullback<P: Plant>(
+    plant: &P,
+    s: &[f64],
+    phi: &[f64],
+    xbar: &[f64],
+    zbar: &[f64],
+) -> (Vec<f64>, Vec<f64>) {
+    let ds = s.len();
+    let mut sense_bar = xbar.to_vec();
+    sense_bar.extend_from_slice(zbar);
+    let mut sx = s.to_vec();
+    sx.extend_from_slice(phi);
+    let (_, b) = compose::vjp(&SenseFn { plant, ds }, &sx, &sense_bar);
+    (b[..ds].to_vec(), b[ds..].to_vec())
+}
+
 /// J, ∂J/∂θ and ∂J/∂φ by backpropagation through time.
 pub fn gradient<P: Plant>(plant: &P, net: &Network, theta: &[f64], phi: &[f64]) -> Gradient {
     let rec = forward(plant, net, theta, phi);
     let t = plant.horizon();
-    let (ds, du, dp) = (plant.state_dim(), net.output_len(), phi.len());
     let nx = plant.extra(&rec.states[0]).len();
-    let mut cost_in = rec.rewards.clone();
-    cost_in.extend_from_slice(&rec.states[t]);
-    let (_, bar) = compose::vjp(&CostFn { plant, t }, &cost_in, &[1.0]);
-    let rbar = &bar[..t];
-    let mut sbar = bar[t..].to_vec();
+    let (rbar, mut sbar) = cost_pullback(plant, &rec.rewards, &rec.states[t]);
     let mut tbar = vec![0.0; net.dim()];
-    let mut pbar = vec![0.0; dp];
+    let mut pbar = vec![0.0; phi.len()];
     for k in (0..t).rev() {
         if !rec.active[k] {
             continue; // s_{k+1} = s_k: the adjoint passes unchanged.
         }
         let s = &rec.states[k];
         // Step and reward.
-        let mut x = s.clone();
-        x.extend_from_slice(&rec.actions[k]);
-        x.extend_from_slice(phi);
-        let mut ybar = sbar.clone();
-        ybar.push(rbar[k]);
-        let (_, b) = compose::vjp(&StepFn { plant, k, ds, du }, &x, &ybar);
-        let mut s_k = b[..ds].to_vec();
-        let ubar = &b[ds..ds + du];
-        for (p, v) in pbar.iter_mut().zip(&b[ds + du..]) {
+        let b = step_pullback(plant, k, s, &rec.actions[k], phi, &sbar, rbar[k]);
+        let mut s_k = b.state;
+        for (p, v) in pbar.iter_mut().zip(&b.phi) {
             *p += v;
         }
         // The policy, its activations recomputed from the frame.
         let lin = linearised(plant, s, phi, &rec.hits[k]);
         let xs = plant.extra(s);
         let trace = net.forward(theta, &[&lin.image, &xs]);
-        let pb = net.vjp(theta, &trace, ubar);
+        let pb = net.vjp(theta, &trace, &b.action);
         for (a, v) in tbar.iter_mut().zip(&pb.theta) {
             *a += v;
         }
         let zbar = lin.pull(&pb.inputs[0]);
-        let mut sense_bar = pb.inputs[1].clone();
-        debug_assert_eq!(sense_bar.len(), nx);
-        sense_bar.extend(zbar);
-        let mut sx = s.clone();
-        sx.extend_from_slice(phi);
-        let (_, b) = compose::vjp(&SenseFn { plant, ds }, &sx, &sense_bar);
-        for (a, v) in s_k.iter_mut().zip(&b[..ds]) {
+        debug_assert_eq!(pb.inputs[1].len(), nx);
+        let (sb, phb) = sense_pullback(plant, s, phi, &pb.inputs[1], &zbar);
+        for (a, v) in s_k.iter_mut().zip(&sb) {
             *a += v;
         }
-        for (p, v) in pbar.iter_mut().zip(&b[ds..]) {
+        for (p, v) in pbar.iter_mut().zip(&phb) {
             *p += v;
         }
         sbar = s_k;

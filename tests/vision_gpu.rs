@@ -1,0 +1,228 @@
+#![cfg(feature = "gpu")]
+//! The vision systems' GPU plug-in (`backend::gpu::vision`) against the CPU
+//! `f64` reference on fresh random designs and exogenous draws: J, ∂J/∂θ and
+//! ∂J/∂φ of highway-quick, intersection-quick and drone-quick, each error
+//! relative to the largest entry of its reference; the engine's memory
+//! check; and `failmode run highway-quick --backend gpu` end to end.
+//! Without an adapter each test skips loudly, unless FAILMODE_REQUIRE_GPU=1.
+
+mod common;
+#[path = "common/command.rs"]
+mod command;
+
+use failmode::backend::Engine;
+use failmode::backend::gpu::vision::VisionGpu;
+use failmode::eval::Evaluate;
+use failmode::registry;
+use failmode::rng::Philox;
+use failmode::sample::targets::Role;
+use failmode::scenario::vision::drone::{self, Drone};
+use failmode::scenario::vision::highway::{self, Highway};
+use failmode::scenario::vision::intersection::{self, Intersection};
+use failmode::scenario::vision::{Plant, VisionScenario};
+use failmode::scenario::{Evals, Scenario, Wrt};
+use std::sync::Arc;
+
+/// The spread of the test designs around θ₀: a RADIUM population stays
+/// this close (its MALA steps are ε_θ = 2·10⁻⁵), while draws from the whole
+/// design prior (θ₀ + N(0, I)) saturate every action, where ∂J/∂θ is 0.
+const SPREAD: f64 = 0.05;
+
+/// n designs θ₀ + SPREAD·N(0, I) and m exogenous samples from the system's
+/// exogenous prior, on `seed`'s streams.
+fn draws(sc: &dyn Scenario, seed: u64, n: usize, m: usize) -> (Vec<f64>, Vec<f64>) {
+    let spec = sc.spec();
+    let (dt, dp) = (spec.design_dim(), spec.exogenous_dim());
+    let theta0 = sc.nominal_design().unwrap();
+    let mut thetas = Vec::with_capacity(n * dt);
+    for j in 0..n {
+        let mut rng = Philox::new(seed, j as u32, 0, 1).sequence();
+        thetas.extend(theta0.iter().map(|t| t + SPREAD * rng.normal()));
+    }
+    let mut phis = vec![0.0; m * dp];
+    for (i, p) in phis.chunks_mut(dp).enumerate() {
+        spec.exogenous_prior
+            .sample(&mut Philox::new(seed, i as u32, 0, 2).sequence(), p);
+    }
+    (thetas, phis)
+}
+
+/// max |a − b| over max |b| (b the reference).
+fn relative(a: &[f64], b: &[f64]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    let scale = b.iter().fold(1e-12f64, |s, x| s.max(x.abs()));
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0f64, f64::max)
+        / scale
+}
+
+/// The errors of the GPU cost matrix of `sc` (2 × 2 pairs on `seed`)
+/// against the CPU `f64` reference (one backpropagation through time per
+/// pair gives J and both gradients): (J, ∂J/∂θ, ∂J/∂φ), each relative to
+/// the largest entry of the reference.
+fn agreement<P: Plant>(
+    sc: VisionScenario<P>,
+    kernels: VisionScenario<P>,
+    seed: u64,
+) -> Option<(f64, f64, f64)> {
+    let base = common::gpu()?;
+    let name = sc.spec().name.clone();
+    let engine = base.bind(Some(Arc::new(VisionGpu::new(kernels))));
+    let (n, m) = (2, 2);
+    let (thetas, phis) = draws(&sc, seed, n, m);
+    let get = |wrt| -> Evals { engine.cost_matrix(&sc, &thetas, &phis, wrt).unwrap() };
+    let t0 = std::time::Instant::now();
+    let gv = get(Wrt::None);
+    let t1 = t0.elapsed();
+    let gd = get(Wrt::Design);
+    let t2 = t0.elapsed();
+    let gx = get(Wrt::Exogenous);
+    let t3 = t0.elapsed();
+    let (dt, dp) = (sc.spec().design_dim(), sc.spec().exogenous_dim());
+    let (mut cost, mut dtheta, mut dphi) = (Vec::new(), Vec::new(), Vec::new());
+    for j in 0..n {
+        for i in 0..m {
+            let g = sc.gradient(&thetas[j * dt..(j + 1) * dt], &phis[i * dp..(i + 1) * dp]);
+            cost.push(g.cost);
+            dtheta.extend(g.theta);
+            dphi.extend(g.phi);
+        }
+    }
+    eprintln!("TIMING {t1:?} {t2:?} {t3:?} cpu {:?}", t0.elapsed());
+    assert_eq!(gv.cost, gd.cost, "{name}: the costs with and without gradients");
+    assert_eq!(gd.cost, gx.cost, "{name}: the costs of both gradients");
+    assert!(cost.iter().all(|c| c.is_finite()), "{name}: {cost:?}");
+    assert!(dtheta.iter().any(|g| *g != 0.0), "{name}: ∂J/∂θ is all 0");
+    assert!(dphi.iter().any(|g| *g != 0.0), "{name}: ∂J/∂φ is all 0");
+    let errs = (
+        relative(&gd.cost, &cost),
+        relative(&gd.grad, &dtheta),
+        relative(&gx.grad, &dphi),
+    );
+    eprintln!(
+        "{name} (seed {seed}): J GPU {:?} vs CPU {cost:?}; relative errors J {:.2e}, \
+         ∂J/∂θ {:.2e}, ∂J/∂φ {:.2e}",
+        gd.cost, errs.0, errs.1, errs.2
+    );
+    assert_eq!(engine.dispatches().cost_matrices, 3);
+    Some(errs)
+}
+
+/// The f32 tolerances, relative to the largest entry: J 10⁻³, both
+/// gradients 5·10⁻² (f32 frames, policy and tangents over T = 20 steps of
+/// backpropagation through time).
+fn check<P: Plant>(build: impl Fn() -> VisionScenario<P>, seed: u64) {
+    let sc = build();
+    let name = sc.spec().name.clone();
+    let Some((j, dt, dp)) = agreement(sc, build(), seed) else {
+        return;
+    };
+    assert!(j < 1e-3, "{name}: J relative error {j}");
+    assert!(dt < 5e-2, "{name}: ∂J/∂θ relative error {dt}");
+    assert!(dp < 5e-2, "{name}: ∂J/∂φ relative error {dp}");
+}
+
+#[test]
+fn highway_quick_on_the_gpu_matches_the_f64_reference() {
+    check(
+        || {
+            let p = &highway::PRESETS[1];
+            Highway::scenario(p, Highway::constants(p)).unwrap()
+        },
+        101,
+    );
+}
+
+#[test]
+fn intersection_quick_on_the_gpu_matches_the_f64_reference() {
+    check(
+        || {
+            let p = &intersection::PRESETS[1];
+            Intersection::scenario(p, Intersection::constants(p)).unwrap()
+        },
+        202,
+    );
+}
+
+#[test]
+fn drone_quick_on_the_gpu_matches_the_f64_reference() {
+    check(
+        || {
+            let p = &drone::PRESETS[1];
+            Drone::scenario(p, Drone::constants(p)).unwrap()
+        },
+        303,
+    );
+}
+
+/// The engine states the device bytes of a phase of the quick preset's
+/// populations, and refuses with the figures a population whose rollouts
+/// in flight do not fit even one at a time (a frame larger than the
+/// adapter allows).
+#[test]
+fn the_memory_check_states_the_bytes_and_refuses_what_does_not_fit() {
+    let Some(base) = common::gpu() else { return };
+    let built = registry::bind("highway-quick", &[]).unwrap();
+    let engine = base.bind(built.gpu.clone());
+    let sc = built.scenario.as_ref();
+    let small = engine.check_memory(sc, Role::Design, 2, 2).unwrap().unwrap();
+    let large = engine.check_memory(sc, Role::Design, 8, 8).unwrap().unwrap();
+    assert!(small > 0 && large > small, "{small} {large}");
+    // One rollout with gradients holds θ, θ̄ and θ̄'s read-back copy.
+    let dim = sc.spec().design_dim() as u64;
+    assert!(small >= 4 * 4 * 3 * dim, "{small}");
+    let limit = base.gpu.limits.max_storage_buffer_binding_size as u64;
+    // march_steps does not change the bytes; the horizon does not either
+    // (nothing of a step is kept on the device): the figure is per chunk.
+    let longer = registry::bind("highway-quick", &[("horizon".to_string(), 40.0)]).unwrap();
+    let e2 = base.bind(longer.gpu.clone());
+    assert_eq!(
+        e2.check_memory(longer.scenario.as_ref(), Role::Design, 2, 2)
+            .unwrap(),
+        Some(small)
+    );
+    assert!(small < limit);
+}
+
+/// `failmode run highway-quick --backend gpu` at tiny settings predicts and
+/// repairs end to end on the GPU and writes a complete run folder whose
+/// manifest names the GPU engine.
+#[test]
+fn run_highway_quick_on_the_gpu_end_to_end() {
+    if common::gpu().is_none() {
+        return;
+    }
+    let dir = command::tmp("vision-gpu", "run");
+    let o = command::failmode(&[
+        "run",
+        "highway-quick",
+        "--backend",
+        "gpu",
+        "--seed",
+        "0",
+        "--rounds",
+        "1",
+        "--steps",
+        "1",
+        "--set",
+        "test_size=4",
+        "--confirm",
+        "0",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", command::stderr(&o));
+    let m = failmode::report::manifest::Manifest::read(&dir).unwrap();
+    assert!(m.complete);
+    let text = std::fs::read_to_string(dir.join("manifest.json")).unwrap();
+    assert!(text.contains("\"gpu\""), "{text}");
+    let failures = std::fs::read_to_string(dir.join("failures.csv")).unwrap();
+    assert_eq!(failures.lines().count(), 3, "{failures}");
+    for line in failures.lines().skip(1) {
+        let cost: f64 = line.split(',').nth(1).unwrap().parse().unwrap();
+        assert!(cost.is_finite(), "{line}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
