@@ -6,9 +6,9 @@
 //! check; and `failmode run highway-quick --backend gpu` end to end.
 //! Without an adapter each test skips loudly, unless FAILMODE_REQUIRE_GPU=1.
 
-mod common;
 #[path = "common/command.rs"]
 mod command;
+mod common;
 
 use failmode::backend::Engine;
 use failmode::backend::gpu::vision::VisionGpu;
@@ -73,13 +73,7 @@ fn agreement<P: Plant>(
     let (n, m) = (2, 2);
     let (thetas, phis) = draws(&sc, seed, n, m);
     let get = |wrt| -> Evals { engine.cost_matrix(&sc, &thetas, &phis, wrt).unwrap() };
-    let t0 = std::time::Instant::now();
-    let gv = get(Wrt::None);
-    let t1 = t0.elapsed();
-    let gd = get(Wrt::Design);
-    let t2 = t0.elapsed();
-    let gx = get(Wrt::Exogenous);
-    let t3 = t0.elapsed();
+    let (gv, gd, gx) = (get(Wrt::None), get(Wrt::Design), get(Wrt::Exogenous));
     let (dt, dp) = (sc.spec().design_dim(), sc.spec().exogenous_dim());
     let (mut cost, mut dtheta, mut dphi) = (Vec::new(), Vec::new(), Vec::new());
     for j in 0..n {
@@ -90,8 +84,10 @@ fn agreement<P: Plant>(
             dphi.extend(g.phi);
         }
     }
-    eprintln!("TIMING {t1:?} {t2:?} {t3:?} cpu {:?}", t0.elapsed());
-    assert_eq!(gv.cost, gd.cost, "{name}: the costs with and without gradients");
+    assert_eq!(
+        gv.cost, gd.cost,
+        "{name}: the costs with and without gradients"
+    );
     assert_eq!(gd.cost, gx.cost, "{name}: the costs of both gradients");
     assert!(cost.iter().all(|c| c.is_finite()), "{name}: {cost:?}");
     assert!(dtheta.iter().any(|g| *g != 0.0), "{name}: ∂J/∂θ is all 0");
@@ -110,51 +106,50 @@ fn agreement<P: Plant>(
     Some(errs)
 }
 
-/// The f32 tolerances, relative to the largest entry: J 10⁻³, both
-/// gradients 5·10⁻² (f32 frames, policy and tangents over T = 20 steps of
-/// backpropagation through time).
+/// The f32 tolerances, relative to the largest entry: J 10⁻⁴, both
+/// gradients 10⁻² (f32 frames, policy and tangents over T = 20 steps of
+/// backpropagation through time). Measured on lavapipe: J 4.3·10⁻⁷,
+/// 1.3·10⁻⁶, 8.4·10⁻⁹; ∂J/∂θ 1.5·10⁻⁶, 4.9·10⁻⁶, 2.4·10⁻⁵; ∂J/∂φ
+/// 8.8·10⁻⁴, 9.4·10⁻⁶, 2.4·10⁻⁵ (highway-, intersection-, drone-quick).
 fn check<P: Plant>(build: impl Fn() -> VisionScenario<P>, seed: u64) {
     let sc = build();
     let name = sc.spec().name.clone();
     let Some((j, dt, dp)) = agreement(sc, build(), seed) else {
         return;
     };
-    assert!(j < 1e-3, "{name}: J relative error {j}");
-    assert!(dt < 5e-2, "{name}: ∂J/∂θ relative error {dt}");
-    assert!(dp < 5e-2, "{name}: ∂J/∂φ relative error {dp}");
+    assert!(j < 1e-4, "{name}: J relative error {j}");
+    assert!(dt < 1e-2, "{name}: ∂J/∂θ relative error {dt}");
+    assert!(dp < 1e-2, "{name}: ∂J/∂φ relative error {dp}");
+}
+
+fn highway_quick() -> VisionScenario<Highway> {
+    let p = &highway::PRESETS[1];
+    Highway::scenario(p, Highway::constants(p)).unwrap()
+}
+
+fn intersection_quick() -> VisionScenario<Intersection> {
+    let p = &intersection::PRESETS[1];
+    Intersection::scenario(p, Intersection::constants(p)).unwrap()
+}
+
+fn drone_quick() -> VisionScenario<Drone> {
+    let p = &drone::PRESETS[1];
+    Drone::scenario(p, Drone::constants(p)).unwrap()
 }
 
 #[test]
 fn highway_quick_on_the_gpu_matches_the_f64_reference() {
-    check(
-        || {
-            let p = &highway::PRESETS[1];
-            Highway::scenario(p, Highway::constants(p)).unwrap()
-        },
-        101,
-    );
+    check(highway_quick, 101);
 }
 
 #[test]
 fn intersection_quick_on_the_gpu_matches_the_f64_reference() {
-    check(
-        || {
-            let p = &intersection::PRESETS[1];
-            Intersection::scenario(p, Intersection::constants(p)).unwrap()
-        },
-        202,
-    );
+    check(intersection_quick, 202);
 }
 
 #[test]
 fn drone_quick_on_the_gpu_matches_the_f64_reference() {
-    check(
-        || {
-            let p = &drone::PRESETS[1];
-            Drone::scenario(p, Drone::constants(p)).unwrap()
-        },
-        303,
-    );
+    check(drone_quick, 303);
 }
 
 /// The engine states the device bytes of a phase of the quick preset's
@@ -167,8 +162,14 @@ fn the_memory_check_states_the_bytes_and_refuses_what_does_not_fit() {
     let built = registry::bind("highway-quick", &[]).unwrap();
     let engine = base.bind(built.gpu.clone());
     let sc = built.scenario.as_ref();
-    let small = engine.check_memory(sc, Role::Design, 2, 2).unwrap().unwrap();
-    let large = engine.check_memory(sc, Role::Design, 8, 8).unwrap().unwrap();
+    let small = engine
+        .check_memory(sc, Role::Design, 2, 2)
+        .unwrap()
+        .unwrap();
+    let large = engine
+        .check_memory(sc, Role::Design, 8, 8)
+        .unwrap()
+        .unwrap();
     assert!(small > 0 && large > small, "{small} {large}");
     // One rollout with gradients holds θ, θ̄ and θ̄'s read-back copy.
     let dim = sc.spec().design_dim() as u64;
@@ -184,6 +185,19 @@ fn the_memory_check_states_the_bytes_and_refuses_what_does_not_fit() {
         Some(small)
     );
     assert!(small < limit);
+    for (name, bytes) in [
+        ("highway-quick", device_bytes(highway_quick())),
+        ("intersection-quick", device_bytes(intersection_quick())),
+        ("drone-quick", device_bytes(drone_quick())),
+    ] {
+        eprintln!("{name}: {bytes} device bytes per rollout in flight with gradients");
+        assert!(bytes > 0);
+    }
+}
+
+/// Device bytes of one rollout in flight with gradients.
+fn device_bytes<P: Plant>(sc: VisionScenario<P>) -> u64 {
+    VisionGpu::new(sc).rollout_device_bytes()
 }
 
 /// `failmode run highway-quick --backend gpu` at tiny settings predicts and

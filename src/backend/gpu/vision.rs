@@ -206,7 +206,10 @@ impl<P: Plant> VisionGpu<P> {
         }
         Chunk {
             theta: Device::upload(&engine.gpu, "vision θ", &th),
-            phis: idx.iter().map(|p| &phis[p.1 * dp..(p.1 + 1) * dp]).collect(),
+            phis: idx
+                .iter()
+                .map(|p| &phis[p.1 * dp..(p.1 + 1) * dp])
+                .collect(),
         }
     }
 
@@ -268,7 +271,9 @@ impl<P: Plant> VisionGpu<P> {
                 kept.states[i].push(s[i].clone());
             }
         }
-        kept.cost = (0..b).map(|i| plant.cost(&kept.rewards[i], &s[i])).collect();
+        kept.cost = (0..b)
+            .map(|i| plant.cost(&kept.rewards[i], &s[i]))
+            .collect();
         Ok(kept)
     }
 
