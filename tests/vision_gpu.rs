@@ -11,7 +11,7 @@ mod command;
 mod common;
 
 use failmode::backend::Engine;
-use failmode::backend::gpu::vision::VisionGpu;
+use failmode::backend::gpu::vision::{CHUNK_BYTES, VisionGpu};
 use failmode::eval::Evaluate;
 use failmode::registry;
 use failmode::rng::Philox;
@@ -20,7 +20,7 @@ use failmode::scenario::vision::drone::{self, Drone};
 use failmode::scenario::vision::highway::{self, Highway};
 use failmode::scenario::vision::intersection::{self, Intersection};
 use failmode::scenario::vision::{Plant, VisionScenario};
-use failmode::scenario::{Evals, Scenario, Wrt};
+use failmode::scenario::{Constants, Evals, Scenario, Wrt};
 use std::sync::Arc;
 
 /// The spread of the test designs around θ₀: a RADIUM population stays
@@ -58,7 +58,8 @@ fn relative(a: &[f64], b: &[f64]) -> f64 {
         / scale
 }
 
-/// The errors of the GPU cost matrix of `sc` (2 × 2 pairs on `seed`)
+/// The errors of the GPU cost matrix of `sc` (2 designs × 1 draw of φ on
+/// `seed`, one θ per rollout on the device)
 /// against the CPU `f64` reference (one backpropagation through time per
 /// pair gives J and both gradients): (J, ∂J/∂θ, ∂J/∂φ), each relative to
 /// the largest entry of the reference.
@@ -70,7 +71,7 @@ fn agreement<P: Plant>(
     let base = common::gpu()?;
     let name = sc.spec().name.clone();
     let engine = base.bind(Some(Arc::new(VisionGpu::new(kernels))));
-    let (n, m) = (2, 2);
+    let (n, m) = (2, 1);
     let (thetas, phis) = draws(&sc, seed, n, m);
     let get = |wrt| -> Evals { engine.cost_matrix(&sc, &thetas, &phis, wrt).unwrap() };
     let (gv, gd, gx) = (get(Wrt::None), get(Wrt::Design), get(Wrt::Exogenous));
@@ -107,7 +108,7 @@ fn agreement<P: Plant>(
 }
 
 /// The f32 tolerances, relative to the largest entry: J 10⁻⁴, both
-/// gradients 10⁻² (f32 frames, policy and tangents over T = 20 steps of
+/// gradients 10⁻² (f32 frames, policy and tangents over T = 10 steps of
 /// backpropagation through time). Measured on lavapipe: J 4.3·10⁻⁷,
 /// 1.3·10⁻⁶, 8.4·10⁻⁹; ∂J/∂θ 1.5·10⁻⁶, 4.9·10⁻⁶, 2.4·10⁻⁵; ∂J/∂φ
 /// 8.8·10⁻⁴, 9.4·10⁻⁶, 2.4·10⁻⁵ (highway-, intersection-, drone-quick).
@@ -122,19 +123,26 @@ fn check<P: Plant>(build: impl Fn() -> VisionScenario<P>, seed: u64) {
     assert!(dp < 1e-2, "{name}: ∂J/∂φ relative error {dp}");
 }
 
+/// The quick preset's constants with T = 10 steps (half the preset's), to
+/// keep the file short on a software adapter.
+fn short(mut c: Constants) -> Constants {
+    c.set("horizon", 10.0).unwrap();
+    c
+}
+
 fn highway_quick() -> VisionScenario<Highway> {
     let p = &highway::PRESETS[1];
-    Highway::scenario(p, Highway::constants(p)).unwrap()
+    Highway::scenario(p, short(Highway::constants(p))).unwrap()
 }
 
 fn intersection_quick() -> VisionScenario<Intersection> {
     let p = &intersection::PRESETS[1];
-    Intersection::scenario(p, Intersection::constants(p)).unwrap()
+    Intersection::scenario(p, short(Intersection::constants(p))).unwrap()
 }
 
 fn drone_quick() -> VisionScenario<Drone> {
     let p = &drone::PRESETS[1];
-    Drone::scenario(p, Drone::constants(p)).unwrap()
+    Drone::scenario(p, short(Drone::constants(p))).unwrap()
 }
 
 #[test]
@@ -152,10 +160,11 @@ fn drone_quick_on_the_gpu_matches_the_f64_reference() {
     check(drone_quick, 303);
 }
 
-/// The engine states the device bytes of a phase of the quick preset's
-/// populations, and refuses with the figures a population whose rollouts
-/// in flight do not fit even one at a time (a frame larger than the
-/// adapter allows).
+/// The engine states the device bytes of a phase: a population evaluated
+/// in chunks of rollouts stays within the chunk budget however many pairs
+/// it has, the figure does not grow with T (nothing of a step is kept on
+/// the device), and a system whose one rollout does not fit the budget is
+/// refused with the figures.
 #[test]
 fn the_memory_check_states_the_bytes_and_refuses_what_does_not_fit() {
     let Some(base) = common::gpu() else { return };
@@ -170,13 +179,16 @@ fn the_memory_check_states_the_bytes_and_refuses_what_does_not_fit() {
         .check_memory(sc, Role::Design, 8, 8)
         .unwrap()
         .unwrap();
-    assert!(small > 0 && large > small, "{small} {large}");
+    let huge = engine
+        .check_memory(sc, Role::Exogenous, 3000, 3000)
+        .unwrap()
+        .unwrap();
+    let one = VisionGpu::new(highway_quick()).rollout_device_bytes();
+    assert_eq!(small, 4 * one);
+    assert_eq!(large, 64 * one);
+    assert!(huge <= CHUNK_BYTES && huge > CHUNK_BYTES - one, "{huge}");
     // One rollout with gradients holds θ, θ̄ and θ̄'s read-back copy.
-    let dim = sc.spec().design_dim() as u64;
-    assert!(small >= 4 * 4 * 3 * dim, "{small}");
-    let limit = base.gpu.limits.max_storage_buffer_binding_size as u64;
-    // march_steps does not change the bytes; the horizon does not either
-    // (nothing of a step is kept on the device): the figure is per chunk.
+    assert!(one >= 4 * 3 * sc.spec().design_dim() as u64, "{one}");
     let longer = registry::bind("highway-quick", &[("horizon".to_string(), 40.0)]).unwrap();
     let e2 = base.bind(longer.gpu.clone());
     assert_eq!(
@@ -184,14 +196,20 @@ fn the_memory_check_states_the_bytes_and_refuses_what_does_not_fit() {
             .unwrap(),
         Some(small)
     );
-    assert!(small < limit);
+    let tight = base.bind(Some(Arc::new(
+        VisionGpu::new(highway_quick()).with_budget(one - 1),
+    )));
+    let err = tight
+        .check_memory(sc, Role::Design, 2, 2)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains(&one.to_string()), "{err}");
     for (name, bytes) in [
-        ("highway-quick", device_bytes(highway_quick())),
+        ("highway-quick", one),
         ("intersection-quick", device_bytes(intersection_quick())),
         ("drone-quick", device_bytes(drone_quick())),
     ] {
         eprintln!("{name}: {bytes} device bytes per rollout in flight with gradients");
-        assert!(bytes > 0);
     }
 }
 

@@ -50,7 +50,7 @@ use super::render_grad::{GpuGradFrames, module as grad_module, render_grad_gpu};
 use super::system::{GpuSystem, ShaderModule};
 use crate::ad::Dual;
 use crate::backend::resident::Device;
-use crate::error::{Error, GpuError, Result};
+use crate::error::{Error, Result};
 use crate::render::image::CHANNELS;
 use crate::sample::targets::Role;
 use crate::scenario::vision::{Plant, VisionScenario, frame, rollout};
@@ -69,6 +69,9 @@ pub struct VisionGpu<P: Plant> {
     nz: usize,
     /// Inputs of the policy besides the image.
     nx: usize,
+    /// Device bytes one chunk of rollouts may take ([`CHUNK_BYTES`] unless
+    /// set by [`VisionGpu::with_budget`]).
+    budget: u64,
 }
 
 /// What the forward pass of a chunk keeps for the backward sweep.
@@ -102,7 +105,20 @@ impl<P: Plant> VisionGpu<P> {
         let shapes = plant.frame(&z).0.shapes.len();
         let nx = plant.extra(&s0).len();
         let nz = z.len();
-        VisionGpu { sc, shapes, nz, nx }
+        VisionGpu {
+            sc,
+            shapes,
+            nz,
+            nx,
+            budget: CHUNK_BYTES,
+        }
+    }
+
+    /// The same kernels with at most `bytes` of device memory per chunk of
+    /// rollouts.
+    pub fn with_budget(mut self, bytes: u64) -> VisionGpu<P> {
+        self.budget = bytes;
+        self
     }
 
     /// The system the kernels were built for.
@@ -159,21 +175,20 @@ impl<P: Plant> VisionGpu<P> {
     }
 
     /// Rollouts per chunk for `pairs` pairs: the most that keep every
-    /// buffer within the adapter's limit and the whole within
-    /// [`CHUNK_BYTES`]; an error naming the buffer where one rollout does
+    /// buffer within the adapter's limit and the whole within the budget
+    /// ([`CHUNK_BYTES`]); an error naming the buffer where one rollout does
     /// not fit.
     pub fn chunk(&self, engine: &GpuEngine, pairs: usize, gradients: bool) -> Result<usize> {
         let one = self.device_footprint(1, gradients);
         one.check(&engine.gpu.limits, "GPU vision rollout")?;
-        if one.total() > CHUNK_BYTES {
-            return Err(GpuError::DeviceMemory {
-                job: format!("GPU vision rollout of {}", self.name()),
-                buffer: "one rollout in flight",
-                need: one.total(),
-                limit: CHUNK_BYTES,
-                total: one.total(),
-            }
-            .into());
+        if one.total() > self.budget {
+            return Err(Error::runtime(format!(
+                "GPU vision rollout of {}: one rollout in flight needs {} bytes of device \
+                 memory, more than the {} bytes a chunk of rollouts may take; use --backend cpu",
+                self.name(),
+                one.total(),
+                self.budget
+            )));
         }
         let limits = &engine.gpu.limits;
         let cap = limits
@@ -181,7 +196,7 @@ impl<P: Plant> VisionGpu<P> {
             .min(limits.max_buffer_size);
         let widest = one.buffers.iter().map(|b| b.1).max().unwrap_or(1).max(1);
         let by_buffer = (cap / widest) as usize;
-        let by_total = (CHUNK_BYTES / one.total().max(1)) as usize;
+        let by_total = (self.budget / one.total().max(1)) as usize;
         Ok(pairs.min(by_buffer).min(by_total).max(1))
     }
 
