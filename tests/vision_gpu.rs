@@ -161,8 +161,8 @@ fn drone_quick_on_the_gpu_matches_the_f64_reference() {
 }
 
 /// The engine states the device bytes of a phase: a population evaluated
-/// in chunks of rollouts stays within the chunk budget however many pairs
-/// it has, the figure does not grow with T (nothing of a step is kept on
+/// in chunks of whole rollouts stays within the chunk budget however many
+/// pairs it has, the figure does not grow with T (nothing of a step is kept on
 /// the device), and a system whose one rollout does not fit the budget is
 /// refused with the figures.
 #[test]
@@ -186,7 +186,10 @@ fn the_memory_check_states_the_bytes_and_refuses_what_does_not_fit() {
     let one = VisionGpu::new(highway_quick()).rollout_device_bytes();
     assert_eq!(small, 4 * one);
     assert_eq!(large, 64 * one);
-    assert!(huge <= CHUNK_BYTES && huge > CHUNK_BYTES - one, "{huge}");
+    // 9·10⁶ pairs run in chunks: whole rollouts, within the budget (and
+    // each buffer within the adapter's binding limit), far fewer than all.
+    assert!(huge <= CHUNK_BYTES && huge % one == 0, "{huge}");
+    assert!(huge / one < 3000 * 3000, "{huge}");
     // One rollout with gradients holds θ, θ̄ and θ̄'s read-back copy.
     assert!(one >= 4 * 3 * sc.spec().design_dim() as u64, "{one}");
     let longer = registry::bind("highway-quick", &[("horizon".to_string(), 40.0)]).unwrap();
