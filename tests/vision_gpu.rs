@@ -109,9 +109,9 @@ fn agreement<P: Plant>(
 
 /// The f32 tolerances, relative to the largest entry: J 10⁻⁴, both
 /// gradients 10⁻² (f32 frames, policy and tangents over T = 10 steps of
-/// backpropagation through time). Measured on lavapipe: J 4.3·10⁻⁷,
-/// 1.3·10⁻⁶, 8.4·10⁻⁹; ∂J/∂θ 1.5·10⁻⁶, 4.9·10⁻⁶, 2.4·10⁻⁵; ∂J/∂φ
-/// 8.8·10⁻⁴, 9.4·10⁻⁶, 2.4·10⁻⁵ (highway-, intersection-, drone-quick).
+/// backpropagation through time). Measured on lavapipe: J 1.7·10⁻⁹,
+/// 5.9·10⁻⁹, 1.1·10⁻⁹; ∂J/∂θ 8.1·10⁻⁵, 1.6·10⁻⁶, 1.3·10⁻⁶; ∂J/∂φ
+/// 7.3·10⁻⁵, 4.4·10⁻⁵, 1.8·10⁻⁷ (highway-, intersection-, drone-quick).
 fn check<P: Plant>(build: impl Fn() -> VisionScenario<P>, seed: u64) {
     let sc = build();
     let name = sc.spec().name.clone();
