@@ -1,7 +1,7 @@
 //! Convolution without padding:
 //! `out[o][y][x] = b[o] + Σ_{c,κ,λ} W[o][c][κ][λ]·in[c][s·y + κ][s·x + λ]`,
 //! output side ⌊(n − k)/s⌋ + 1; θ block `W[c_out][c_in][k][k]` then
-//! `b[c_out]`. [`Planes`] is the layer this and the transposed convolution
+//! `b[c_out]`. `Planes` is the layer this and the transposed convolution
 //! of [`super::conv_transpose`] both are.
 
 use super::kernel::{Geometry, correlate, gather, scatter};
