@@ -13,7 +13,6 @@
 //! device copies). The driving policy takes 32 × 32 RGB-D, so `--size 32`
 //! keeps it ([`super::bench_vision`]).
 
-use super::bench_vision::fps_on;
 use crate::ad::Dual;
 use crate::nn::Network;
 use crate::nn::policies::grasp;
@@ -195,4 +194,27 @@ pub(super) fn gpu(
         return Err(e);
     }
     Ok(((value, grad), dims))
+}
+
+/// Frames per second of `f` over `reps` fresh batches `draw(rep)` of
+/// `batch` inputs each (median seconds per batch, after one warm-up batch
+/// `draw(0)`); drawing is not timed.
+pub(super) fn fps_on(
+    batch: usize,
+    reps: usize,
+    draw: impl Fn(usize) -> Vec<Vec<f64>>,
+    f: impl Fn(&[Vec<f64>]) -> f64,
+) -> f64 {
+    let mut times = Vec::with_capacity(reps);
+    for rep in 0..=reps {
+        let s = draw(rep);
+        let t = std::time::Instant::now();
+        let sink = f(&s);
+        let dt = t.elapsed().as_secs_f64();
+        std::hint::black_box(sink);
+        if rep > 0 {
+            times.push(dt);
+        }
+    }
+    batch as f64 / crate::stats::empirical::median(&times)
 }

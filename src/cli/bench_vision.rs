@@ -77,30 +77,7 @@ pub(super) fn build<R: crate::ad::Real>(s: &[R]) -> (Scene<R>, Camera<R>) {
 /// Frames per second of `f` over `reps` fresh batches of `batch` highway
 /// states (median seconds per batch, after one warm-up batch).
 pub(super) fn fps(batch: usize, reps: usize, seed: u64, f: impl Fn(&[Vec<f64>]) -> f64) -> f64 {
-    fps_on(batch, reps, |rep| states(seed, rep, batch), f)
-}
-
-/// Frames per second of `f` over `reps` fresh batches `draw(rep)` of
-/// `batch` inputs each (median seconds per batch, after one warm-up batch
-/// `draw(0)`); drawing is not timed.
-pub(super) fn fps_on(
-    batch: usize,
-    reps: usize,
-    draw: impl Fn(usize) -> Vec<Vec<f64>>,
-    f: impl Fn(&[Vec<f64>]) -> f64,
-) -> f64 {
-    let mut times = Vec::with_capacity(reps);
-    for rep in 0..=reps {
-        let s = draw(rep);
-        let t = Instant::now();
-        let sink = f(&s);
-        let dt = t.elapsed().as_secs_f64();
-        std::hint::black_box(sink);
-        if rep > 0 {
-            times.push(dt);
-        }
-    }
-    batch as f64 / median(&times)
+    super::bench_grasp::fps_on(batch, reps, |rep| states(seed, rep, batch), f)
 }
 
 /// The highway camera at `size` × `size` (its own settings otherwise).
