@@ -11,7 +11,9 @@
 //! kernels with every buffer on the device (`gpu`: the depth channel is
 //! gathered into the policy's input, and its adjoint scattered back, by
 //! device copies). The driving policy takes 32 × 32 RGB-D, so `--size 32`
-//! keeps it ([`super::bench_vision`]).
+//! keeps it ([`super::bench_vision`]). The timing loop both use, `fps_on`,
+//! lives here, so that `bench_vision` imports this module and not the
+//! reverse (siblings may not import each other both ways).
 
 use crate::ad::Dual;
 use crate::nn::Network;
