@@ -7,7 +7,7 @@
 //!   L(u) = Σ_latents log p(z_i) + Σ_{exp coordinates} u_i
 //!        + Σ_days Σ_flown [log N(y_dep; exit_dep, σ_r²) + log N(y_arr; exit_arr, σ_r²)]
 //!        (+ Σ_flights [κ log P + (1 − κ) log(1 − P)] with cancellations,
-//!           P clamped to [10⁻⁶, 1 − 10⁻⁶]),
+//!           each log continued linearly below 10⁻⁶: [`cancellation_log_lik`]),
 //!
 //! the nuisance draws (service, travel, turnaround) made pathwise and their
 //! densities not added. `--objective reference` gives the reference's
@@ -28,7 +28,8 @@ use crate::rng::{box_muller, philox4x32_10, uniform_from_u32};
 
 /// Observation and runway-use standard deviation σ_r, hours *(reference)*.
 pub const OBSERVATION_SD_H: f64 = 0.1;
-/// Clamp of P in the default cancellation likelihood (here).
+/// Where the default cancellation likelihood's logs are continued linearly
+/// (here): below ε = 10⁻⁶ of P or of 1 − P ([`cancellation_log_lik`]).
 pub const CANCEL_CLAMP: f64 = 1e-6;
 /// Temperature of the reference's relaxed-Bernoulli cancellation site.
 pub const RELAXED_TEMPERATURE: f64 = 0.5;
@@ -145,6 +146,25 @@ fn softplus_f64(x: f64) -> f64 {
     x.max(0.0) + (-x.abs()).exp().ln_1p()
 }
 
+/// One flight's term of the default cancellation likelihood, κ log P +
+/// (1 − κ) log(1 − P), for the probability P of cancelling it.
+///
+/// P = 1 − (1 − p_c)·σ(…) leaves [0, 1] when p_c = exp(u) exceeds 1, and
+/// reaches 0 or 1 in round-off. Each log is therefore continued below ε =
+/// [`CANCEL_CLAMP`] by its tangent at ε, log x ↦ log ε + (x − ε)/ε: finite
+/// everywhere, continuous with its first derivative, and still sloping
+/// towards the allowed range. A hard clamp would be flat there, so a flow
+/// whose samples crossed p_c = 1 would feel no pull back and stay stuck
+/// with every flight of that origin "certainly cancelled".
+pub fn cancellation_log_lik<R: Real>(p: R, cancelled: bool) -> R {
+    let x = if cancelled { p } else { R::one() - p };
+    if x.value() >= CANCEL_CLAMP {
+        x.ln()
+    } else {
+        R::cst(CANCEL_CLAMP.ln()) + (x - R::cst(CANCEL_CLAMP)) / R::cst(CANCEL_CLAMP)
+    }
+}
+
 /// The reference's relaxed-Bernoulli density at the observed κ ∈ {0, 1},
 /// temperature τ_c = 0.5, with torch's float32 clamps.
 pub fn relaxed_bernoulli_log_prob<R: Real>(p: R, cancelled: bool) -> R {
@@ -191,18 +211,7 @@ impl<R: Real> Observer<R> for DayTerms<R> {
     fn cancellation(&mut self, flight: &SimFlight, p: R) {
         match self.kind {
             ObjectiveKind::Default if self.cancellations => {
-                let pc = if p.value() < CANCEL_CLAMP {
-                    R::cst(CANCEL_CLAMP)
-                } else if p.value() > 1.0 - CANCEL_CLAMP {
-                    R::cst(1.0 - CANCEL_CLAMP)
-                } else {
-                    p
-                };
-                self.total += if flight.cancelled {
-                    pc.ln()
-                } else {
-                    (R::one() - pc).ln()
-                };
+                self.total += cancellation_log_lik(p, flight.cancelled);
             }
             ObjectiveKind::Default => {}
             ObjectiveKind::Reference => {
@@ -321,5 +330,35 @@ mod tests {
             0.5f64.ln() + d - 2.0 * (1.0 + d.exp()).ln() + softplus_f64(x) + softplus_f64(-x);
         let got = relaxed_bernoulli_log_prob(0.0f64, false);
         assert!((got - want).abs() < 1e-9, "{got} {want}");
+    }
+
+    #[test]
+    fn cancellation_log_lik_is_c1_and_slopes_back_beyond_one() {
+        use crate::ad::Dual;
+        let e = CANCEL_CLAMP;
+        // Inside the range it is the log.
+        assert_eq!(cancellation_log_lik(0.3f64, true), 0.3f64.ln());
+        assert_eq!(cancellation_log_lik(0.3f64, false), 0.7f64.ln());
+        // Continuous, with its derivative, at the joins P = ε and P = 1 − ε.
+        for (p, k) in [(e, true), (1.0 - e, false)] {
+            let h = e * 1e-7;
+            let (a, b) = (
+                cancellation_log_lik(p - h, k),
+                cancellation_log_lik(p + h, k),
+            );
+            assert!((a - b).abs() < 1e-6, "{a} {b}");
+            let d = |q: f64| cancellation_log_lik(Dual::<1>::variable(q, 0), k).d[0];
+            let (da, db) = (d(p - h), d(p + h));
+            assert!((da - db).abs() / da.abs() < 1e-5, "{da} {db}");
+        }
+        // Beyond P = 1 a flown flight's term is finite and pulls P back down.
+        for p in [1.0, 1.5, 40.0] {
+            let v = cancellation_log_lik(Dual::<1>::variable(p, 0), false);
+            assert!(v.v.is_finite() && v.v < e.ln(), "{p}: {}", v.v);
+            assert!((v.d[0] + 1.0 / e).abs() < 1e-3, "{p}: slope {}", v.d[0]);
+        }
+        // P = 0 for a cancelled flight: finite, rising with P.
+        let v = cancellation_log_lik(Dual::<1>::variable(0.0, 0), true);
+        assert!((v.v - (e.ln() - 1.0)).abs() < 1e-12 && v.d[0] > 0.0);
     }
 }
