@@ -206,27 +206,10 @@ impl<'a> GpuNsf<'a> {
             .collect();
         let w32: Vec<f32> = params.iter().map(|&v| v as f32).collect();
         let weights = gpu.storage("flow weights", &w32);
-        let buffer = |binding: u32, ty: wgpu::BufferBindingType| wgpu::BindGroupLayoutEntry {
-            binding,
-            visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Buffer {
-                ty,
-                has_dynamic_offset: false,
-                min_binding_size: None,
-            },
-            count: None,
-        };
-        let storage = |read_only| wgpu::BufferBindingType::Storage { read_only };
-        let layout = [
-            buffer(0, wgpu::BufferBindingType::Uniform),
-            buffer(1, storage(true)),
-            buffer(2, storage(true)),
-            buffer(3, storage(false)),
-            buffer(4, storage(true)),
-            buffer(5, storage(false)),
-            buffer(6, storage(false)),
-            buffer(7, storage(false)),
-        ];
+        use super::Binding::{Read, ReadWrite, Uniform};
+        let layout = super::bind_layout(&[
+            Uniform, Read, Read, ReadWrite, Read, ReadWrite, ReadWrite, ReadWrite,
+        ]);
         let pipes = engine.pipelines(&module_of(flow), &ENTRIES, Some(&layout));
         Ok(GpuNsf {
             engine,

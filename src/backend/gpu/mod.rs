@@ -96,6 +96,41 @@ pub struct GpuEngine {
     chain_offset: usize,
 }
 
+/// How a kernel reads one binding of an explicit bind group layout.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Binding {
+    /// A uniform block (the kernel's parameters).
+    Uniform,
+    /// A read-only storage buffer.
+    Read,
+    /// A read-write storage buffer.
+    ReadWrite,
+}
+
+/// The explicit compute layout of `bindings`, binding k the k-th entry: for
+/// [`GpuEngine::pipelines`] when the module's entry points use different
+/// subsets of one set of bindings.
+pub(crate) fn bind_layout(bindings: &[Binding]) -> Vec<wgpu::BindGroupLayoutEntry> {
+    bindings
+        .iter()
+        .enumerate()
+        .map(|(k, b)| wgpu::BindGroupLayoutEntry {
+            binding: k as u32,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty: match b {
+                    Binding::Uniform => wgpu::BufferBindingType::Uniform,
+                    Binding::Read => wgpu::BufferBindingType::Storage { read_only: true },
+                    Binding::ReadWrite => wgpu::BufferBindingType::Storage { read_only: false },
+                },
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        })
+        .collect()
+}
+
 impl GpuEngine {
     /// An engine on the best adapter acceptable to `want`; `Ok(None)` when
     /// there is none. With `fallback`, systems without GPU kernels run on the

@@ -143,25 +143,9 @@ fn u(x: usize) -> u32 {
 impl<'a> GpuNetwork<'a> {
     /// Compiles (once per engine) the kernels for `net`.
     pub fn new(engine: &'a GpuEngine, net: &'a Network) -> GpuNetwork<'a> {
-        let buffer = |binding: u32, ty: wgpu::BufferBindingType| wgpu::BindGroupLayoutEntry {
-            binding,
-            visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Buffer {
-                ty,
-                has_dynamic_offset: false,
-                min_binding_size: None,
-            },
-            count: None,
-        };
-        let storage = |read_only| wgpu::BufferBindingType::Storage { read_only };
-        let entries = [
-            buffer(0, wgpu::BufferBindingType::Uniform),
-            buffer(1, storage(true)),
-            buffer(2, storage(false)),
-            buffer(3, storage(false)),
-            buffer(4, storage(false)),
-            buffer(5, storage(false)),
-        ];
+        use super::Binding::{Read, ReadWrite, Uniform};
+        let entries =
+            super::bind_layout(&[Uniform, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite]);
         let pipes = engine.pipelines(NN, &NN_ENTRIES, Some(&entries));
         GpuNetwork { engine, net, pipes }
     }

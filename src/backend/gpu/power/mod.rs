@@ -212,26 +212,9 @@ impl GpuEngine {
     /// job's own last stage, with one explicit layout of every binding (the
     /// entry points use different subsets), each compiled once.
     fn power_pipelines(&self, src: &str, job: PowerJob) -> Vec<Arc<wgpu::ComputePipeline>> {
-        let buffer = |binding: u32, ty: wgpu::BufferBindingType| wgpu::BindGroupLayoutEntry {
-            binding,
-            visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Buffer {
-                ty,
-                has_dynamic_offset: false,
-                min_binding_size: None,
-            },
-            count: None,
-        };
-        let storage = |read_only| wgpu::BufferBindingType::Storage { read_only };
-        let entries = [
-            buffer(0, wgpu::BufferBindingType::Uniform),
-            buffer(1, storage(true)),
-            buffer(2, storage(true)),
-            buffer(3, storage(true)),
-            buffer(4, storage(false)),
-            buffer(5, storage(false)),
-            buffer(6, storage(false)),
-        ];
+        use super::Binding::{Read, ReadWrite, Uniform};
+        let entries =
+            super::bind_layout(&[Uniform, Read, Read, Read, ReadWrite, ReadWrite, ReadWrite]);
         self.pipelines(src, &[STAGES[0], STAGES[1], job.entry()], Some(&entries))
     }
 
