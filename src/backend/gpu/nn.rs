@@ -354,23 +354,7 @@ impl<'a> GpuNetwork<'a> {
                     ext: None,
                 }),
                 Op::Flatten | Op::Concat => {
-                    let mut at = 0;
-                    for &v in &node.inputs {
-                        let n = net.len_of(v);
-                        passes.push(Pass {
-                            entry: COPY,
-                            params: NnParams {
-                                mode: 0,
-                                n_in: u(n),
-                                src_off: u(net.offset(v)),
-                                dst_off: u(out + at),
-                                total: u(batch * n),
-                                ..base
-                            },
-                            ext: None,
-                        });
-                        at += n;
-                    }
+                    passes.extend(concat_copies(net, &node.inputs, out, 0, base));
                 }
             }
         }
@@ -536,23 +520,7 @@ impl<'a> GpuNetwork<'a> {
                     ext: None,
                 }),
                 Op::Flatten | Op::Concat => {
-                    let mut at = 0;
-                    for &v in &node.inputs {
-                        let n = net.len_of(v);
-                        passes.push(Pass {
-                            entry: COPY,
-                            params: NnParams {
-                                mode: 1,
-                                n_in: u(n),
-                                src_off: u(net.offset(v)),
-                                dst_off: u(out + at),
-                                total: u(batch * n),
-                                ..base
-                            },
-                            ext: None,
-                        });
-                        at += n;
-                    }
+                    passes.extend(concat_copies(net, &node.inputs, out, 1, base));
                 }
             }
         }
@@ -567,6 +535,39 @@ impl<'a> GpuNetwork<'a> {
             theta: tbar,
         })
     }
+}
+
+/// The copies of a flatten or concatenation node: each input's block of
+/// every item to its place in the output at `out` (mode 0, forward) or the
+/// output adjoint's blocks back to the inputs' adjoints (mode 1).
+fn concat_copies<'b>(
+    net: &Network,
+    inputs: &[usize],
+    out: usize,
+    mode: u32,
+    base: NnParams,
+) -> Vec<Pass<'b>> {
+    let mut at = 0;
+    inputs
+        .iter()
+        .map(|&v| {
+            let n = net.len_of(v);
+            let pass = Pass {
+                entry: COPY,
+                params: NnParams {
+                    mode,
+                    n_in: u(n),
+                    src_off: u(net.offset(v)),
+                    dst_off: u(out + at),
+                    total: u(base.batch as usize * n),
+                    ..base
+                },
+                ext: None,
+            };
+            at += n;
+            pass
+        })
+        .collect()
 }
 
 fn kind_code(k: Kind) -> u32 {
