@@ -28,6 +28,7 @@ pub mod memory;
 #[cfg(test)]
 pub(crate) mod naga_check;
 pub mod nn;
+pub mod pairs;
 pub mod phase;
 pub mod power;
 pub mod render;

@@ -38,19 +38,21 @@
 //! uploads it once. A chunk holds as many rollouts as keep every buffer
 //! within the adapter's binding limit and the whole within
 //! [`CHUNK_BYTES`]; a system whose single rollout does not fit is refused
-//! with the buffer and the figures ([`VisionGpu::chunk`]).
+//! with the buffer and the figures ([`VisionGpu::chunk`], by the chunking
+//! the grasping systems share, [`super::pairs`]).
 
 use super::GpuEngine;
 use super::buffers::GpuBuffer;
 use super::layout::WgslStruct;
 use super::memory::Footprint;
 use super::nn::{GpuNetwork, NN, NN_ENTRIES};
+use super::pairs::{self, Shape};
 use super::render::{RENDER, RenderParams, SHAPE_FLOATS, render_gpu_resident};
 use super::render_grad::{GpuGradFrames, module as grad_module, render_grad_gpu};
 use super::system::{GpuSystem, ShaderModule};
 use crate::ad::Dual;
 use crate::backend::resident::Device;
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::render::image::CHANNELS;
 use crate::sample::targets::Role;
 use crate::scenario::vision::{Plant, VisionScenario, frame, rollout};
@@ -180,24 +182,14 @@ impl<P: Plant> VisionGpu<P> {
     /// not fit.
     pub fn chunk(&self, engine: &GpuEngine, pairs: usize, gradients: bool) -> Result<usize> {
         let one = self.device_footprint(1, gradients);
-        one.check(&engine.gpu.limits, "GPU vision rollout")?;
-        if one.total() > self.budget {
-            return Err(Error::runtime(format!(
-                "GPU vision rollout of {}: one rollout in flight needs {} bytes of device \
-                 memory, more than the {} bytes a chunk of rollouts may take; use --backend cpu",
-                self.name(),
-                one.total(),
-                self.budget
-            )));
-        }
-        let limits = &engine.gpu.limits;
-        let cap = limits
-            .max_storage_buffer_binding_size
-            .min(limits.max_buffer_size);
-        let widest = one.buffers.iter().map(|b| b.1).max().unwrap_or(1).max(1);
-        let by_buffer = (cap / widest) as usize;
-        let by_total = (self.budget / one.total().max(1)) as usize;
-        Ok(pairs.min(by_buffer).min(by_total).max(1))
+        pairs::chunk_len(
+            engine,
+            &one,
+            pairs,
+            self.budget,
+            "GPU vision rollout",
+            self.name(),
+        )
     }
 
     /// θ of the pairs `idx` on the device: one θ where they share it.
@@ -209,18 +201,9 @@ impl<P: Plant> VisionGpu<P> {
         idx: &[(usize, usize)],
     ) -> Chunk<'a> {
         let (dt, dp) = self.dims();
-        let shared = idx.iter().all(|p| p.0 == idx[0].0);
-        let rows: Vec<usize> = if shared {
-            vec![idx[0].0]
-        } else {
-            idx.iter().map(|p| p.0).collect()
-        };
-        let mut th = Vec::with_capacity(rows.len() * dt);
-        for j in rows {
-            th.extend(thetas[j * dt..(j + 1) * dt].iter().map(|&x| x as f32));
-        }
+        let rows: Vec<usize> = idx.iter().map(|p| p.0).collect();
         Chunk {
-            theta: Device::upload(&engine.gpu, "vision θ", &th),
+            theta: pairs::upload_designs(engine, "vision θ", thetas, dt, &rows),
             phis: idx
                 .iter()
                 .map(|p| &phis[p.1 * dp..(p.1 + 1) * dp])
@@ -451,30 +434,17 @@ impl<P: Plant> GpuSystem for VisionGpu<P> {
         phis: &[f64],
         wrt: Wrt,
     ) -> Result<Evals> {
-        let (dt, dp) = self.dims();
-        if thetas.len() % dt != 0 || phis.len() % dp != 0 {
-            return Err(Error::runtime(format!(
-                "{}: GPU cost matrix of {} design and {} exogenous numbers (dimensions {dt}, {dp})",
-                self.name(),
-                thetas.len(),
-                phis.len()
-            )));
-        }
-        let (n, m) = (thetas.len() / dt, phis.len() / dp);
-        let dim = match wrt {
-            Wrt::None => 0,
-            Wrt::Design => dt,
-            Wrt::Exogenous => dp,
-        };
-        let mut ev = Evals::new(n, m, dim);
-        let pairs = n * m;
+        let shape = Shape::of(self.name(), self.dims(), thetas, phis, wrt)?;
+        let dim = shape.grad;
+        let mut ev = shape.evals();
+        let pairs = shape.pairs();
         if pairs == 0 {
             return Ok(ev);
         }
         let c = self.chunk(engine, pairs, wrt != Wrt::None)?;
         for start in (0..pairs).step_by(c) {
             let idx: Vec<(usize, usize)> = (start..(start + c).min(pairs))
-                .map(|p| (p / m, p % m))
+                .map(|p| shape.pair(p))
                 .collect();
             let ch = self.upload(engine, thetas, phis, &idx);
             let kept = self.forward(engine, &ch)?;
