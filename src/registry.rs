@@ -237,6 +237,12 @@ macro_rules! grasp_entry {
             constants: Grasp::constants,
             build: |c| Ok(Box::new(Grasp::new(&grasp::PRESETS[$i], c)?)),
             caps: Capabilities {
+                gpu: gpu_kernels!(|c: &Constants| -> Result<GpuPlugin> {
+                    let g = Grasp::new(&grasp::PRESETS[$i], c.clone())?;
+                    Ok(std::sync::Arc::new(
+                        crate::backend::gpu::grasp::GraspGpu::new(g),
+                    ))
+                }),
                 thesis_rollout: $table,
                 trace: Some(|o| {
                     let mut c = Grasp::constants();

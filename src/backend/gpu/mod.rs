@@ -8,7 +8,8 @@
 //! chain against a fixed counterpart) in one dispatch.
 //!
 //! A system's kernels come as a plug-in ([`system::GpuSystem`]: search,
-//! formation, the power dispatch systems and the vision systems implement
+//! formation, the power dispatch systems, the vision systems and the
+//! grasping systems implement
 //! it in their modules),
 //! which the registry builds with the system and [`GpuEngine::bind`] binds
 //! to the engine; the engine dispatches every cost matrix, sampler phase and
@@ -21,6 +22,7 @@ pub mod buffers;
 pub mod device;
 pub mod flow;
 pub mod formation;
+pub mod grasp;
 pub mod layout;
 #[cfg(test)]
 mod layout_check;

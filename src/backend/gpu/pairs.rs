@@ -18,6 +18,10 @@ use crate::backend::resident::Device;
 use crate::error::{Error, Result};
 use crate::scenario::{Evals, Wrt};
 
+/// Device bytes one chunk of rollouts may take in all (unless a plug-in is
+/// given another budget).
+pub const CHUNK_BYTES: u64 = 1 << 30;
+
 /// The shape of a cost matrix: n designs, m exogenous samples, and the
 /// gradient's length per pair.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

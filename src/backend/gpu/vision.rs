@@ -58,8 +58,7 @@ use crate::sample::targets::Role;
 use crate::scenario::vision::{Plant, VisionScenario, frame, rollout};
 use crate::scenario::{Evals, Scenario, Wrt};
 
-/// Device bytes one chunk of rollouts may take in all.
-pub const CHUNK_BYTES: u64 = 1 << 30;
+pub use super::pairs::CHUNK_BYTES;
 
 /// The GPU kernels of one vision system: its scenario (plant, policy and
 /// constants) and the shader modules it dispatches.
