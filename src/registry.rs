@@ -557,7 +557,11 @@ mod tests {
                     "intersection",
                     "intersection-quick",
                     "drone",
-                    "drone-quick"
+                    "drone-quick",
+                    "grasp-box",
+                    "grasp-mug",
+                    "grasp-box-quick",
+                    "grasp-mug-quick"
                 ]
             );
         } else {

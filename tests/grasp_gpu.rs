@@ -84,7 +84,11 @@ fn agreement(k: usize, seed: u64) -> Option<(f64, f64, f64)> {
     let cx = sc.cost_matrix(&thetas, &phis, Wrt::Exogenous);
     assert_eq!(gv.cost, gd.cost, "{name}: the costs with and without ∂J/∂θ");
     assert_eq!(gd.cost, gx.cost, "{name}: the costs of both gradients");
-    assert!(cd.cost.iter().all(|c| c.is_finite()), "{name}: {:?}", cd.cost);
+    assert!(
+        cd.cost.iter().all(|c| c.is_finite()),
+        "{name}: {:?}",
+        cd.cost
+    );
     assert!(cd.grad.iter().any(|g| *g != 0.0), "{name}: ∂J/∂θ is all 0");
     assert!(cx.grad.iter().all(|g| *g != 0.0), "{name}: {:?}", cx.grad);
     let errs = (
@@ -140,10 +144,14 @@ fn a_nan_member_is_rejected_for_its_pairs_only() {
     let engine = engine_for(base, 0);
     let (mut thetas, mut phis) = draws(&sc, 606, 2, 3);
     let (dt, dp) = (sc.spec().design_dim(), sc.spec().exogenous_dim());
-    let clean = engine.cost_matrix(&sc, &thetas, &phis, Wrt::Exogenous).unwrap();
+    let clean = engine
+        .cost_matrix(&sc, &thetas, &phis, Wrt::Exogenous)
+        .unwrap();
     assert!(clean.cost.iter().all(|c| c.is_finite()), "{:?}", clean.cost);
     phis[dp + 2] = f64::NAN;
-    let bad = engine.cost_matrix(&sc, &thetas, &phis, Wrt::Exogenous).unwrap();
+    let bad = engine
+        .cost_matrix(&sc, &thetas, &phis, Wrt::Exogenous)
+        .unwrap();
     for p in 0..6 {
         let (cost, grad) = (bad.cost[p], &bad.grad[p * dp..(p + 1) * dp]);
         if p % 3 == 1 {
@@ -154,7 +162,9 @@ fn a_nan_member_is_rejected_for_its_pairs_only() {
         }
     }
     thetas[dt + 5] = f64::INFINITY;
-    let bad = engine.cost_matrix(&sc, &thetas, &phis, Wrt::Design).unwrap();
+    let bad = engine
+        .cost_matrix(&sc, &thetas, &phis, Wrt::Design)
+        .unwrap();
     for p in 0..6 {
         let (cost, grad) = (bad.cost[p], &bad.grad[p * dt..(p + 1) * dt]);
         if p >= 3 || p % 3 == 1 {
@@ -185,7 +195,10 @@ fn the_memory_check_states_the_bytes_and_refuses_what_does_not_fit() {
     let theta_pair = 4 * (3 * d + s + 2 * a + 13 * q);
     let phi_pair = 4 * (2 * d + 5 * s + 2 * a + (21 + 16) * q + 8 + 3);
     assert_eq!(kernels.device_footprint(1, Wrt::Design).total(), theta_pair);
-    assert_eq!(kernels.device_footprint(1, Wrt::Exogenous).total(), phi_pair);
+    assert_eq!(
+        kernels.device_footprint(1, Wrt::Exogenous).total(),
+        phi_pair
+    );
     assert_eq!(
         kernels.device_footprint(1, Wrt::None).total(),
         4 * (d + s + a + 11 * q)
@@ -210,6 +223,16 @@ fn the_memory_check_states_the_bytes_and_refuses_what_does_not_fit() {
     eprintln!(
         "grasp-box-quick: {theta_pair} device bytes per pair with ∂J/∂θ, {phi_pair} with ∂J/∂φ"
     );
+    for p in &grasp::PRESETS[..2] {
+        let full = GraspGpu::new(Grasp::new(p, Grasp::constants()).unwrap());
+        let bytes = |w| full.device_footprint(1, w).total();
+        eprintln!(
+            "{}: {} device bytes per pair with ∂J/∂θ, {} with ∂J/∂φ",
+            p.name,
+            bytes(Wrt::Design),
+            bytes(Wrt::Exogenous)
+        );
+    }
 }
 
 /// `failmode run grasp-box-quick --backend gpu` at one round of one step

@@ -189,7 +189,14 @@ impl GraspGpu {
     /// the budget; an error naming the buffer where one pair does not fit.
     pub fn chunk(&self, engine: &GpuEngine, pairs: usize, wrt: Wrt) -> Result<usize> {
         let one = self.device_footprint(1, wrt);
-        pairs::chunk_len(engine, &one, pairs, self.budget, "GPU grasp frame", self.name())
+        pairs::chunk_len(
+            engine,
+            &one,
+            pairs,
+            self.budget,
+            "GPU grasp frame",
+            self.name(),
+        )
     }
 
     /// The forward pass of a chunk: frames, network, J and ∂J/∂P (module

@@ -122,7 +122,11 @@ pub fn upload_designs(
     rows: &[usize],
 ) -> GpuBuffer<f32> {
     let shared = rows.iter().all(|&j| j == rows[0]);
-    let rows = if shared { &rows[..1.min(rows.len())] } else { rows };
+    let rows = if shared {
+        &rows[..1.min(rows.len())]
+    } else {
+        rows
+    };
     let mut th = Vec::with_capacity(rows.len() * dim);
     for &j in rows {
         th.extend(thetas[j * dim..(j + 1) * dim].iter().map(|&x| x as f32));
