@@ -39,7 +39,8 @@
 //! 4·(2d + (1 + N)·s + 2A + (21 + 4N)·q + 2N + 3) with ∂J/∂φ (θ̄ stays on
 //! the device; the frame with its tangents, the scene tangents, the
 //! frame's adjoint, the pose adjoint and its read-back, the kernel's three
-//! counters). A chunk holds as many pairs as keep every buffer within the
+//! counters). θ is counted per pair although a chunk whose pairs share one
+//! design uploads it once. A chunk holds as many pairs as keep every buffer within the
 //! adapter's binding limit and the whole within [`CHUNK_BYTES`]; a system
 //! whose one pair does not fit is refused with the buffer and the figures.
 
