@@ -116,8 +116,10 @@ fn manifest_sans_timings(dir: &Path) -> String {
     m.to_json()
 }
 
-/// Every result file of two run folders agrees, timings aside.
-fn assert_same_run(a: &Path, b: &Path) {
+/// Every result file of two run folders agrees, timings aside; a `run`
+/// keeps no checkpoint once complete, a `compare` run keeps its last one
+/// (`kept`), written after its final round.
+fn assert_same_run_kept(a: &Path, b: &Path, kept: bool) {
     for f in ["rounds.csv", "designs.csv", "failures.csv"] {
         let x = std::fs::read(a.join(f)).unwrap();
         let y = std::fs::read(b.join(f)).unwrap();
@@ -129,10 +131,27 @@ fn assert_same_run(a: &Path, b: &Path) {
         );
     }
     assert_eq!(manifest_sans_timings(a), manifest_sans_timings(b));
-    assert!(
-        !a.join("checkpoint.json").exists() && !b.join("checkpoint.json").exists(),
-        "a completed run keeps no checkpoint"
-    );
+    for d in [a, b] {
+        let ck = d.join("checkpoint.json");
+        if kept {
+            assert_eq!(
+                rounds_done(&ck),
+                manifest(d).hyper.rounds,
+                "{}: a finished compare run keeps the checkpoint of its last round",
+                d.display()
+            );
+        } else {
+            assert!(
+                !ck.exists(),
+                "{}: a completed run keeps no checkpoint",
+                d.display()
+            );
+        }
+    }
+}
+
+fn assert_same_run(a: &Path, b: &Path) {
+    assert_same_run_kept(a, b, false);
 }
 
 fn out_flag(dir: &Path) -> [String; 2] {
@@ -349,7 +368,39 @@ fn an_interrupted_compare_resumes_to_the_same_files() {
         "convergence.csv"
     );
     for r in ["r1-seed0", "r1-seed1", "gd-a-seed0", "gd-a-seed1"] {
-        assert_same_run(&whole.join("runs").join(r), &killed.join("runs").join(r));
+        assert_same_run_kept(
+            &whole.join("runs").join(r),
+            &killed.join("runs").join(r),
+            true,
+        );
     }
+    // The finished comparison resumed with one more seed: the finished runs
+    // are rebuilt from their last checkpoints (their rounds are not run
+    // again, so every round's recorded seconds stay those of the first
+    // run), the new seed runs, and the table gains its rows.
+    let seconds = |r: &str| manifest(&killed.join("runs").join(r)).timings.round_seconds;
+    let before: Vec<_> = ["r1-seed0", "gd-a-seed1"].map(seconds).into();
+    let mut more: Vec<&str> = COMPARE[2..].to_vec();
+    let k = more.iter().position(|&f| f == "--seeds").unwrap();
+    more[k + 1] = "3";
+    ok(&failmode(
+        &[
+            "compare",
+            "search-3v5",
+            "--resume",
+            killed.to_str().unwrap(),
+        ],
+        &more,
+    ));
+    let after: Vec<_> = ["r1-seed0", "gd-a-seed1"].map(seconds).into();
+    assert_eq!(before, after, "a finished run was run again");
+    let rows = compare_rows(&killed);
+    assert_eq!(rows.len(), 1 + 2 * 3, "{rows:?}");
+    for r in compare_rows(&whole) {
+        assert!(rows.contains(&r), "{r} missing after adding a seed");
+    }
+    let new = killed.join("runs").join("r1-seed2");
+    assert!(manifest(&new).complete, "the added seed ran to the end");
+    assert_eq!(rounds_done(&new.join("checkpoint.json")), 16);
     let _ = std::fs::remove_dir_all(&tmp);
 }

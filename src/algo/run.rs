@@ -507,7 +507,7 @@ pub fn run_schedule_on(
         let stop = ctl == Control::Stop && i < hyper.rounds;
         if let Some(plan) = &opts.checkpoint
             && plan.every > 0
-            && (i % plan.every == 0 || stop)
+            && (i % plan.every == 0 || stop || i == hyper.rounds)
         {
             let whole = split.at_root(&st.failures);
             let seconds = elapsed(&start);

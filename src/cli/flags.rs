@@ -12,7 +12,10 @@ use std::path::PathBuf;
 #[derive(clap::Args, Debug, Clone)]
 pub struct ResumeFlags {
     /// Write a checkpoint (checkpoint.json in the output folder) after every
-    /// N-th round; 0: never. Removed when the run completes.
+    /// N-th round and after the last; 0: never. `run` removes it when the
+    /// run completes; `compare` keeps each run's last one, so that a
+    /// finished comparison resumes (e.g. with more seeds) without running
+    /// its finished runs again.
     #[arg(long, value_name = "N", default_value_t = 1)]
     pub checkpoint_every: usize,
     /// Continue the interrupted run in DIR from its checkpoint (Ctrl-C or a

@@ -94,8 +94,10 @@ pub struct CompareArgs {
     /// Replace the results of an existing, non-empty output folder.
     #[arg(long)]
     pub overwrite: bool,
-    /// Checkpoints of every run (`runs/ALGO-seedS/checkpoint.json`) and
-    /// resuming: finished runs are kept, interrupted ones continue.
+    /// Checkpoints of every run (`runs/ALGO-seedS/checkpoint.json`, kept
+    /// after the run finishes) and resuming: finished runs are rebuilt from
+    /// their last checkpoint without running their rounds again,
+    /// interrupted ones continue, and seeds added with `--seeds` run.
     #[command(flatten)]
     pub resume: ResumeFlags,
     /// Flags shared by every computing command (`--seed` is the first seed).
@@ -610,10 +612,12 @@ fn write_sweep(
             threads,
             extra: b.checkpoint_config(),
         };
+        // A finished run keeps its last checkpoint (the state after its
+        // final round): `--resume` rebuilds it from there, running only the
+        // final prediction phase and test set again, instead of every round
+        // (a finished comparison resumed with more seeds, or re-read after
+        // an interruption while it was writing).
         write_run(&dir, &ctx, &j.result)?;
-        if j.result.complete {
-            checkpoint::remove(&dir.file(checkpoint::FILE_NAME))?;
-        }
     }
     out.write("compare.csv", files::compare_csv(system, base, &jobs))?;
     out.write("convergence.csv", files::convergence_csv(&jobs))?;
