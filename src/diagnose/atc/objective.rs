@@ -7,7 +7,7 @@
 //!   L(u) = Σ_latents log p(z_i) + Σ_{exp coordinates} u_i
 //!        + Σ_days Σ_flown [log N(y_dep; exit_dep, σ_r²) + log N(y_arr; exit_arr, σ_r²)]
 //!        (+ Σ_flights [κ log P + (1 − κ) log(1 − P)] with cancellations,
-//!           each log continued linearly below 10⁻⁶: [`cancellation_log_lik`]),
+//!           each log continued by a line below 10⁻⁶: [`cancellation_log_lik`]),
 //!
 //! the nuisance draws (service, travel, turnaround) made pathwise and their
 //! densities not added. `--objective reference` gives the reference's
@@ -151,17 +151,19 @@ fn softplus_f64(x: f64) -> f64 {
 ///
 /// P = 1 − (1 − p_c)·σ(…) leaves [0, 1] when p_c = exp(u) exceeds 1, and
 /// reaches 0 or 1 in round-off. Each log is therefore continued below ε =
-/// [`CANCEL_CLAMP`] by its tangent at ε, log x ↦ log ε + (x − ε)/ε: finite
-/// everywhere, continuous with its first derivative, and still sloping
-/// towards the allowed range. A hard clamp would be flat there, so a flow
-/// whose samples crossed p_c = 1 would feel no pull back and stay stuck
-/// with every flight of that origin "certainly cancelled".
+/// [`CANCEL_CLAMP`] by a line of slope 1, log x ↦ log ε − (ε − x): finite
+/// everywhere, continuous, and still sloping towards the allowed range. A
+/// hard clamp is flat there, so a flow whose samples crossed p_c = 1 felt
+/// no pull back and stayed with every flight of that origin "certainly
+/// cancelled" (two of four seeds did). The tangent at ε (slope 1/ε) pulls
+/// harder but makes one stray sample cost 10⁶ nats per unit of P, which
+/// swamps a held-out estimate.
 pub fn cancellation_log_lik<R: Real>(p: R, cancelled: bool) -> R {
     let x = if cancelled { p } else { R::one() - p };
     if x.value() >= CANCEL_CLAMP {
         x.ln()
     } else {
-        R::cst(CANCEL_CLAMP.ln()) + (x - R::cst(CANCEL_CLAMP)) / R::cst(CANCEL_CLAMP)
+        R::cst(CANCEL_CLAMP.ln()) + (x - R::cst(CANCEL_CLAMP))
     }
 }
 
@@ -333,13 +335,13 @@ mod tests {
     }
 
     #[test]
-    fn cancellation_log_lik_is_c1_and_slopes_back_beyond_one() {
+    fn cancellation_log_lik_is_continuous_and_slopes_back_beyond_one() {
         use crate::ad::Dual;
         let e = CANCEL_CLAMP;
         // Inside the range it is the log.
         assert_eq!(cancellation_log_lik(0.3f64, true), 0.3f64.ln());
         assert_eq!(cancellation_log_lik(0.3f64, false), 0.7f64.ln());
-        // Continuous, with its derivative, at the joins P = ε and P = 1 − ε.
+        // Continuous at the joins P = ε and P = 1 − ε.
         for (p, k) in [(e, true), (1.0 - e, false)] {
             let h = e * 1e-7;
             let (a, b) = (
@@ -347,18 +349,17 @@ mod tests {
                 cancellation_log_lik(p + h, k),
             );
             assert!((a - b).abs() < 1e-6, "{a} {b}");
-            let d = |q: f64| cancellation_log_lik(Dual::<1>::variable(q, 0), k).d[0];
-            let (da, db) = (d(p - h), d(p + h));
-            assert!((da - db).abs() / da.abs() < 1e-5, "{da} {db}");
         }
-        // Beyond P = 1 a flown flight's term is finite and pulls P back down.
+        // Beyond P = 1 a flown flight's term is finite, falls by one nat per
+        // unit of P, and its slope pulls P back down.
         for p in [1.0, 1.5, 40.0] {
             let v = cancellation_log_lik(Dual::<1>::variable(p, 0), false);
-            assert!(v.v.is_finite() && v.v < e.ln(), "{p}: {}", v.v);
-            assert!((v.d[0] + 1.0 / e).abs() < 1e-3, "{p}: slope {}", v.d[0]);
+            let want = e.ln() - (p - (1.0 - e));
+            assert!((v.v - want).abs() < 1e-9, "{p}: {} {want}", v.v);
+            assert_eq!(v.d[0], -1.0, "{p}");
         }
         // P = 0 for a cancelled flight: finite, rising with P.
         let v = cancellation_log_lik(Dual::<1>::variable(0.0, 0), true);
-        assert!((v.v - (e.ln() - 1.0)).abs() < 1e-12 && v.d[0] > 0.0);
+        assert!((v.v - (e.ln() - e)).abs() < 1e-12 && v.d[0] == 1.0);
     }
 }
