@@ -523,8 +523,9 @@ fn a_population_that_does_not_fit_is_refused_up_front() {
     assert!(!dir.exists());
 }
 
-/// `failmode list` shows the six presets, the untrained θ₀ and the bytes
-/// per rollout each states.
+/// `failmode list` shows the six presets, whether θ₀ is trained (the full
+/// systems with committed weights) or untrained, and the bytes per rollout
+/// each states.
 #[test]
 fn list_shows_the_vision_systems_and_their_bytes_per_rollout() {
     let o = command::failmode(&["list"]);
@@ -545,7 +546,14 @@ fn list_shows_the_vision_systems_and_their_bytes_per_rollout() {
             .position(|l| l.starts_with(&format!("{name} ")))
             .unwrap_or_else(|| panic!("{name} not listed:\n{out}"));
         let lines: Vec<&str> = out.lines().collect();
-        assert!(lines[row].contains("θ₀ untrained"), "{}", lines[row]);
+        let trained = !name.ends_with("-quick")
+            && failmode::nn::weights::policy_path(name.trim_end_matches("-quick")).exists();
+        let want = if trained {
+            "θ₀ trained"
+        } else {
+            "θ₀ untrained"
+        };
+        assert!(lines[row].contains(want), "{name}: {}", lines[row]);
         assert!(
             lines[row + 1].contains(&format!("{bytes} bytes")),
             "{name}: {}",

@@ -285,7 +285,9 @@ impl<P: Plant> VisionScenario<P> {
             }
         }
         let summary = match source {
-            Theta0::Trained => summary.to_string(),
+            Theta0::Trained => {
+                format!("{summary} (θ₀ trained: the committed weights in data/policies/)")
+            }
             Theta0::Seeded => format!("{summary} (θ₀ untrained: seeded initialisation)"),
         };
         let spec = Spec {
