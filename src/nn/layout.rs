@@ -3,6 +3,7 @@
 //! formula (docs/reference/semantics.md#policies); its seeded
 //! initialisation and the block-mean Gaussian prior around θ₀.
 
+use crate::ad::Real;
 use crate::rng::Philox;
 
 /// One named block of θ.
@@ -98,6 +99,24 @@ impl Layout {
             })
             .sum();
         per_block / self.blocks.len() as f64
+    }
+
+    /// [`Layout::log_prior`] in any number type (forward dual numbers, the
+    /// scalar tape), with θ₀ a constant: each block's sum of squares times
+    /// −1/(2B·n_b), less ½ ln 2π.
+    pub fn log_prior_generic<R: Real>(&self, theta: &[R], theta0: &[f64]) -> R {
+        let half_ln_2pi = 0.5 * std::f64::consts::TAU.ln();
+        let nb = self.blocks.len() as f64;
+        let mut total = R::zero();
+        for b in &self.blocks {
+            let mut s = R::zero();
+            for k in b.offset..b.offset + b.len {
+                let d = theta[k] - R::cst(theta0[k]);
+                s += d * d;
+            }
+            total += s * R::cst(-0.5 / (nb * b.len as f64));
+        }
+        total - R::cst(half_ln_2pi)
     }
 
     /// ∇θ of [`Layout::log_prior`]: −(θ_k − θ₀,k)/(B·n_b).

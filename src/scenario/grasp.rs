@@ -210,21 +210,6 @@ impl BlockMeanPrior {
     pub fn new(layout: Layout, theta0: Arc<Vec<f64>>) -> BlockMeanPrior {
         BlockMeanPrior { layout, theta0 }
     }
-
-    fn generic<R: Real>(&self, x: &[R]) -> R {
-        let half_ln_2pi = 0.5 * std::f64::consts::TAU.ln();
-        let nb = self.layout.blocks().len() as f64;
-        let mut total = R::zero();
-        for b in self.layout.blocks() {
-            let mut s = R::zero();
-            for k in b.offset..b.offset + b.len {
-                let d = x[k] - R::cst(self.theta0[k]);
-                s += d * d;
-            }
-            total += s * R::cst(-0.5 / (nb * b.len as f64));
-        }
-        total - R::cst(half_ln_2pi)
-    }
 }
 
 impl Prior for BlockMeanPrior {
@@ -238,10 +223,10 @@ impl Prior for BlockMeanPrior {
         self.layout.log_prior(x, &self.theta0)
     }
     fn log_density_dual(&self, x: &[Lanes]) -> Lanes {
-        self.generic(x)
+        self.layout.log_prior_generic(x, &self.theta0)
     }
     fn log_density_var(&self, x: &[Var]) -> Var {
-        self.generic(x)
+        self.layout.log_prior_generic(x, &self.theta0)
     }
     fn log_density_grad(&self, x: &[f64], grad: &mut [f64]) -> f64 {
         grad.copy_from_slice(&self.layout.grad_log_prior(x, &self.theta0));
