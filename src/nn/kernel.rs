@@ -408,16 +408,10 @@ fn dots2<T: Float>(rows: [&[T]; BLOCK], u: &[T], v: &[T]) -> [[T; BLOCK]; 2] {
         }
     }
     let rows = [r0, r1, r2, r3];
-    let finish = |acc: &[[T; LANES]; BLOCK], w: &[T]| -> [T; BLOCK] {
-        std::array::from_fn(|i| {
-            let mut tail = T::zero();
-            for j in full..n {
-                tail += rows[i][j] * w[j];
-            }
-            acc[i].iter().fold(T::zero(), |s, &a| s + a) + tail
-        })
-    };
-    [finish(&au, u), finish(&av, v)]
+    [
+        finish(&rows, &au, u, full, n),
+        finish(&rows, &av, v, full, n),
+    ]
 }
 
 /// The dot products of `BLOCK` rows with `seg`, each in LANES partial
@@ -445,11 +439,24 @@ fn dots<T: Float>(rows: [&[T]; BLOCK], seg: &[T]) -> [T; BLOCK] {
             acc[3][q] += e[q] * c[q];
         }
     }
-    let rows = [r0, r1, r2, r3];
+    finish(&[r0, r1, r2, r3], &acc, seg, full, n)
+}
+
+/// The dot products of `BLOCK` rows with `w` over `..n`, from each row's
+/// LANES partial sums `acc` over `..full` and its tail `full..n`, added in a
+/// fixed order: the partial sums in lane order, then the tail.
+#[inline(always)]
+fn finish<T: Float>(
+    rows: &[&[T]; BLOCK],
+    acc: &[[T; LANES]; BLOCK],
+    w: &[T],
+    full: usize,
+    n: usize,
+) -> [T; BLOCK] {
     std::array::from_fn(|i| {
         let mut tail = T::zero();
         for j in full..n {
-            tail += rows[i][j] * seg[j];
+            tail += rows[i][j] * w[j];
         }
         acc[i].iter().fold(T::zero(), |s, &a| s + a) + tail
     })
