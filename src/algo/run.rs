@@ -203,36 +203,13 @@ fn make_phase<'a>(
 /// The metrics of the chosen design θ* after the last round: the costs of
 /// the final failures against it, its test-set summary (a warning if some
 /// test costs were non-finite), and, when `opts.confirm > 0`, its summary on
-/// that many further prior samples.
+/// that many further prior samples. `failures` is this rank's shard of a
+/// failure population split by `split` (all of it for one process,
+/// `Split::new(&Solo, m)`): the test set and the confirmation sample are
+/// sharded too, and every cost comes back in global order before it is
+/// summarised.
 #[allow(clippy::too_many_arguments)]
 pub fn final_metrics(
-    engine: &dyn Engine,
-    sc: &dyn Scenario,
-    hyper: &Hyper,
-    opts: &RunOptions,
-    theta_star: &[f64],
-    failures: &[f64],
-    tests: &[f64],
-    warnings: &mut Vec<String>,
-) -> Result<(Vec<f64>, CostSummary, Option<CostSummary>)> {
-    final_metrics_split(
-        Split::new(&Solo, failures.len() / sc.spec().exogenous_dim().max(1)),
-        engine,
-        sc,
-        hyper,
-        opts,
-        theta_star,
-        failures,
-        tests,
-        warnings,
-    )
-}
-
-/// [`final_metrics`] with this rank's shard `failures` of a split failure
-/// population: the test set and the confirmation sample are sharded too, and
-/// every cost comes back in global order before it is summarised.
-#[allow(clippy::too_many_arguments)]
-fn final_metrics_split(
     split: Split,
     engine: &dyn Engine,
     sc: &dyn Scenario,
@@ -554,7 +531,7 @@ pub fn run_schedule_on(
             &mut st.failures,
         )?;
     }
-    let (failure_costs, final_test, confirm) = final_metrics_split(
+    let (failure_costs, final_test, confirm) = final_metrics(
         split,
         engine,
         sc,
