@@ -108,18 +108,16 @@ pub fn matrix(
     r_other: usize,
     len: usize,
 ) -> Footprint {
-    let pairs = (n * m) as u64;
-    let g = g as u64;
-    Footprint {
-        buffers: vec![
-            ("cost", 4 * pairs),
-            ("gradient", 4 * pairs * g),
+    cost_matrix(
+        n,
+        m,
+        g,
+        [
             ("own parameters", 4 * (own * d_own) as u64),
             ("counterpart", 4 * (other * d_other) as u64),
             ("counterpart paths", 8 * (other * r_other * len) as u64),
         ],
-        staging: 4 * pairs * (1 + g),
-    }
+    )
 }
 
 /// The footprint of an n × m power cost matrix with gradients of dimension
@@ -137,17 +135,33 @@ pub fn power_matrix(
     w: usize,
     table: usize,
 ) -> Footprint {
-    let pairs = (n * m) as u64;
-    let g = g as u64;
-    Footprint {
-        buffers: vec![
-            ("cost", 4 * pairs),
-            ("gradient", 4 * pairs * g),
+    cost_matrix(
+        n,
+        m,
+        g,
+        [
             ("designs", 4 * (n * d_t) as u64),
             ("samples", 4 * (m * d_p) as u64),
             ("network table", 4 * table as u64),
             ("Newton workspace", 4 * (chunk * w) as u64),
         ],
+    )
+}
+
+/// The footprint of an n × m cost matrix with gradients of dimension `g`:
+/// its costs and gradients, both read back, then the system's `inputs`.
+fn cost_matrix<const K: usize>(
+    n: usize,
+    m: usize,
+    g: usize,
+    inputs: [(&'static str, u64); K],
+) -> Footprint {
+    let pairs = (n * m) as u64;
+    let g = g as u64;
+    let mut buffers = vec![("cost", 4 * pairs), ("gradient", 4 * pairs * g)];
+    buffers.extend(inputs);
+    Footprint {
+        buffers,
         staging: 4 * pairs * (1 + g),
     }
 }
