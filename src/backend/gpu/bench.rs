@@ -66,18 +66,7 @@ pub fn rollouts_per_s(
     batch: usize,
     min_secs: f64,
 ) -> Result<Figure> {
-    let th = population(sc, true, 1, 1);
-    let ph = population(sc, false, batch, 2);
-    let (t, reps) = timed(min_secs, || {
-        e.cost_matrix(sc, &th, &ph, Wrt::None).map(|_| ())
-    })?;
-    Ok(Figure {
-        what: "rollouts",
-        batch,
-        value: batch as f64 / t,
-        unit: "rollouts/s",
-        reps,
-    })
+    cost_rollouts_per_s(e, sc, batch, min_secs, Wrt::None, "rollouts")
 }
 
 /// Gradient rollouts per second: J and ∂J/∂φ_i of P samples against one design.
@@ -87,13 +76,24 @@ pub fn gradient_rollouts_per_s(
     batch: usize,
     min_secs: f64,
 ) -> Result<Figure> {
+    cost_rollouts_per_s(e, sc, batch, min_secs, Wrt::Exogenous, "gradient rollouts")
+}
+
+/// Rollouts per second of a 1 × P cost matrix with gradients `wrt`: P
+/// exogenous samples against one design, the figure named `what`.
+fn cost_rollouts_per_s(
+    e: &dyn Engine,
+    sc: &dyn Scenario,
+    batch: usize,
+    min_secs: f64,
+    wrt: Wrt,
+    what: &'static str,
+) -> Result<Figure> {
     let th = population(sc, true, 1, 1);
     let ph = population(sc, false, batch, 2);
-    let (t, reps) = timed(min_secs, || {
-        e.cost_matrix(sc, &th, &ph, Wrt::Exogenous).map(|_| ())
-    })?;
+    let (t, reps) = timed(min_secs, || e.cost_matrix(sc, &th, &ph, wrt).map(|_| ()))?;
     Ok(Figure {
-        what: "gradient rollouts",
+        what,
         batch,
         value: batch as f64 / t,
         unit: "rollouts/s",
