@@ -9,7 +9,7 @@ use super::*;
 use crate::ad::smooth;
 use crate::prior::Prior;
 use crate::scenario::Scenario;
-use crate::scenario::vision::{drone, highway, intersection};
+use crate::scenario::vision::{VisionScenario, drone, highway, intersection};
 
 fn highway_plant() -> highway::Highway {
     let p = &highway::PRESETS[0];
@@ -105,6 +105,27 @@ fn candidates_shift_the_last_plan_keep_zero_and_hold_blocks() {
     );
 }
 
+/// On `draws` seeded prior draws of φ, the expert's episode costs less
+/// than the episode whose actions are all 0 (`zero`, as the failure message
+/// names it).
+fn assert_beats_zero_actions<P: Plant, E: Expert<P>>(
+    sc: &VisionScenario<P>,
+    e: &E,
+    draws: usize,
+    zero_name: &str,
+) {
+    for (i, phi) in prior_draws(sc, draws).iter().enumerate() {
+        let zero = episode(sc.plant(), phi, &mut |_, _| vec![0.0, 0.0]);
+        let ex = expert_episode(sc.plant(), e, phi, 0, i as u32);
+        assert!(
+            ex.cost < zero.cost,
+            "draw {i}: expert {} vs {zero_name} {}",
+            ex.cost,
+            zero.cost
+        );
+    }
+}
+
 #[test]
 fn the_highway_expert_beats_doing_nothing() {
     let p = &highway::PRESETS[0];
@@ -113,16 +134,7 @@ fn the_highway_expert_beats_doing_nothing() {
         plans: 48,
         ..RandomShooting::highway()
     };
-    for (i, phi) in prior_draws(&sc, 3).iter().enumerate() {
-        let zero = episode(sc.plant(), phi, &mut |_, _| vec![0.0, 0.0]);
-        let ex = expert_episode(sc.plant(), &e, phi, 0, i as u32);
-        assert!(
-            ex.cost < zero.cost,
-            "draw {i}: expert {} vs zero {}",
-            ex.cost,
-            zero.cost
-        );
-    }
+    assert_beats_zero_actions(&sc, &e, 3, "zero");
 }
 
 #[test]
@@ -134,19 +146,10 @@ fn the_intersection_expert_beats_doing_nothing() {
         plans: 32,
         ..RandomShooting::intersection()
     };
-    for (i, phi) in prior_draws(&sc, 2).iter().enumerate() {
-        let zero = episode(sc.plant(), phi, &mut |_, _| vec![0.0, 0.0]);
-        let ex = expert_episode(sc.plant(), &e, phi, 0, i as u32);
-        assert!(
-            ex.cost < zero.cost,
-            "draw {i}: expert {} vs zero {}",
-            ex.cost,
-            zero.cost
-        );
-    }
+    assert_beats_zero_actions(&sc, &e, 2, "zero");
 }
 
-fn drone_scenario() -> crate::scenario::vision::VisionScenario<drone::Drone> {
+fn drone_scenario() -> VisionScenario<drone::Drone> {
     let p = &drone::PRESETS[0];
     drone::Drone::scenario(p, drone::Drone::constants(p)).unwrap()
 }
@@ -158,16 +161,7 @@ fn the_drone_expert_beats_hovering() {
         iterations: 8,
         ..GradientMpc::drone()
     };
-    for (i, phi) in prior_draws(&sc, 2).iter().enumerate() {
-        let zero = episode(sc.plant(), phi, &mut |_, _| vec![0.0, 0.0]);
-        let ex = expert_episode(sc.plant(), &e, phi, 0, i as u32);
-        assert!(
-            ex.cost < zero.cost,
-            "draw {i}: expert {} vs hovering {}",
-            ex.cost,
-            zero.cost
-        );
-    }
+    assert_beats_zero_actions(&sc, &e, 2, "hovering");
 }
 
 #[test]
