@@ -230,52 +230,27 @@ fn eval_sample_and_sample_prior_work_together() {
     std::fs::create_dir_all(&dir).unwrap();
     let th = dir.join("designs.csv");
     let ph = dir.join("exo.csv");
-    let o = failmode(&[
-        "sample-prior",
-        "search-3v5",
-        "--of",
-        "design",
-        "--count",
-        "1",
-        "--out",
-        th.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let o = failmode(&[
-        "sample-prior",
-        "search-3v5",
-        "--of",
-        "exogenous",
-        "--count",
-        "7",
-        "--out",
-        ph.to_str().unwrap(),
-    ]);
-    assert!(o.status.success());
+    command::sample_prior("search-3v5", "design", 1, &th);
+    command::sample_prior("search-3v5", "exogenous", 7, &ph);
     assert_eq!(std::fs::read_to_string(&ph).unwrap().lines().count(), 8);
-    let o = failmode(&[
-        "eval",
-        "search-3v5",
-        "--designs",
-        th.to_str().unwrap(),
-        "--exogenous",
-        ph.to_str().unwrap(),
-        "--grad",
-    ]);
+    let eval = |flag: &str| {
+        failmode(&[
+            "eval",
+            "search-3v5",
+            "--designs",
+            th.to_str().unwrap(),
+            "--exogenous",
+            ph.to_str().unwrap(),
+            flag,
+        ])
+    };
+    let o = eval("--grad");
     assert!(o.status.success(), "{}", stderr(&o));
     let text = String::from_utf8_lossy(&o.stdout);
     let lines: Vec<&str> = text.lines().collect();
     assert_eq!(lines.len(), 8);
     assert_eq!(lines[1].split(',').count(), 1 + 30 + 50);
-    let o = failmode(&[
-        "eval",
-        "search-3v5",
-        "--designs",
-        th.to_str().unwrap(),
-        "--exogenous",
-        ph.to_str().unwrap(),
-        "--json",
-    ]);
+    let o = eval("--json");
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v.as_array().unwrap().len(), 7);
     // Optimisation as inference on the double well.

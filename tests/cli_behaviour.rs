@@ -177,17 +177,7 @@ fn assert_refused(args: &[&str], needles: &[&str], out: Option<&Path>) {
 fn design_file(dir: &Path, system: &str) -> PathBuf {
     std::fs::create_dir_all(dir).unwrap();
     let raw = dir.join(format!("{system}-raw.csv"));
-    let o = failmode(&[
-        "sample-prior",
-        system,
-        "--of",
-        "design",
-        "--count",
-        "1",
-        "--out",
-        raw.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    command::sample_prior(system, "design", 1, &raw);
     let text = std::fs::read_to_string(&raw).unwrap();
     let mut lines = text.lines();
     let f = dir.join(format!("{system}-design.csv"));

@@ -147,18 +147,21 @@ fn bad_csv_is_an_input_error_naming_file_line_and_column() {
     std::fs::write(&nom, "a,b\n0.1,0.2\n0.3,0.4\n").unwrap();
     std::fs::write(&ano, "a,b\n0.1,0.2\n0.3,oops\n").unwrap();
     let out = d.join("run");
-    let o = failmode(&[
-        "diagnose",
-        "density",
-        "--nominal",
-        nom.to_str().unwrap(),
-        "--anomaly",
-        ano.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--flow",
-        "cnf",
-    ]);
+    let density = || {
+        failmode(&[
+            "diagnose",
+            "density",
+            "--nominal",
+            nom.to_str().unwrap(),
+            "--anomaly",
+            ano.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--flow",
+            "cnf",
+        ])
+    };
+    let o = density();
     assert_eq!(o.status.code(), Some(2));
     let e = stderr(&o);
     assert!(
@@ -167,18 +170,7 @@ fn bad_csv_is_an_input_error_naming_file_line_and_column() {
     );
     assert!(!out.exists(), "no folder for refused input");
     std::fs::write(&ano, "a,b,c\n0.1,0.2,0.3\n").unwrap();
-    let o = failmode(&[
-        "diagnose",
-        "density",
-        "--nominal",
-        nom.to_str().unwrap(),
-        "--anomaly",
-        ano.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--flow",
-        "cnf",
-    ]);
+    let o = density();
     assert_eq!(o.status.code(), Some(2));
     assert!(
         stderr(&o).contains("3 columns, expected 2"),

@@ -220,7 +220,21 @@ fn fd<S: Scenario>(sc: &S, theta: &[f64], phi: &[f64], design: bool, k: usize, h
     (sc.cost(&tp, &pp) - sc.cost(&tm, &pm)) / (2.0 * h)
 }
 
-fn check_fd<P: Plant>(sc: &VisionScenario<P>, phi: &[f64], coords: &[(bool, usize)], h: f64) {
+/// Checks the BPTT gradient at θ₀ and `phi` against central differences of
+/// step 10⁻⁵ along θ entry `i` of each block named in `theta` (`(block, i)`)
+/// and along the φ coordinates `phi_coords`.
+fn check_fd<P: Plant>(
+    sc: &VisionScenario<P>,
+    phi: &[f64],
+    theta_entries: &[(&str, usize)],
+    phi_coords: &[usize],
+) {
+    let h = 1e-5;
+    let layout = sc.network().layout();
+    let coords = theta_entries
+        .iter()
+        .map(|&(b, i)| (true, layout.block(b).unwrap().offset + i))
+        .chain(phi_coords.iter().map(|&k| (false, k)));
     let theta = sc.theta0().to_vec();
     let g = sc.gradient(&theta, phi);
     let scale = g
@@ -228,7 +242,7 @@ fn check_fd<P: Plant>(sc: &VisionScenario<P>, phi: &[f64], coords: &[(bool, usiz
         .iter()
         .chain(&g.phi)
         .fold(0.0f64, |m, x| m.max(x.abs()));
-    for &(design, k) in coords {
+    for (design, k) in coords {
         let want = fd(sc, &theta, phi, design, k, h);
         let got = if design { g.theta[k] } else { g.phi[k] };
         let err = (got - want).abs();
@@ -239,15 +253,6 @@ fn check_fd<P: Plant>(sc: &VisionScenario<P>, phi: &[f64], coords: &[(bool, usiz
             if design { "θ" } else { "φ" }
         );
     }
-}
-
-/// The coordinates of a few θ blocks: the first entries of the last bias,
-/// of a hidden layer and of the first convolution.
-fn theta_coords(net: &Network, blocks: &[&str]) -> Vec<(bool, usize)> {
-    blocks
-        .iter()
-        .map(|b| (true, net.layout().block(b).unwrap().offset))
-        .collect()
 }
 
 /// A quick preset with `march` sphere-tracing steps: enough for every ray
@@ -269,16 +274,14 @@ fn highway_gradient_matches_central_differences() {
         600.0,
     );
     let phi = failmode::render::SceneKind::Highway.nominal_exogenous();
-    let mut coords = theta_coords(
-        sc.network(),
-        &["fc3.bias", "fc2.bias", "fc1.bias", "conv1.bias"],
-    );
-    coords.push((
-        true,
-        sc.network().layout().block("fc3.bias").unwrap().offset + 1,
-    ));
-    coords.extend([(false, 0), (false, 3), (false, 11), (false, 18)]);
-    check_fd(&sc, &phi, &coords, 1e-5);
+    let theta = [
+        ("fc3.bias", 0),
+        ("fc2.bias", 0),
+        ("fc1.bias", 0),
+        ("conv1.bias", 0),
+        ("fc3.bias", 1),
+    ];
+    check_fd(&sc, &phi, &theta, &[0, 3, 11, 18]);
 }
 
 #[test]
@@ -292,12 +295,13 @@ fn drone_gradient_matches_central_differences() {
     let phi = vec![
         -6.0, -2.0, -5.0, 1.5, -3.5, 0.5, -2.5, -2.5, -1.5, 2.5, 0.05, 0.03,
     ];
-    let mut coords = theta_coords(
-        sc.network(),
-        &["fc5.bias", "fc4.bias", "fc1.bias", "conv3.bias"],
-    );
-    coords.extend([(false, 0), (false, 3), (false, 10), (false, 11)]);
-    check_fd(&sc, &phi, &coords, 1e-5);
+    let theta = [
+        ("fc5.bias", 0),
+        ("fc4.bias", 0),
+        ("fc1.bias", 0),
+        ("conv3.bias", 0),
+    ];
+    check_fd(&sc, &phi, &theta, &[0, 3, 10, 11]);
 }
 
 #[test]
@@ -309,9 +313,7 @@ fn intersection_gradient_matches_central_differences() {
         600.0,
     );
     let phi = failmode::render::SceneKind::Intersection.nominal_exogenous();
-    let mut coords = theta_coords(sc.network(), &["fc3.bias", "fc1.bias"]);
-    coords.extend([(false, 1), (false, 21)]);
-    check_fd(&sc, &phi, &coords, 1e-5);
+    check_fd(&sc, &phi, &[("fc3.bias", 0), ("fc1.bias", 0)], &[1, 21]);
 }
 
 fn normals(seed: u64, n: usize) -> Vec<f64> {
@@ -432,30 +434,10 @@ fn registry_builds_the_six_presets_with_their_defaults() {
 fn run_highway_quick_end_to_end() {
     let run = |threads: &str| {
         let dir = command::tmp("vision", &format!("run-{threads}"));
-        let o = command::failmode(&[
-            "run",
-            "highway-quick",
-            "--seed",
-            "0",
-            "--rounds",
-            "1",
-            "--steps",
-            "1",
-            "--set",
-            "test_size=4",
-            "--confirm",
-            "0",
-            "--threads",
-            threads,
-            "--out",
-            dir.to_str().unwrap(),
-        ]);
-        assert!(o.status.success(), "{}", command::stderr(&o));
+        command::tiny_run("highway-quick", &["--threads", threads], &dir);
         for f in ["rounds.csv", "designs.csv", "failures.csv", "manifest.json"] {
             assert!(dir.join(f).exists(), "{f}");
         }
-        let m = failmode::report::manifest::Manifest::read(&dir).unwrap();
-        assert!(m.complete);
         let files: Vec<String> = ["rounds.csv", "designs.csv", "failures.csv"]
             .iter()
             .map(|f| std::fs::read_to_string(dir.join(f)).unwrap())
