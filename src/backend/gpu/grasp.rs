@@ -46,13 +46,12 @@
 
 use super::GpuEngine;
 use super::buffers::GpuBuffer;
-use super::layout::WgslStruct;
 use super::memory::Footprint;
-use super::nn::{GpuNetwork, GpuTrace, NN, NN_ENTRIES};
+use super::nn::{GpuNetwork, GpuTrace};
 pub use super::pairs::CHUNK_BYTES;
 use super::pairs::{self, Shape};
-use super::render::{RENDER, RenderParams, SHAPE_FLOATS, render_gpu_resident};
-use super::render_grad::{module as grad_module, render_grad_gpu};
+use super::render::{SHAPE_FLOATS, render_gpu_resident};
+use super::render_grad::{camera_policy_modules, render_grad_gpu};
 use super::system::{GpuSystem, ShaderModule};
 use crate::ad::{Dual, Real};
 use crate::backend::resident::Device;
@@ -307,23 +306,7 @@ impl GpuSystem for GraspGpu {
         (self.sc.network().dim(), self.sc.spec().exogenous_dim())
     }
     fn modules(&self) -> Vec<ShaderModule> {
-        vec![
-            ShaderModule {
-                label: "render".into(),
-                source: format!("{}\n{}", RenderParams::wgsl(), RENDER),
-                entries: vec!["render_frames"],
-            },
-            ShaderModule {
-                label: "render_grad".into(),
-                source: grad_module(LANES),
-                entries: vec!["render_grads", "frame_vjp"],
-            },
-            ShaderModule {
-                label: "nn".into(),
-                source: NN.to_string(),
-                entries: NN_ENTRIES.to_vec(),
-            },
-        ]
+        camera_policy_modules(LANES)
     }
     fn cost_matrix(
         &self,

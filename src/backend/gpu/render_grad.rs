@@ -18,8 +18,10 @@
 use super::GpuEngine;
 use super::buffers::{GpuBuffer, grid};
 use super::layout::WgslStruct;
+use super::nn::{NN, NN_ENTRIES};
 use super::render::{RENDER, RenderParams, WG, params_of, push_records, shapes_of};
 use super::shaders::DUAL;
+use super::system::ShaderModule;
 use crate::ad::Dual;
 use crate::backend::resident::Device;
 use crate::error::{Error, Result};
@@ -43,6 +45,30 @@ pub(crate) fn module(n: usize) -> String {
         RenderParams::wgsl(),
         n + 1
     )
+}
+
+/// The shader modules of a system whose policy sees rendered frames (the
+/// vision and grasp plug-ins): the value renderer, the gradient kernel of
+/// [`module`] with `lanes` pose lanes and its frame VJP, and the network
+/// passes of [`super::nn`].
+pub(crate) fn camera_policy_modules(lanes: usize) -> Vec<ShaderModule> {
+    vec![
+        ShaderModule {
+            label: "render".into(),
+            source: format!("{}\n{}", RenderParams::wgsl(), RENDER),
+            entries: vec!["render_frames"],
+        },
+        ShaderModule {
+            label: "render_grad".into(),
+            source: module(lanes),
+            entries: vec!["render_grads", "frame_vjp"],
+        },
+        ShaderModule {
+            label: "nn".into(),
+            source: NN.to_string(),
+            entries: NN_ENTRIES.to_vec(),
+        },
+    ]
 }
 
 /// A batch of frames with tangents, resident on the device.

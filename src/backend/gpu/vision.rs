@@ -43,12 +43,11 @@
 
 use super::GpuEngine;
 use super::buffers::GpuBuffer;
-use super::layout::WgslStruct;
 use super::memory::Footprint;
-use super::nn::{GpuNetwork, NN, NN_ENTRIES};
+use super::nn::GpuNetwork;
 use super::pairs::{self, Shape};
-use super::render::{RENDER, RenderParams, SHAPE_FLOATS, render_gpu_resident};
-use super::render_grad::{GpuGradFrames, module as grad_module, render_grad_gpu};
+use super::render::{SHAPE_FLOATS, render_gpu_resident};
+use super::render_grad::{GpuGradFrames, camera_policy_modules, render_grad_gpu};
 use super::system::{GpuSystem, ShaderModule};
 use crate::ad::Dual;
 use crate::backend::resident::Device;
@@ -408,23 +407,7 @@ impl<P: Plant> GpuSystem for VisionGpu<P> {
         (self.sc.network().dim(), self.sc.plant().exogenous_dim())
     }
     fn modules(&self) -> Vec<ShaderModule> {
-        vec![
-            ShaderModule {
-                label: "render".into(),
-                source: format!("{}\n{}", RenderParams::wgsl(), RENDER),
-                entries: vec!["render_frames"],
-            },
-            ShaderModule {
-                label: "render_grad".into(),
-                source: grad_module(self.lanes()),
-                entries: vec!["render_grads", "frame_vjp"],
-            },
-            ShaderModule {
-                label: "nn".into(),
-                source: NN.to_string(),
-                entries: NN_ENTRIES.to_vec(),
-            },
-        ]
+        camera_policy_modules(self.lanes())
     }
     fn cost_matrix(
         &self,
