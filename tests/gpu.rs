@@ -19,6 +19,14 @@ use failmode::scenario::design_prior::WithDesignPrior;
 use failmode::scenario::formation::{self, Formation};
 use failmode::scenario::{Scenario, Wrt};
 
+/// System `name` built with the overrides `set`, and the engine `g` bound
+/// to its GPU kernels.
+fn bound(g: &GpuEngine, name: &str, set: &[(String, f64)]) -> (registry::Built, GpuEngine) {
+    let built = registry::bind(name, set).unwrap();
+    let engine = g.bind(built.gpu.clone());
+    (built, engine)
+}
+
 /// Rows of `n` draws from a prior, with the given Philox seed.
 fn draws(sc: &dyn Scenario, design: bool, n: usize, seed: u64) -> Vec<f64> {
     population(sc, design, n, seed)
@@ -105,8 +113,7 @@ fn tolerances(sc: &dyn Scenario) -> (f64, f64, f64) {
 }
 
 fn check_matrix(g: &GpuEngine, name: &str, n: usize, m: usize, seed: u64, grads: bool) {
-    let built = registry::bind(name, &[]).unwrap();
-    let g = &g.bind(built.gpu.clone());
+    let (built, g) = &bound(g, name, &[]);
     let sc = built.scenario.as_ref();
     let th = draws(sc, true, n, seed);
     let ph = draws(sc, false, m, seed + 1);
@@ -183,8 +190,7 @@ fn sampler_phase_follows_the_cpu_chains() {
     // accept/reject decision whose ln u lies within rounding of log α, which
     // is rare; we require 90% of chains to end within 1e-3 of the CPU state.
     let Some(g) = gpu() else { return };
-    let built = registry::bind("search-3v5", &[]).unwrap();
-    let g = &g.bind(built.gpu.clone());
+    let (built, g) = &bound(g, "search-3v5", &[]);
     let sc = built.scenario.as_ref();
     for (role, kernel) in [
         (Role::Exogenous, Kernel::Mala),
@@ -286,8 +292,7 @@ fn search_keeps_its_fused_kernel_under_a_centred_design_prior() {
     // to the registry's kernels runs it fused on the device, with the
     // centred prior, and follows the CPU chains under that same prior.
     let Some(g) = gpu() else { return };
-    let built = registry::bind("search-3v5", &[]).unwrap();
-    let g = g.bind(built.gpu.clone());
+    let (built, g) = bound(g, "search-3v5", &[]);
     let inner = built.scenario.as_ref();
     let own = draws(inner, true, 16, 131);
     let other = draws(inner, false, 3, 132);
@@ -350,8 +355,7 @@ fn every_declared_gpu_system_is_bound_by_capability_not_name() {
             ),
         }
     }
-    let built = registry::bind("search-3v5", &[]).unwrap();
-    let g = g.bind(built.gpu.clone());
+    let (built, g) = bound(g, "search-3v5", &[]);
     let inner = built.scenario.as_ref();
     let th = draws(inner, true, 2, 141);
     let ph = draws(inner, false, 3, 142);
@@ -387,8 +391,7 @@ fn ks(a: &[f64], b: &[f64]) -> f64 {
 fn predict_on_each_backend_ends_with_indistinguishable_failures() {
     use failmode::predict::{Options, predict};
     let Some(g) = gpu() else { return };
-    let built = registry::bind("search-3v5", &[]).unwrap();
-    let g = &g.bind(built.gpu.clone());
+    let (built, g) = &bound(g, "search-3v5", &[]);
     let sc = built.scenario.as_ref();
     let mut h = sc.spec().defaults.clone();
     h.failures = 64;
@@ -420,8 +423,7 @@ fn predict_on_each_backend_ends_with_indistinguishable_failures() {
 fn radium_on_each_backend_ends_with_indistinguishable_test_metrics() {
     use failmode::algo::radium::{self, Control, RunOptions};
     let Some(g) = gpu() else { return };
-    let built = registry::bind("search-3v5", &[]).unwrap();
-    let g = &g.bind(built.gpu.clone());
+    let (built, g) = &bound(g, "search-3v5", &[]);
     let sc = built.scenario.as_ref();
     let mut h = sc.spec().defaults.clone();
     h.rounds = 4;
@@ -463,8 +465,7 @@ fn check_larger_preset(name: &str, chains: usize, roles: &[Role]) {
     // reports it and the engine runs the host sampler around GPU batches.
     let Some(g) = gpu() else { return };
     {
-        let built = registry::bind(name, &[]).unwrap();
-        let g = &g.bind(built.gpu.clone());
+        let (built, g) = &bound(g, name, &[]);
         let sc = built.scenario.as_ref();
         for &role in roles {
             let design = role == Role::Design;
@@ -543,8 +544,7 @@ fn check_formation(
     let p = &formation::PRESETS[preset];
     let name = p.name;
     let set: Vec<(String, f64)> = set.iter().map(|&(k, v)| (k.to_string(), v)).collect();
-    let built = registry::bind(name, &set).unwrap();
-    let g = &g.bind(built.gpu.clone());
+    let (built, g) = &bound(g, name, &set);
     let sc = built.scenario.as_ref();
     let mut constants = Formation::constants();
     for (k, v) in &set {
@@ -643,8 +643,7 @@ fn check_formation_phase(role: Role) {
     // the CPU's Philox draws: chains agree with the CPU's until an f32
     // rounding flips an accept decision; 5 of 6 within 1e-3 is required.
     let Some(g) = gpu() else { return };
-    let built = registry::bind("formation-5", &[]).unwrap();
-    let g = &g.bind(built.gpu.clone());
+    let (built, g) = &bound(g, "formation-5", &[]);
     let sc = built.scenario.as_ref();
     {
         let (own, other) = formation_populations(sc, role, 6, 2, 71);
@@ -707,8 +706,7 @@ fn check_fused_formation(role: Role) {
     // must end within 1e-3 (an f32 rounding may flip one accept decision),
     // and ℓ must agree to 1e-3 relative where the states agree.
     let Some(g) = gpu() else { return };
-    let built = registry::bind("formation-5", &[("duration".to_string(), 0.25)]).unwrap();
-    let g = &g.bind(built.gpu.clone());
+    let (built, g) = &bound(g, "formation-5", &[("duration".to_string(), 0.25)]);
     let sc = built.scenario.as_ref();
     // The fused kernel itself, which the formation plug-in skips on llvmpipe.
     let f = Formation::new(&formation::PRESETS[0], sc.spec().constants.clone()).unwrap();

@@ -378,27 +378,37 @@ impl Default for Worst {
     }
 }
 
+/// [`check_pairs`] against the samples `ph` for two kinds of designs:
+/// `prior.0` drawn from the design prior with seed `prior.1` (far from
+/// feasible: J ~ 10³), and for each `(n, seed, sd)` of `near`, n near the
+/// case's own dispatch with standard deviation sd (J of a few units, the
+/// region RADIUM explores); prints the worst errors of each set.
+fn check_designs(
+    g: &GpuEngine,
+    sys: &Dispatch,
+    ph: &[f64],
+    prior: (usize, u64),
+    near: &[(usize, u64, f64)],
+) {
+    let mut sets = vec![("prior designs".to_string(), draws(sys, true, prior.0, prior.1))];
+    for &(n, seed, sd) in near {
+        sets.push((
+            format!("near-nominal designs (sd {sd})"),
+            near_nominal(sys, n, seed, sd),
+        ));
+    }
+    for (label, th) in sets {
+        let w = check_pairs(g, sys, &th, ph);
+        eprintln!("{}, {label}: {w:?}", sys.spec().name);
+    }
+}
+
 #[test]
 fn case14_costs_and_gradients_match_the_cpu() {
     let Some(g) = gpu() else { return };
     let sys = system("power-14");
     let ph = draws(&sys, false, 16, 12);
-    // Designs drawn from the prior (far from feasible: J ~ 10³) and near the
-    // case's own dispatch (J of a few units, the region RADIUM explores).
-    for (label, th) in [
-        ("prior designs", draws(&sys, true, 6, 11)),
-        (
-            "near-nominal designs (sd 0.01)",
-            near_nominal(&sys, 6, 13, 0.01),
-        ),
-        (
-            "near-nominal designs (sd 0.001)",
-            near_nominal(&sys, 6, 14, 0.001),
-        ),
-    ] {
-        let w = check_pairs(g, &sys, &th, &ph);
-        eprintln!("case14, {label}: {w:?}");
-    }
+    check_designs(g, &sys, &ph, (6, 11), &[(6, 13, 0.01), (6, 14, 0.001)]);
 }
 
 #[test]
@@ -439,16 +449,7 @@ fn case57_costs_and_gradients_match_the_cpu() {
     // The samples include one whose flow does not converge (sample 7 with
     // prior design 0), next to converging ones in the same SIMD group.
     let ph = draws(&sys, false, 8, 32);
-    for (label, th) in [
-        ("prior designs", draws(&sys, true, 2, 31)),
-        (
-            "near-nominal designs (sd 0.01)",
-            near_nominal(&sys, 3, 33, 0.01),
-        ),
-    ] {
-        let w = check_pairs(g, &sys, &th, &ph);
-        eprintln!("case57, {label}: {w:?}");
-    }
+    check_designs(g, &sys, &ph, (2, 31), &[(3, 33, 0.01)]);
 }
 
 fn bin() -> std::process::Command {

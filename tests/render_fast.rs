@@ -27,8 +27,7 @@ fn outliers(a: &Image<f32>, b: &Image<f64>) -> usize {
     (0..n)
         .filter(|&k| {
             (0..CHANNELS).any(|c| {
-                let tol = if c == 0 { 1e-4 } else { 2e-3 };
-                (a.data[c * n + k] as f64 - b.data[c * n + k]).abs() >= tol
+                (a.data[c * n + k] as f64 - b.data[c * n + k]).abs() >= poses::pixel_tolerance(c)
             })
         })
         .count()
@@ -69,17 +68,7 @@ fn flat_f32_frames_match_the_f64_reference() {
             assert!(off <= off_plain + 1, "{}: {off} pixels off", kind.name());
             assert!(100 * off <= n, "{}: {off} pixels off", kind.name());
             if off == 0 {
-                assert!(
-                    worst[0] < 1e-4,
-                    "{}: depth off by {}",
-                    kind.name(),
-                    worst[0]
-                );
-                assert!(
-                    worst[1..].iter().all(|&w| w < 2e-3),
-                    "{}: colour off by {worst:?}",
-                    kind.name()
-                );
+                poses::assert_frame_within_tolerance(kind, &worst);
             }
         }
     }

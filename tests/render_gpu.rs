@@ -68,17 +68,7 @@ fn gpu_frames_match_the_f64_reference() {
                 "{}: GPU f32 vs CPU f64, worst per channel {worst:?}",
                 kind.name()
             );
-            assert!(
-                worst[0] < 1e-4,
-                "{}: depth off by {}",
-                kind.name(),
-                worst[0]
-            );
-            assert!(
-                worst[1..].iter().all(|&w| w < 2e-3),
-                "{}: colour off by {worst:?}",
-                kind.name()
-            );
+            poses::assert_frame_within_tolerance(kind, &worst);
         }
     }
 }

@@ -230,34 +230,11 @@ fn run_highway_quick_on_the_gpu_end_to_end() {
         return;
     }
     let dir = command::tmp("vision-gpu", "run");
-    let o = command::failmode(&[
-        "run",
-        "highway-quick",
-        "--backend",
-        "gpu",
-        "--seed",
-        "0",
-        "--rounds",
-        "1",
-        "--steps",
-        "1",
-        "--set",
-        "test_size=4",
-        "--confirm",
-        "0",
-        "--out",
-        dir.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", command::stderr(&o));
-    let m = failmode::report::manifest::Manifest::read(&dir).unwrap();
-    assert!(m.complete);
+    command::tiny_run("highway-quick", &["--backend", "gpu"], &dir);
     let text = std::fs::read_to_string(dir.join("manifest.json")).unwrap();
     assert!(text.contains("\"gpu\""), "{text}");
-    let failures = std::fs::read_to_string(dir.join("failures.csv")).unwrap();
-    assert_eq!(failures.lines().count(), 3, "{failures}");
-    for line in failures.lines().skip(1) {
-        let cost: f64 = line.split(',').nth(1).unwrap().parse().unwrap();
-        assert!(cost.is_finite(), "{line}");
-    }
+    let costs = command::failure_costs(&dir);
+    assert_eq!(costs.len(), 2, "{costs:?}");
+    assert!(costs.iter().all(|&cost| cost.is_finite()), "{costs:?}");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -1,6 +1,7 @@
 //! Fresh random poses of the renderer's scenes, shared by the renderer's
-//! test files: a state and φ near each scene's start and nominal values, and
-//! the scene with `Dual` tangent lanes on chosen pose coordinates.
+//! test files: a state and φ near each scene's start and nominal values,
+//! the scene with `Dual` tangent lanes on chosen pose coordinates, and the
+//! tolerance an `f32` frame is held to against the `f64` reference.
 // Each test binary uses part of these helpers.
 #![allow(dead_code)]
 
@@ -68,4 +69,26 @@ pub fn dual_frame<const N: usize>(
 ) -> (Scene<Dual<N>>, Camera<Dual<N>>) {
     let x = dual_pose::<N>(s, phi, lanes);
     kind.build(&x[..s.len()], &x[s.len()..])
+}
+
+/// How far an `f32` pixel may be from the `f64` reference: 10⁻⁴ m of depth
+/// (channel 0), 2·10⁻³ of each colour channel.
+pub fn pixel_tolerance(channel: usize) -> f64 {
+    if channel == 0 { 1e-4 } else { 2e-3 }
+}
+
+/// Fails unless the worst error per channel of a frame of `kind` (depth
+/// first, as `max_abs_diff` gives it) is within [`pixel_tolerance`].
+pub fn assert_frame_within_tolerance(kind: SceneKind, worst: &[f64]) {
+    assert!(
+        worst[0] < pixel_tolerance(0),
+        "{}: depth off by {}",
+        kind.name(),
+        worst[0]
+    );
+    assert!(
+        worst[1..].iter().all(|&w| w < pixel_tolerance(1)),
+        "{}: colour off by {worst:?}",
+        kind.name()
+    );
 }
