@@ -1,7 +1,7 @@
 //! Shared pieces of the pictures: a colour palette that stays readable when
 //! printed in grey, sizes, and the chart parts several pictures draw alike
-//! (the legend box, a mean ± sd curve, a CDF panel and a bound's dashed
-//! line).
+//! (the legend box, a mean ± sd curve, a CDF panel, a bound's dashed line
+//! and the map of an arena).
 
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
@@ -134,6 +134,29 @@ pub fn cdf_chart<'a, 'b: 'a>(
         .configure_mesh()
         .x_desc("z")
         .y_desc("P(max ≤ z)")
+        .draw()?;
+    Ok(chart)
+}
+
+/// The map of a `w` × `h` arena centred on the origin on `root`: `title`
+/// in a 16-px caption, x and y in metres, no light grid lines.
+pub fn arena_chart<'a, 'b: 'a>(
+    root: &'a DrawingArea<SVGBackend<'b>, plotters::coord::Shift>,
+    title: String,
+    w: f64,
+    h: f64,
+) -> DrawResult<Chart<'a, 'b>> {
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, ("sans-serif", 16))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(45)
+        .build_cartesian_2d(-w / 2.0..w / 2.0, -h / 2.0..h / 2.0)?;
+    chart
+        .configure_mesh()
+        .x_desc("x (m)")
+        .y_desc("y (m)")
+        .light_line_style(WHITE.mix(0.0))
         .draw()?;
     Ok(chart)
 }

@@ -6,7 +6,7 @@
 //! traces λ₂(t), with the level at which the connectivity term alone reaches
 //! J*.
 
-use super::chart::{CONTEXT, FAILURE, colour};
+use super::chart::{CONTEXT, FAILURE, arena_chart, colour};
 use super::{Pictures, RunFolder, draw_err};
 use crate::ad::smooth::{bezier2, sigmoid};
 use crate::error::{Error, Result};
@@ -72,20 +72,7 @@ pub fn plot(preset: &formation::Preset, run: &RunFolder) -> Result<Pictures> {
             "{} ({}): worst predicted failure, J = {cost:.2} (J* = {})",
             run.system, run.algo, run.threshold
         );
-        let mut chart = ChartBuilder::on(&left)
-            .caption(title, ("sans-serif", 16))
-            .margin(10)
-            .x_label_area_size(35)
-            .y_label_area_size(45)
-            .build_cartesian_2d(-w / 2.0..w / 2.0, -h / 2.0..h / 2.0)
-            .map_err(draw_err)?;
-        chart
-            .configure_mesh()
-            .x_desc("x (m)")
-            .y_desc("y (m)")
-            .light_line_style(WHITE.mix(0.0))
-            .draw()
-            .map_err(draw_err)?;
+        let mut chart = arena_chart(&left, title, w, h).map_err(draw_err)?;
         // Wind field: arrows of length ∝ force (0.5 N ↦ 0.25 m).
         let arrow = 0.5 / f.wind_force.max(1e-9);
         let (nx, ny) = (16, 15);

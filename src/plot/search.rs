@@ -3,7 +3,7 @@
 //! every seeker, over the whole run, stays beyond the sensing range r); the
 //! hiders that are caught are drawn faintly for context.
 
-use super::chart::{CONTEXT, FAILURE, colour};
+use super::chart::{CONTEXT, FAILURE, arena_chart, colour};
 use super::{Pictures, RunFolder, draw_err};
 use crate::error::Result;
 use crate::scenario::System;
@@ -71,20 +71,7 @@ pub fn plot(preset: &search::Preset, run: &RunFolder) -> Result<Pictures> {
             run.algo,
             phis.len() / d.max(1)
         );
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 16))
-            .margin(10)
-            .x_label_area_size(35)
-            .y_label_area_size(45)
-            .build_cartesian_2d(-w / 2.0..w / 2.0, -h / 2.0..h / 2.0)
-            .map_err(draw_err)?;
-        chart
-            .configure_mesh()
-            .x_desc("x (m)")
-            .y_desc("y (m)")
-            .light_line_style(WHITE.mix(0.0))
-            .draw()
-            .map_err(draw_err)?;
+        let mut chart = arena_chart(&root, title, w, h).map_err(draw_err)?;
         for (p, esc) in hiders
             .iter()
             .filter(|x| !x.1)
