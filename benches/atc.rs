@@ -11,37 +11,12 @@
 use failmode::ad::{Tape, Var};
 use failmode::diagnose::atc::objective::ObjectiveKind;
 use failmode::diagnose::atc::{AtcNyc, AtcOptions};
-use failmode::diagnose::latent::{LatentModel, NoiseKey};
+use failmode::diagnose::latent::LatentModel;
 use std::time::Instant;
 
-fn key(step: u32) -> NoiseKey {
-    NoiseKey {
-        seed: 7,
-        step,
-        term: 1,
-        particle: 0,
-    }
-}
-
-/// A point near the prior's bulk: service 0.1 h, travel from the schedules.
-fn point(m: &AtcNyc) -> Vec<f64> {
-    m.latent_names()
-        .iter()
-        .map(|n| {
-            if n.starts_with("log_service") {
-                (0.1f64).ln()
-            } else if n.starts_with("log_cancel") {
-                -3.0
-            } else if n.starts_with("log_travel_") && n.ends_with("ORD") {
-                (2.1f64).ln()
-            } else if n.ends_with("MCO") || n.ends_with("ATL") {
-                (2.4f64).ln()
-            } else {
-                (1.1f64).ln()
-            }
-        })
-        .collect()
-}
+#[path = "../tests/common/atc_point.rs"]
+mod atc_point;
+use atc_point::{key, point};
 
 fn main() {
     let argv: Vec<String> = std::env::args().skip(1).collect();

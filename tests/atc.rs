@@ -9,8 +9,12 @@ use failmode::diagnose::atc::queue::{
     Discipline, Nuisance, Observer, QueueParams, SimConfig, SimFlight, Site, simulate,
 };
 use failmode::diagnose::atc::{AtcNyc, AtcOptions, DayRole, FlightData, LatentSet};
-use failmode::diagnose::latent::{LatentModel, NoiseKey};
+use failmode::diagnose::latent::LatentModel;
 use std::sync::OnceLock;
+
+#[path = "common/atc_point.rs"]
+mod atc_point;
+use atc_point::{key, point};
 
 fn data() -> &'static FlightData {
     static D: OnceLock<FlightData> = OnceLock::new();
@@ -461,36 +465,6 @@ fn aircraft_shortage_by_hand() {
     for (g, w) in exits.iter().zip([(0, 10.3), (1, 10.9), (2, 11.15)]) {
         assert!(g.0 == w.0 && (g.1 - w.1).abs() < 1e-12, "{exits:?}");
     }
-}
-
-fn key(step: u32) -> NoiseKey {
-    NoiseKey {
-        seed: 7,
-        step,
-        term: 1,
-        particle: 0,
-    }
-}
-
-/// A point near the prior's bulk: service 0.1 h, travel from the schedules.
-fn point(m: &AtcNyc) -> Vec<f64> {
-    let names = m.latent_names();
-    names
-        .iter()
-        .map(|n| {
-            if n.starts_with("log_service") {
-                (0.1f64).ln()
-            } else if n.starts_with("log_cancel") {
-                -3.0
-            } else if n.starts_with("log_travel_") && n.ends_with("ORD") {
-                (2.1f64).ln()
-            } else if n.ends_with("MCO") || n.ends_with("ATL") {
-                (2.4f64).ln()
-            } else {
-                (1.1f64).ln()
-            }
-        })
-        .collect()
 }
 
 fn check_gradient(m: &AtcNyc, items: &[usize]) {
