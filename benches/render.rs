@@ -17,7 +17,7 @@
 //! moved by up to ±3 m and turned by up to ±0.2 rad), frames over threads.
 
 use failmode::ad::{Dual, Real};
-use failmode::render::fast::{render_batch_f32, render_one_f32, render_values};
+use failmode::render::fast::{depth_batch_f32, render_batch_f32, render_one_f32, render_values};
 use failmode::render::fast_grad::{frame_vjp, render_grad};
 use failmode::render::scenes::grasp;
 use failmode::render::scenes::highway::{self, HighwayPose};
@@ -402,14 +402,7 @@ fn combined(a: &Args) {
     let batch = a.batch.min(8);
     let value = fps(batch, a.secs, |states| {
         let phis: Vec<Vec<f64>> = states.iter().map(|_| gphi()).collect();
-        let depth: Vec<f32> = phis
-            .par_iter()
-            .map(|p| {
-                let (sc, cam) = kind.build::<f64>(&[], p);
-                render_one_f32(&sc, &cam, &gcfg).channel(0).to_vec()
-            })
-            .collect::<Vec<_>>()
-            .concat();
+        let depth = depth_batch_f32(kind, &phis, &gcfg);
         let tr = net.forward(&theta, &[&depth]);
         net.outputs(&tr)[0] as f64
     });

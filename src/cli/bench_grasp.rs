@@ -18,7 +18,7 @@
 use crate::ad::Dual;
 use crate::nn::Network;
 use crate::nn::policies::grasp;
-use crate::render::fast::render_one_f32;
+use crate::render::fast::{depth_batch_f32, render_one_f32};
 use crate::render::fast_grad::{frame_vjp, render_grad};
 use crate::render::image::CHANNELS;
 use crate::render::scenes::grasp as grasp_scene;
@@ -88,14 +88,7 @@ pub(super) fn cpu(seed: u64, batch: usize, reps: usize) -> ((f64, f64), [usize; 
     let dims = [probe.height, probe.width, probe.data.len() / n];
     let draw = |rep: usize| phis(seed, rep, batch);
     let value = fps_on(batch, reps, draw, |ph| {
-        let depth: Vec<f32> = ph
-            .par_iter()
-            .map(|p| {
-                let (sc, cam) = KIND.build::<f64>(&[], p);
-                render_one_f32(&sc, &cam, &cfg).channel(0).to_vec()
-            })
-            .collect::<Vec<_>>()
-            .concat();
+        let depth = depth_batch_f32(KIND, ph, &cfg);
         let tr = net.forward(&theta, &[&depth]);
         net.outputs(&tr).iter().map(|&y| y as f64).sum()
     });

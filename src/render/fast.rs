@@ -12,6 +12,7 @@ use super::frame::RenderConfig;
 use super::image::{CHANNELS, Image};
 use super::march::march;
 use super::scene::Scene;
+use super::scenes::SceneKind;
 use super::shade::{fog, shadow};
 use super::vec;
 use crate::ad::Real;
@@ -122,6 +123,19 @@ pub fn render_one_f32(scene: &Scene<f64>, cam: &Camera<f64>, cfg: &RenderConfig)
         }
     }
     img
+}
+
+/// The depth channels (channel 0) of `f32` frames of `kind` at each φ of
+/// `phis` with an empty state (the grasp scenes), frames over threads,
+/// concatenated in order: the input batch of a policy that sees depth only.
+pub fn depth_batch_f32(kind: SceneKind, phis: &[Vec<f64>], cfg: &RenderConfig) -> Vec<f32> {
+    phis.par_iter()
+        .map(|p| {
+            let (sc, cam) = kind.build::<f64>(&[], p);
+            render_one_f32(&sc, &cam, cfg).channel(0).to_vec()
+        })
+        .collect::<Vec<_>>()
+        .concat()
 }
 
 fn fill(img: &mut Image<f32>, rows: &[Vec<[f32; CHANNELS]>]) {
