@@ -390,7 +390,10 @@ fn check_designs(
     prior: (usize, u64),
     near: &[(usize, u64, f64)],
 ) {
-    let mut sets = vec![("prior designs".to_string(), draws(sys, true, prior.0, prior.1))];
+    let mut sets = vec![(
+        "prior designs".to_string(),
+        draws(sys, true, prior.0, prior.1),
+    )];
     for &(n, seed, sd) in near {
         sets.push((
             format!("near-nominal designs (sd {sd})"),

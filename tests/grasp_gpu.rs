@@ -249,6 +249,9 @@ fn run_grasp_box_quick_on_the_gpu_end_to_end() {
     assert!(text.contains("\"gpu\""), "{text}");
     let costs = command::failure_costs(&dir);
     assert_eq!(costs.len(), 2, "{costs:?}");
-    assert!(costs.iter().all(|&cost| cost.is_finite() && cost > 0.0), "{costs:?}");
+    assert!(
+        costs.iter().all(|&cost| cost.is_finite() && cost > 0.0),
+        "{costs:?}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
