@@ -11,13 +11,14 @@
 #[path = "common/command.rs"]
 mod command;
 mod common;
+#[path = "common/near_nominal.rs"]
+mod near_nominal;
 
 use failmode::backend::Engine;
 use failmode::backend::gpu::GpuEngine;
 use failmode::backend::gpu::grasp::{CHUNK_BYTES, GraspGpu};
 use failmode::eval::Evaluate;
 use failmode::registry;
-use failmode::rng::Philox;
 use failmode::sample::targets::Role;
 use failmode::scenario::grasp::{self, Grasp};
 use failmode::scenario::{Evals, Scenario, Wrt};
@@ -33,35 +34,9 @@ fn quick(k: usize) -> Grasp {
     Grasp::new(p, Grasp::constants()).unwrap()
 }
 
-/// n designs θ₀ + SPREAD·N(0, I) and m draws of φ from the prior, on
-/// `seed`'s streams.
-fn draws(sc: &dyn Scenario, seed: u64, n: usize, m: usize) -> (Vec<f64>, Vec<f64>) {
-    let spec = sc.spec();
-    let dp = spec.exogenous_dim();
-    let theta0 = sc.nominal_design().unwrap();
-    let mut thetas = Vec::with_capacity(n * theta0.len());
-    for j in 0..n {
-        let mut rng = Philox::new(seed, j as u32, 0, 1).sequence();
-        thetas.extend(theta0.iter().map(|t| t + SPREAD * rng.normal()));
-    }
-    let mut phis = vec![0.0; m * dp];
-    for (i, p) in phis.chunks_mut(dp).enumerate() {
-        spec.exogenous_prior
-            .sample(&mut Philox::new(seed, i as u32, 0, 2).sequence(), p);
-    }
-    (thetas, phis)
-}
-
-/// max |a − b| over max |b| (b the reference).
-fn relative(a: &[f64], b: &[f64]) -> f64 {
-    assert_eq!(a.len(), b.len());
-    let scale = b.iter().fold(1e-300f64, |s, x| s.max(x.abs()));
-    a.iter()
-        .zip(b)
-        .map(|(x, y)| (x - y).abs())
-        .fold(0.0f64, f64::max)
-        / scale
-}
+/// The least scale of a relative error (a reference of all zeros is
+/// matched exactly).
+const FLOOR: f64 = 1e-300;
 
 /// The engine bound to the kernels of `sc`'s preset.
 fn engine_for(base: &GpuEngine, k: usize) -> GpuEngine {
@@ -77,7 +52,7 @@ fn agreement(k: usize, seed: u64) -> Option<(f64, f64, f64)> {
     let sc = quick(k);
     let name = sc.spec().name.clone();
     let engine = engine_for(base, k);
-    let (thetas, phis) = draws(&sc, seed, 2, 2);
+    let (thetas, phis) = near_nominal::draws(&sc, seed, 2, 2, SPREAD);
     let get = |wrt| -> Evals { engine.cost_matrix(&sc, &thetas, &phis, wrt).unwrap() };
     let (gv, gd, gx) = (get(Wrt::None), get(Wrt::Design), get(Wrt::Exogenous));
     let cd = sc.cost_matrix(&thetas, &phis, Wrt::Design);
@@ -92,9 +67,9 @@ fn agreement(k: usize, seed: u64) -> Option<(f64, f64, f64)> {
     assert!(cd.grad.iter().any(|g| *g != 0.0), "{name}: ∂J/∂θ is all 0");
     assert!(cx.grad.iter().all(|g| *g != 0.0), "{name}: {:?}", cx.grad);
     let errs = (
-        relative(&gd.cost, &cd.cost),
-        relative(&gd.grad, &cd.grad),
-        relative(&gx.grad, &cx.grad),
+        near_nominal::relative(&gd.cost, &cd.cost, FLOOR),
+        near_nominal::relative(&gd.grad, &cd.grad, FLOOR),
+        near_nominal::relative(&gx.grad, &cx.grad, FLOOR),
     );
     eprintln!(
         "{name} (seed {seed}): J GPU {:?} vs CPU {:?}; ∂J/∂φ GPU {:?} vs CPU {:?}; \
@@ -142,7 +117,7 @@ fn a_nan_member_is_rejected_for_its_pairs_only() {
     let Some(base) = common::gpu() else { return };
     let sc = quick(0);
     let engine = engine_for(base, 0);
-    let (mut thetas, mut phis) = draws(&sc, 606, 2, 3);
+    let (mut thetas, mut phis) = near_nominal::draws(&sc, 606, 2, 3, SPREAD);
     let (dt, dp) = (sc.spec().design_dim(), sc.spec().exogenous_dim());
     let clean = engine
         .cost_matrix(&sc, &thetas, &phis, Wrt::Exogenous)

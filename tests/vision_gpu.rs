@@ -9,12 +9,13 @@
 #[path = "common/command.rs"]
 mod command;
 mod common;
+#[path = "common/near_nominal.rs"]
+mod near_nominal;
 
 use failmode::backend::Engine;
 use failmode::backend::gpu::vision::{CHUNK_BYTES, VisionGpu};
 use failmode::eval::Evaluate;
 use failmode::registry;
-use failmode::rng::Philox;
 use failmode::sample::targets::Role;
 use failmode::scenario::vision::drone::{self, Drone};
 use failmode::scenario::vision::highway::{self, Highway};
@@ -28,35 +29,9 @@ use std::sync::Arc;
 /// design prior (θ₀ + N(0, I)) saturate every action, where ∂J/∂θ is 0.
 const SPREAD: f64 = 0.05;
 
-/// n designs θ₀ + SPREAD·N(0, I) and m exogenous samples from the system's
-/// exogenous prior, on `seed`'s streams.
-fn draws(sc: &dyn Scenario, seed: u64, n: usize, m: usize) -> (Vec<f64>, Vec<f64>) {
-    let spec = sc.spec();
-    let (dt, dp) = (spec.design_dim(), spec.exogenous_dim());
-    let theta0 = sc.nominal_design().unwrap();
-    let mut thetas = Vec::with_capacity(n * dt);
-    for j in 0..n {
-        let mut rng = Philox::new(seed, j as u32, 0, 1).sequence();
-        thetas.extend(theta0.iter().map(|t| t + SPREAD * rng.normal()));
-    }
-    let mut phis = vec![0.0; m * dp];
-    for (i, p) in phis.chunks_mut(dp).enumerate() {
-        spec.exogenous_prior
-            .sample(&mut Philox::new(seed, i as u32, 0, 2).sequence(), p);
-    }
-    (thetas, phis)
-}
-
-/// max |a − b| over max |b| (b the reference).
-fn relative(a: &[f64], b: &[f64]) -> f64 {
-    assert_eq!(a.len(), b.len());
-    let scale = b.iter().fold(1e-12f64, |s, x| s.max(x.abs()));
-    a.iter()
-        .zip(b)
-        .map(|(x, y)| (x - y).abs())
-        .fold(0.0f64, f64::max)
-        / scale
-}
+/// The least scale of a relative error: a reference of all zeros (∂J/∂θ
+/// where every action saturates) allows errors of 10⁻¹² and less.
+const FLOOR: f64 = 1e-12;
 
 /// The errors of the GPU cost matrix of `sc` (2 designs × 1 draw of φ on
 /// `seed`, one θ per rollout on the device)
@@ -72,7 +47,7 @@ fn agreement<P: Plant>(
     let name = sc.spec().name.clone();
     let engine = base.bind(Some(Arc::new(VisionGpu::new(kernels))));
     let (n, m) = (2, 1);
-    let (thetas, phis) = draws(&sc, seed, n, m);
+    let (thetas, phis) = near_nominal::draws(&sc, seed, n, m, SPREAD);
     let get = |wrt| -> Evals { engine.cost_matrix(&sc, &thetas, &phis, wrt).unwrap() };
     let (gv, gd, gx) = (get(Wrt::None), get(Wrt::Design), get(Wrt::Exogenous));
     let (dt, dp) = (sc.spec().design_dim(), sc.spec().exogenous_dim());
@@ -94,9 +69,9 @@ fn agreement<P: Plant>(
     assert!(dtheta.iter().any(|g| *g != 0.0), "{name}: ∂J/∂θ is all 0");
     assert!(dphi.iter().any(|g| *g != 0.0), "{name}: ∂J/∂φ is all 0");
     let errs = (
-        relative(&gd.cost, &cost),
-        relative(&gd.grad, &dtheta),
-        relative(&gx.grad, &dphi),
+        near_nominal::relative(&gd.cost, &cost, FLOOR),
+        near_nominal::relative(&gd.grad, &dtheta, FLOOR),
+        near_nominal::relative(&gx.grad, &dphi, FLOOR),
     );
     eprintln!(
         "{name} (seed {seed}): J GPU {:?} vs CPU {cost:?}; relative errors J {:.2e}, \
