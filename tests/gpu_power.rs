@@ -106,6 +106,13 @@ struct Sensitivity {
     kappa: f64,
 }
 
+/// The ∞-norm (largest absolute row sum) of an `nv` × `nv` row-major matrix.
+fn inf_norm(m: &[f64], nv: usize) -> f64 {
+    m.chunks(nv)
+        .map(|row| row.iter().map(|x| x.abs()).sum::<f64>())
+        .fold(0.0, f64::max)
+}
+
 fn sensitivity(sys: &Dispatch, theta: &[f64], phi: &[f64]) -> Sensitivity {
     let n = &sys.net;
     let opt = FlowOptions {
@@ -142,14 +149,7 @@ fn sensitivity(sys: &Dispatch, theta: &[f64], phi: &[f64]) -> Sensitivity {
             }
         }
     }
-    let norm = (0..nv)
-        .map(|r| {
-            jac[r * nv..(r + 1) * nv]
-                .iter()
-                .map(|x| x.abs())
-                .sum::<f64>()
-        })
-        .fold(0.0, f64::max);
+    let norm = inf_norm(&jac, nv);
     let lu = DenseLu::new(nv, jac).unwrap();
     let mut inv = vec![0.0; nv * nv];
     for c in 0..nv {
@@ -160,14 +160,7 @@ fn sensitivity(sys: &Dispatch, theta: &[f64], phi: &[f64]) -> Sensitivity {
             inv[r * nv + c] = e[r];
         }
     }
-    let inv_norm = (0..nv)
-        .map(|r| {
-            inv[r * nv..(r + 1) * nv]
-                .iter()
-                .map(|x| x.abs())
-                .sum::<f64>()
-        })
-        .fold(0.0, f64::max);
+    let inv_norm = inf_norm(&inv, nv);
     Sensitivity {
         lambda1,
         a1,

@@ -130,36 +130,9 @@ fn compare_gradients<const N: usize>(
     let (fast, stats) = render_grad_par(&scene, &cam, &cfg);
     let n = cfg.height * cfg.width;
     // A silhouette pixel may see another surface after an f32 march.
-    let mut apart = vec![false; n];
-    for (i, (a, b)) in fast
-        .image
-        .data
-        .iter()
-        .zip(&reference.image.data)
-        .enumerate()
-    {
-        apart[i % n] |= (a.v - b.v).abs() >= 2e-3;
-    }
-    let far = apart.iter().filter(|&&a| a).count();
-    let (mut bad, mut total, mut worst) = (0, 0, 0.0f64);
-    for (i, (a, b)) in fast
-        .image
-        .data
-        .iter()
-        .zip(&reference.image.data)
-        .enumerate()
-    {
-        if apart[i % n] {
-            continue;
-        }
-        for l in 0..N {
-            let err = (a.d[l] - b.d[l]).abs() / (1.0 + b.d[l].abs());
-            assert!(a.d[l].is_finite(), "{}: a non-finite tangent", kind.name());
-            worst = worst.max(err);
-            bad += (err > 1e-3) as usize;
-            total += 1;
-        }
-    }
+    let errors = poses::TangentErrors::of(kind, &fast.image, &reference.image, 1e-3);
+    let (far, apart) = (errors.far(), &errors.apart);
+    let (bad, total, worst) = (errors.beyond, errors.compared, errors.worst);
     assert!(
         100 * far <= n,
         "{}: {far} pixels off by more than 2e-3",

@@ -130,39 +130,11 @@ fn gpu_tangents_match_the_f64_reference() {
             assert!(!g.rejected, "{}: a finite pose rejected", kind.name());
             let reference = render_par(scene, cam, &cfg);
             let n = cfg.height * cfg.width;
-            let mut apart = vec![false; n];
-            for (i, (a, r)) in g
-                .frame
-                .image
-                .data
-                .iter()
-                .zip(&reference.image.data)
-                .enumerate()
-            {
-                let close = (a.v - r.v).abs() < 2e-3;
-                apart[i % n] |= !close;
-            }
-            let far = apart.iter().filter(|&&a| a).count();
-            let (mut worst, mut off) = (0.0f64, 0usize);
-            for (i, (a, r)) in g
-                .frame
-                .image
-                .data
-                .iter()
-                .zip(&reference.image.data)
-                .enumerate()
-            {
-                if apart[i % n] {
-                    continue;
-                }
-                for l in 0..4 {
-                    assert!(a.d[l].is_finite(), "{}: a non-finite tangent", kind.name());
-                    let err = (a.d[l] - r.d[l]).abs() / (1.0 + r.d[l].abs());
-                    worst = worst.max(err);
-                    off += (err > TANGENT_TOL) as usize;
-                    total += 1;
-                }
-            }
+            let errors =
+                poses::TangentErrors::of(kind, &g.frame.image, &reference.image, TANGENT_TOL);
+            let (far, apart, worst, off) =
+                (errors.far(), &errors.apart, errors.worst, errors.beyond);
+            total += errors.compared;
             bad += off;
             // The frame VJP on the device against the CPU contraction of
             // the reference tangents (pixels apart left out of neither: ȳ

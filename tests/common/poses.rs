@@ -1,11 +1,13 @@
 //! Fresh random poses of the renderer's scenes, shared by the renderer's
 //! test files: a state and φ near each scene's start and nominal values,
-//! the scene with `Dual` tangent lanes on chosen pose coordinates, and the
-//! tolerance an `f32` frame is held to against the `f64` reference.
+//! the scene with `Dual` tangent lanes on chosen pose coordinates, the
+//! tolerance an `f32` frame is held to against the `f64` reference, and the
+//! errors of an `f32` frame's tangents against the reference's.
 // Each test binary uses part of these helpers.
 #![allow(dead_code)]
 
 use failmode::ad::Dual;
+use failmode::render::image::Image;
 use failmode::render::{Camera, Scene, SceneKind};
 use failmode::rng::Philox;
 
@@ -91,4 +93,62 @@ pub fn assert_frame_within_tolerance(kind: SceneKind, worst: &[f64]) {
         "{}: colour off by {worst:?}",
         kind.name()
     );
+}
+
+/// An `f32` frame of `kind` with tangents against its `f64` reference: which
+/// pixels are apart (some channel's value 2·10⁻³ or more off: a silhouette
+/// pixel that sees another surface after an `f32` march), and over the other
+/// pixels the largest tangent error relative to 1 + |reference|, the number
+/// of tangents beyond `tol` and the number compared. Fails on a non-finite
+/// tangent.
+pub struct TangentErrors {
+    /// Per pixel, whether it is apart.
+    pub apart: Vec<bool>,
+    /// The largest relative tangent error.
+    pub worst: f64,
+    /// Tangents beyond `tol`.
+    pub beyond: usize,
+    /// Tangents compared.
+    pub compared: usize,
+}
+
+impl TangentErrors {
+    /// Compares `got` with `reference`, as the struct's doc says.
+    pub fn of<const N: usize>(
+        kind: SceneKind,
+        got: &Image<Dual<N>>,
+        reference: &Image<Dual<N>>,
+        tol: f64,
+    ) -> TangentErrors {
+        let n = got.height * got.width;
+        let mut apart = vec![false; n];
+        for (i, (a, r)) in got.data.iter().zip(&reference.data).enumerate() {
+            let close = (a.v - r.v).abs() < 2e-3;
+            apart[i % n] |= !close;
+        }
+        let (mut worst, mut beyond, mut compared) = (0.0f64, 0, 0);
+        for (i, (a, r)) in got.data.iter().zip(&reference.data).enumerate() {
+            if apart[i % n] {
+                continue;
+            }
+            for l in 0..N {
+                assert!(a.d[l].is_finite(), "{}: a non-finite tangent", kind.name());
+                let err = (a.d[l] - r.d[l]).abs() / (1.0 + r.d[l].abs());
+                worst = worst.max(err);
+                beyond += (err > tol) as usize;
+                compared += 1;
+            }
+        }
+        TangentErrors {
+            apart,
+            worst,
+            beyond,
+            compared,
+        }
+    }
+
+    /// Pixels apart.
+    pub fn far(&self) -> usize {
+        self.apart.iter().filter(|&&a| a).count()
+    }
 }
