@@ -27,7 +27,7 @@ static ONE_JOB: Mutex<()> = Mutex::new(());
 
 #[path = "common/comparisons.rs"]
 mod comparisons;
-use comparisons::{GRID, assert_same_comparison, sans_timings};
+use comparisons::{GRID, assert_same_comparison, assert_same_run};
 
 fn one_job() -> std::sync::MutexGuard<'static, ()> {
     ONE_JOB.lock().unwrap_or_else(|e| e.into_inner())
@@ -84,24 +84,6 @@ fn with_out(args: &[&str], out: &Path) -> Vec<String> {
 
 fn strs(v: &[String]) -> Vec<&str> {
     v.iter().map(String::as_str).collect()
-}
-
-/// Every result file of two run folders agrees, timings aside, and
-/// neither keeps a checkpoint.
-fn assert_same_run(a: &Path, b: &Path) {
-    for f in ["rounds.csv", "designs.csv", "failures.csv"] {
-        let x = std::fs::read(a.join(f)).unwrap();
-        let y = std::fs::read(b.join(f)).unwrap();
-        assert!(
-            x == y,
-            "{f} differs between {} and {}",
-            a.display(),
-            b.display()
-        );
-    }
-    assert_eq!(sans_timings(a), sans_timings(b));
-    assert!(!a.join("checkpoint.json").exists());
-    assert!(!b.join("checkpoint.json").exists());
 }
 
 /// A run whose 7 failure chains split unevenly over 2 and 3 ranks, with a

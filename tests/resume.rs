@@ -4,7 +4,11 @@
 //! aside) as the same command left alone; a resume with a changed flag is
 //! refused naming it; `compare --resume` continues an interrupted sweep.
 
-use failmode::report::manifest::{Extra, Manifest, Timings};
+#[path = "common/comparisons.rs"]
+mod comparisons;
+
+use comparisons::assert_same_run;
+use failmode::report::manifest::Manifest;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
@@ -100,39 +104,6 @@ fn signal(child: &Child, sig: i32) {
 /// A run folder's manifest.
 fn manifest(dir: &Path) -> Manifest {
     Manifest::read(dir).unwrap()
-}
-
-/// A manifest's text without its timings (the one part that is not a
-/// function of the RNG seed) and without a compare's folder name.
-fn manifest_sans_timings(dir: &Path) -> String {
-    let mut m = manifest(dir);
-    m.timings = Timings {
-        total_seconds: 0.0,
-        round_seconds: Vec::new(),
-    };
-    if let Extra::Compare { compare } = &mut m.extra {
-        compare.clear();
-    }
-    m.to_json()
-}
-
-/// Every result file of two run folders agrees, timings aside.
-fn assert_same_run(a: &Path, b: &Path) {
-    for f in ["rounds.csv", "designs.csv", "failures.csv"] {
-        let x = std::fs::read(a.join(f)).unwrap();
-        let y = std::fs::read(b.join(f)).unwrap();
-        assert!(
-            x == y,
-            "{f} differs between {} and {}",
-            a.display(),
-            b.display()
-        );
-    }
-    assert_eq!(manifest_sans_timings(a), manifest_sans_timings(b));
-    assert!(
-        !a.join("checkpoint.json").exists() && !b.join("checkpoint.json").exists(),
-        "a completed run keeps no checkpoint"
-    );
 }
 
 fn out_flag(dir: &Path) -> [String; 2] {

@@ -1,6 +1,9 @@
-//! Result folders of `run` and `compare` compared across rank counts,
-//! timings aside: a manifest without its timings, compare.csv without its
-//! seconds, and two comparison folders asserted equal.
+//! Result folders of `run` and `compare` compared (across rank counts, or
+//! a resumed run against one left alone), timings aside: a manifest without
+//! its timings, compare.csv without its seconds, and two run folders or two
+//! comparison folders asserted equal. Each test binary uses some of these
+//! helpers, so unused ones are allowed.
+#![allow(dead_code)]
 
 use failmode::report::manifest::{Extra, Manifest, Timings};
 use std::path::Path;
@@ -68,13 +71,31 @@ pub fn assert_same_comparison(a: &Path, b: &Path, runs: usize) {
         .collect();
     assert_eq!(names.len(), runs, "runs of {}", a.display());
     for name in names {
-        let (x, y) = (a.join("runs").join(&name), b.join("runs").join(&name));
-        for f in ["rounds.csv", "designs.csv", "failures.csv"] {
-            assert!(
-                std::fs::read(x.join(f)).unwrap() == std::fs::read(y.join(f)).unwrap(),
-                "{f} of {name:?} differs"
-            );
-        }
-        assert_eq!(sans_timings(&x), sans_timings(&y));
+        assert_same_results(&a.join("runs").join(&name), &b.join("runs").join(&name));
     }
+}
+
+/// The result files and manifests of two run folders agree, timings aside.
+pub fn assert_same_results(a: &Path, b: &Path) {
+    for f in ["rounds.csv", "designs.csv", "failures.csv"] {
+        let x = std::fs::read(a.join(f)).unwrap();
+        let y = std::fs::read(b.join(f)).unwrap();
+        assert!(
+            x == y,
+            "{f} differs between {} and {}",
+            a.display(),
+            b.display()
+        );
+    }
+    assert_eq!(sans_timings(a), sans_timings(b));
+}
+
+/// Two completed run folders agree, timings aside
+/// ([`assert_same_results`]), and neither keeps a checkpoint.
+pub fn assert_same_run(a: &Path, b: &Path) {
+    assert_same_results(a, b);
+    assert!(
+        !a.join("checkpoint.json").exists() && !b.join("checkpoint.json").exists(),
+        "a completed run keeps no checkpoint"
+    );
 }
