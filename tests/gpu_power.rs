@@ -106,6 +106,13 @@ struct Sensitivity {
     kappa: f64,
 }
 
+/// The ∞-norm (largest absolute row sum) of an `nv` × `nv` row-major matrix.
+fn inf_norm(m: &[f64], nv: usize) -> f64 {
+    m.chunks(nv)
+        .map(|row| row.iter().map(|x| x.abs()).sum::<f64>())
+        .fold(0.0, f64::max)
+}
+
 fn sensitivity(sys: &Dispatch, theta: &[f64], phi: &[f64]) -> Sensitivity {
     let n = &sys.net;
     let opt = FlowOptions {
@@ -142,14 +149,7 @@ fn sensitivity(sys: &Dispatch, theta: &[f64], phi: &[f64]) -> Sensitivity {
             }
         }
     }
-    let norm = (0..nv)
-        .map(|r| {
-            jac[r * nv..(r + 1) * nv]
-                .iter()
-                .map(|x| x.abs())
-                .sum::<f64>()
-        })
-        .fold(0.0, f64::max);
+    let norm = inf_norm(&jac, nv);
     let lu = DenseLu::new(nv, jac).unwrap();
     let mut inv = vec![0.0; nv * nv];
     for c in 0..nv {
@@ -160,14 +160,7 @@ fn sensitivity(sys: &Dispatch, theta: &[f64], phi: &[f64]) -> Sensitivity {
             inv[r * nv + c] = e[r];
         }
     }
-    let inv_norm = (0..nv)
-        .map(|r| {
-            inv[r * nv..(r + 1) * nv]
-                .iter()
-                .map(|x| x.abs())
-                .sum::<f64>()
-        })
-        .fold(0.0, f64::max);
+    let inv_norm = inf_norm(&inv, nv);
     Sensitivity {
         lambda1,
         a1,
@@ -378,27 +371,40 @@ impl Default for Worst {
     }
 }
 
+/// [`check_pairs`] against the samples `ph` for two kinds of designs:
+/// `prior.0` drawn from the design prior with seed `prior.1` (far from
+/// feasible: J ~ 10³), and for each `(n, seed, sd)` of `near`, n near the
+/// case's own dispatch with standard deviation sd (J of a few units, the
+/// region RADIUM explores); prints the worst errors of each set.
+fn check_designs(
+    g: &GpuEngine,
+    sys: &Dispatch,
+    ph: &[f64],
+    prior: (usize, u64),
+    near: &[(usize, u64, f64)],
+) {
+    let mut sets = vec![(
+        "prior designs".to_string(),
+        draws(sys, true, prior.0, prior.1),
+    )];
+    for &(n, seed, sd) in near {
+        sets.push((
+            format!("near-nominal designs (sd {sd})"),
+            near_nominal(sys, n, seed, sd),
+        ));
+    }
+    for (label, th) in sets {
+        let w = check_pairs(g, sys, &th, ph);
+        eprintln!("{}, {label}: {w:?}", sys.spec().name);
+    }
+}
+
 #[test]
 fn case14_costs_and_gradients_match_the_cpu() {
     let Some(g) = gpu() else { return };
     let sys = system("power-14");
     let ph = draws(&sys, false, 16, 12);
-    // Designs drawn from the prior (far from feasible: J ~ 10³) and near the
-    // case's own dispatch (J of a few units, the region RADIUM explores).
-    for (label, th) in [
-        ("prior designs", draws(&sys, true, 6, 11)),
-        (
-            "near-nominal designs (sd 0.01)",
-            near_nominal(&sys, 6, 13, 0.01),
-        ),
-        (
-            "near-nominal designs (sd 0.001)",
-            near_nominal(&sys, 6, 14, 0.001),
-        ),
-    ] {
-        let w = check_pairs(g, &sys, &th, &ph);
-        eprintln!("case14, {label}: {w:?}");
-    }
+    check_designs(g, &sys, &ph, (6, 11), &[(6, 13, 0.01), (6, 14, 0.001)]);
 }
 
 #[test]
@@ -439,16 +445,7 @@ fn case57_costs_and_gradients_match_the_cpu() {
     // The samples include one whose flow does not converge (sample 7 with
     // prior design 0), next to converging ones in the same SIMD group.
     let ph = draws(&sys, false, 8, 32);
-    for (label, th) in [
-        ("prior designs", draws(&sys, true, 2, 31)),
-        (
-            "near-nominal designs (sd 0.01)",
-            near_nominal(&sys, 3, 33, 0.01),
-        ),
-    ] {
-        let w = check_pairs(g, &sys, &th, &ph);
-        eprintln!("case57, {label}: {w:?}");
-    }
+    check_designs(g, &sys, &ph, (2, 31), &[(3, 33, 0.01)]);
 }
 
 fn bin() -> std::process::Command {

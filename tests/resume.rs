@@ -4,7 +4,11 @@
 //! aside) as the same command left alone; a resume with a changed flag is
 //! refused naming it; `compare --resume` continues an interrupted sweep.
 
-use failmode::report::manifest::{Extra, Manifest, Timings};
+#[path = "common/comparisons.rs"]
+mod comparisons;
+
+use comparisons::assert_same_run;
+use failmode::report::manifest::Manifest;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
@@ -102,56 +106,19 @@ fn manifest(dir: &Path) -> Manifest {
     Manifest::read(dir).unwrap()
 }
 
-/// A manifest's text without its timings (the one part that is not a
-/// function of the RNG seed) and without a compare's folder name.
-fn manifest_sans_timings(dir: &Path) -> String {
-    let mut m = manifest(dir);
-    m.timings = Timings {
-        total_seconds: 0.0,
-        round_seconds: Vec::new(),
-    };
-    if let Extra::Compare { compare } = &mut m.extra {
-        compare.clear();
-    }
-    m.to_json()
-}
-
-/// Every result file of two run folders agrees, timings aside; a `run`
-/// keeps no checkpoint once complete, a `compare` run keeps its last one
-/// (`kept`), written after its final round.
-fn assert_same_run_kept(a: &Path, b: &Path, kept: bool) {
-    for f in ["rounds.csv", "designs.csv", "failures.csv"] {
-        let x = std::fs::read(a.join(f)).unwrap();
-        let y = std::fs::read(b.join(f)).unwrap();
-        assert!(
-            x == y,
-            "{f} differs between {} and {}",
-            a.display(),
-            b.display()
+/// Two finished runs of a comparison agree, timings aside
+/// ([`comparisons::assert_same_results`]), and each keeps the checkpoint of
+/// its last round (what a later `compare --resume` rebuilds it from).
+fn assert_same_compare_run(a: &Path, b: &Path) {
+    comparisons::assert_same_results(a, b);
+    for d in [a, b] {
+        assert_eq!(
+            rounds_done(&d.join("checkpoint.json")),
+            manifest(d).hyper.rounds,
+            "{}: a finished compare run keeps the checkpoint of its last round",
+            d.display()
         );
     }
-    assert_eq!(manifest_sans_timings(a), manifest_sans_timings(b));
-    for d in [a, b] {
-        let ck = d.join("checkpoint.json");
-        if kept {
-            assert_eq!(
-                rounds_done(&ck),
-                manifest(d).hyper.rounds,
-                "{}: a finished compare run keeps the checkpoint of its last round",
-                d.display()
-            );
-        } else {
-            assert!(
-                !ck.exists(),
-                "{}: a completed run keeps no checkpoint",
-                d.display()
-            );
-        }
-    }
-}
-
-fn assert_same_run(a: &Path, b: &Path) {
-    assert_same_run_kept(a, b, false);
 }
 
 fn out_flag(dir: &Path) -> [String; 2] {
@@ -368,11 +335,7 @@ fn an_interrupted_compare_resumes_to_the_same_files() {
         "convergence.csv"
     );
     for r in ["r1-seed0", "r1-seed1", "gd-a-seed0", "gd-a-seed1"] {
-        assert_same_run_kept(
-            &whole.join("runs").join(r),
-            &killed.join("runs").join(r),
-            true,
-        );
+        assert_same_compare_run(&whole.join("runs").join(r), &killed.join("runs").join(r));
     }
     // The finished comparison resumed with one more seed: the finished runs
     // are rebuilt from their last checkpoints (their rounds are not run
