@@ -390,10 +390,20 @@ fn results_do_not_depend_on_the_thread_count() {
     assert_eq!(a.grad, b.grad);
 }
 
+/// The highway's J*: recalibrated for the trained θ₀ where its weights are
+/// committed, the untrained policy's 7.5 otherwise.
+fn highway_threshold() -> f64 {
+    if failmode::nn::weights::policy_path("highway").exists() {
+        failmode::scenario::vision::highway::THRESHOLD_TRAINED
+    } else {
+        7.5
+    }
+}
+
 #[test]
 fn registry_builds_the_six_presets_with_their_defaults() {
     let want = [
-        ("highway", 53_123, 20, 7.5, 60.0),
+        ("highway", 53_123, 20, highway_threshold(), 60.0),
         ("highway-quick", 43_907, 20, 5.30, 20.0),
         ("intersection", 53_123, 30, 11.0, 70.0),
         ("intersection-quick", 43_907, 30, 8.49, 20.0),
@@ -674,7 +684,19 @@ fn the_systems_follow_their_definitions() {
         usize,
     ); 6] = [
         (
-            "highway", 60.0, 7.5, 200, 10, 10, 5, 2e-5, 1e-2, 20.0, 1.0, 1.0, 1000,
+            "highway",
+            60.0,
+            highway_threshold(),
+            200,
+            10,
+            10,
+            5,
+            2e-5,
+            1e-2,
+            20.0,
+            1.0,
+            1.0,
+            1000,
         ),
         (
             "highway-quick",

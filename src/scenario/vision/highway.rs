@@ -17,7 +17,11 @@
 //!   signed distance from the ego's four upper corners (±2.15, ±1.4, 1.075)
 //!   to the cars and walls (soft union, sharpness 100). Done: d < 0 or x > 90.
 //! - J = −softmin_{0.5}(r₀…r_{T−1}) = 2 ln Σ e^{−r_k/2}; T = 60, J* = 7.5. A
-//!   clear road at 10 m/s scores 2 ln 60 − 1 ≈ 7.19.
+//!   clear road at 10 m/s scores 2 ln 60 − 1 ≈ 7.19. With the trained θ₀
+//!   (`theta0_trained` = 1, the default where its weights are committed)
+//!   J* = [`THRESHOLD_TRAINED`] = 6.90: θ₀ failed 2 of 1,000 prior draws at
+//!   7.5, below the 1 % of the recalibration rule (docs/pretrain.md), so J* became the
+//!   95th percentile of θ₀'s costs on those draws (6.8968).
 //! - Policy: the driving network on the 4 × 32 × 32 frame and the speed
 //!   (dim θ 53,123); `highway-quick`: T = 20, 16 × 16 frames, a smaller
 //!   MLP (dim θ 43,907), J* = 5.30, seeded θ₀.
@@ -74,6 +78,11 @@ pub const PRESETS: [Preset; 2] = [
     },
 ];
 
+/// J* of the full system with the trained θ₀: the 95th percentile (3
+/// significant figures) of that θ₀'s costs on 1,000 prior draws, where it
+/// failed 0.2 % at the untrained policy's 7.5.
+pub const THRESHOLD_TRAINED: f64 = 6.90;
+
 /// The highway plant.
 #[derive(Clone, Debug)]
 pub struct Highway {
@@ -124,7 +133,15 @@ impl Highway {
         let var = positive(&c, "phi_variance")?;
         let nominal = crate::render::SceneKind::Highway.nominal_exogenous();
         let prior = prior::gaussian(nominal, vec![var.sqrt(); 20]);
-        let full = defaults(10, 10, 5, 2e-5, 1e-2, 20.0, 1.0, 1.0, 7.5, 1000);
+        // J* = 7.5 for the untrained policy; the trained θ₀ fails 0.2 % of
+        // prior draws at 7.5, so its J* is recalibrated to the 95th
+        // percentile of its costs (docs/pretrain.md).
+        let threshold = if c.get("theta0_trained") == 1.0 {
+            THRESHOLD_TRAINED
+        } else {
+            7.5
+        };
+        let full = defaults(10, 10, 5, 2e-5, 1e-2, 20.0, 1.0, 1.0, threshold, 1000);
         let hyper = scaled_by_dimension(preset::hyper(p, full, 5.30), net.dim(), 20);
         Ok(VisionScenario::new(
             p.name,
