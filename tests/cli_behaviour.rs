@@ -539,3 +539,61 @@ fn no_command_prints_with_println() {
         offenders.join("\n")
     );
 }
+
+#[test]
+fn long_commands_print_progress_lines_when_stderr_is_not_a_terminal() {
+    // A log (`2> log`, nohup, a scheduler) gets one line per tenth of the
+    // work instead of a bar, so an hours-long stress shows it is alive.
+    let dir = tmp("progress-lines");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let design = dir.join("design.csv");
+    let o = failmode(&[
+        "sample-prior",
+        "search-3v5",
+        "--of",
+        "design",
+        "--count",
+        "1",
+        "--out",
+        design.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = dir.join("stress");
+    let o = failmode(&[
+        "stress",
+        "search-3v5",
+        "--design",
+        design.to_str().unwrap(),
+        "--samples",
+        "200",
+        "--chunk",
+        "20",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let e = stderr(&o);
+    let lines: Vec<&str> = e.lines().filter(|l| l.starts_with("stress: ")).collect();
+    assert_eq!(lines.len(), 10, "{e}");
+    assert!(lines[0].starts_with("stress: 20/200 (10 %)"), "{e}");
+    assert!(lines[9].starts_with("stress: 200/200 (100 %)"), "{e}");
+    let o = failmode(&[
+        "diagnose",
+        "two-moons",
+        "--steps",
+        "10",
+        "--seeds",
+        "1",
+        "--out",
+        dir.join("diagnose").to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let e = stderr(&o);
+    let steps = e
+        .lines()
+        .filter(|l| l.starts_with("diagnose seed 0 steps: "))
+        .count();
+    assert_eq!(steps, 10, "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

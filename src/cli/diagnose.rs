@@ -439,10 +439,17 @@ fn train_seed(
     } else {
         None
     };
+    let mut lines =
+        crate::cli::progress_lines::Milestones::new(format!("diagnose seed {seed} steps"), s.steps);
+    let mut done = 0;
     let mut observe = |r: &calnf::StepRecord| {
-        if let Some(b) = bar {
-            b.inc(1);
-            b.set_message(format!("seed {seed} E {:.3}", r.held_out));
+        done += 1;
+        match bar {
+            Some(b) => {
+                b.inc(1);
+                b.set_message(format!("seed {seed} E {:.3}", r.held_out));
+            }
+            None => lines.update(done),
         }
     };
     let t = calnf::train(problem, &mut flow, s, seed, penalty, &mut observe);

@@ -45,6 +45,7 @@ pub mod posterior;
 pub mod powerflow;
 pub mod predict;
 pub mod pretrain;
+pub mod progress_lines;
 pub mod render;
 pub mod run;
 pub mod sample;

@@ -133,6 +133,8 @@ struct Writer<'a> {
     name: String,
     manifest: serde_json::Value,
     bar: Option<indicatif::ProgressBar>,
+    /// Lines for the round being collected, when there is no bar.
+    collect_lines: Option<(usize, crate::cli::progress_lines::Milestones)>,
     epochs: usize,
     stop_after: Option<usize>,
     epochs_this_call: usize,
@@ -167,9 +169,21 @@ impl Writer<'_> {
 
 impl Hooks for Writer<'_> {
     fn collecting(&mut self, round: usize, done: usize, total: usize) {
-        if let Some(b) = &self.bar {
-            b.set_message(format!("round {round}: collecting {done}/{total}"));
-            b.tick();
+        match &self.bar {
+            Some(b) => {
+                b.set_message(format!("round {round}: collecting {done}/{total}"));
+                b.tick();
+            }
+            None => {
+                if self.collect_lines.as_ref().is_none_or(|(r, _)| *r != round) {
+                    let label = format!("round {round}: collecting");
+                    let lines = crate::cli::progress_lines::Milestones::new(label, total);
+                    self.collect_lines = Some((round, lines));
+                }
+                if let Some((_, l)) = &mut self.collect_lines {
+                    l.update(done);
+                }
+            }
         }
     }
     fn step(&mut self, p: &Progress) {
@@ -313,6 +327,7 @@ pub fn run(a: &PretrainArgs) -> Result<()> {
         name: target.name(),
         manifest,
         bar,
+        collect_lines: None,
         epochs,
         stop_after: a.stop_after,
         epochs_this_call: 0,

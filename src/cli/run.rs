@@ -17,6 +17,7 @@ use crate::algo::radium::{self, Control, RadiumResult, RoundMetrics, RunOptions}
 use crate::algo::run::GPU_ACROSS_RANKS;
 use crate::algo::split::from_root;
 use crate::backend::Engine;
+use crate::cli::progress_lines::{eta_seconds, human_seconds};
 use crate::config::Hyper;
 use crate::dist::{self, Comm};
 use crate::error::{Error, Result};
@@ -279,12 +280,6 @@ pub struct Progress {
     before: std::sync::atomic::AtomicUsize,
 }
 
-/// Seconds left after `done` of this invocation's rounds took `elapsed`
-/// seconds, with `left` rounds to go; `None` before any round is done.
-pub fn eta_seconds(elapsed: f64, done: usize, left: usize) -> Option<f64> {
-    (done > 0).then(|| elapsed / done as f64 * left as f64)
-}
-
 /// An acceptance rate as `0.42`, or `—` for a population that no
 /// Metropolis–Hastings step moved this round (GD_r's random failures, L2C,
 /// a quenched phase), whose rate is not a number.
@@ -293,18 +288,6 @@ pub fn acceptance_text(rate: f64) -> String {
         format!("{rate:.2}")
     } else {
         "—".to_string()
-    }
-}
-
-/// Seconds as `45s`, `3m 20s` or `2h 05m`.
-pub fn human_seconds(s: f64) -> String {
-    let s = s.max(0.0).round() as u64;
-    if s < 60 {
-        format!("{s}s")
-    } else if s < 3600 {
-        format!("{}m {:02}s", s / 60, s % 60)
-    } else {
-        format!("{}h {:02}m", s / 3600, (s % 3600) / 60)
     }
 }
 

@@ -181,6 +181,7 @@ pub fn run_on(comm: &dyn Comm, args: &StressArgs) -> Result<()> {
     } else {
         None
     };
+    let mut lines = crate::cli::progress_lines::Milestones::new("stress", mine);
     let t0 = std::time::Instant::now();
     let (costs, threads, info) = args.common.with_pool(
         || -> Result<(Option<Vec<f64>>, usize, crate::backend::EngineInfo)> {
@@ -192,10 +193,10 @@ pub fn run_on(comm: &dyn Comm, args: &StressArgs) -> Result<()> {
                 seed,
                 args.samples,
                 args.chunk,
-                |d| {
-                    if let Some(b) = &bar {
-                        b.set_position(d as u64);
-                    }
+                |d| match &bar {
+                    Some(b) => b.set_position(d as u64),
+                    None if is_root(comm) => lines.update(d),
+                    None => {}
                 },
             )?;
             // The engine describes itself inside the pool, where its thread
