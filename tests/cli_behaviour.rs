@@ -597,3 +597,56 @@ fn long_commands_print_progress_lines_when_stderr_is_not_a_terminal() {
     assert_eq!(steps, 10, "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_runs_seconds_split_into_sampling_test_sets_and_confirmation() {
+    let out = tmp("time-split");
+    let _ = std::fs::remove_dir_all(&out);
+    let o = failmode(&[
+        "run",
+        "search-3v5",
+        "--rounds",
+        "3",
+        "--steps",
+        "2",
+        "--confirm",
+        "2000",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let first = String::from_utf8_lossy(&o.stdout)
+        .lines()
+        .next()
+        .unwrap()
+        .to_string();
+    assert!(
+        first.contains("(sampling ")
+            && first.contains(" s, test sets ")
+            && first.contains(" s, confirmation "),
+        "{first}"
+    );
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    let t = &m["timings"];
+    let get = |k: &str| t[k].as_f64().unwrap_or_else(|| panic!("timings.{k}: {t}"));
+    let (total, sampling, tests, confirm) = (
+        get("total_seconds"),
+        get("sampling_seconds"),
+        get("test_seconds"),
+        get("confirm_seconds"),
+    );
+    assert!(sampling >= 0.0 && tests > 0.0 && confirm > 0.0, "{t}");
+    assert!(
+        (sampling + tests + confirm - total).abs() <= 1e-9 * total.max(1.0),
+        "the parts add up to the total: {t}"
+    );
+    let rounds: f64 = t["round_seconds"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .sum();
+    assert!(rounds <= total, "{t}");
+    let _ = std::fs::remove_dir_all(&out);
+}

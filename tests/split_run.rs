@@ -28,6 +28,7 @@ fn fingerprint(r: &RadiumResult) -> String {
     let mut rounds = r.rounds.clone();
     for m in &mut rounds {
         m.seconds = 0.0;
+        m.test_seconds = 0.0;
     }
     format!(
         "{:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {} {:?} {:?} {:?} {:?} {}",
@@ -135,10 +136,7 @@ fn scratch(name: &str) -> PathBuf {
 
 fn sans_timings(dir: &Path) -> String {
     let mut m = Manifest::read(dir).unwrap();
-    m.timings = Timings {
-        total_seconds: 0.0,
-        round_seconds: Vec::new(),
-    };
+    m.timings = Timings::default();
     m.to_json()
 }
 

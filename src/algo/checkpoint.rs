@@ -39,8 +39,9 @@ pub struct CheckpointPlan {
     pub config: serde_json::Value,
 }
 
-/// An f64 written losslessly as the hexadecimal digits of its bits.
-#[derive(Clone, Copy, Debug)]
+/// An f64 written losslessly as the hexadecimal digits of its bits (its
+/// default, for fields that older files lack, is 0).
+#[derive(Clone, Copy, Debug, Default)]
 pub struct Bits(pub f64);
 
 impl Serialize for Bits {
@@ -217,6 +218,9 @@ pub struct RoundRecord {
     pub predicted: SummaryRecord,
     /// Seconds of the round.
     pub seconds: Bits,
+    /// Of those, the seconds of the round's metrics (0 in older files).
+    #[serde(default)]
+    pub test_seconds: Bits,
 }
 
 impl RoundRecord {
@@ -235,6 +239,7 @@ impl RoundRecord {
             test: SummaryRecord::of(&m.test),
             predicted: SummaryRecord::of(&m.predicted),
             seconds: Bits(m.seconds),
+            test_seconds: Bits(m.test_seconds),
         }
     }
     /// The metrics back.
@@ -252,6 +257,7 @@ impl RoundRecord {
             test: self.test.summary(),
             predicted: self.predicted.summary(),
             seconds: self.seconds.0,
+            test_seconds: self.test_seconds.0,
         })
     }
 }
@@ -282,6 +288,12 @@ pub struct ResultRecord {
     pub complete: bool,
     /// Seconds of the whole run.
     pub seconds: Bits,
+    /// Seconds of the test sets outside the rounds.
+    #[serde(default)]
+    pub test_seconds: Bits,
+    /// Seconds of the confirmation sample.
+    #[serde(default)]
+    pub confirm_seconds: Bits,
 }
 
 impl ResultRecord {
@@ -299,6 +311,8 @@ impl ResultRecord {
             warnings: r.warnings.clone(),
             complete: r.complete,
             seconds: Bits(r.seconds),
+            test_seconds: Bits(r.test_seconds),
+            confirm_seconds: Bits(r.confirm_seconds),
         }
     }
     /// The result back.
@@ -319,6 +333,8 @@ impl ResultRecord {
             warnings: self.warnings.clone(),
             complete: self.complete,
             seconds: self.seconds.0,
+            test_seconds: self.test_seconds.0,
+            confirm_seconds: self.confirm_seconds.0,
         })
     }
 }
@@ -346,6 +362,9 @@ pub struct Checkpoint {
     pub initial_best: usize,
     /// Its test-set summary.
     pub initial_test: SummaryRecord,
+    /// Seconds that test set took (0 in older files).
+    #[serde(default)]
+    pub initial_test_seconds: Bits,
     /// Metrics of rounds 1..=i.
     pub rounds: Vec<RoundRecord>,
     /// Warnings so far.
@@ -591,6 +610,7 @@ mod tests {
             test: s.clone(),
             predicted: s,
             seconds: 0.25,
+            test_seconds: 0.125,
         };
         let text = serde_json::to_string(&RoundRecord::of(&m)).unwrap();
         let back = serde_json::from_str::<RoundRecord>(&text)
@@ -610,6 +630,12 @@ mod tests {
         assert!(back.test.mean.is_nan());
         assert_eq!(back.test.percentiles[0], f64::NEG_INFINITY);
         assert_eq!(back.predicted.percentiles[2], f64::INFINITY);
+        assert_eq!(back.test_seconds, 0.125);
+        // A record from before the time split reads with 0 seconds of metrics.
+        let mut old: serde_json::Value = serde_json::from_str(&text).unwrap();
+        old.as_object_mut().unwrap().remove("test_seconds");
+        let old: RoundRecord = serde_json::from_value(old).unwrap();
+        assert_eq!(old.metrics().unwrap().test_seconds, 0.0);
     }
 
     #[test]
@@ -628,6 +654,7 @@ mod tests {
             failures: PopulationRecord::of(&Chains::new(vec![3.0], 1)),
             initial_best: 0,
             initial_test: SummaryRecord::of(&CostSummary::default()),
+            initial_test_seconds: Bits(0.5),
             rounds: Vec::new(),
             warnings: vec!["w".into()],
             seconds: Bits(1.5),

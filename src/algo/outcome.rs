@@ -33,6 +33,10 @@ pub struct RoundMetrics {
     pub predicted: CostSummary,
     /// Seconds the round took (sampling and metrics).
     pub seconds: f64,
+    /// Of [`seconds`](Self::seconds), those spent on the round's metrics:
+    /// the test set's and the predicted failures' costs against the round's
+    /// best design. The rest of the round is sampling.
+    pub test_seconds: f64,
 }
 
 /// Whether to go on after a round.
@@ -70,4 +74,22 @@ pub struct RadiumResult {
     /// Seconds of the whole run (on a resumed run: the seconds before the
     /// interruption, as checkpointed, plus those after).
     pub seconds: f64,
+    /// Seconds spent on the test set outside the rounds: the best initial
+    /// design's costs before round 1, and the chosen design's test-set and
+    /// predicted-failure costs after the last.
+    pub test_seconds: f64,
+    /// Seconds spent on the confirmation sample (0 without one).
+    pub confirm_seconds: f64,
+}
+
+impl RadiumResult {
+    /// The run's seconds split three ways, `(sampling, test sets,
+    /// confirmation)`: the test sets are those of every round and those
+    /// before and after the rounds; sampling is the rest (the repair and
+    /// prediction steps, and the population set-up).
+    pub fn time_split(&self) -> (f64, f64, f64) {
+        let tests = self.test_seconds + self.rounds.iter().map(|r| r.test_seconds).sum::<f64>();
+        let sampling = (self.seconds - tests - self.confirm_seconds).max(0.0);
+        (sampling, tests, self.confirm_seconds)
+    }
 }

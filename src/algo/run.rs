@@ -203,7 +203,8 @@ fn make_phase<'a>(
 /// The metrics of the chosen design θ* after the last round: the costs of
 /// the final failures against it, its test-set summary (a warning if some
 /// test costs were non-finite), and, when `opts.confirm > 0`, its summary on
-/// that many further prior samples. `failures` is this rank's shard of a
+/// that many further prior samples, with the seconds that confirmation took.
+/// `failures` is this rank's shard of a
 /// failure population split by `split` (all of it for one process,
 /// `Split::new(&Solo, m)`): the test set and the confirmation sample are
 /// sharded too, and every cost comes back in global order before it is
@@ -219,7 +220,7 @@ pub fn final_metrics(
     failures: &[f64],
     tests: &[f64],
     warnings: &mut Vec<String>,
-) -> Result<(Vec<f64>, CostSummary, Option<CostSummary>)> {
+) -> Result<(Vec<f64>, CostSummary, Option<CostSummary>, f64)> {
     let comm = split.comm;
     let failure_costs = failure_costs_of(split, engine, sc, theta_star, failures)?;
     let final_test = summarize(
@@ -232,6 +233,7 @@ pub fn final_metrics(
             final_test.nonfinite, final_test.count
         ));
     }
+    let t_confirm = Instant::now();
     let confirm = if opts.confirm > 0 {
         let prior = &sc.spec().exogenous_prior;
         let rows = dist::shard(opts.confirm, comm.rank(), comm.size());
@@ -245,7 +247,12 @@ pub fn final_metrics(
     } else {
         None
     };
-    Ok((failure_costs, final_test, confirm))
+    Ok((
+        failure_costs,
+        final_test,
+        confirm,
+        t_confirm.elapsed().as_secs_f64(),
+    ))
 }
 
 /// Where a run stands between rounds: what a checkpoint records.
@@ -254,6 +261,9 @@ struct State {
     failures: Chains,
     initial_best: usize,
     initial_test: CostSummary,
+    /// Seconds the initial test set took (checkpointed, so a resumed run
+    /// still reports them).
+    initial_test_seconds: f64,
     rounds: Vec<RoundMetrics>,
     warnings: Vec<String>,
 }
@@ -275,6 +285,7 @@ impl State {
                 .map(|j| spec.design_prior.log_density(designs.state(j)))
                 .collect::<Vec<_>>(),
         );
+        let t0 = Instant::now();
         let initial_test = summarize(
             &costs_split(split.comm, engine, sc, designs.state(initial_best), &tests)?,
             hyper.threshold,
@@ -284,6 +295,7 @@ impl State {
             failures,
             initial_best,
             initial_test,
+            initial_test_seconds: t0.elapsed().as_secs_f64(),
             rounds: Vec::with_capacity(hyper.rounds),
             warnings: Vec::new(),
         };
@@ -323,6 +335,7 @@ impl State {
             failures: split.take(&failures),
             initial_best: c.initial_best,
             initial_test: c.initial_test.summary(),
+            initial_test_seconds: c.initial_test_seconds.0,
             rounds: c.round_metrics()?,
             warnings: c.warnings.clone(),
         })
@@ -349,6 +362,7 @@ impl State {
             failures: PopulationRecord::of(failures),
             initial_best: self.initial_best,
             initial_test: SummaryRecord::of(&self.initial_test),
+            initial_test_seconds: Bits(self.initial_test_seconds),
             rounds: self.rounds.iter().map(RoundRecord::of).collect(),
             warnings: self.warnings.clone(),
             seconds: Bits(seconds),
@@ -453,6 +467,7 @@ pub fn run_schedule_on(
                 }
             }
         }
+        let t_test = Instant::now();
         let test = summarize(
             &costs_split(comm, engine, sc, st.designs.state(best), &tests)?,
             hyper.threshold,
@@ -478,6 +493,7 @@ pub fn run_schedule_on(
             test,
             predicted,
             seconds: t0.elapsed().as_secs_f64(),
+            test_seconds: t_test.elapsed().as_secs_f64(),
         };
         let ctl = agree(comm, observe(&m));
         st.rounds.push(m);
@@ -531,7 +547,8 @@ pub fn run_schedule_on(
             &mut st.failures,
         )?;
     }
-    let (failure_costs, final_test, confirm) = final_metrics(
+    let t_final = Instant::now();
+    let (failure_costs, final_test, confirm, confirm_seconds) = final_metrics(
         split,
         engine,
         sc,
@@ -554,6 +571,8 @@ pub fn run_schedule_on(
         warnings: st.warnings,
         complete,
         seconds: elapsed(&start),
+        test_seconds: st.initial_test_seconds + t_final.elapsed().as_secs_f64() - confirm_seconds,
+        confirm_seconds,
     })
 }
 

@@ -374,13 +374,17 @@ pub fn interrupt_flag() -> Arc<AtomicBool> {
 /// Prints the short summary of a finished run.
 pub fn print_summary(sys: &str, hyper: &Hyper, seed: u64, res: &RadiumResult, out: &OutDir) {
     let t = &res.final_test;
+    let (sampling, tests, confirm) = res.time_split();
     outln!(
-        "{sys}: RADIUM {} seed {seed}, {} of {} rounds{} in {:.1} s",
+        "{sys}: RADIUM {} seed {seed}, {} of {} rounds{} in {:.1} s (sampling {:.1} s, test sets {:.1} s, confirmation {:.1} s)",
         hyper.algo.name(),
         res.rounds.len(),
         hyper.rounds,
         if res.complete { "" } else { " (interrupted)" },
-        res.seconds
+        res.seconds,
+        sampling,
+        tests,
+        confirm
     );
     outln!(
         "  test failure rate ({} prior samples): {:.3} before repair -> {:.3} for the chosen design #{}",

@@ -124,8 +124,8 @@ pub struct Metrics {
     pub predicted_failures: PredictedFailures,
 }
 
-/// Seconds of the run.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+/// Seconds of the run (the default: none recorded).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Timings {
     /// The whole run.
     #[serde(deserialize_with = "nan_if_null")]
@@ -133,6 +133,19 @@ pub struct Timings {
     /// Each round.
     #[serde(deserialize_with = "nan_vec")]
     pub round_seconds: Vec<f64>,
+    /// Of the whole run: the repair and prediction steps (and the set-up
+    /// of the populations), that is, what the test sets and the
+    /// confirmation left. Absent in manifests from before the split.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sampling_seconds: Option<f64>,
+    /// Of the whole run: the test set's costs, before, during and after
+    /// the rounds (with the predicted failures' costs against each round's
+    /// best design).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub test_seconds: Option<f64>,
+    /// Of the whole run: the confirmation sample's costs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub confirm_seconds: Option<f64>,
 }
 
 /// What the command recorded besides the common fields.
@@ -309,6 +322,9 @@ mod tests {
             timings: Timings {
                 total_seconds: 1.0,
                 round_seconds: vec![0.5],
+                sampling_seconds: Some(0.25),
+                test_seconds: Some(0.5),
+                confirm_seconds: Some(0.25),
             },
         }
     }

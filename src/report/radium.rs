@@ -183,9 +183,15 @@ pub fn manifest(ctx: &RunContext, res: &RadiumResult) -> Manifest {
             },
         },
         warnings: res.warnings.clone(),
-        timings: Timings {
-            total_seconds: res.seconds,
-            round_seconds: res.rounds.iter().map(|r| r.seconds).collect(),
+        timings: {
+            let (sampling, tests, confirm) = res.time_split();
+            Timings {
+                total_seconds: res.seconds,
+                round_seconds: res.rounds.iter().map(|r| r.seconds).collect(),
+                sampling_seconds: Some(sampling),
+                test_seconds: Some(tests),
+                confirm_seconds: Some(confirm),
+            }
         },
     }
 }

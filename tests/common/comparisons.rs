@@ -33,10 +33,7 @@ pub const GRID: &[&str] = &[
 /// name.
 pub fn sans_timings(dir: &Path) -> String {
     let mut m = Manifest::read(dir).unwrap();
-    m.timings = Timings {
-        total_seconds: 0.0,
-        round_seconds: Vec::new(),
-    };
+    m.timings = Timings::default();
     if let Extra::Compare { compare } = &mut m.extra {
         compare.clear();
     }
