@@ -280,3 +280,42 @@ fn a_user_registered_entry_draws_its_runs_without_touching_plot() {
     assert!(svg.contains("<text>agv 4</text>"), "{svg}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Several systems in one command, each in its own folder `--out`/SYSTEM;
+/// every method of a vision system starts at θ₀, so `compare.md` carries
+/// θ₀'s row (the untrained quick network fails every draw).
+#[test]
+fn compare_two_vision_systems_with_the_theta0_row() {
+    let dir = std::env::temp_dir().join(format!("failmode-compare-grasp-{}", std::process::id()));
+    failmode_ok(&[
+        "compare",
+        "grasp-box-quick",
+        "grasp-mug-quick",
+        "--seeds",
+        "1",
+        "--algos",
+        "r1,l2c",
+        "--simtime-trials",
+        "0",
+        "--backend",
+        "cpu",
+        "--threads",
+        "2",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    for system in ["grasp-box-quick", "grasp-mug-quick"] {
+        let md = std::fs::read_to_string(dir.join(system).join("compare.md")).unwrap();
+        assert!(md.contains(&format!("## compare: {system}")), "{md}");
+        for row in [
+            "| r1 |",
+            "| l2c |",
+            "| θ₀ (no repair) | — | 1.0000 ± 0.0000 |",
+        ] {
+            assert!(md.contains(row), "{system}: compare.md lacks {row}\n{md}");
+        }
+        let csv = std::fs::read_to_string(dir.join(system).join("compare.csv")).unwrap();
+        assert_eq!(csv.lines().count(), 1 + 2, "{csv}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -2,14 +2,15 @@
 //! section 5.3): `compare.csv` (one row per run), `convergence.csv` (test
 //! metrics per round), `compare.md` (Fig. 5.6 as a table: failure rate, mean
 //! and p99 test cost, mean ± sd over seeds, also divided by the largest
-//! magnitude over methods), `overconfidence.csv` and its table (Fig. 5.11),
+//! magnitude over methods, and θ₀'s row, Fig. 5.7's "no repair", where every
+//! method starts from the same design), `overconfidence.csv` and its table (Fig. 5.11),
 //! and `simtime.md` (Table 5.1). The data come from [`crate::algo::compare`].
 
 use super::csv::fmt_num;
 use crate::algo::compare::orderings::orderings;
 use crate::algo::compare::simtime::SimTime;
 use crate::algo::compare::stress::{Overconfidence, RunStress};
-use crate::algo::compare::{Job, MethodSummary, aggregate};
+use crate::algo::compare::{Job, MethodSummary, aggregate, shared_start};
 use crate::config::{Algo, Hyper};
 use crate::stats::empirical::mean_sd;
 use std::fmt::Write as _;
@@ -196,6 +197,30 @@ pub fn compare_md(info: &SweepInfo, algos: &[Algo], jobs: &[Job]) -> String {
             pm((r.mean.0 / max_mean, r.mean.1 / max_mean), 3),
             pm((r.p99.0 / max_p99, r.p99.1 / max_p99), 3),
             pm(r.seconds, 1)
+        );
+    }
+    let start = shared_start(jobs);
+    if let Some(st) = &start {
+        let _ = writeln!(
+            s,
+            "| θ₀ (no repair){} | — | {} | {} | {} | {} | {} | — |",
+            if st.seeds < n_seeds {
+                format!(" ({} seeds)", st.seeds)
+            } else {
+                String::new()
+            },
+            pm(st.failure_rate, 4),
+            pm(st.mean, 4),
+            pm(st.p99, 4),
+            pm((st.mean.0 / max_mean, st.mean.1 / max_mean), 3),
+            pm((st.p99.0 / max_p99, st.p99.1 / max_p99), 3),
+        );
+        let _ = writeln!(
+            s,
+            "\nθ₀ is the design every run of a seed started from, before any round, on the \
+             same test set (the trained policy for a vision system, the initial design of \
+             highest prior density otherwise); it is divided by the methods' largest \
+             magnitude, so it can exceed 1."
         );
     }
     let _ = writeln!(

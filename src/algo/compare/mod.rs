@@ -171,6 +171,58 @@ pub fn aggregate(algos: &[Algo], jobs: &[Job]) -> Vec<MethodSummary> {
         .collect()
 }
 
+/// The test metrics of θ₀, the design every run of a seed starts from
+/// (before any round), as (mean, sd) over seeds: the thesis's "no repair"
+/// entry of Fig. 5.7.
+#[derive(Clone, Debug)]
+pub struct StartSummary {
+    /// Number of seeds.
+    pub seeds: usize,
+    /// Test-set failure rate of θ₀.
+    pub failure_rate: (f64, f64),
+    /// Test-set mean cost of θ₀.
+    pub mean: (f64, f64),
+    /// Test-set 99th-percentile cost of θ₀.
+    pub p99: (f64, f64),
+}
+
+/// θ₀'s test metrics over seeds, when every method of each seed started
+/// from the same design on the same test set (its initial test summaries
+/// agree bit for bit: every vision system starts every chain at θ₀); `None`
+/// when they differ for some seed, or there are no runs.
+pub fn shared_start(jobs: &[Job]) -> Option<StartSummary> {
+    let key = |t: &crate::algo::metrics::CostSummary| {
+        let mut k = vec![t.count as u64, t.nonfinite as u64];
+        k.extend([t.failure_rate, t.mean].iter().map(|v| v.to_bits()));
+        k.extend(t.percentiles.iter().map(|v| v.to_bits()));
+        k
+    };
+    let mut seeds: Vec<u64> = jobs.iter().map(|j| j.seed).collect();
+    seeds.sort_unstable();
+    seeds.dedup();
+    let mut starts = Vec::with_capacity(seeds.len());
+    for s in &seeds {
+        let mut of_seed = jobs.iter().filter(|j| j.seed == *s);
+        let first = &of_seed.next()?.result.initial_test;
+        if of_seed.any(|j| key(&j.result.initial_test) != key(first)) {
+            return None;
+        }
+        starts.push(first);
+    }
+    if starts.is_empty() {
+        return None;
+    }
+    let col = |f: &dyn Fn(&crate::algo::metrics::CostSummary) -> f64| {
+        mean_sd(&starts.iter().map(|t| f(t)).collect::<Vec<_>>())
+    };
+    Some(StartSummary {
+        seeds: starts.len(),
+        failure_rate: col(&|t| t.failure_rate),
+        mean: col(&|t| t.mean),
+        p99: col(&|t| t.percentiles[5]),
+    })
+}
+
 /// A statistic per round: (round, mean, sd over seeds), rounds from 1.
 pub type PerRound = Vec<(f64, f64, f64)>;
 
