@@ -3,7 +3,8 @@
 //! and a run stopped after an epoch, or after its first collection round,
 //! and resumed (on another thread count) ends with the same weights, byte
 //! for byte, as one that ran straight through; the drone target collects
-//! and fits; bad input exits with code 2.
+//! and fits; bad input exits with code 2; the committed weights match
+//! `data/SHA256SUMS`.
 
 use failmode::algo::pretrain::checkpoint::State;
 use failmode::nn::weights;
@@ -311,4 +312,42 @@ fn the_drone_target_collects_and_fits() {
     let m = completed(&o, &out, 43_683);
     assert!(m["final_loss"].as_f64().unwrap().is_finite());
     let _ = std::fs::remove_dir_all(out);
+}
+
+/// Every committed policy file is listed in `data/SHA256SUMS` and matches
+/// its checksum there, so a truncated, corrupted or LFS-pointer copy of the
+/// weights is caught before any run starts from it.
+#[test]
+fn the_committed_weights_match_their_checksums() {
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("data");
+    let sums = std::fs::read_to_string(data.join("SHA256SUMS")).unwrap();
+    let listed: Vec<&str> = sums
+        .lines()
+        .filter_map(|l| l.split_whitespace().nth(1))
+        .collect();
+    let mut committed: Vec<String> = std::fs::read_dir(data.join("policies"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .filter(|n| n.ends_with(".theta0.f32"))
+        .map(|n| format!("policies/{n}"))
+        .collect();
+    committed.sort();
+    assert!(!committed.is_empty());
+    for f in &committed {
+        assert!(
+            listed.contains(&f.as_str()),
+            "{f} is not in data/SHA256SUMS"
+        );
+    }
+    let o = std::process::Command::new("sha256sum")
+        .args(["--check", "--strict", "SHA256SUMS"])
+        .current_dir(&data)
+        .output()
+        .expect("sha256sum (coreutils) runs");
+    assert!(
+        o.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
 }
