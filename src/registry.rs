@@ -234,7 +234,7 @@ macro_rules! grasp_entry {
     ($i:expr, $table:expr) => {
         Entry {
             name: grasp::PRESETS[$i].name,
-            constants: Grasp::constants,
+            constants: || Grasp::constants(&grasp::PRESETS[$i]),
             build: |c| Ok(Box::new(Grasp::new(&grasp::PRESETS[$i], c)?)),
             caps: Capabilities {
                 gpu: gpu_kernels!(|c: &Constants| -> Result<GpuPlugin> {
@@ -245,7 +245,7 @@ macro_rules! grasp_entry {
                 }),
                 thesis_rollout: $table,
                 trace: Some(|o| {
-                    let mut c = Grasp::constants();
+                    let mut c = Grasp::constants(&grasp::PRESETS[$i]);
                     set_all(&mut c, o)?;
                     Ok(Box::new(Grasp::new(&grasp::PRESETS[$i], c)?))
                 }),

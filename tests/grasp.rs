@@ -308,6 +308,32 @@ fn the_registry_has_the_four_presets_at_their_defaults() {
     assert_eq!(grasp::theta0(false).unwrap().1, committed);
 }
 
+/// `--set theta0_trained=0` starts the full presets from the seeded
+/// initialisation whether or not weights are committed; 1 on a quick preset,
+/// or any other value, is refused and names the constant.
+#[test]
+fn theta0_trained_picks_the_start() {
+    let seeded = grasp::seeded_theta(&grasp::network(false));
+    let s = registry::build("grasp-box", &[("theta0_trained".into(), 0.0)]).unwrap();
+    let d = s.initial_designs(0, 1).unwrap();
+    assert!(d.iter().zip(&seeded).all(|(a, b)| a == b));
+    assert!(s.spec().summary.contains("untrained"));
+    let by_default = registry::build("grasp-mug", &[]).unwrap();
+    let trained = weights::policy_path("grasp").exists();
+    assert_eq!(
+        by_default.spec().constants.get("theta0_trained"),
+        f64::from(u8::from(trained))
+    );
+    assert_eq!(!by_default.spec().summary.contains("untrained"), trained);
+    for (name, v) in [("grasp-box-quick", 1.0), ("grasp-box", 0.5)] {
+        let e = registry::build(name, &[("theta0_trained".into(), v)])
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains("theta0_trained"), "{name}: {e}");
+    }
+}
+
 fn quick_run(out: &std::path::Path) {
     let o = failmode(&[
         "run",

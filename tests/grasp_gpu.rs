@@ -31,7 +31,7 @@ const SPREAD: f64 = 0.01;
 /// A quick preset: 0 grasp-box-quick, 1 grasp-mug-quick.
 fn quick(k: usize) -> Grasp {
     let p = &grasp::PRESETS[2 + k];
-    Grasp::new(p, Grasp::constants()).unwrap()
+    Grasp::new(p, Grasp::constants(p)).unwrap()
 }
 
 /// The least scale of a relative error (a reference of all zeros is
@@ -199,7 +199,7 @@ fn the_memory_check_states_the_bytes_and_refuses_what_does_not_fit() {
         "grasp-box-quick: {theta_pair} device bytes per pair with ∂J/∂θ, {phi_pair} with ∂J/∂φ"
     );
     for p in &grasp::PRESETS[..2] {
-        let full = GraspGpu::new(Grasp::new(p, Grasp::constants()).unwrap());
+        let full = GraspGpu::new(Grasp::new(p, Grasp::constants(p)).unwrap());
         let bytes = |w| full.device_footprint(1, w).total();
         eprintln!(
             "{}: {} device bytes per pair with ∂J/∂θ, {} with ∂J/∂φ",

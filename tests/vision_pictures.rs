@@ -185,7 +185,7 @@ fn a_trace_is_the_rollouts_own_states_and_the_frames_its_policy_saw() {
 
 #[test]
 fn a_grasp_trace_is_the_depth_frame_the_network_saw_with_a_and_p() {
-    let g = Grasp::new(&grasp::PRESETS[2], Grasp::constants()).unwrap();
+    let g = Grasp::new(&grasp::PRESETS[2], Grasp::constants(&grasp::PRESETS[2])).unwrap();
     let phi = grasp::PRIOR_MEAN.to_vec();
     let t = g.trace(g.theta0(), &phi);
     let (depth, a) = g.observer().frame(&phi);

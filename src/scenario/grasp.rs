@@ -34,7 +34,7 @@
 
 use crate::ad::{Dual, Real, Var};
 use crate::config::Hyper;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::nn::Network;
 use crate::nn::activation::Kind::{Relu, Sigmoid};
 use crate::nn::compose::{self, VectorFn};
@@ -159,6 +159,34 @@ pub fn theta0(quick: bool) -> Result<(Vec<f64>, bool)> {
     Ok((seeded_theta(&net), false))
 }
 
+/// θ₀ as the `theta0_trained` constant asks: 1 the committed weights (an
+/// error where there are none, or for a quick preset), 0 the seeded
+/// initialisation.
+pub fn theta0_by(c: &Constants, quick: bool) -> Result<(Vec<f64>, bool)> {
+    let want = c.get("theta0_trained");
+    if want != 0.0 && want != 1.0 {
+        return Err(Error::input(format!(
+            "--set theta0_trained={want}: expected 0 or 1"
+        )));
+    }
+    if want == 0.0 {
+        return Ok((seeded_theta(&network(quick)), false));
+    }
+    if quick {
+        return Err(Error::input(
+            "--set theta0_trained=1: a quick preset always starts from the seeded initialisation"
+                .to_string(),
+        ));
+    }
+    match theta0(false)? {
+        (t, true) => Ok((t, true)),
+        _ => Err(Error::input(format!(
+            "--set theta0_trained=1: no trained weights at {}",
+            weights::policy_path(NETWORK_FILE).display()
+        ))),
+    }
+}
+
 /// What the network sees and what it should say for one φ: the depth
 /// channel (the network's input) and the affordance A, each H·W values.
 #[derive(Clone, Copy, Debug)]
@@ -256,17 +284,24 @@ pub struct Grasp {
 }
 
 impl Grasp {
-    /// The constants of a grasp system (none besides the hyper-parameters).
-    pub fn constants() -> Constants {
-        Constants::default()
+    /// The constants of a grasp preset: `theta0_trained`, 1 where the full
+    /// network's weights are committed.
+    pub fn constants(preset: &Preset) -> Constants {
+        let trained = !preset.quick && weights::policy_path(NETWORK_FILE).exists();
+        Constants::default().with(
+            "theta0_trained",
+            trained as u8 as f64,
+            "1: θ₀ from data/policies/grasp.theta0.f32; 0: the seeded, untrained initialisation",
+        )
     }
 
     /// Builds a preset. The full presets start at the committed θ₀ when the
-    /// repository has it and warn (on standard error) when they fall back to
-    /// the untrained seeded initialisation.
+    /// repository has it (unless `--set theta0_trained=0`) and warn (on
+    /// standard error) when they fall back to the untrained seeded
+    /// initialisation for want of it.
     pub fn new(preset: &Preset, c: Constants) -> Result<Grasp> {
-        let (theta0, trained) = theta0(preset.quick)?;
-        if !preset.quick && !trained {
+        let (theta0, trained) = theta0_by(&c, preset.quick)?;
+        if !preset.quick && !trained && c.get("theta0_trained") == 1.0 {
             static WARNED: std::sync::Once = std::sync::Once::new();
             WARNED.call_once(|| {
                 eprintln!(
