@@ -9,7 +9,7 @@ use failmode::nn::compose::VectorFn;
 use failmode::nn::weights;
 use failmode::registry;
 use failmode::scenario::grasp::{self, Grasp, PRESETS};
-use failmode::scenario::{Constants, Scenario, Wrt};
+use failmode::scenario::{Scenario, Wrt};
 
 #[path = "common/command.rs"]
 mod command;
@@ -22,7 +22,7 @@ fn quick_box() -> (Grasp, Vec<f64>) {
 
 /// Quick preset `i` (2: box, 3: mug) and a φ near the nominal one.
 fn quick(i: usize) -> (Grasp, Vec<f64>) {
-    let g = Grasp::new(&PRESETS[i], Constants::default()).unwrap();
+    let g = Grasp::new(&PRESETS[i], Grasp::constants(&PRESETS[i])).unwrap();
     (g, vec![0.03, -0.02, 1.4, -0.45])
 }
 
@@ -193,7 +193,7 @@ fn exogenous_gradient_of(preset: usize) {
 #[test]
 fn a_constant_network_gives_the_closed_form_cost() {
     for preset in &PRESETS[2..] {
-        let g = Grasp::new(preset, Constants::default()).unwrap();
+        let g = Grasp::new(preset, Grasp::constants(preset)).unwrap();
         let net = g.network();
         let bias = net.layout().block("dec3.bias").unwrap();
         let mut theta = vec![0.0; net.dim()];
@@ -325,6 +325,7 @@ fn theta0_trained_picks_the_start() {
         f64::from(u8::from(trained))
     );
     assert_eq!(!by_default.spec().summary.contains("untrained"), trained);
+    assert_eq!(by_default.spec().summary.contains("θ₀ trained"), trained);
     for (name, v) in [("grasp-box-quick", 1.0), ("grasp-box", 0.5)] {
         let e = registry::build(name, &[("theta0_trained".into(), v)])
             .err()

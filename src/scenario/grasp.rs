@@ -338,7 +338,7 @@ impl Grasp {
             "affordance network ({} weights) on a {side}×{side} depth frame of a {object} behind a distractor; J = MSE of the affordances (B.1.4){}",
             net.dim(),
             if trained {
-                ""
+                " (θ₀ trained: the committed weights in data/policies/)"
             } else {
                 "; θ₀ untrained (seeded initialisation)"
             }
