@@ -199,8 +199,7 @@ pub fn compare_md(info: &SweepInfo, algos: &[Algo], jobs: &[Job]) -> String {
             pm(r.seconds, 1)
         );
     }
-    let start = shared_start(jobs);
-    if let Some(st) = &start {
+    if let Some(st) = shared_start(jobs) {
         let _ = writeln!(
             s,
             "| θ₀ (no repair){} | — | {} | {} | {} | {} | {} | — |",

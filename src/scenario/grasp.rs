@@ -295,21 +295,10 @@ impl Grasp {
         )
     }
 
-    /// Builds a preset. The full presets start at the committed θ₀ when the
-    /// repository has it (unless `--set theta0_trained=0`) and warn (on
-    /// standard error) when they fall back to the untrained seeded
-    /// initialisation for want of it.
+    /// Builds a preset: θ₀ as the `theta0_trained` constant says
+    /// ([`theta0_by`]).
     pub fn new(preset: &Preset, c: Constants) -> Result<Grasp> {
         let (theta0, trained) = theta0_by(&c, preset.quick)?;
-        if !preset.quick && !trained && c.get("theta0_trained") == 1.0 {
-            static WARNED: std::sync::Once = std::sync::Once::new();
-            WARNED.call_once(|| {
-                eprintln!(
-                    "warning: {} has no trained weights (data/policies/{NETWORK_FILE}.theta0.f32); θ₀ is the untrained seeded initialisation",
-                    preset.name
-                )
-            });
-        }
         Ok(Grasp::with_theta0(preset, c, theta0, trained))
     }
 
