@@ -400,12 +400,22 @@ fn highway_threshold() -> f64 {
     }
 }
 
+/// The intersection's J*: recalibrated where its trained weights are
+/// committed, the untrained policy's 11 otherwise.
+fn intersection_threshold() -> f64 {
+    if failmode::nn::weights::policy_path("intersection").exists() {
+        failmode::scenario::vision::intersection::THRESHOLD_TRAINED
+    } else {
+        11.0
+    }
+}
+
 #[test]
 fn registry_builds_the_six_presets_with_their_defaults() {
     let want = [
         ("highway", 53_123, 20, highway_threshold(), 60.0),
         ("highway-quick", 43_907, 20, 5.30, 20.0),
-        ("intersection", 53_123, 30, 11.0, 70.0),
+        ("intersection", 53_123, 30, intersection_threshold(), 70.0),
         ("intersection-quick", 43_907, 30, 8.49, 20.0),
         ("drone", 83_619, 12, 6.5, 70.0),
         ("drone-quick", 43_683, 12, 5.25, 20.0),
@@ -716,7 +726,7 @@ fn the_systems_follow_their_definitions() {
         (
             "intersection",
             70.0,
-            11.0,
+            intersection_threshold(),
             300,
             10,
             10,

@@ -15,7 +15,12 @@
 //! - Reward r_k = −10·σ(−5·d_{k+1}), d from the ego's corners at height
 //!   1.6125 to the cars and walls. Done: d < 0, x > 15, or
 //!   ‖(x, y) − (20, 0)‖ > 60.
-//! - J = −softmin_{0.5}(r) + 0.1·elu(20 − x_T); T = 70, J* = 11.
+//! - J = −softmin_{0.5}(r) + 0.1·elu(20 − x_T); T = 70, J* = 11. With the
+//!   trained θ₀ (`theta0_trained` = 1, the default where its weights are
+//!   committed) J* = [`THRESHOLD_TRAINED`] = 9.80: θ₀ failed 1 (0.1 %) of 1,000
+//!   prior draws at 11, outside the 1–30 % of the recalibration rule
+//!   (docs/pretrain.md), so J* became the 95th percentile of θ₀'s costs on
+//!   those draws (9.8011; costs p50 9.605, p99 9.906, largest 11.81).
 //! - `intersection-quick`: T = 20, 16 × 16 frames, the quick driving
 //!   network, J* = 8.49, seeded θ₀.
 
@@ -66,6 +71,11 @@ pub const PRESETS: [Preset; 2] = [
         quick: true,
     },
 ];
+
+/// J* of the full system with the trained θ₀: the 95th percentile (3
+/// significant figures) of that θ₀'s costs on 1,000 prior draws, where it
+/// failed 1 (0.1 %) at the untrained policy's 11.
+pub const THRESHOLD_TRAINED: f64 = 9.80;
 
 /// The intersection plant.
 #[derive(Clone, Debug)]
@@ -121,7 +131,14 @@ impl Intersection {
         let var = positive(&c, "phi_variance")?;
         let nominal = crate::render::SceneKind::Intersection.nominal_exogenous();
         let prior = prior::gaussian(nominal, vec![var.sqrt(); 30]);
-        let full = defaults(10, 10, 5, 1e-4, 1e-2, 20.0, 1.0, 1.0, 11.0, 1000);
+        // J* = 11 for the untrained policy; with the trained θ₀ the
+        // recalibrated one (docs/pretrain.md).
+        let threshold = if c.get("theta0_trained") == 1.0 {
+            THRESHOLD_TRAINED
+        } else {
+            11.0
+        };
+        let full = defaults(10, 10, 5, 1e-4, 1e-2, 20.0, 1.0, 1.0, threshold, 1000);
         let hyper = scaled_by_dimension(preset::hyper(p, full, 8.49), net.dim(), 30);
         Ok(VisionScenario::new(
             p.name,
