@@ -136,11 +136,7 @@ impl Highway {
         // J* = 7.5 for the untrained policy; the trained θ₀ fails 0.2 % of
         // prior draws at 7.5, so its J* is recalibrated to the 95th
         // percentile of its costs (docs/pretrain.md).
-        let threshold = if c.get("theta0_trained") == 1.0 {
-            THRESHOLD_TRAINED
-        } else {
-            7.5
-        };
+        let threshold = preset::threshold(&c, THRESHOLD_TRAINED, 7.5);
         let full = defaults(10, 10, 5, 2e-5, 1e-2, 20.0, 1.0, 1.0, threshold, 1000);
         let hyper = scaled_by_dimension(preset::hyper(p, full, 5.30), net.dim(), 20);
         Ok(VisionScenario::new(

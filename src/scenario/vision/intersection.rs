@@ -133,11 +133,7 @@ impl Intersection {
         let prior = prior::gaussian(nominal, vec![var.sqrt(); 30]);
         // J* = 11 for the untrained policy; with the trained θ₀ the
         // recalibrated one (docs/pretrain.md).
-        let threshold = if c.get("theta0_trained") == 1.0 {
-            THRESHOLD_TRAINED
-        } else {
-            11.0
-        };
+        let threshold = preset::threshold(&c, THRESHOLD_TRAINED, 11.0);
         let full = defaults(10, 10, 5, 1e-4, 1e-2, 20.0, 1.0, 1.0, threshold, 1000);
         let hyper = scaled_by_dimension(preset::hyper(p, full, 8.49), net.dim(), 30);
         Ok(VisionScenario::new(

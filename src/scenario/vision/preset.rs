@@ -107,6 +107,16 @@ pub fn start_weights(
     Ok(got)
 }
 
+/// J* by the `theta0_trained` constant: `trained` (recalibrated for the
+/// committed weights, docs/pretrain.md) when it is 1, else `untrained`.
+pub fn threshold(c: &Constants, trained: f64, untrained: f64) -> f64 {
+    if c.get("theta0_trained") == 1.0 {
+        trained
+    } else {
+        untrained
+    }
+}
+
 /// The RADIUM defaults of a preset: `full` for the full system; the quick
 /// preset runs N = K = n = 2 with 32 test draws and its own J*, the step
 /// sizes, tempering, clip and potential weight unchanged.
