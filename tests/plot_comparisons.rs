@@ -104,6 +104,55 @@ fn draws_the_committed_comparisons_with_their_own_numbers() {
 }
 
 #[test]
+fn one_systems_methods_run_apart_are_one_row_with_its_orderings() {
+    let out = tmp("plot-comparisons", "merged");
+    // formation-5's R1 and its GD baselines ran as two commands at the same
+    // defaults: one row of three methods. power-14 at the defaults and at the
+    // appendix's settings stay two rows, and stderr says why.
+    let dirs = [
+        committed("compare-formation-5-r1"),
+        committed("compare-formation-5-baselines"),
+        committed("compare-power-14"),
+        committed("compare-power-14-appendix"),
+    ];
+    let mut args = vec!["plot", "--comparisons"];
+    args.extend(dirs.iter().map(|d| d.to_str().unwrap()));
+    args.extend(["--out", out.to_str().unwrap()]);
+    let o = failmode_ok(&args);
+    assert!(
+        stderr(&o).contains("power-14: folders drawn as separate rows")
+            && stderr(&o).contains("different settings"),
+        "{}",
+        stderr(&o)
+    );
+    let csv = std::fs::read_to_string(out.join("comparison.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 3 + 5 + 5, "{csv}");
+    // The committed compare.md files: R1 0.1817, GD_r 0.2253, GD_a 0.2317.
+    for (a, fr) in [("r1", 0.1817), ("gd-r", 0.2253), ("gd-a", 0.23175)] {
+        let r = row(&csv, "formation-5", a);
+        assert!((field(&r, "failure_rate") - fr).abs() < 5e-5, "{a}");
+    }
+    let verdicts = std::fs::read_to_string(out.join("orderings.md")).unwrap();
+    let section = verdicts
+        .split("\n## ")
+        .find(|s| s.starts_with("formation-5"))
+        .unwrap_or_else(|| panic!("no formation-5 section in\n{verdicts}"));
+    assert!(section.contains("compare-formation-5-r1 + "), "{section}");
+    assert!(
+        section.contains(
+            "r1 lowest of the gradient-based methods (failure rate, ties broken by p99): **held**"
+        ),
+        "{section}"
+    );
+    assert!(
+        section.contains("r0 below l2c (failure rate, ties broken by p99): **not checked**"),
+        "{section}"
+    );
+    assert_eq!(verdicts.matches("\n## power-14 (").count(), 2, "{verdicts}");
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
 fn a_bad_folder_is_refused_by_name_and_nothing_is_written() {
     let good = committed("compare-power-14");
     let scratch = tmp("plot-comparisons", "bad-input");

@@ -5,14 +5,20 @@
 //! that is not a `compare` folder (no `compare.csv`), or whose files do not
 //! parse, is an input error naming it, and no output folder is left behind.
 //! A folder without `convergence.csv` is drawn in Fig. 5.6 and left out of
-//! Fig. 5.8 (said on stderr). Writes `comparison.svg` (Fig. 5.6),
-//! `convergence.svg` (Fig. 5.8, when a folder has per-round metrics) and
-//! `comparison.csv` (the numbers drawn in Fig. 5.6).
+//! Fig. 5.8 (said on stderr). Folders of one system that ran different
+//! methods at the same settings are one row (`report::compare_merge`; why
+//! folders stayed apart is said on stderr). Writes `comparison.svg` (Fig.
+//! 5.6), `convergence.svg` (Fig. 5.8, when a folder has per-round metrics),
+//! `comparison.csv` (the numbers drawn in Fig. 5.6) and `orderings.md`
+//! (whether each of section 5.3.3's orderings held, per row).
 
+use crate::algo::compare::MethodSummary;
+use crate::algo::compare::orderings::orderings;
 use crate::error::{Error, Result};
 use crate::plot::comparison::{self, SystemBars, SystemCurves};
 use crate::report::OutDir;
 use crate::report::compare_folder::{self, CompareFolder, MethodBars};
+use crate::report::compare_merge::merge_same_system;
 use crate::report::csv::fmt_num;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -36,14 +42,14 @@ fn labels(folders: &[CompareFolder]) -> Vec<String> {
 
 /// `comparison.csv`: per folder and method, the seed-mean ± sd of the
 /// failure rate and of the costs, raw and normalised.
-fn table(rows: &[(String, &Path, Vec<MethodBars>)]) -> String {
+fn table(rows: &[(String, String, Vec<MethodBars>)]) -> String {
     let mut s = String::from(
         "system,folder,algo,seeds,failure_rate,failure_rate_sd,mean,mean_sd,p99,p99_sd,\
          mean_normalised,mean_normalised_sd,p99_normalised,p99_normalised_sd\n",
     );
-    for (label, path, bars) in rows {
+    for (label, folders, bars) in rows {
         for b in bars {
-            let _ = write!(s, "{label},{},{},{}", path.display(), b.algo.name(), b.runs);
+            let _ = write!(s, "{label},{folders},{},{}", b.algo.name(), b.runs);
             for (m, sd) in [
                 b.failure_rate,
                 b.mean,
@@ -59,6 +65,40 @@ fn table(rows: &[(String, &Path, Vec<MethodBars>)]) -> String {
     s
 }
 
+/// `orderings.md`: per row, whether each of the thesis's orderings of
+/// section 5.3.3 held on the means over seeds, with the numbers it was
+/// decided on (the same verdicts `compare.md` prints for one folder).
+fn orderings_md(rows: &[(String, String, Vec<MethodBars>)]) -> String {
+    let mut s = String::from(
+        "# The thesis's orderings (section 5.3.3), per system, on the means over seeds\n",
+    );
+    for (label, folders, bars) in rows {
+        let summaries: Vec<MethodSummary> = bars
+            .iter()
+            .map(|b| MethodSummary {
+                algo: b.algo,
+                runs: b.runs,
+                failure_rate: b.failure_rate,
+                mean: b.mean,
+                p99: b.p99,
+                // Not in compare.csv's summary and not used by the orderings.
+                seconds: (f64::NAN, f64::NAN),
+            })
+            .collect();
+        let _ = writeln!(s, "\n## {label}\n\nFrom {folders}.\n");
+        for v in orderings(&summaries) {
+            let _ = writeln!(
+                s,
+                "- {}: **{}** ({})",
+                v.claim,
+                v.outcome.word(),
+                v.evidence
+            );
+        }
+    }
+    s
+}
+
 /// Runs the mode; returns the files written.
 pub fn run(dirs: &[PathBuf], out: &Path, overwrite: bool) -> Result<Vec<PathBuf>> {
     for (i, d) in dirs.iter().enumerate() {
@@ -69,15 +109,20 @@ pub fn run(dirs: &[PathBuf], out: &Path, overwrite: bool) -> Result<Vec<PathBuf>
             )));
         }
     }
-    let folders = dirs
+    let read = dirs
         .iter()
         .map(|d| CompareFolder::read(d))
         .collect::<Result<Vec<_>>>()?;
+    let merged = merge_same_system(read);
+    for note in &merged.notes {
+        eprintln!("{note}");
+    }
+    let folders = merged.folders;
     let labels = labels(&folders);
-    let rows: Vec<(String, &Path, Vec<MethodBars>)> = folders
+    let rows: Vec<(String, String, Vec<MethodBars>)> = folders
         .iter()
         .zip(&labels)
-        .map(|(f, l)| (l.clone(), f.path.as_path(), compare_folder::figure_bars(f)))
+        .map(|(f, l)| (l.clone(), f.folders(), compare_folder::figure_bars(f)))
         .collect();
     let fig_5_6 = comparison::failure_and_costs_svg(
         "Fig. 5.6: test failure rate, mean and p99 cost per method",
@@ -112,10 +157,13 @@ pub fn run(dirs: &[PathBuf], out: &Path, overwrite: bool) -> Result<Vec<PathBuf>
         )?)
     };
     let csv = table(&rows);
+    let verdicts = orderings_md(&rows);
     let dir = OutDir::prepare(out, overwrite)?;
     let mut written = Vec::new();
     dir.write("comparison.csv", &csv)?;
     written.push(dir.file("comparison.csv"));
+    dir.write("orderings.md", &verdicts)?;
+    written.push(dir.file("orderings.md"));
     dir.write("comparison.svg", &fig_5_6)?;
     written.push(dir.file("comparison.svg"));
     if let Some(svg) = fig_5_8 {

@@ -57,6 +57,15 @@ pub struct CompareFolder {
     pub runs: Vec<RunRow>,
     /// Its per-round metrics; `None` when the folder has no `convergence.csv`.
     pub rounds: Option<Vec<RoundRow>>,
+    /// The sweep's settings, as `compare.md` states them under its heading;
+    /// `None` without `compare.md`.
+    pub settings: Option<String>,
+    /// The system constants of its runs (those of the first run's
+    /// `manifest.json` under `runs/`); `None` when no run folder is kept.
+    pub constants: Option<String>,
+    /// Further folders of the same system merged into this one (their runs
+    /// and rounds appended), in the order named; empty for one folder.
+    pub merged: Vec<PathBuf>,
 }
 
 /// Rows of a CSV file as (line number, fields).
@@ -139,6 +148,30 @@ fn algo(path: &Path, ln: usize, field: &str) -> Result<Algo> {
     })
 }
 
+/// The line after `compare.md`'s `## compare:` heading: the sweep's
+/// seeds, rounds, populations, step sizes, tempering, quenching, clip,
+/// potential, J* and test-set size.
+fn settings(dir: &Path) -> Option<String> {
+    let md = std::fs::read_to_string(dir.join("compare.md")).ok()?;
+    let mut lines = md.lines().skip_while(|l| !l.starts_with("## compare:"));
+    lines.next()?;
+    Some(lines.find(|l| !l.trim().is_empty())?.trim().to_string())
+}
+
+/// The canonical JSON of the system constants of the first run (by name)
+/// under `runs/`, from its `manifest.json`.
+fn constants(dir: &Path) -> Option<String> {
+    let mut runs: Vec<PathBuf> = std::fs::read_dir(dir.join("runs"))
+        .ok()?
+        .filter_map(|e| e.ok().map(|e| e.path().join("manifest.json")))
+        .filter(|p| p.is_file())
+        .collect();
+    runs.sort();
+    let text = std::fs::read_to_string(runs.first()?).ok()?;
+    let manifest: serde_json::Value = serde_json::from_str(&text).ok()?;
+    Some(manifest.get("constants")?.to_string())
+}
+
 impl CompareFolder {
     /// Reads `dir/compare.csv` and, if it exists, `dir/convergence.csv`.
     pub fn read(dir: &Path) -> Result<CompareFolder> {
@@ -211,7 +244,19 @@ impl CompareFolder {
             system: system.unwrap_or_default(),
             runs,
             rounds,
+            settings: settings(dir),
+            constants: constants(dir),
+            merged: Vec::new(),
         })
+    }
+
+    /// Its folders, the first and those merged into it, joined by " + ".
+    pub fn folders(&self) -> String {
+        std::iter::once(&self.path)
+            .chain(&self.merged)
+            .map(|p| p.display().to_string())
+            .collect::<Vec<_>>()
+            .join(" + ")
     }
 
     /// The methods it ran, in the thesis's order of Fig. 5.6: the
@@ -369,6 +414,9 @@ mod tests {
                 row(Algo::L2c, 1, 1.0, 1.0, f64::INFINITY),
             ],
             rounds: None,
+            settings: None,
+            constants: None,
+            merged: Vec::new(),
         };
         let b = figure_bars(&f);
         // Gradient-free first.
@@ -404,6 +452,9 @@ mod tests {
                 r(Algo::R0, 0, 2, 2.0),
                 r(Algo::R0, 1, 2, f64::INFINITY),
             ]),
+            settings: None,
+            constants: None,
+            merged: Vec::new(),
         };
         let c = convergence_curves(&f).unwrap();
         assert_eq!(c.len(), 1);

@@ -7,6 +7,7 @@ pub mod certificate;
 pub mod certificates;
 pub mod compare;
 pub mod compare_folder;
+pub mod compare_merge;
 pub mod csv;
 pub mod design;
 pub mod design_ablation;
