@@ -319,3 +319,61 @@ fn compare_two_vision_systems_with_the_theta0_row() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Table 5.1 alone (`--study simtime`): one `simtime.md` per system with a
+/// finite, positive time for each kind of rollout, and bad input refused
+/// before any folder is made.
+#[test]
+fn simtime_study_times_each_system_without_a_sweep() {
+    let dir = std::env::temp_dir().join(format!("failmode-simtime-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let d = dir.to_str().unwrap();
+    failmode_ok(&[
+        "compare",
+        "search-3v5",
+        "power-14",
+        "--study",
+        "simtime",
+        "--simtime-trials",
+        "3",
+        "--batch-designs",
+        "2",
+        "--threads",
+        "1",
+        "--out",
+        d,
+    ]);
+    for system in ["search-3v5", "power-14"] {
+        let md = std::fs::read_to_string(dir.join(system).join("simtime.md")).unwrap();
+        assert!(
+            md.contains(&format!("## simulation time: {system}")),
+            "{md}"
+        );
+        assert!(md.contains("Batched: 2 × 10 rollouts"), "{md}");
+        let rows: Vec<&str> = md.lines().filter(|l| l.starts_with("| w/")).collect();
+        assert_eq!(rows.len(), 3, "{md}");
+        for r in rows {
+            let cells: Vec<&str> = r.split('|').map(str::trim).collect();
+            let single: f64 = cells[2].split(' ').next().unwrap().parse().unwrap();
+            let batched: f64 = cells[3].parse().unwrap();
+            assert!(single > 0.0 && single.is_finite(), "{r}");
+            assert!(batched > 0.0 && batched.is_finite(), "{r}");
+        }
+    }
+    assert!(!dir.join("compare.csv").exists() && !dir.join("search-3v5/runs").exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+    for (args, says) in [
+        (vec!["--simtime-trials", "0"], "--simtime-trials 0"),
+        (vec!["--batch-designs", "11"], "--batch-designs 11"),
+        (vec!["--set", "nosuch=1"], "nosuch"),
+    ] {
+        let mut all = vec!["compare", "search-3v5", "power-14", "--study", "simtime"];
+        all.extend(args);
+        all.extend(["--out", d]);
+        let o = failmode(&all);
+        assert_eq!(o.status.code(), Some(2), "{all:?}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(says), "{all:?}: {err}");
+        assert!(!dir.exists(), "{all:?} left {d}");
+    }
+}

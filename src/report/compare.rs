@@ -338,9 +338,12 @@ pub fn simtime_md(
     let _ = writeln!(
         s,
         "Seconds per rollout on {} (CPU f64 backend). Single: one rollout at a time on one \
-         thread, mean ± sd over the trials (as Table 5.1). Batched: 10 designs × the trial φs \
-         in one cost matrix on {threads} threads, wall time / rollouts.\n",
-        cpu_model()
+         thread, mean ± sd over the trials (as Table 5.1). Batched: {} × {} rollouts \
+         (designs × φs) in one cost matrix on {threads} thread{}, wall time / rollouts.\n",
+        cpu_model(),
+        sim.batch_designs,
+        sim.batch_exogenous,
+        if threads == 1 { "" } else { "s" }
     );
     let _ = writeln!(
         s,

@@ -27,7 +27,14 @@ pub struct Kind {
 pub struct SimTime {
     /// Without AD, with ∂J/∂θ and with ∂J/∂φ, in that order.
     pub kinds: Vec<Kind>,
+    /// Designs in the batched cost matrix.
+    pub batch_designs: usize,
+    /// Exogenous samples in the batched cost matrix.
+    pub batch_exogenous: usize,
 }
+
+/// Designs a comparison's timing batches: 10 × the trial φs.
+pub const SWEEP_BATCH_DESIGNS: usize = 10;
 
 /// Times `trials` single rollouts of each kind (10 designs from the system's
 /// initial designs or its design prior, the trial φs from its test set for
@@ -38,7 +45,21 @@ pub fn simtime(
     trials: usize,
     seed: u64,
 ) -> Result<SimTime> {
+    simtime_batched(sc, engine, trials, SWEEP_BATCH_DESIGNS, seed)
+}
+
+/// [`simtime`] with `batch_designs` designs (at least 1) × the trial φs (at
+/// least 10) in the batched cost matrix: fewer for systems whose rollouts
+/// take seconds.
+pub fn simtime_batched(
+    sc: &dyn Scenario,
+    engine: &dyn Engine,
+    trials: usize,
+    batch_designs: usize,
+    seed: u64,
+) -> Result<SimTime> {
     let spec = sc.spec();
+    let nd = batch_designs.max(1);
     let designs = match sc.initial_designs(seed, 10) {
         Some(x) => x,
         None => radium::draw_prior(&spec.design_prior, 10, seed, crate::rng::Stream::InitDesign)?,
@@ -71,7 +92,7 @@ pub fn simtime(
             std::hint::black_box(c);
         }
         let t0 = Instant::now();
-        let ev = engine.cost_matrix(sc, &designs, &phis, wrt)?;
+        let ev = engine.cost_matrix(sc, &designs[..nd.min(10) * dt], &phis, wrt)?;
         let batched = t0.elapsed().as_secs_f64() / ev.cost.len().max(1) as f64;
         kinds.push(Kind {
             name,
@@ -79,5 +100,9 @@ pub fn simtime(
             batched,
         });
     }
-    Ok(SimTime { kinds })
+    Ok(SimTime {
+        kinds,
+        batch_designs: nd.min(10),
+        batch_exogenous: trials.max(10),
+    })
 }

@@ -21,6 +21,7 @@ pub mod counterexample;
 pub mod design_ablation;
 pub mod r1_ablation;
 pub mod samplers;
+pub mod simtime_study;
 pub mod studies;
 
 use super::common::Common;
@@ -317,6 +318,14 @@ pub fn run_with(comm: &dyn Comm, dispatch: &Dispatch, a: &CompareArgs) -> Result
     let counterexample = |name: &str| {
         registry::entry(name).is_ok_and(|e| matches!(e.caps.study, Some(Study::Counterexample(_))))
     };
+    if a.study.study.as_deref() == Some("simtime") {
+        // Table 5.1 alone: several systems allowed, computed on rank 0.
+        return if root {
+            simtime_study::run(a, &out_path, &systems)
+        } else {
+            Ok(())
+        };
+    }
     if a.study.study.is_some() || counterexample(&a.system) {
         sweep_only(if a.study.study.is_some() {
             "--study"

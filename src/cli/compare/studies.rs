@@ -11,7 +11,9 @@
 //! * `samplers` ([`super::samplers`], Figs. 5.1b, 5.2 and 5.3): gradient
 //!   descent, MALA and RMH from one start, with convergence traces;
 //! * `r1-ablation` ([`super::r1_ablation`], section 5.2): R1 with and
-//!   without quenching and tempering, and other step sizes, over seeds.
+//!   without quenching and tempering, and other step sizes, over seeds;
+//! * `simtime` ([`super::simtime_study`], Table 5.1): seconds per rollout
+//!   with and without gradients, for one or several systems, without a sweep.
 //!
 //! Each study reads the flags below and, of `compare`'s own, `--seeds`,
 //! `--seed`, `--algos`, `--threads`, `--backend`, `--set`, `--out` and
@@ -25,10 +27,15 @@ use crate::error::Result;
 #[derive(clap::Args, Debug, Default, Clone)]
 pub struct StudyFlags {
     /// Run a study instead of the RADIUM sweep: certificates (Fig. 3.5b),
-    /// design-ablation (Fig. 3.9), samplers (Figs. 5.1b, 5.3) or
-    /// r1-ablation (quenching, tempering and step sizes of R1, section 5.2).
-    #[arg(long, value_parser = ["certificates", "design-ablation", "samplers", "r1-ablation"])]
+    /// design-ablation (Fig. 3.9), samplers (Figs. 5.1b, 5.3),
+    /// r1-ablation (quenching, tempering and step sizes of R1, section 5.2)
+    /// or simtime (Table 5.1's seconds per rollout alone, several systems).
+    #[arg(long, value_parser = ["certificates", "design-ablation", "samplers", "r1-ablation", "simtime"])]
     pub study: Option<String>,
+    /// simtime: designs in the batched timing (× max(--simtime-trials, 10)
+    /// exogenous samples), 1 to 10.
+    #[arg(long, default_value_t = 1)]
+    pub batch_designs: usize,
     /// r1-ablation: the variants, comma-separated: defaults, no-quench,
     /// tempered, tempered-no-quench, step-design=V, step-exogenous=V
     /// (default the first four).
