@@ -58,6 +58,31 @@ fn compare_and_plot_search() {
     }
     let conv = std::fs::read_to_string(dir.join("convergence.csv")).unwrap();
     assert_eq!(conv.lines().count(), 1 + 5 * 2 * 2);
+    // Acceptance rates per run and round: in [0, 1]; gradient descent (gd-r,
+    // gd-a) takes every step, R1's round 2 is quenched (--quench 1), and
+    // gd-r's failures are redrawn from the prior, not proposed (NaN).
+    let head: Vec<&str> = conv.lines().next().unwrap().split(',').collect();
+    let (ia, ie) = (
+        head.iter().position(|c| *c == "accept_design").unwrap(),
+        head.iter().position(|c| *c == "accept_exogenous").unwrap(),
+    );
+    for line in conv.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        let (a, e): (f64, f64) = (f[ia].parse().unwrap(), f[ie].parse().unwrap());
+        assert!((0.0..=1.0).contains(&a), "{line}");
+        assert!(
+            (0.0..=1.0).contains(&e) || (f[0] == "gd-r" && e.is_nan()),
+            "{line}"
+        );
+        if f[0].starts_with("gd-") || (f[0] == "r1" && f[2] == "2") {
+            assert_eq!(a, 1.0, "{line}");
+        }
+    }
+    assert!(md.contains("Acceptance rates per round"), "{md}");
+    assert!(
+        md.contains("| round | r1 | r0 | gd-r | gd-a | l2c |") && md.contains("| 2 | 1.00 / "),
+        "{md}"
+    );
     let svg = std::fs::read_to_string(dir.join("convergence.svg")).unwrap();
     assert!(svg.contains("<svg") && svg.contains("<text") && svg.contains("gd-a"));
     assert!(

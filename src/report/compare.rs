@@ -95,20 +95,25 @@ pub fn compare_csv(system: &str, h: &Hyper, jobs: &[Job]) -> String {
     s
 }
 
-/// `convergence.csv`: per run and round, the test failure rate, mean and p99.
+/// `convergence.csv`: per run and round, the test failure rate, mean and p99
+/// of the round's best design and the acceptance rates of both populations.
 pub fn convergence_csv(jobs: &[Job]) -> String {
-    let mut s = String::from("algo,seed,round,test_failure_rate,test_mean,test_p99\n");
+    let mut s = String::from(
+        "algo,seed,round,test_failure_rate,test_mean,test_p99,accept_design,accept_exogenous\n",
+    );
     for j in jobs {
         for m in &j.result.rounds {
             let _ = writeln!(
                 s,
-                "{},{},{},{},{},{}",
+                "{},{},{},{},{},{},{},{}",
                 j.algo.name(),
                 j.seed,
                 m.round,
                 fmt_num(m.test.failure_rate),
                 fmt_num(m.test.mean),
-                fmt_num(m.test.percentiles[5])
+                fmt_num(m.test.percentiles[5]),
+                fmt_num(m.design_stats.rate()),
+                fmt_num(m.exogenous_stats.rate())
             );
         }
     }
@@ -235,6 +240,7 @@ pub fn compare_md(info: &SweepInfo, algos: &[Algo], jobs: &[Job]) -> String {
             v.evidence
         );
     }
+    s.push_str(&super::acceptance::acceptance_md(algos, jobs));
     let incomplete = jobs.iter().filter(|j| !j.result.complete).count();
     if incomplete > 0 {
         let _ = writeln!(

@@ -3,6 +3,7 @@
 //! tables of a method comparison and of the satellite study. Pictures are
 //! [`crate::plot`]'s.
 
+pub mod acceptance;
 pub mod certificate;
 pub mod certificates;
 pub mod compare;
