@@ -71,14 +71,29 @@ pub enum Study {
     DesignBehaviour(DesignFigure),
 }
 
-/// The thesis's Table 5.1 row of a system: seconds per rollout without and
-/// with automatic differentiation.
+/// The thesis's Table 5.1 row of a system without vision: seconds per
+/// rollout without and with automatic differentiation, on the CPU.
 fn table_5_1(without_ad: f64, with_ad: f64) -> Option<ThesisRollout> {
     Some(ThesisRollout {
         without_ad,
         with_ad,
+        machine: THESIS_CPU,
     })
 }
+
+/// The thesis's Table 5.1 row of a vision-in-the-loop system, timed on a GPU.
+fn table_5_1_vision(without_ad: f64, with_ad: f64) -> Option<ThesisRollout> {
+    Some(ThesisRollout {
+        machine: THESIS_GPU,
+        ..table_5_1(without_ad, with_ad)?
+    })
+}
+
+/// Where the thesis timed its tasks without vision (Table 5.1's caption).
+pub const THESIS_CPU: &str = "JAX, AMD Ryzen Threadripper 3990X 64-Core Processor";
+
+/// Where the thesis timed its vision-in-the-loop tasks (Table 5.1's caption).
+pub const THESIS_GPU: &str = "JAX, NVIDIA RTX A4000";
 
 /// A registered system: its name, its default constants, its constructor
 /// and its capabilities.
@@ -372,14 +387,14 @@ pub fn entries() -> Vec<Entry> {
         power_entry!(2, None),
         formation_entry!(0, table_5_1(0.0326, 0.0543)),
         formation_entry!(1, table_5_1(0.628, 0.714)),
-        vision_entry!(highway, Highway, 0, table_5_1(0.70, 1.72)),
+        vision_entry!(highway, Highway, 0, table_5_1_vision(0.70, 1.72)),
         vision_entry!(highway, Highway, 1, None),
-        vision_entry!(intersection, Intersection, 0, table_5_1(2.22, 6.65)),
+        vision_entry!(intersection, Intersection, 0, table_5_1_vision(2.22, 6.65)),
         vision_entry!(intersection, Intersection, 1, None),
-        vision_entry!(drone, Drone, 0, table_5_1(0.39, 1.77)),
+        vision_entry!(drone, Drone, 0, table_5_1_vision(0.39, 1.77)),
         vision_entry!(drone, Drone, 1, None),
-        grasp_entry!(0, table_5_1(0.0045, 0.0049)),
-        grasp_entry!(1, table_5_1(0.0045, 0.0049)),
+        grasp_entry!(0, table_5_1_vision(0.0045, 0.0049)),
+        grasp_entry!(1, table_5_1_vision(0.0045, 0.0049)),
         grasp_entry!(2, None),
         grasp_entry!(3, None),
     ]
@@ -513,11 +528,17 @@ mod tests {
             ("grasp-mug", 0.0045, 0.0049),
         ];
         for (name, without_ad, with_ad) in table {
+            let vision = ["highway", "intersection", "drone", "grasp-box", "grasp-mug"];
             assert_eq!(
                 entry(name).unwrap().caps.thesis_rollout,
                 Some(ThesisRollout {
                     without_ad,
-                    with_ad
+                    with_ad,
+                    machine: if vision.contains(&name) {
+                        THESIS_GPU
+                    } else {
+                        THESIS_CPU
+                    },
                 }),
                 "{name}"
             );

@@ -16,14 +16,18 @@ use crate::stats::empirical::mean_sd;
 use std::fmt::Write as _;
 
 /// The thesis's Table 5.1 for one system: seconds per rollout without and
-/// with automatic differentiation (JAX on an AMD Threadripper 3990X). A
-/// system declares it in its registry entry.
+/// with automatic differentiation (JAX; a 64-core CPU for the tasks without
+/// vision, a GPU for the vision tasks). A system declares it in its registry
+/// entry.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ThesisRollout {
     /// Seconds per rollout without AD.
     pub without_ad: f64,
     /// Seconds per rollout with AD.
     pub with_ad: f64,
+    /// Where the thesis timed it (its caption: a 64-core CPU for the tasks
+    /// without vision, a GPU for the vision-in-the-loop tasks).
+    pub machine: &'static str,
 }
 
 /// What a sweep ran, as `compare.md` states it.
@@ -366,8 +370,8 @@ pub fn simtime_md(
     if let Some(t) = thesis {
         let _ = writeln!(
             s,
-            "\nThe thesis's Table 5.1 for this system (JAX, AMD Threadripper 3990X): {} s w/o AD, {} s w/ AD.",
-            t.without_ad, t.with_ad
+            "\nThe thesis's Table 5.1 for this system ({}): {} s w/o AD, {} s w/ AD.",
+            t.machine, t.without_ad, t.with_ad
         );
     }
     s
