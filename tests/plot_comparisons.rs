@@ -106,12 +106,13 @@ fn draws_the_committed_comparisons_with_their_own_numbers() {
 #[test]
 fn one_systems_methods_run_apart_are_one_row_with_its_orderings() {
     let out = tmp("plot-comparisons", "merged");
-    // formation-5's R1 and its GD baselines ran as two commands at the same
-    // defaults: one row of three methods. power-14 at the defaults and at the
-    // appendix's settings stay two rows, and stderr says why.
+    // formation-5's R1, its GD baselines and its R0 and L2C ran as three
+    // commands at the same defaults: one row of five methods. power-14 at the
+    // defaults and at the appendix's settings stay two rows, and stderr says why.
     let dirs = [
         committed("compare-formation-5-r1"),
         committed("compare-formation-5-baselines"),
+        committed("compare-formation-5-r0-l2c"),
         committed("compare-power-14"),
         committed("compare-power-14-appendix"),
     ];
@@ -126,9 +127,16 @@ fn one_systems_methods_run_apart_are_one_row_with_its_orderings() {
         stderr(&o)
     );
     let csv = std::fs::read_to_string(out.join("comparison.csv")).unwrap();
-    assert_eq!(csv.lines().count(), 1 + 3 + 5 + 5, "{csv}");
-    // The committed compare.md files: R1 0.1817, GD_r 0.2253, GD_a 0.2317.
-    for (a, fr) in [("r1", 0.1817), ("gd-r", 0.2253), ("gd-a", 0.23175)] {
+    assert_eq!(csv.lines().count(), 1 + 5 + 5 + 5, "{csv}");
+    // The committed compare.md files: R1 0.1817, GD_r 0.2253, GD_a 0.2317,
+    // R0 0.3030, L2C 0.1353.
+    for (a, fr) in [
+        ("r1", 0.1817),
+        ("gd-r", 0.2253),
+        ("gd-a", 0.23175),
+        ("r0", 0.3030),
+        ("l2c", 0.13525),
+    ] {
         let r = row(&csv, "formation-5", a);
         assert!((field(&r, "failure_rate") - fr).abs() < 5e-5, "{a}");
     }
@@ -144,8 +152,13 @@ fn one_systems_methods_run_apart_are_one_row_with_its_orderings() {
         ),
         "{section}"
     );
+    // L2C below every other method: both orderings with it fail.
     assert!(
-        section.contains("r0 below l2c (failure rate, ties broken by p99): **not checked**"),
+        section.contains("r0 below l2c (failure rate, ties broken by p99): **not held**"),
+        "{section}"
+    );
+    assert!(
+        section.contains("below gradient-free ones (r0, l2c) in failure rate, mean cost and p99 cost: **not held**"),
         "{section}"
     );
     assert_eq!(verdicts.matches("\n## power-14 (").count(), 2, "{verdicts}");
