@@ -13,10 +13,10 @@
 //! (whether each of section 5.3.3's orderings held, per row).
 
 use crate::algo::compare::MethodSummary;
-use crate::algo::compare::orderings::orderings;
 use crate::error::{Error, Result};
 use crate::plot::comparison::{self, SystemBars, SystemCurves};
 use crate::report::OutDir;
+use crate::report::compare::ordering_bullets;
 use crate::report::compare_folder::{self, CompareFolder, MethodBars};
 use crate::report::compare_merge::merge_same_system;
 use crate::report::csv::fmt_num;
@@ -86,15 +86,7 @@ fn orderings_md(rows: &[(String, String, Vec<MethodBars>)]) -> String {
             })
             .collect();
         let _ = writeln!(s, "\n## {label}\n\nFrom {folders}.\n");
-        for v in orderings(&summaries) {
-            let _ = writeln!(
-                s,
-                "- {}: **{}** ({})",
-                v.claim,
-                v.outcome.word(),
-                v.evidence
-            );
-        }
+        s.push_str(&ordering_bullets(&summaries));
     }
     s
 }

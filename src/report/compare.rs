@@ -235,21 +235,30 @@ pub fn compare_md(info: &SweepInfo, algos: &[Algo], jobs: &[Job]) -> String {
         s,
         "\nThe thesis's orderings (section 5.3.3), on the means over seeds:\n"
     );
-    for v in orderings(&rs) {
-        let _ = writeln!(
-            s,
-            "- {}: **{}** ({}).",
-            v.claim,
-            v.outcome.word(),
-            v.evidence
-        );
-    }
+    s.push_str(&ordering_bullets(&rs));
     s.push_str(&super::acceptance::acceptance_md(algos, jobs));
     let incomplete = jobs.iter().filter(|j| !j.result.complete).count();
     if incomplete > 0 {
         let _ = writeln!(
             s,
             "\n{incomplete} runs were interrupted before their last round."
+        );
+    }
+    s
+}
+
+/// The thesis's orderings of section 5.3.3 on the method summaries `rs`, as
+/// Markdown bullets: the claim, whether it held, and the numbers it was
+/// decided on.
+pub fn ordering_bullets(rs: &[MethodSummary]) -> String {
+    let mut s = String::new();
+    for v in orderings(rs) {
+        let _ = writeln!(
+            s,
+            "- {}: **{}** ({}).",
+            v.claim,
+            v.outcome.word(),
+            v.evidence
         );
     }
     s
