@@ -40,7 +40,7 @@ fn labels(folders: &[CompareFolder]) -> Vec<String> {
         .collect()
 }
 
-/// `comparison.csv`: per folder and method, the seed-mean ± sd of the
+/// `comparison.csv`: per folder and method, the mean ± sd over seeds of the
 /// failure rate and of the costs, raw and normalised.
 fn table(rows: &[(String, String, Vec<MethodBars>)]) -> String {
     let mut s = String::from(

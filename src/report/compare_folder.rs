@@ -298,7 +298,7 @@ pub struct MethodBars {
 
 /// Fig. 5.6's numbers for one folder: per method (in [`FIGURE_ORDER`]) the
 /// failure rate and the costs over seeds. Costs are divided by the largest
-/// magnitude over methods of the seed-mean (the thesis: "normalized by the
+/// magnitude over methods of the mean over seeds (the thesis: "normalized by the
 /// maximum cost observed across any method"; the magnitude keeps negative
 /// costs, as in search, in [−1, 1]). A non-finite seed-mean (a power flow that
 /// did not converge in more than 1% of a test set) is left out of the

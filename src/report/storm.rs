@@ -29,7 +29,7 @@ fn rows(path: &Path, names: &[String]) -> Result<Vec<Vec<f64>>> {
     Ok(t.rows)
 }
 
-/// The reading of the seed folders `seeds` (one diagnosis, same settings).
+/// The reading of the per-seed folders `seeds` (one diagnosis, same settings).
 pub fn storm_markdown(seeds: &[PathBuf]) -> Result<String> {
     let first = seeds
         .first()

@@ -48,7 +48,7 @@ pub fn simtime(
     simtime_batched(sc, engine, trials, SWEEP_BATCH_DESIGNS, seed)
 }
 
-/// [`simtime`] with `batch_designs` designs (at least 1) × the trial φs (at
+/// [`simtime`] with `batch_designs` designs (clamped to 1–10) × the trial φs (at
 /// least 10) in the batched cost matrix: fewer for systems whose rollouts
 /// take seconds.
 pub fn simtime_batched(
@@ -59,7 +59,7 @@ pub fn simtime_batched(
     seed: u64,
 ) -> Result<SimTime> {
     let spec = sc.spec();
-    let nd = batch_designs.max(1);
+    let nd = batch_designs.clamp(1, SWEEP_BATCH_DESIGNS);
     let designs = match sc.initial_designs(seed, 10) {
         Some(x) => x,
         None => radium::draw_prior(&spec.design_prior, 10, seed, crate::rng::Stream::InitDesign)?,
@@ -92,7 +92,7 @@ pub fn simtime_batched(
             std::hint::black_box(c);
         }
         let t0 = Instant::now();
-        let ev = engine.cost_matrix(sc, &designs[..nd.min(10) * dt], &phis, wrt)?;
+        let ev = engine.cost_matrix(sc, &designs[..nd * dt], &phis, wrt)?;
         let batched = t0.elapsed().as_secs_f64() / ev.cost.len().max(1) as f64;
         kinds.push(Kind {
             name,
@@ -102,7 +102,7 @@ pub fn simtime_batched(
     }
     Ok(SimTime {
         kinds,
-        batch_designs: nd.min(10),
+        batch_designs: nd,
         batch_exogenous: trials.max(10),
     })
 }

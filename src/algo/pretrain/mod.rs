@@ -12,7 +12,7 @@
 //! by minibatch Adam for the round's epochs ([`fit`]).
 //!
 //! Everything is seeded and deterministic: the examples are a function of
-//! the seed (and, for DAgger, of θ at the start of their round, which the
+//! the RNG seed (and, for DAgger, of θ at the start of their round, which the
 //! [`State`] keeps), each epoch's order is a Philox shuffle addressed by the
 //! epoch's index, and Adam's state is checkpointed bit for bit after every
 //! epoch and every round ([`checkpoint`]). A run resumed from its last
